@@ -1,0 +1,2 @@
+//! `cargo xtask`: the command-line entry points of nac.
+fn main() {}
