@@ -1,14 +1,46 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
-}
+//! # nac-linalg
+//!
+//! The dense `f64` kernel of nac, built on [faer](https://docs.rs/faer) but exposing only
+//! plain types ([`Matrix`], slices), so that calling crates compile fast and stay fast in
+//! debug builds.
+//!
+//! | need | item | file |
+//! |---|---|---|
+//! | square solve (LU, partial pivoting) with condition check | [`solve`], [`Lu`] | `solve.rs` |
+//! | SPD solve (Cholesky) | [`solve_spd`] | `solve.rs` |
+//! | ridge solve `(A + δI)x = b`, δ explicit | [`solve_ridge`] | `solve.rs` |
+//! | least squares, minimum-norm least squares | [`lstsq`], [`lstsq_min_norm`] | `lstsq.rs` |
+//! | recursive inverse under `A ← βA + uvᵀ` | [`RecursiveInverse`] | `sherman_morrison.rs` |
+//! | `X = Q + γFᵀXF` | [`discounted_lyapunov`] | `lyapunov.rs` |
+//! | discounted DARE | [`discounted_dare`] | `riccati.rs` |
+//! | Kronecker, symmetric part, spectral radius, parameter blocks | [`kron`], … | `helpers.rs` |
+//!
+//! Every failure is a [`LinalgError`] naming the quantity: a singular or ill-conditioned
+//! matrix (with its condition number), a non-finite input, an unstable closed loop, a
+//! non-stabilizable pair, an iteration that did not converge.
+
+pub mod error;
+pub mod helpers;
+pub mod lstsq;
+pub mod lyapunov;
+pub mod matrix;
+pub mod riccati;
+pub mod sherman_morrison;
+pub mod solve;
+
+pub use error::{LinalgError, Result};
+pub use helpers::{
+    block_from_params, block_into_params, kron, spectral_radius, symmetric_eigenvalues, symmetric_part,
+};
+pub use lstsq::{LstsqSolution, lstsq, lstsq_min_norm};
+pub use lyapunov::{discounted_lyapunov, discounted_spectral_radius, lyapunov_residual};
+pub use matrix::{Matrix, dot, norm2};
+pub use riccati::{RiccatiSolution, discounted_dare, optimal_gain, riccati_residual};
+pub use sherman_morrison::RecursiveInverse;
+pub use solve::{
+    DEFAULT_MAX_CONDITION, Lu, SolveOptions, condition_number, inverse, is_positive_definite, solve,
+    solve_ridge, solve_spd, solve_with,
+};
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
-    }
-}
+pub(crate) mod testing;

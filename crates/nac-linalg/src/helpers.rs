@@ -1,0 +1,128 @@
+//! Small helpers the oracles need: Kronecker product, symmetric part, spectral radius,
+//! parameter blocks.
+
+use crate::error::{LinalgError, Result};
+use crate::matrix::Matrix;
+
+/// The Kronecker product `A ⊗ B`.
+pub fn kron(a: &Matrix, b: &Matrix) -> Matrix {
+    let (ar, ac, br, bc) = (a.rows(), a.cols(), b.rows(), b.cols());
+    let mut out = Matrix::zeros(ar * br, ac * bc);
+    for i in 0..ar {
+        for j in 0..ac {
+            let aij = a.get(i, j);
+            for k in 0..br {
+                for l in 0..bc {
+                    out.set(i * br + k, j * bc + l, aij * b.get(k, l));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The symmetric part `(A + Aᵀ)/2` of a square matrix.
+pub fn symmetric_part(a: &Matrix) -> Result<Matrix> {
+    crate::solve::check_square(a, "symmetric part")?;
+    let n = a.rows();
+    let mut s = a.clone();
+    for i in 0..n {
+        for j in 0..i {
+            let m = 0.5 * (a.get(i, j) + a.get(j, i));
+            s.set(i, j, m);
+            s.set(j, i, m);
+        }
+    }
+    Ok(s)
+}
+
+/// The spectral radius `max |λᵢ(A)|` of a square matrix (eigenvalues by faer).
+pub fn spectral_radius(a: &Matrix) -> Result<f64> {
+    crate::solve::check_square(a, "spectral radius")?;
+    a.check_finite("spectral radius")?;
+    if a.rows() == 0 {
+        return Ok(0.0);
+    }
+    let ev = a.view().eigenvalues().map_err(|_| LinalgError::NoConvergence {
+        what: "eigenvalue decomposition",
+        iterations: 0,
+        residual: f64::NAN,
+    })?;
+    Ok(ev.iter().map(|c| c.re.hypot(c.im)).fold(0.0, f64::max))
+}
+
+/// The eigenvalues of a symmetric matrix, in non-decreasing order.
+pub fn symmetric_eigenvalues(a: &Matrix) -> Result<Vec<f64>> {
+    let s = symmetric_part(a)?;
+    s.check_finite("symmetric eigenvalues")?;
+    let mut ev = s.view().self_adjoint_eigenvalues(faer::Side::Lower).map_err(|_| {
+        LinalgError::NoConvergence { what: "symmetric eigenvalues", iterations: 0, residual: f64::NAN }
+    })?;
+    ev.sort_by(f64::total_cmp);
+    Ok(ev)
+}
+
+/// The `rows × cols` block starting at `offset` of a flat parameter vector, read row-major
+/// (the project's `vec(K)` layout).
+pub fn block_from_params(theta: &[f64], offset: usize, rows: usize, cols: usize) -> Result<Matrix> {
+    let end = offset + rows * cols;
+    if end > theta.len() {
+        return Err(LinalgError::DimensionMismatch {
+            what: "parameter block",
+            expected: format!("at least {end} parameters"),
+            found: format!("{}", theta.len()),
+        });
+    }
+    Matrix::from_row_major(rows, cols, theta[offset..end].to_vec())
+}
+
+/// Writes a matrix row-major into a flat parameter vector at `offset`.
+pub fn block_into_params(m: &Matrix, theta: &mut [f64], offset: usize) -> Result<()> {
+    let end = offset + m.rows() * m.cols();
+    if end > theta.len() {
+        return Err(LinalgError::DimensionMismatch {
+            what: "parameter block",
+            expected: format!("at least {end} parameters"),
+            found: format!("{}", theta.len()),
+        });
+    }
+    theta[offset..end].copy_from_slice(m.as_slice());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kron_and_symmetric_part() {
+        let a = Matrix::from_rows(&[vec![1.0, 2.0], vec![3.0, 4.0]]).unwrap();
+        let k = kron(&a, &Matrix::identity(2));
+        assert_eq!(k.rows(), 4);
+        assert_eq!(k.get(2, 0), 3.0);
+        assert_eq!(k.get(3, 1), 3.0);
+        assert_eq!(k.get(2, 1), 0.0);
+        let s = symmetric_part(&a).unwrap();
+        assert_eq!(s.get(0, 1), 2.5);
+        assert_eq!(s.get(1, 0), 2.5);
+    }
+
+    #[test]
+    fn spectral_radius_of_rotation_and_triangular() {
+        let rot = Matrix::from_rows(&[vec![0.0, -0.5], vec![0.5, 0.0]]).unwrap();
+        assert!((spectral_radius(&rot).unwrap() - 0.5).abs() < 1e-14);
+        let tri = Matrix::from_rows(&[vec![0.3, 100.0], vec![0.0, -0.7]]).unwrap();
+        assert!((spectral_radius(&tri).unwrap() - 0.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn parameter_blocks_round_trip() {
+        let theta = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.5];
+        let k = block_from_params(&theta, 0, 2, 3).unwrap();
+        assert_eq!(k.get(1, 0), 4.0);
+        let mut out = [0.0; 7];
+        block_into_params(&k, &mut out, 0).unwrap();
+        assert_eq!(&out[..6], &theta[..6]);
+        assert!(block_from_params(&theta, 2, 2, 3).is_err());
+    }
+}

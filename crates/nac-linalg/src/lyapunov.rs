@@ -1,0 +1,133 @@
+//! The discounted discrete Lyapunov equation `X = Q + γ FᵀXF`.
+
+use crate::error::{LinalgError, Result};
+use crate::helpers::spectral_radius;
+use crate::matrix::Matrix;
+use crate::solve::check_square;
+
+/// Relative tolerance of the doubling iteration.
+const TOLERANCE: f64 = 1e-14;
+/// Doubling steps: step k sums 2^k terms of the series, so 200 covers any `√γρ(F)` that is
+/// distinguishable from 1 in double precision.
+const MAX_DOUBLINGS: usize = 200;
+
+fn validate_gamma(gamma: f64) -> Result<()> {
+    if !(gamma.is_finite() && (0.0..=1.0).contains(&gamma)) {
+        return Err(LinalgError::InvalidArgument {
+            name: "gamma",
+            reason: format!("discount must lie in [0, 1], got {gamma}"),
+        });
+    }
+    Ok(())
+}
+
+/// `√γ · ρ(F)`, the discounted spectral radius; the Lyapunov series converges iff `< 1`.
+pub fn discounted_spectral_radius(f: &Matrix, gamma: f64) -> Result<f64> {
+    validate_gamma(gamma)?;
+    Ok(gamma.sqrt() * spectral_radius(f)?)
+}
+
+/// Solves `X = Q + γ FᵀXF`, i.e. `X = Σ_k γ^k (Fᵀ)^k Q F^k`.
+///
+/// Fails with [`LinalgError::Unstable`] when `√γ ρ(F) ≥ 1` (the series diverges), and with
+/// [`LinalgError::NoConvergence`] if the doubling iteration does not settle. Uses Smith's
+/// doubling (`X ← X + ÂᵀXÂ`, `Â ← Â²`, `Â₀ = √γF`), which converges quadratically. The
+/// second moment of a linear system, `Σ = S + γ F Σ Fᵀ`, is this equation with `Fᵀ`.
+pub fn discounted_lyapunov(f: &Matrix, q: &Matrix, gamma: f64) -> Result<Matrix> {
+    let n = check_square(f, "Lyapunov F")?;
+    q.check_shape("Lyapunov Q", n, n)?;
+    f.check_finite("Lyapunov F")?;
+    q.check_finite("Lyapunov Q")?;
+    let scaled_radius = discounted_spectral_radius(f, gamma)?;
+    if scaled_radius >= 1.0 {
+        return Err(LinalgError::Unstable { scaled_radius });
+    }
+    let mut ahat = f.scaled(gamma.sqrt());
+    let mut x = q.clone();
+    let mut residual = f64::INFINITY;
+    for it in 0..MAX_DOUBLINGS {
+        let term = ahat.transpose().matmul(&x)?.matmul(&ahat)?;
+        let tn = term.max_abs();
+        x = x.add(&term)?;
+        if !x.is_finite() {
+            return Err(LinalgError::NonFinite { what: "Lyapunov iterate" });
+        }
+        residual = tn / x.max_abs().max(f64::MIN_POSITIVE);
+        if residual <= TOLERANCE || tn == 0.0 {
+            let _ = it;
+            return Ok(x);
+        }
+        ahat = ahat.matmul(&ahat)?;
+    }
+    Err(LinalgError::NoConvergence { what: "Lyapunov doubling", iterations: MAX_DOUBLINGS, residual })
+}
+
+/// Relative residual `‖X − Q − γFᵀXF‖_max / max(‖X‖_max, ‖Q‖_max)` of a Lyapunov solution.
+pub fn lyapunov_residual(f: &Matrix, q: &Matrix, gamma: f64, x: &Matrix) -> Result<f64> {
+    let rhs = q.add(&f.transpose().matmul(x)?.matmul(f)?.scaled(gamma))?;
+    Ok(x.sub(&rhs)?.max_abs() / x.max_abs().max(q.max_abs()).max(f64::MIN_POSITIVE))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::helpers::kron;
+    use crate::solve::solve;
+    use crate::testing::*;
+    use proptest::prelude::*;
+
+    /// A matrix scaled so that √γ ρ(F) = target < 1.
+    fn stable(n: usize) -> impl Strategy<Value = (Matrix, f64, f64)> {
+        (matrix(n, n), 0.0f64..0.99, 0.5f64..1.0).prop_map(|(m, target, gamma)| {
+            let rho = spectral_radius(&m).unwrap().max(1e-12);
+            (m.scaled(target / (rho * gamma.sqrt())), gamma, target)
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn residual_is_small(((f, gamma, _), q) in (1usize..7).prop_flat_map(|n| (stable(n), spd(n)))) {
+            let x = discounted_lyapunov(&f, &q, gamma).unwrap();
+            prop_assert!(lyapunov_residual(&f, &q, gamma, &x).unwrap() <= 1e-11);
+        }
+
+        #[test]
+        fn agrees_with_kronecker_solve(((f, gamma, _), q) in (1usize..5).prop_flat_map(|n| (stable(n), matrix(n, n)))) {
+            // vec(X) = (I − γ Fᵀ⊗Fᵀ)⁻¹ vec(Q), row-major vec
+            let n = f.rows();
+            let ft = f.transpose();
+            let sys = Matrix::identity(n * n).sub(&kron(&ft, &ft).scaled(gamma)).unwrap();
+            let direct = solve(&sys, q.as_slice()).unwrap();
+            let x = discounted_lyapunov(&f, &q, gamma).unwrap();
+            prop_assert!(max_diff(x.as_slice(), &direct) <= 1e-9 * (1.0 + x.max_abs()));
+        }
+    }
+
+    #[test]
+    fn unstable_is_an_error() {
+        let f = Matrix::from_diag(&[1.2, 0.1]);
+        match discounted_lyapunov(&f, &Matrix::identity(2), 0.9) {
+            Err(LinalgError::Unstable { scaled_radius }) => {
+                assert!((scaled_radius - 1.2 * 0.9f64.sqrt()).abs() < 1e-12)
+            }
+            other => panic!("{other:?}"),
+        }
+        // unstable for γ = 1 but discounted-stable for γ = 0.5
+        assert!(discounted_lyapunov(&f, &Matrix::identity(2), 0.5).is_ok());
+        assert!(matches!(
+            discounted_lyapunov(&f, &Matrix::identity(2), 1.5),
+            Err(LinalgError::InvalidArgument { .. })
+        ));
+        assert!(matches!(
+            discounted_lyapunov(&f, &Matrix::identity(3), 0.5),
+            Err(LinalgError::DimensionMismatch { .. })
+        ));
+    }
+
+    #[test]
+    fn scalar_closed_form() {
+        // x = q / (1 − γ f²)
+        let x = discounted_lyapunov(&Matrix::from_diag(&[0.8]), &Matrix::from_diag(&[2.0]), 0.9).unwrap();
+        assert!((x.get(0, 0) - 2.0 / (1.0 - 0.9 * 0.64)).abs() < 1e-13);
+    }
+}

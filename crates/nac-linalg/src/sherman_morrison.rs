@@ -1,0 +1,270 @@
+//! A recursively updated inverse for rank-one updates with forgetting (Sherman–Morrison).
+
+use crate::error::{LinalgError, Result};
+use crate::matrix::Matrix;
+use crate::solve::{Lu, SolveOptions};
+
+/// Maintains `A` and `A⁻¹` under `A ← βA + u vᵀ` in O(d²) per update, without allocation.
+///
+/// `A` starts at `A₀ = δI` (so `A⁻¹ = I/δ`): `δ > 0` is a regularization and an explicit,
+/// visible argument. With forgetting `β ∈ (0, 1]` the whole matrix, regularization
+/// included, is scaled by `β`; `β = 0` restarts from `δI`. Because rounding errors in the
+/// inverse accumulate, [`RecursiveInverse::rebuild`] recomputes `A⁻¹` from the accumulated
+/// `A` by a checked LU solve.
+///
+/// This is the recursive critic of LSTD-Q(λ) (Table 1), whose `A` is not symmetric.
+///
+/// ```
+/// use nac_linalg::RecursiveInverse;
+/// let mut r = RecursiveInverse::new(2, 1.0).unwrap();
+/// r.rank_one_update(&[1.0, 0.0], &[0.0, 1.0]).unwrap(); // A = [[1, 1], [0, 1]]
+/// let mut x = [0.0; 2];
+/// r.solve_into(&[2.0, 1.0], &mut x);
+/// assert!((x[0] - 1.0).abs() < 1e-12 && (x[1] - 1.0).abs() < 1e-12);
+/// ```
+#[derive(Debug, Clone)]
+pub struct RecursiveInverse {
+    d: usize,
+    delta: f64,
+    a: Vec<f64>,
+    inv: Vec<f64>,
+    inv_u: Vec<f64>,
+    vt_inv: Vec<f64>,
+}
+
+/// Relative size below which `1 + vᵀA⁻¹u` counts as zero (the update would make `A`
+/// singular).
+const DENOMINATOR_TOLERANCE: f64 = 1e-12;
+
+impl RecursiveInverse {
+    /// A `d × d` recursive inverse starting from `A₀ = δI`.
+    pub fn new(d: usize, delta: f64) -> Result<Self> {
+        if d == 0 {
+            return Err(LinalgError::InvalidArgument { name: "d", reason: "must be at least 1".into() });
+        }
+        if !(delta.is_finite() && delta > 0.0) {
+            return Err(LinalgError::InvalidArgument {
+                name: "delta",
+                reason: format!("initial regularization must be finite and > 0, got {delta}"),
+            });
+        }
+        let mut r = Self {
+            d,
+            delta,
+            a: vec![0.0; d * d],
+            inv: vec![0.0; d * d],
+            inv_u: vec![0.0; d],
+            vt_inv: vec![0.0; d],
+        };
+        r.reset();
+        Ok(r)
+    }
+
+    /// Dimension `d`.
+    pub fn dim(&self) -> usize {
+        self.d
+    }
+
+    /// The initial regularization `δ`.
+    pub fn delta(&self) -> f64 {
+        self.delta
+    }
+
+    /// Restarts from `A = δI`.
+    pub fn reset(&mut self) {
+        let d = self.d;
+        self.a.fill(0.0);
+        self.inv.fill(0.0);
+        for i in 0..d {
+            self.a[i * d + i] = self.delta;
+            self.inv[i * d + i] = 1.0 / self.delta;
+        }
+    }
+
+    /// Forgetting `A ← βA` (`β ∈ [0, 1]`); `β = 0` restarts from `δI`.
+    pub fn forget(&mut self, beta: f64) -> Result<()> {
+        if !(0.0..=1.0).contains(&beta) {
+            return Err(LinalgError::InvalidArgument {
+                name: "beta",
+                reason: format!("forgetting factor must lie in [0, 1], got {beta}"),
+            });
+        }
+        if beta == 0.0 {
+            self.reset();
+        } else if beta != 1.0 {
+            let ib = 1.0 / beta;
+            self.a.iter_mut().for_each(|x| *x *= beta);
+            self.inv.iter_mut().for_each(|x| *x *= ib);
+        }
+        Ok(())
+    }
+
+    /// `A ← A + u vᵀ`, updating `A⁻¹` by Sherman–Morrison:
+    /// `(A + uvᵀ)⁻¹ = A⁻¹ − (A⁻¹u)(vᵀA⁻¹) / (1 + vᵀA⁻¹u)`.
+    ///
+    /// Fails, leaving the state unchanged, when `u` or `v` has the wrong length or a
+    /// non-finite entry, or when `1 + vᵀA⁻¹u` vanishes (the updated `A` would be singular).
+    pub fn rank_one_update(&mut self, u: &[f64], v: &[f64]) -> Result<()> {
+        let d = self.d;
+        if u.len() != d || v.len() != d {
+            return Err(LinalgError::DimensionMismatch {
+                what: "rank-one update",
+                expected: format!("vectors of length {d}"),
+                found: format!("lengths {} and {}", u.len(), v.len()),
+            });
+        }
+        if u.iter().chain(v).any(|x| !x.is_finite()) {
+            return Err(LinalgError::NonFinite { what: "rank-one update vectors" });
+        }
+        // inv_u = A⁻¹ u ; vt_inv = vᵀ A⁻¹
+        self.vt_inv.fill(0.0);
+        for i in 0..d {
+            let row = &self.inv[i * d..(i + 1) * d];
+            self.inv_u[i] = row.iter().zip(u).map(|(a, b)| a * b).sum();
+            let vi = v[i];
+            if vi != 0.0 {
+                for (acc, &r) in self.vt_inv.iter_mut().zip(row) {
+                    *acc += vi * r;
+                }
+            }
+        }
+        let vt_inv_u: f64 = v.iter().zip(&self.inv_u).map(|(a, b)| a * b).sum();
+        let denom = 1.0 + vt_inv_u;
+        if !denom.is_finite() || denom.abs() <= DENOMINATOR_TOLERANCE * (1.0 + vt_inv_u.abs()) {
+            return Err(LinalgError::Singular { what: "Sherman-Morrison update", condition: f64::INFINITY });
+        }
+        let inv_denom = 1.0 / denom;
+        for i in 0..d {
+            let ci = self.inv_u[i] * inv_denom;
+            let ui = u[i];
+            let arow = &mut self.a[i * d..(i + 1) * d];
+            for (aij, &vj) in arow.iter_mut().zip(v) {
+                *aij += ui * vj;
+            }
+            let row = &mut self.inv[i * d..(i + 1) * d];
+            for (r, &w) in row.iter_mut().zip(&self.vt_inv) {
+                *r -= ci * w;
+            }
+        }
+        Ok(())
+    }
+
+    /// Forgetting followed by a rank-one update: `A ← βA + u vᵀ`.
+    pub fn update(&mut self, beta: f64, u: &[f64], v: &[f64]) -> Result<()> {
+        self.forget(beta)?;
+        self.rank_one_update(u, v)
+    }
+
+    /// `x = A⁻¹ b` from the maintained inverse, O(d²). Lengths must equal `d` (checked in
+    /// debug builds).
+    pub fn solve_into(&self, b: &[f64], x: &mut [f64]) {
+        let d = self.d;
+        debug_assert!(b.len() == d && x.len() == d);
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = self.inv[i * d..(i + 1) * d].iter().zip(b).map(|(a, c)| a * c).sum();
+        }
+    }
+
+    /// Recomputes `A⁻¹` from the accumulated `A` by a checked LU solve (stops drift), and
+    /// returns the condition number of `A`.
+    pub fn rebuild(&mut self) -> Result<f64> {
+        let a = Matrix::from_row_major(self.d, self.d, self.a.clone())?;
+        let lu = Lu::new(&a, SolveOptions::default())?;
+        self.inv.copy_from_slice(lu.inverse().as_slice());
+        Ok(lu.condition())
+    }
+
+    /// The accumulated matrix `A` (row-major).
+    pub fn matrix(&self) -> &[f64] {
+        &self.a
+    }
+
+    /// The maintained inverse `A⁻¹` (row-major).
+    pub fn inverse(&self) -> &[f64] {
+        &self.inv
+    }
+
+    /// The 1-norm condition number `‖A‖₁‖A⁻¹‖₁` from the maintained matrices, O(d²).
+    pub fn condition_estimate(&self) -> f64 {
+        let d = self.d;
+        let n1 =
+            |m: &[f64]| (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max);
+        n1(&self.a) * n1(&self.inv)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::*;
+    use proptest::prelude::*;
+
+    fn updates(d: usize) -> impl Strategy<Value = Vec<(f64, Vec<f64>, Vec<f64>)>> {
+        proptest::collection::vec(
+            (prop_oneof![Just(1.0), 0.9f64..1.0, Just(0.0)], vector(d), vector(d)),
+            1..60,
+        )
+    }
+
+    proptest! {
+        #[test]
+        fn agrees_with_a_fresh_inverse((d, delta, ups) in (1usize..10).prop_flat_map(|d| (Just(d), 0.5f64..2.0, updates(d)))) {
+            let mut r = RecursiveInverse::new(d, delta).unwrap();
+            // direct reference: A accumulated independently
+            let mut a = Matrix::identity(d).scaled(delta);
+            for (beta, u, v) in &ups {
+                if *beta == 0.0 { a = Matrix::identity(d).scaled(delta); } else { a = a.scaled(*beta); }
+                for i in 0..d { for j in 0..d { a[(i, j)] += u[i] * v[j]; } }
+                if r.update(*beta, u, v).is_err() {
+                    // a near-singular update is refused and leaves the state unchanged; keep the reference in sync
+                    for i in 0..d { for j in 0..d { a[(i, j)] -= u[i] * v[j]; } }
+                }
+            }
+            prop_assert!(max_diff(r.matrix(), a.as_slice()) <= 1e-12 * (1.0 + a.max_abs()));
+            if let Ok(lu) = Lu::new(&a, SolveOptions { max_condition: 1e8 }) {
+                let inv = lu.inverse();
+                let tol = 1e-14 * lu.condition() * lu.condition() * (1.0 + inv.max_abs());
+                prop_assert!(max_diff(r.inverse(), inv.as_slice()) <= tol.max(1e-10),
+                    "diff {} tol {}", max_diff(r.inverse(), inv.as_slice()), tol);
+                // rebuild gives the fresh inverse to rounding
+                let mut rb = r.clone();
+                rb.rebuild().unwrap();
+                prop_assert!(max_diff(rb.inverse(), inv.as_slice()) <= 1e-12 * lu.condition() * (1.0 + inv.max_abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn beta_zero_restarts_from_the_regularization() {
+        let mut r = RecursiveInverse::new(3, 2.0).unwrap();
+        r.rank_one_update(&[1.0, 2.0, 3.0], &[0.5, -1.0, 0.0]).unwrap();
+        r.forget(0.0).unwrap();
+        assert_eq!(r.matrix(), Matrix::identity(3).scaled(2.0).as_slice());
+        assert_eq!(r.inverse(), Matrix::identity(3).scaled(0.5).as_slice());
+    }
+
+    #[test]
+    fn singular_update_is_refused_and_state_kept() {
+        // A = I, u = e₀, v = −e₀ makes A + uvᵀ singular
+        let mut r = RecursiveInverse::new(2, 1.0).unwrap();
+        let before = r.clone();
+        let e = r.rank_one_update(&[1.0, 0.0], &[-1.0, 0.0]);
+        assert!(matches!(e, Err(LinalgError::Singular { .. })));
+        assert_eq!(r.matrix(), before.matrix());
+        assert_eq!(r.inverse(), before.inverse());
+    }
+
+    #[test]
+    fn invalid_arguments() {
+        assert!(matches!(RecursiveInverse::new(0, 1.0), Err(LinalgError::InvalidArgument { .. })));
+        assert!(matches!(RecursiveInverse::new(2, 0.0), Err(LinalgError::InvalidArgument { .. })));
+        assert!(matches!(RecursiveInverse::new(2, f64::NAN), Err(LinalgError::InvalidArgument { .. })));
+        let mut r = RecursiveInverse::new(2, 1.0).unwrap();
+        assert!(matches!(r.forget(1.5), Err(LinalgError::InvalidArgument { .. })));
+        assert!(matches!(r.rank_one_update(&[1.0], &[1.0, 0.0]), Err(LinalgError::DimensionMismatch { .. })));
+        assert!(matches!(
+            r.rank_one_update(&[f64::NAN, 0.0], &[1.0, 0.0]),
+            Err(LinalgError::NonFinite { .. })
+        ));
+    }
+}
