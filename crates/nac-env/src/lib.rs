@@ -1,14 +1,16 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
-}
+//! # nac-env
+//!
+//! Environments and their exact oracles.
+//!
+//! | environment | file | oracle |
+//! |---|---|---|
+//! | general LQR `x' = Ax + Bu + w` | `lqr.rs` | `lqr_oracle.rs` |
+//! | the Peters 2003 linear cart-pole (`CartPoleLinear60Hz`) | `cartpole.rs` | the LQR oracle |
+//! | a nonlinear cart-pole (`CartPoleNonlinear`) | `cartpole.rs` | — (linearizes to the above) |
+//! | tabular MDPs, random GARNET MDPs | `discrete.rs` | `discrete_oracle.rs` |
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+pub mod environment;
+pub mod error;
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
-    }
-}
+pub use environment::{Environment, Step};
+pub use error::EnvError;

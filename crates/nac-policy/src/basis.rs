@@ -90,11 +90,7 @@ pub(crate) fn inverse_scales(scales: &[f64]) -> Result<Vec<f64>, crate::PolicyEr
 
 /// Refuses `n == 0`.
 pub(crate) fn check_input_dim(n: usize) -> Result<(), crate::PolicyError> {
-    if n == 0 {
-        Err(crate::error::invalid("input_dim", "must be at least 1"))
-    } else {
-        Ok(())
-    }
+    if n == 0 { Err(crate::error::invalid("input_dim", "must be at least 1")) } else { Ok(()) }
 }
 
 /// Refuses a dimension above [`MAX_BASIS_DIM`] (or one that overflowed).

@@ -41,17 +41,9 @@ impl EpsilonSoft {
     /// Errors: zero sizes, wrong length or non-finite `q`
     /// ([`PolicyError::WrongLength`], [`PolicyError::NonFinite`] with `what = "q"`),
     /// `ε` not finite and positive ([`PolicyError::NonPositiveTemperature`]).
-    pub fn new(
-        n_states: usize,
-        n_actions: usize,
-        q: &[f64],
-        epsilon: f64,
-    ) -> Result<Self, PolicyError> {
+    pub fn new(n_states: usize, n_actions: usize, q: &[f64], epsilon: f64) -> Result<Self, PolicyError> {
         check_epsilon(epsilon)?;
-        Ok(Self {
-            table: SoftmaxTable::new(n_states, n_actions, q, "q")?,
-            epsilon,
-        })
+        Ok(Self { table: SoftmaxTable::new(n_states, n_actions, q, "q")?, epsilon })
     }
 
     /// Number of states `|S|`.
@@ -133,9 +125,8 @@ mod tests {
 
     fn policy() -> impl Strategy<Value = (EpsilonSoft, usize)> {
         (1usize..4, 1usize..5, 0.05f64..5.0).prop_flat_map(|(ns, na, eps)| {
-            (proptest::collection::vec(-3.0f64..3.0, ns * na), 0..ns).prop_map(
-                move |(q, s)| (EpsilonSoft::new(ns, na, &q, eps).unwrap(), s),
-            )
+            (proptest::collection::vec(-3.0f64..3.0, ns * na), 0..ns)
+                .prop_map(move |(q, s)| (EpsilonSoft::new(ns, na, &q, eps).unwrap(), s))
         })
     }
 
@@ -192,10 +183,7 @@ mod tests {
             assert!(matches!(e, PolicyError::NonPositiveTemperature { .. }), "{e}");
         }
         let mut pi = EpsilonSoft::new(1, 2, &[0.0, 0.0], 0.1).unwrap();
-        assert_eq!(
-            pi.set_epsilon(-0.5),
-            Err(PolicyError::NonPositiveTemperature { value: -0.5 })
-        );
+        assert_eq!(pi.set_epsilon(-0.5), Err(PolicyError::NonPositiveTemperature { value: -0.5 }));
         assert_eq!(pi.epsilon(), 0.1);
         assert_eq!(
             EpsilonSoft::new(1, 2, &[0.0, f64::NAN], 0.1),
@@ -219,6 +207,6 @@ mod tests {
         let pi = EpsilonSoft::new(1, 3, &[0.0, 1.0, 0.5], 1e-3).unwrap();
         let mut p = [0.0; 3];
         pi.probs(0, &mut p);
-        assert!(p[1] > 1.0 - 1e-200 && p[0] < 1e-200);
+        assert!(p[1] == 1.0 && p[0] == 0.0 && p[2] < 1e-200 && p[2] > 0.0);
     }
 }

@@ -73,11 +73,7 @@ pub(crate) fn check_len(what: &'static str, v: &[f64], expected: usize) -> Resul
     if v.len() == expected {
         Ok(())
     } else {
-        Err(PolicyError::WrongLength {
-            what,
-            expected,
-            found: v.len(),
-        })
+        Err(PolicyError::WrongLength { what, expected, found: v.len() })
     }
 }
 
@@ -97,8 +93,5 @@ pub(crate) fn check_vec(what: &'static str, v: &[f64], expected: usize) -> Resul
 
 /// An `InvalidArgument` error.
 pub(crate) fn invalid(name: &'static str, reason: impl Into<String>) -> PolicyError {
-    PolicyError::InvalidArgument {
-        name,
-        reason: reason.into(),
-    }
+    PolicyError::InvalidArgument { name, reason: reason.into() }
 }

@@ -33,9 +33,7 @@ impl GibbsTabular {
     /// Errors: zero sizes ([`PolicyError::InvalidArgument`]), wrong length or non-finite
     /// entries of `theta`.
     pub fn new(n_states: usize, n_actions: usize, theta: &[f64]) -> Result<Self, PolicyError> {
-        Ok(Self {
-            table: SoftmaxTable::new(n_states, n_actions, theta, "theta")?,
-        })
+        Ok(Self { table: SoftmaxTable::new(n_states, n_actions, theta, "theta")? })
     }
 
     /// The uniform policy (θ = 0).
@@ -103,10 +101,7 @@ mod tests {
 
     fn policy() -> impl Strategy<Value = (GibbsTabular, usize)> {
         (1usize..4, 1usize..5).prop_flat_map(|(ns, na)| {
-            (
-                proptest::collection::vec(-3.0f64..3.0, ns * na),
-                0..ns,
-            )
+            (proptest::collection::vec(-3.0f64..3.0, ns * na), 0..ns)
                 .prop_map(move |(theta, s)| (GibbsTabular::new(ns, na, &theta).unwrap(), s))
         })
     }
@@ -152,7 +147,8 @@ mod tests {
         let pi = GibbsTabular::new(1, 3, &[1000.0, 1000.0, -1000.0]).unwrap();
         let mut p = [0.0; 3];
         pi.probs(0, &mut p);
-        assert!((p[0] - 0.5).abs() < 1e-15 && (p[1] - 0.5).abs() < 1e-15 && p[2] == 0.0);
+        // lse = 1000 + ln 2 carries an absolute rounding error of ~1e-13, hence the tolerance.
+        assert!((p[0] - 0.5).abs() < 1e-12 && (p[1] - 0.5).abs() < 1e-12 && p[2] == 0.0);
         assert!((pi.log_prob(&[0.0], &[0.0]) + 2f64.ln()).abs() < 1e-12);
         assert!(pi.log_prob(&[0.0], &[2.0]) < -1999.0);
     }

@@ -28,6 +28,9 @@ pub struct GibbsLinear<F> {
     theta: Vec<f64>,
 }
 
+/// Length of the stack scratch arrays (see [`GibbsLinear::MAX_FEATURES`]).
+const SCRATCH: usize = 256;
+
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -35,7 +38,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 impl<F: StateActionFeatures> GibbsLinear<F> {
     /// The largest supported `features.dim()` (the size of the stack scratch arrays).
-    pub const MAX_FEATURES: usize = 256;
+    pub const MAX_FEATURES: usize = SCRATCH;
 
     /// A policy over `features` with parameters `theta` (length `features.dim()`).
     ///
@@ -47,16 +50,10 @@ impl<F: StateActionFeatures> GibbsLinear<F> {
         }
         let d = features.dim();
         if d == 0 || d > Self::MAX_FEATURES {
-            return Err(invalid(
-                "features",
-                format!("dim = {d} must be in 1..={}", Self::MAX_FEATURES),
-            ));
+            return Err(invalid("features", format!("dim = {d} must be in 1..={}", Self::MAX_FEATURES)));
         }
         check_vec("theta", theta, d)?;
-        Ok(Self {
-            features,
-            theta: theta.to_vec(),
-        })
+        Ok(Self { features, theta: theta.to_vec() })
     }
 
     /// A policy with θ = 0 (uniform over actions).
@@ -75,7 +72,7 @@ impl<F: StateActionFeatures> GibbsLinear<F> {
     /// Panics if `out.len() != n_actions`.
     pub fn probs(&self, x: &[f64], out: &mut [f64]) {
         assert_eq!(out.len(), self.features.n_actions(), "probs: out has the wrong length");
-        let mut buf = [0.0; Self::MAX_FEATURES];
+        let mut buf = [0.0; SCRATCH];
         let phi = &mut buf[..self.theta.len()];
         let lse = self.log_normalizer(x, phi);
         for (b, p) in out.iter_mut().enumerate() {
@@ -124,7 +121,7 @@ impl<F: StateActionFeatures> Policy for GibbsLinear<F> {
 
     fn sample<R: rand::Rng + ?Sized>(&self, x: &[f64], rng: &mut R, u: &mut [f64]) {
         debug_assert_eq!(u.len(), 1);
-        let mut buf = [0.0; Self::MAX_FEATURES];
+        let mut buf = [0.0; SCRATCH];
         let phi = &mut buf[..self.theta.len()];
         let lse = self.log_normalizer(x, phi);
         let v: f64 = rng.random();
@@ -148,7 +145,7 @@ impl<F: StateActionFeatures> Policy for GibbsLinear<F> {
     fn log_prob(&self, x: &[f64], u: &[f64]) -> f64 {
         debug_assert_eq!(u.len(), 1);
         let a = index_of(u[0], self.features.n_actions());
-        let mut buf = [0.0; Self::MAX_FEATURES];
+        let mut buf = [0.0; SCRATCH];
         let phi = &mut buf[..self.theta.len()];
         let lse = self.log_normalizer(x, phi);
         self.features.eval(x, a, phi);
@@ -159,7 +156,7 @@ impl<F: StateActionFeatures> Policy for GibbsLinear<F> {
         debug_assert_eq!(u.len(), 1);
         debug_assert_eq!(psi.len(), self.theta.len());
         let a = index_of(u[0], self.features.n_actions());
-        let mut buf = [0.0; Self::MAX_FEATURES];
+        let mut buf = [0.0; SCRATCH];
         let phi = &mut buf[..self.theta.len()];
         let lse = self.log_normalizer(x, phi);
         psi.fill(0.0);
@@ -177,8 +174,8 @@ impl<F: StateActionFeatures> Policy for GibbsLinear<F> {
     fn all_action_fisher(&self, x: &[f64], out: &mut [f64]) {
         let d = self.theta.len();
         debug_assert_eq!(out.len(), d * d);
-        let mut buf = [0.0; Self::MAX_FEATURES];
-        let mut mean_buf = [0.0; Self::MAX_FEATURES];
+        let mut buf = [0.0; SCRATCH];
+        let mut mean_buf = [0.0; SCRATCH];
         let phi = &mut buf[..d];
         let mean = &mut mean_buf[..d];
         let lse = self.log_normalizer(x, phi);
@@ -221,14 +218,10 @@ mod tests {
     /// A Gibbs policy on a 2-D continuous state with RBF features per action, and a state.
     fn policy() -> impl Strategy<Value = (GibbsLinear<Rbf>, Vec<f64>)> {
         (1usize..5, any::<bool>()).prop_flat_map(|(na, normalized)| {
-            let basis =
-                GaussianRbfBasis::grid(&[-1.0, -1.0], &[1.0, 1.0], &[2, 2], normalized).unwrap();
+            let basis = GaussianRbfBasis::grid(&[-1.0, -1.0], &[1.0, 1.0], &[2, 2], normalized).unwrap();
             let f = OneHotActionFeatures::new(basis, na).unwrap();
             let d = f.dim();
-            (
-                proptest::collection::vec(-3.0f64..3.0, d),
-                proptest::collection::vec(-1.5f64..1.5, 2),
-            )
+            (proptest::collection::vec(-3.0f64..3.0, d), proptest::collection::vec(-1.5f64..1.5, 2))
                 .prop_map(move |(theta, x)| (GibbsLinear::new(f.clone(), &theta).unwrap(), x))
         })
     }
@@ -334,10 +327,7 @@ mod tests {
         assert_eq!(pi.state_dim(), 2);
         let mut bad = [0.0; 8];
         bad[5] = f64::NAN;
-        assert_eq!(
-            pi.set_params(&bad),
-            Err(PolicyError::NonFinite { what: "theta", index: 5 })
-        );
+        assert_eq!(pi.set_params(&bad), Err(PolicyError::NonFinite { what: "theta", index: 5 }));
         assert_eq!(pi.params(), &[0.0; 8]);
         let big = OneHotActionFeatures::new(QuadraticBasis::new(10, 1.0).unwrap(), 5).unwrap();
         assert!(matches!(

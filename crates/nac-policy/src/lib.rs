@@ -1,14 +1,66 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
-}
+//! Policies and basis functions for the Natural Actor-Critic (Peters, Vijayakumar & Schaal
+//! 2003).
+//!
+//! A [`Policy`] is a differentiable stochastic policy `π_θ(u|x)` with a flat parameter vector.
+//! Besides sampling and `log π`, it gives the two quantities the natural actor-critic is built
+//! on, both in closed form and without allocating:
+//!
+//! * the score `ψ(x,u) = ∇_θ log π(u|x)` — the compatible features of Eq. 5, with mean zero
+//!   under the policy (Eq. 8) — via [`Policy::score`];
+//! * the point Fisher matrix `F(θ, x) = E_{u~π}[ψψᵀ] = −E[∇²_θ log π]`, whose average over
+//!   `d^π` is the all-action matrix of Eq. 6 and (Endnote 1) the Fisher information of the
+//!   trajectory distribution, via [`Policy::all_action_fisher`].
+//!
+//! Policies: [`LinearGaussian`] (`u ~ N(Kx, diag σ²)`, σ [direct, log or
+//! bounded](SigmaParam)), [`GibbsTabular`] and [`GibbsLinear`] (softmax over a table or over
+//! linear [`StateActionFeatures`]), and [`EpsilonSoft`] (Boltzmann over a Q-table).
+//! Bases `φ(x)` for critics implement [`Basis`]: [`ConstantBasis`], [`QuadraticBasis`],
+//! [`OneHotBasis`], [`PolynomialBasis`], [`GaussianRbfBasis`], [`FourierBasis`].
+//! Discrete states and actions are indices stored as `f64` in `x[0]` and `u[0]`.
+//!
+//! ```
+//! use nac_policy::{LinearGaussian, Policy, SigmaParam};
+//! use rand_pcg::Pcg64;
+//!
+//! // The 1-D policy of Fig. 1: u ~ N(k x, σ²), θ = [k, σ].
+//! let pi = LinearGaussian::new(1, 1, &[-0.1], &[0.9], SigmaParam::Direct).unwrap();
+//! let mut rng = Pcg64::new(42, 0);
+//! let x = [0.3];
+//! let mut u = [0.0];
+//! pi.sample(&x, &mut rng, &mut u);
+//!
+//! let mut psi = [0.0; 2];
+//! pi.score(&x, &u, &mut psi); // ψ = [ε x/σ², (ε²/σ² − 1)/σ] with ε = u − kx
+//! let eps = u[0] - (-0.1 * 0.3);
+//! assert!((psi[0] - eps * 0.3 / 0.81).abs() < 1e-12);
+//!
+//! let mut f = [0.0; 4];
+//! pi.all_action_fisher(&x, &mut f); // diag(x²/σ², 2/σ²)
+//! assert!((f[0] - 0.09 / 0.81).abs() < 1e-12 && (f[3] - 2.0 / 0.81).abs() < 1e-12);
+//! assert_eq!((f[1], f[2]), (0.0, 0.0));
+//! ```
 
+pub mod basis;
+mod epsilon_soft;
+mod error;
+mod features;
+mod gibbs;
+mod gibbs_linear;
+mod linear_gaussian;
+mod policy;
+mod softmax;
 #[cfg(test)]
-mod tests {
-    use super::*;
+mod testutil;
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
-    }
-}
+pub use basis::{
+    Basis, ConstantBasis, FourierBasis, GaussianRbfBasis, OneHotBasis, PolynomialBasis, QuadraticBasis,
+};
+pub use epsilon_soft::EpsilonSoft;
+pub use error::PolicyError;
+pub use features::{OneHotActionFeatures, StateActionFeatures};
+pub use gibbs::GibbsTabular;
+pub use gibbs_linear::GibbsLinear;
+pub use linear_gaussian::{
+    DEFAULT_ETA_MAX, DIRECT_SIGMA_FLOOR, LinearGaussian, MAX_SIGMA, MIN_SIGMA, NC2008_SIGMA_MIN, SigmaParam,
+};
+pub use policy::Policy;

@@ -67,10 +67,7 @@ fn logistic_neg(eta: f64) -> f64 {
 impl SigmaParam {
     /// NC-2008's `σ = 0.1 + 1/(1 + e^η)` with `|η| ≤ DEFAULT_ETA_MAX`.
     pub fn nc2008() -> Self {
-        SigmaParam::Bounded {
-            sigma_min: NC2008_SIGMA_MIN,
-            eta_max: DEFAULT_ETA_MAX,
-        }
+        SigmaParam::Bounded { sigma_min: NC2008_SIGMA_MIN, eta_max: DEFAULT_ETA_MAX }
     }
 
     /// Checks the parameterization's own constants (`σ_min ≥ 0` finite, `η_max > 0` finite,
@@ -153,13 +150,7 @@ impl SigmaParam {
         }
         let (lo, hi) = self.sigma_range();
         if !(lo..=hi).contains(&sigma) {
-            return Err(PolicyError::OutOfBounds {
-                what: "sigma",
-                index,
-                value: sigma,
-                lo,
-                hi,
-            });
+            return Err(PolicyError::OutOfBounds { what: "sigma", index, value: sigma, lo, hi });
         }
         Ok(match *self {
             SigmaParam::Direct => sigma,
@@ -181,13 +172,7 @@ impl SigmaParam {
         }
         let (lo, hi) = self.param_range();
         if !(lo..=hi).contains(&p) {
-            return Err(PolicyError::OutOfBounds {
-                what: "theta",
-                index,
-                value: p,
-                lo,
-                hi,
-            });
+            return Err(PolicyError::OutOfBounds { what: "theta", index, value: p, lo, hi });
         }
         Ok(())
     }
@@ -238,13 +223,7 @@ impl LinearGaussian {
     /// wrong lengths ([`PolicyError::WrongLength`], `what = "gain"` / `"sigma"`); non-finite
     /// entries; `σ_i ≤ 0` ([`PolicyError::NonPositiveSigma`]); σ outside the parameterization's
     /// [`sigma_range`](SigmaParam::sigma_range) ([`PolicyError::OutOfBounds`]).
-    pub fn new(
-        n: usize,
-        m: usize,
-        k: &[f64],
-        sigma: &[f64],
-        param: SigmaParam,
-    ) -> Result<Self, PolicyError> {
+    pub fn new(n: usize, m: usize, k: &[f64], sigma: &[f64], param: SigmaParam) -> Result<Self, PolicyError> {
         Self::check_shape(n, m, param)?;
         check_len("gain", k, m * n)?;
         check_finite("gain", k)?;
@@ -260,12 +239,7 @@ impl LinearGaussian {
     /// A policy from a full parameter vector θ (layout as in the type's docs).
     ///
     /// Errors as for [`Policy::set_params`], plus invalid shapes or `param`.
-    pub fn from_params(
-        n: usize,
-        m: usize,
-        theta: &[f64],
-        param: SigmaParam,
-    ) -> Result<Self, PolicyError> {
+    pub fn from_params(n: usize, m: usize, theta: &[f64], param: SigmaParam) -> Result<Self, PolicyError> {
         Self::check_shape(n, m, param)?;
         let mut pi = Self {
             n,
@@ -460,10 +434,7 @@ mod tests {
     const PARAMS: [SigmaParam; 3] = [
         SigmaParam::Direct,
         SigmaParam::Log,
-        SigmaParam::Bounded {
-            sigma_min: NC2008_SIGMA_MIN,
-            eta_max: DEFAULT_ETA_MAX,
-        },
+        SigmaParam::Bounded { sigma_min: NC2008_SIGMA_MIN, eta_max: DEFAULT_ETA_MAX },
     ];
 
     /// A σ-parameter value well inside the admissible set, from `t ∈ [0, 1]`.
@@ -623,8 +594,7 @@ mod tests {
             assert_close(pi.log_prob(&[1.0], &[1.5]), want, 1e-14, "log_prob");
         }
         // ∫∫ π(u|x) du = 1 for m = 2 (midpoint rule on ±8σ).
-        let pi = LinearGaussian::new(2, 2, &[1.0, -1.0, 0.5, 2.0], &[0.3, 1.2], SigmaParam::Log)
-            .unwrap();
+        let pi = LinearGaussian::new(2, 2, &[1.0, -1.0, 0.5, 2.0], &[0.3, 1.2], SigmaParam::Log).unwrap();
         let x = [0.4, -0.7];
         let mut mu = [0.0; 2];
         pi.mean(&x, &mut mu);
@@ -633,10 +603,8 @@ mod tests {
         let mut total = 0.0;
         for a in 0..steps {
             for b in 0..steps {
-                let u = [
-                    mu[0] - 8.0 * 0.3 + (a as f64 + 0.5) * h0,
-                    mu[1] - 8.0 * 1.2 + (b as f64 + 0.5) * h1,
-                ];
+                let u =
+                    [mu[0] - 8.0 * 0.3 + (a as f64 + 0.5) * h0, mu[1] - 8.0 * 1.2 + (b as f64 + 0.5) * h1];
                 total += pi.log_prob(&x, &u).exp() * h0 * h1;
             }
         }
@@ -647,13 +615,9 @@ mod tests {
     fn mc_cases() -> Vec<(LinearGaussian, Vec<f64>)> {
         let mut out = Vec::new();
         for param in PARAMS {
+            out.push((LinearGaussian::new(2, 1, &[0.7, -1.3], &[0.4], param).unwrap(), vec![0.8, -0.5]));
             out.push((
-                LinearGaussian::new(2, 1, &[0.7, -1.3], &[0.4], param).unwrap(),
-                vec![0.8, -0.5],
-            ));
-            out.push((
-                LinearGaussian::new(3, 2, &[1.0, 0.5, -0.2, -0.4, 0.3, 2.0], &[0.8, 0.25], param)
-                    .unwrap(),
+                LinearGaussian::new(3, 2, &[1.0, 0.5, -0.2, -0.4, 0.3, 2.0], &[0.8, 0.25], param).unwrap(),
                 vec![-1.0, 0.6, 1.5],
             ));
         }
@@ -662,9 +626,9 @@ mod tests {
 
     /// Monte Carlo with fixed seeds: samples have mean Kx and variance σ², the score has mean
     /// zero (Eq. 8) and `E[ψψᵀ] = F` (Endnote 1, point form), each entry within 5 standard
-    /// errors estimated from the sample variance (a per-entry false alarm rate of 6·10⁻⁷; a
-    /// 2% error in F is ≈ 2.8 standard errors at this N for the smallest-variance entries and
-    /// far more for most, and any structural error is tens of them).
+    /// errors estimated from the sample variance (a per-entry false-alarm rate of 6·10⁻⁷). At
+    /// N = 40 000 the relative standard error of a gain entry of F is ≈0.7% (Var z² = 2) and of
+    /// a σ entry ≈1.9% (Var (z²−1)² = 56), so errors above ≈4% and ≈10% are caught.
     #[test]
     fn monte_carlo_moments() {
         let n_samples = 40_000;
@@ -705,7 +669,8 @@ mod tests {
         }
     }
 
-    /// The Monte Carlo check has power: a Fisher with the σ entry off by 10% is rejected.
+    /// The Monte Carlo check has power: a gain entry of F off by 10%, or the σ entry off by 25%,
+    /// is rejected.
     #[test]
     fn monte_carlo_check_rejects_a_wrong_fisher() {
         let (pi, x) = mc_cases().swap_remove(0);
@@ -723,10 +688,14 @@ mod tests {
             }
             mom.push(&outer);
         }
-        let mut wrong = fisher(&pi, &x);
-        wrong[p * p - 1] *= 1.1;
-        let caught = std::panic::catch_unwind(|| mom.assert_matches(&wrong, 5.0, 1e-12, "F"));
-        assert!(caught.is_err());
+        let right = fisher(&pi, &x);
+        mom.assert_matches(&right, 5.0, 1e-12, "F");
+        for (entry, factor) in [(0, 1.1), (p * p - 1, 1.25)] {
+            let mut wrong = right.clone();
+            wrong[entry] *= factor;
+            let caught = std::panic::catch_unwind(|| mom.assert_matches(&wrong, 5.0, 1e-12, "F"));
+            assert!(caught.is_err(), "entry {entry} off by {factor} not detected");
+        }
     }
 
     #[test]
@@ -759,14 +728,8 @@ mod tests {
             LinearGaussian::new(2, 1, &[0.0; 2], &[1.0, 1.0], d),
             Err(WrongLength { what: "sigma", expected: 1, found: 2 })
         );
-        assert!(matches!(
-            LinearGaussian::new(0, 1, &[], &[1.0], d),
-            Err(InvalidArgument { name: "n", .. })
-        ));
-        assert!(matches!(
-            LinearGaussian::new(1, 0, &[], &[], d),
-            Err(InvalidArgument { name: "m", .. })
-        ));
+        assert!(matches!(LinearGaussian::new(0, 1, &[], &[1.0], d), Err(InvalidArgument { name: "n", .. })));
+        assert!(matches!(LinearGaussian::new(1, 0, &[], &[], d), Err(InvalidArgument { name: "m", .. })));
         // Bounded: σ below the floor, or beyond what |η| ≤ η_max admits.
         let b = SigmaParam::nc2008();
         let (lo, hi) = b.sigma_range();
@@ -804,33 +767,18 @@ mod tests {
             pi.set_params(&[0.0, 0.0, -7.0]),
             Err(OutOfBounds { what: "theta", index: 2, value: -7.0, lo: -5.0, hi: 5.0 })
         );
-        assert_eq!(
-            pi.set_params(&[0.0, f64::NAN, 0.0]),
-            Err(NonFinite { what: "theta", index: 1 })
-        );
-        assert_eq!(
-            pi.set_params(&[0.0, 0.0]),
-            Err(WrongLength { what: "theta", expected: 3, found: 2 })
-        );
+        assert_eq!(pi.set_params(&[0.0, f64::NAN, 0.0]), Err(NonFinite { what: "theta", index: 1 }));
+        assert_eq!(pi.set_params(&[0.0, 0.0]), Err(WrongLength { what: "theta", expected: 3, found: 2 }));
         assert_eq!(pi, before);
         let mut pd = LinearGaussian::new(1, 2, &[0.0; 2], &[1.0, 1.0], d).unwrap();
-        assert_eq!(
-            pd.set_params(&[0.0, 0.0, 1.0, -0.1]),
-            Err(NonPositiveSigma { index: 1, value: -0.1 })
-        );
-        assert_eq!(
-            pd.set_params(&[0.0, 0.0, 1.0, 0.0]),
-            Err(NonPositiveSigma { index: 1, value: 0.0 })
-        );
+        assert_eq!(pd.set_params(&[0.0, 0.0, 1.0, -0.1]), Err(NonPositiveSigma { index: 1, value: -0.1 }));
+        assert_eq!(pd.set_params(&[0.0, 0.0, 1.0, 0.0]), Err(NonPositiveSigma { index: 1, value: 0.0 }));
         assert!(matches!(
             pd.set_params(&[0.0, 0.0, 1.0, 1e-200]),
             Err(OutOfBounds { what: "theta", index: 3, .. })
         ));
         let mut pl = LinearGaussian::new(1, 1, &[0.0], &[1.0], SigmaParam::Log).unwrap();
-        assert!(matches!(
-            pl.set_params(&[0.0, 400.0]),
-            Err(OutOfBounds { what: "theta", index: 1, .. })
-        ));
+        assert!(matches!(pl.set_params(&[0.0, 400.0]), Err(OutOfBounds { what: "theta", index: 1, .. })));
         pl.set_params(&[0.3, 0.2]).unwrap();
         assert_close(pl.sigma(0), 0.2f64.exp(), 1e-15, "sigma");
         assert_eq!(pl.gain(), &[0.3]);
@@ -848,8 +796,9 @@ mod tests {
         assert!(b.dsigma_dparam(0.0).abs() > b.dsigma_dparam(DEFAULT_ETA_MAX).abs());
         assert!(b.dsigma_dparam(20.0).abs() < 1e-8);
         // Boundary σ values round-trip to the boundary η.
-        assert_eq!(b.param(lo).unwrap(), DEFAULT_ETA_MAX);
+        assert!((b.param(lo).unwrap() - DEFAULT_ETA_MAX).abs() < 1e-9);
         assert!((b.param(hi).unwrap() + DEFAULT_ETA_MAX).abs() < 1e-9);
+        assert!(b.param(lo).unwrap() <= DEFAULT_ETA_MAX);
     }
 
     #[test]

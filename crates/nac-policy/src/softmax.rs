@@ -55,7 +55,12 @@ pub(crate) struct SoftmaxTable {
 }
 
 impl SoftmaxTable {
-    pub(crate) fn new(n_states: usize, n_actions: usize, table: &[f64], what: &'static str) -> Result<Self, crate::PolicyError> {
+    pub(crate) fn new(
+        n_states: usize,
+        n_actions: usize,
+        table: &[f64],
+        what: &'static str,
+    ) -> Result<Self, crate::PolicyError> {
         if n_states == 0 {
             return Err(crate::error::invalid("n_states", "must be at least 1"));
         }
@@ -66,11 +71,7 @@ impl SoftmaxTable {
             .checked_mul(n_actions)
             .ok_or_else(|| crate::error::invalid("n_states", "|S|·|A| overflows usize"))?;
         crate::error::check_vec(what, table, len)?;
-        Ok(Self {
-            n_states,
-            n_actions,
-            table: table.to_vec(),
-        })
+        Ok(Self { n_states, n_actions, table: table.to_vec() })
     }
 
     pub(crate) fn set(&mut self, theta: &[f64]) -> Result<(), crate::PolicyError> {

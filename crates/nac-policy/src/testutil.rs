@@ -196,11 +196,7 @@ pub(crate) struct MeanSe {
 
 impl MeanSe {
     pub(crate) fn new(len: usize) -> Self {
-        Self {
-            n: 0,
-            mean: vec![0.0; len],
-            m2: vec![0.0; len],
-        }
+        Self { n: 0, mean: vec![0.0; len], m2: vec![0.0; len] }
     }
 
     pub(crate) fn push(&mut self, v: &[f64]) {

@@ -33,17 +33,8 @@ impl FourierBasis {
                 format!("hi[{j}] = {} must exceed lo[{j}] = {}", hi[j], lo[j]),
             ));
         }
-        let dim = super::check_dim(
-            u32::try_from(n)
-                .ok()
-                .and_then(|n| (order + 1).checked_pow(n)),
-        )?;
-        Ok(Self {
-            lo: lo.to_vec(),
-            inv_range: (0..n).map(|j| 1.0 / (hi[j] - lo[j])).collect(),
-            order,
-            dim,
-        })
+        let dim = super::check_dim(u32::try_from(n).ok().and_then(|n| (order + 1).checked_pow(n)))?;
+        Ok(Self { lo: lo.to_vec(), inv_range: (0..n).map(|j| 1.0 / (hi[j] - lo[j])).collect(), order, dim })
     }
 
     /// The order `k`.

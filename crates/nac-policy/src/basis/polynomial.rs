@@ -40,12 +40,7 @@ impl PolynomialBasis {
             push_exponents(&mut e, 0, d, &mut exponents);
         }
         debug_assert_eq!(exponents.len(), dim * n);
-        Ok(Self {
-            n,
-            degree,
-            inv_scale,
-            exponents,
-        })
+        Ok(Self { n, degree, inv_scale, exponents })
     }
 
     /// The maximal total degree.
@@ -86,11 +81,7 @@ impl Basis for PolynomialBasis {
         debug_assert_eq!(x.len(), self.n);
         debug_assert_eq!(out.len(), self.dim());
         for (o, e) in out.iter_mut().zip(self.exponents.chunks_exact(self.n)) {
-            *o = x
-                .iter()
-                .zip(e)
-                .map(|(&xj, &ej)| (xj * self.inv_scale).powi(ej as i32))
-                .product();
+            *o = x.iter().zip(e).map(|(&xj, &ej)| (xj * self.inv_scale).powi(ej as i32)).product();
         }
     }
 }

@@ -32,9 +32,7 @@ impl QuadraticBasis {
         let n = scales.len();
         super::check_input_dim(n)?;
         super::check_dim(n.checked_mul(n + 1).map(|t| t / 2 + 1))?;
-        Ok(Self {
-            inv_scales: super::inverse_scales(scales)?,
-        })
+        Ok(Self { inv_scales: super::inverse_scales(scales)? })
     }
 
     /// The position of the monomial `y_i y_j` in `φ` (order of `i`, `j` does not matter).
@@ -99,14 +97,8 @@ mod tests {
             QuadraticBasis::new(0, 1.0),
             Err(PolicyError::InvalidArgument { name: "input_dim", .. })
         ));
-        assert!(matches!(
-            QuadraticBasis::new(2, 0.0),
-            Err(PolicyError::OutOfBounds { what: "scales", .. })
-        ));
-        assert!(matches!(
-            QuadraticBasis::new(2, -1.0),
-            Err(PolicyError::OutOfBounds { what: "scales", .. })
-        ));
+        assert!(matches!(QuadraticBasis::new(2, 0.0), Err(PolicyError::OutOfBounds { what: "scales", .. })));
+        assert!(matches!(QuadraticBasis::new(2, -1.0), Err(PolicyError::OutOfBounds { what: "scales", .. })));
         assert_eq!(
             QuadraticBasis::with_scales(&[1.0, f64::INFINITY]),
             Err(PolicyError::NonFinite { what: "scales", index: 1 })

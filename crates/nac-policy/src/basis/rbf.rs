@@ -22,20 +22,12 @@ impl GaussianRbfBasis {
     ///
     /// Errors: `n = 0`, no centers, `centers.len()` not a multiple of `n` or non-finite,
     /// widths of the wrong length, non-finite or not positive.
-    pub fn new(
-        n: usize,
-        centers: &[f64],
-        widths: &[f64],
-        normalized: bool,
-    ) -> Result<Self, PolicyError> {
+    pub fn new(n: usize, centers: &[f64], widths: &[f64], normalized: bool) -> Result<Self, PolicyError> {
         super::check_input_dim(n)?;
-        if centers.is_empty() || centers.len() % n != 0 {
+        if centers.is_empty() || !centers.len().is_multiple_of(n) {
             return Err(crate::error::invalid(
                 "centers",
-                format!(
-                    "length {} is not a positive multiple of n = {n}",
-                    centers.len()
-                ),
+                format!("length {} is not a positive multiple of n = {n}", centers.len()),
             ));
         }
         super::check_dim(Some(centers.len() / n))?;
@@ -44,8 +36,7 @@ impl GaussianRbfBasis {
         Ok(Self {
             n,
             centers: centers.to_vec(),
-            inv_widths: super::inverse_scales(widths)
-                .map_err(|e| rename(e, "widths"))?,
+            inv_widths: super::inverse_scales(widths).map_err(|e| rename(e, "widths"))?,
             normalized,
         })
     }
@@ -54,25 +45,16 @@ impl GaussianRbfBasis {
     /// center sits at the midpoint), with the width of each coordinate equal to its grid
     /// spacing (`hi_j − lo_j` for a single center). Centers are ordered with coordinate 0 the
     /// slowest-varying.
-    pub fn grid(
-        lo: &[f64],
-        hi: &[f64],
-        counts: &[usize],
-        normalized: bool,
-    ) -> Result<Self, PolicyError> {
+    pub fn grid(lo: &[f64], hi: &[f64], counts: &[usize], normalized: bool) -> Result<Self, PolicyError> {
         let n = lo.len();
         super::check_input_dim(n)?;
         crate::error::check_vec("lo", lo, n)?;
         crate::error::check_vec("hi", hi, n)?;
         if counts.len() != n {
-            return Err(PolicyError::WrongLength {
-                what: "counts",
-                expected: n,
-                found: counts.len(),
-            });
+            return Err(PolicyError::WrongLength { what: "counts", expected: n, found: counts.len() });
         }
         for j in 0..n {
-            if !(hi[j] > lo[j]) {
+            if hi[j] <= lo[j] {
                 return Err(crate::error::invalid(
                     "hi",
                     format!("hi[{j}] = {} must exceed lo[{j}] = {}", hi[j], lo[j]),
@@ -82,11 +64,7 @@ impl GaussianRbfBasis {
                 return Err(crate::error::invalid("counts", "every count must be at least 1"));
             }
         }
-        let k = super::check_dim(
-            counts
-                .iter()
-                .try_fold(1usize, |a, &c| a.checked_mul(c)),
-        )?;
+        let k = super::check_dim(counts.iter().try_fold(1usize, |a, &c| a.checked_mul(c)))?;
         let axis = |j: usize, i: usize| {
             if counts[j] == 1 {
                 0.5 * (lo[j] + hi[j])
@@ -104,9 +82,7 @@ impl GaussianRbfBasis {
                 rest /= counts[j];
             }
         }
-        let widths: Vec<f64> = (0..n)
-            .map(|j| (hi[j] - lo[j]) / (counts[j].max(2) - 1) as f64)
-            .collect();
+        let widths: Vec<f64> = (0..n).map(|j| (hi[j] - lo[j]) / (counts[j].max(2) - 1) as f64).collect();
         Self::new(n, &centers, &widths, normalized)
     }
 
@@ -124,15 +100,9 @@ impl GaussianRbfBasis {
 fn rename(e: PolicyError, what: &'static str) -> PolicyError {
     match e {
         PolicyError::NonFinite { index, .. } => PolicyError::NonFinite { what, index },
-        PolicyError::OutOfBounds {
-            index, value, lo, hi, ..
-        } => PolicyError::OutOfBounds {
-            what,
-            index,
-            value,
-            lo,
-            hi,
-        },
+        PolicyError::OutOfBounds { index, value, lo, hi, .. } => {
+            PolicyError::OutOfBounds { what, index, value, lo, hi }
+        }
         other => other,
     }
 }
@@ -203,10 +173,7 @@ mod tests {
         let b = GaussianRbfBasis::grid(&[0.0, -1.0], &[1.0, 1.0], &[2, 3], true).unwrap();
         assert_eq!(b.dim(), 6);
         assert!(b.is_normalized());
-        assert_eq!(
-            b.centers(),
-            &[0.0, -1.0, 0.0, 0.0, 0.0, 1.0, 1.0, -1.0, 1.0, 0.0, 1.0, 1.0]
-        );
+        assert_eq!(b.centers(), &[0.0, -1.0, 0.0, 0.0, 0.0, 1.0, 1.0, -1.0, 1.0, 0.0, 1.0, 1.0]);
         let mut out = [0.0; 6];
         b.eval(&[0.3, 0.2], &mut out);
         assert!((out.iter().sum::<f64>() - 1.0).abs() < 1e-14);

@@ -1,0 +1,45 @@
+//! The environment interface.
+
+use rand::Rng;
+
+/// What one transition reports besides the next state.
+///
+/// `terminated` and `truncated` are separate facts: a termination ends the task (no reward
+/// follows, the value of the next state is zero), a truncation only ends the current
+/// rollout (the next state still has its value, and learners bootstrap from it). The
+/// cart-pole's reset when it leaves the admissible region is a truncation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// The reward `r(x, u)` of the transition.
+    pub reward: f64,
+    /// The task ended: the next state is absorbing with value zero.
+    pub terminated: bool,
+    /// The rollout was cut (e.g. the state left the admissible region); the next state is
+    /// real and keeps its value, but the caller should reset.
+    pub truncated: bool,
+}
+
+/// A discrete-time environment stepping a state held by the caller.
+///
+/// Environments are immutable: `reset` and `step` write into caller-owned buffers, so
+/// rollouts allocate nothing per step and independent trials can share one environment
+/// across threads. Every random draw uses the RNG passed in.
+///
+/// Continuous environments use `x ∈ ℝⁿ`, `u ∈ ℝᵐ`. Discrete environments use
+/// `state_dim() == action_dim() == 1` and carry the state and action index as an `f64`
+/// in `x[0]` and `u[0]`.
+///
+/// Buffer lengths must equal `state_dim()` and `action_dim()`; algorithms check this once
+/// at construction, and implementations may `debug_assert!` it.
+pub trait Environment {
+    /// Dimension of the state buffer.
+    fn state_dim(&self) -> usize;
+    /// Dimension of the action buffer.
+    fn action_dim(&self) -> usize;
+    /// The discount factor `γ ∈ [0, 1)` of the task's objective.
+    fn discount(&self) -> f64;
+    /// Draws a start state `x₀ ~ p(x₀)` into `x`.
+    fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]);
+    /// Draws `x' ~ p(·|x, u)` into `x_next` and reports the reward and the end flags.
+    fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step;
+}
