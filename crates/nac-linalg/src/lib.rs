@@ -7,6 +7,7 @@
 //! | need | item | file |
 //! |---|---|---|
 //! | square solve (LU, partial pivoting) with condition check | [`solve`], [`Lu`] | `solve.rs` |
+//! | allocation-free in-place LU solve for hot loops | [`lu_solve_in_place`] | `dense_lu.rs` |
 //! | SPD solve (Cholesky) | [`solve_spd`] | `solve.rs` |
 //! | ridge solve `(A + δI)x = b`, δ explicit | [`solve_ridge`] | `solve.rs` |
 //! | least squares, minimum-norm least squares | [`lstsq`], [`lstsq_min_norm`] | `lstsq.rs` |
@@ -19,6 +20,7 @@
 //! matrix (with its condition number), a non-finite input, an unstable closed loop, a
 //! non-stabilizable pair, an iteration that did not converge.
 
+pub mod dense_lu;
 pub mod error;
 pub mod helpers;
 pub mod lstsq;
@@ -28,6 +30,7 @@ pub mod riccati;
 pub mod sherman_morrison;
 pub mod solve;
 
+pub use dense_lu::lu_solve_in_place;
 pub use error::{LinalgError, Result};
 pub use helpers::{
     block_from_params, block_into_params, kron, spectral_radius, symmetric_eigenvalues, symmetric_part,

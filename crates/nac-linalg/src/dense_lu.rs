@@ -1,0 +1,105 @@
+//! An allocation-free LU solve on caller-owned buffers, for per-step use in hot loops.
+
+use crate::error::{LinalgError, Result};
+
+/// Solves `A x = b` in place by Gaussian elimination with partial pivoting.
+///
+/// `a` is row-major `n × n` and is overwritten by its LU factors; `x` holds `b` on entry and
+/// the solution on exit. Nothing is allocated, so the exact LSTD-Q critic can solve at every
+/// step. Returns the pivot ratio `min|uᵢᵢ| / max|uᵢᵢ|`, a cheap lower-quality substitute for
+/// `1/κ` (use [`crate::Lu`] for the exact condition number off the hot path).
+///
+/// Fails with [`LinalgError::Singular`] when a pivot is below `n·ε·max|aᵢⱼ|` (the matrix is
+/// singular to working precision) or the solution is not finite; the buffers then hold
+/// partial results.
+pub fn lu_solve_in_place(a: &mut [f64], x: &mut [f64], n: usize) -> Result<f64> {
+    if a.len() != n * n || x.len() != n {
+        return Err(LinalgError::DimensionMismatch {
+            what: "in-place LU",
+            expected: format!("{}x{} matrix and length-{} vector", n, n, n),
+            found: format!("{} and {} elements", a.len(), x.len()),
+        });
+    }
+    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if a.iter().chain(x.iter()).any(|v| !v.is_finite()) {
+        return Err(LinalgError::NonFinite { what: "in-place LU matrix" });
+    }
+    let tiny = scale * f64::EPSILON * n as f64;
+    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
+    for k in 0..n {
+        // partial pivoting: the largest entry of column k at or below the diagonal
+        let mut piv = k;
+        let mut best = a[k * n + k].abs();
+        for i in k + 1..n {
+            let v = a[i * n + k].abs();
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if best <= tiny || scale == 0.0 {
+            return Err(LinalgError::Singular { what: "in-place LU", condition: f64::INFINITY });
+        }
+        if piv != k {
+            for j in 0..n {
+                a.swap(k * n + j, piv * n + j);
+            }
+            x.swap(k, piv);
+        }
+        pmin = pmin.min(best);
+        pmax = pmax.max(best);
+        let inv = 1.0 / a[k * n + k];
+        for i in k + 1..n {
+            let f = a[i * n + k] * inv;
+            if f != 0.0 {
+                a[i * n + k] = f;
+                for j in k + 1..n {
+                    a[i * n + j] -= f * a[k * n + j];
+                }
+                x[i] -= f * x[k];
+            }
+        }
+    }
+    for k in (0..n).rev() {
+        let mut s = x[k];
+        for j in k + 1..n {
+            s -= a[k * n + j] * x[j];
+        }
+        x[k] = s / a[k * n + k];
+    }
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(LinalgError::Singular { what: "in-place LU", condition: f64::INFINITY });
+    }
+    Ok(pmin / pmax)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn agrees_with_faer_lu((a, b) in (1usize..12).prop_flat_map(|n| (well_conditioned(n), vector(n)))) {
+            let n = a.rows();
+            let mut m = a.as_slice().to_vec();
+            let mut x = b.clone();
+            lu_solve_in_place(&mut m, &mut x, n).unwrap();
+            let y = crate::solve(&a, &b).unwrap();
+            prop_assert!(max_diff(&x, &y) <= 1e-11);
+        }
+    }
+
+    #[test]
+    fn singular_is_an_error() {
+        let mut a = vec![1.0, 2.0, 2.0, 4.0];
+        let mut x = vec![1.0, 1.0];
+        assert!(matches!(lu_solve_in_place(&mut a, &mut x, 2), Err(LinalgError::Singular { .. })));
+        let mut z = vec![0.0; 4];
+        assert!(lu_solve_in_place(&mut z, &mut x, 2).is_err());
+        let mut nan = vec![f64::NAN, 0.0, 0.0, 1.0];
+        assert!(matches!(lu_solve_in_place(&mut nan, &mut x, 2), Err(LinalgError::NonFinite { .. })));
+        assert!(lu_solve_in_place(&mut vec![1.0; 3], &mut x, 2).is_err());
+    }
+}
