@@ -5,12 +5,24 @@
 //! | environment | file | oracle |
 //! |---|---|---|
 //! | general LQR `x' = Ax + Bu + w` | `lqr.rs` | `lqr_oracle.rs` |
-//! | the Peters 2003 linear cart-pole (`CartPoleLinear60Hz`) | `cartpole.rs` | the LQR oracle |
+//! | the Peters 2003 linear cart-pole, 60 Hz, cart-acceleration input (`CartPoleLinear`; not Gymnasium's `CartPole-v1`) | `cartpole.rs` | the LQR oracle |
 //! | a nonlinear cart-pole (`CartPoleNonlinear`) | `cartpole.rs` | — (linearizes to the above) |
 //! | tabular MDPs, random GARNET MDPs | `discrete.rs` | `discrete_oracle.rs` |
 
+pub mod cartpole;
+pub mod discrete;
+pub mod discrete_oracle;
 pub mod environment;
 pub mod error;
+pub mod lqr;
+pub mod lqr_oracle;
 
+pub use cartpole::{CartPoleLinear, CartPoleNonlinear};
+pub use discrete::{DiscreteMdp, PROBABILITY_TOLERANCE};
+pub use discrete_oracle::{
+    DEFAULT_MAX_POLICY_ITERATIONS, DiscreteEvaluation, DiscreteOptimum, OPTIMALITY_TOLERANCE,
+};
 pub use environment::{Environment, Step};
 pub use error::EnvError;
+pub use lqr::{Lqr, LqrParams};
+pub use lqr_oracle::{LqrEvaluation, LqrOptimum};

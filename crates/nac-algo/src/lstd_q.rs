@@ -1,0 +1,467 @@
+//! The LSTD-Q(λ) critic of the Natural Actor-Critic (Table 1, Eq. 9–11).
+//!
+//! The critic fits the Bellman equation in advantage form,
+//! `ψ(x_t,u_t)ᵀw + φ(x_t)ᵀv = r_t + γφ(x_{t+1})ᵀv` (Eq. 10), by least-squares temporal
+//! differences over the basis `φ̂_t = [φ(x_t); ψ(x_t,u_t)]` and `φ̃_t = [φ(x_{t+1}); 0]`
+//! (Eq. 11):
+//!
+//! ```text
+//! z ← γλ z + φ̂_t,   A ← A + z (φ̂_t − γ φ̃_t)ᵀ,   b ← b + z r_t,   [v; w] = A⁻¹ b
+//! ```
+//!
+//! The trace decays by `γλ`, as in Boyan's LSTD(λ), not by `λ` as Table 1 prints: only this
+//! form keeps the λ = 1 property (the estimate of `w` does not depend on the value basis)
+//! for `γ < 1`. The two agree for λ = 0. The solution is ordered **value block first**,
+//! `[v; w]`, the same order as `φ̂` (the poster prints `[w; v]`).
+//!
+//! Transitions end in one of three ways ([`Next`]): a continuing transition bootstraps from
+//! `φ(x_{t+1})`; a truncated one (e.g. the cart-pole reset on leaving its admissible region)
+//! also bootstraps from the real next state and then clears the trace; a terminated one
+//! enters with `φ̃ = 0` and clears the trace.
+
+use crate::error::{AlgoError, check_discount, check_positive, check_unit_interval};
+use nac_linalg::{Matrix, RecursiveInverse, lstsq_min_norm, lu_solve_in_place};
+
+/// How the critic solves its linear system.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum CriticSolver {
+    /// Accumulate `A` and `b` and solve `(A + δI)[v; w] = b` by LU at each request
+    /// (O(d³), allocation-free). `ridge = δ ≥ 0` is an explicit regularization added to a
+    /// scratch copy, never to the stored `A`; with `δ = 0` the system is singular until
+    /// `d` independent samples have arrived, which is reported as an error.
+    Exact {
+        /// Ridge regularization `δ ≥ 0`.
+        ridge: f64,
+    },
+    /// Accumulate `A` and `b` and take the minimum-norm least-squares solution, dropping
+    /// singular values below `rcond·σ_max`: the documented choice for problems that are
+    /// singular by construction (the tabular softmax, whose scores sum to zero per state).
+    /// Allocates (SVD); not for hot loops.
+    MinNorm {
+        /// Relative singular-value cut-off in `(0, 1)`.
+        rcond: f64,
+    },
+    /// Keep `A⁻¹` by Sherman–Morrison from `A₀ = δI` (O(d²) per step, allocation-free).
+    /// `δ > 0` is a regularization whose influence decays as samples accumulate (and is
+    /// forgotten along with `A` by the actor's `β`).
+    Recursive {
+        /// Initial regularization `δ > 0`.
+        delta: f64,
+    },
+}
+
+/// Hyperparameters of LSTD-Q(λ).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LstdQConfig {
+    /// Discount `γ ∈ [0, 1)`.
+    pub gamma: f64,
+    /// Trace parameter `λ ∈ [0, 1]`; the trace decays by `γλ`.
+    pub lambda: f64,
+    /// The linear solver.
+    pub solver: CriticSolver,
+}
+
+/// How a transition ends.
+#[derive(Debug, Clone, Copy)]
+pub enum Next<'a> {
+    /// The rollout continues from `x_{t+1}`, whose features are given.
+    Continue(&'a [f64]),
+    /// The rollout was cut at `x_{t+1}` (a real state with a value): bootstrap from its
+    /// features, then clear the trace.
+    Truncated(&'a [f64]),
+    /// The task ended: `φ̃ = 0`, then clear the trace.
+    Terminated,
+}
+
+#[derive(Debug, Clone)]
+enum Store {
+    Dense { a: Vec<f64>, scratch: Vec<f64> },
+    Recursive(RecursiveInverse),
+}
+
+/// The LSTD-Q(λ) critic: estimates the value weights `v` and the natural gradient `w`.
+#[derive(Debug, Clone)]
+pub struct LstdQ {
+    nv: usize,
+    nw: usize,
+    config: LstdQConfig,
+    store: Store,
+    z: Vec<f64>,
+    b: Vec<f64>,
+    phi_hat: Vec<f64>,
+    diff: Vec<f64>,
+    solution: Vec<f64>,
+    samples: usize,
+    solved: bool,
+}
+
+impl LstdQ {
+    /// A critic over `nv` value features and `nw` compatible features (the policy's
+    /// parameter count). Fails on invalid hyperparameters or zero dimensions.
+    pub fn new(nv: usize, nw: usize, config: LstdQConfig) -> Result<Self, AlgoError> {
+        check_discount("gamma", config.gamma)?;
+        check_unit_interval("lambda", config.lambda)?;
+        if nw == 0 {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "compatible features",
+                reason: "the policy has no parameters".into(),
+            });
+        }
+        let d = nv + nw;
+        let store = match config.solver {
+            CriticSolver::Exact { ridge } => {
+                if !(ridge.is_finite() && ridge >= 0.0) {
+                    return Err(AlgoError::InvalidHyperparameter {
+                        name: "ridge",
+                        reason: format!("must be finite and >= 0, got {ridge}"),
+                    });
+                }
+                Store::Dense { a: vec![0.0; d * d], scratch: vec![0.0; d * d] }
+            }
+            CriticSolver::MinNorm { rcond } => {
+                if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
+                    return Err(AlgoError::InvalidHyperparameter {
+                        name: "rcond",
+                        reason: format!("must lie in (0, 1), got {rcond}"),
+                    });
+                }
+                Store::Dense { a: vec![0.0; d * d], scratch: Vec::new() }
+            }
+            CriticSolver::Recursive { delta } => {
+                check_positive("delta", delta)?;
+                Store::Recursive(RecursiveInverse::new(d, delta)?)
+            }
+        };
+        Ok(Self {
+            nv,
+            nw,
+            config,
+            store,
+            z: vec![0.0; d],
+            b: vec![0.0; d],
+            phi_hat: vec![0.0; d],
+            diff: vec![0.0; d],
+            solution: vec![0.0; d],
+            samples: 0,
+            solved: false,
+        })
+    }
+
+    /// The hyperparameters.
+    pub fn config(&self) -> &LstdQConfig {
+        &self.config
+    }
+
+    /// Dimension `d = dim φ + dim ψ` of the system.
+    pub fn dim(&self) -> usize {
+        self.nv + self.nw
+    }
+
+    /// Samples observed since construction or the last full forgetting (`β = 0`) — or,
+    /// with `β > 0`, since the last [`LstdQ::forget`].
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Table 1, step 2: absorbs one transition `(x_t, u_t, r_t, x_{t+1})` given `φ(x_t)`,
+    /// `ψ(x_t, u_t)` and how the transition ended. Allocation-free, O(d²).
+    ///
+    /// Fails on wrong lengths or non-finite inputs (the statistics are left unchanged), and
+    /// in recursive mode when the update would make `A` singular.
+    pub fn observe(
+        &mut self,
+        phi_x: &[f64],
+        psi: &[f64],
+        reward: f64,
+        next: Next<'_>,
+    ) -> Result<(), AlgoError> {
+        let (nv, d) = (self.nv, self.dim());
+        if phi_x.len() != nv {
+            return Err(AlgoError::DimensionMismatch {
+                what: "value features",
+                expected: nv,
+                found: phi_x.len(),
+            });
+        }
+        if psi.len() != self.nw {
+            return Err(AlgoError::DimensionMismatch { what: "score", expected: self.nw, found: psi.len() });
+        }
+        if !reward.is_finite() {
+            return Err(AlgoError::NonFinite { what: "reward" });
+        }
+        if phi_x.iter().chain(psi).any(|v| !v.is_finite()) {
+            return Err(AlgoError::NonFinite { what: "critic features" });
+        }
+        let g = self.config.gamma;
+        self.phi_hat[..nv].copy_from_slice(phi_x);
+        self.phi_hat[nv..].copy_from_slice(psi);
+        self.diff.copy_from_slice(&self.phi_hat);
+        let clear = match next {
+            Next::Continue(phi_next) | Next::Truncated(phi_next) => {
+                if phi_next.len() != nv {
+                    return Err(AlgoError::DimensionMismatch {
+                        what: "next value features",
+                        expected: nv,
+                        found: phi_next.len(),
+                    });
+                }
+                if phi_next.iter().any(|v| !v.is_finite()) {
+                    return Err(AlgoError::NonFinite { what: "next value features" });
+                }
+                for (dv, &p) in self.diff[..nv].iter_mut().zip(phi_next) {
+                    *dv -= g * p;
+                }
+                matches!(next, Next::Truncated(_))
+            }
+            Next::Terminated => true,
+        };
+        let decay = g * self.config.lambda;
+        for (zi, &p) in self.z.iter_mut().zip(&self.phi_hat) {
+            *zi = decay * *zi + p;
+        }
+        match &mut self.store {
+            Store::Dense { a, .. } => {
+                for i in 0..d {
+                    let zi = self.z[i];
+                    if zi != 0.0 {
+                        for (aij, &dj) in a[i * d..(i + 1) * d].iter_mut().zip(&self.diff) {
+                            *aij += zi * dj;
+                        }
+                    }
+                }
+            }
+            Store::Recursive(inv) => inv.rank_one_update(&self.z, &self.diff)?,
+        }
+        for (bi, &zi) in self.b.iter_mut().zip(&self.z) {
+            *bi += zi * reward;
+        }
+        if clear {
+            self.z.fill(0.0);
+        }
+        self.samples += 1;
+        self.solved = false;
+        Ok(())
+    }
+
+    /// Clears the eligibility trace (at an episode boundary handled by the caller).
+    pub fn clear_trace(&mut self) {
+        self.z.fill(0.0);
+    }
+
+    /// Table 1, step 3: solves for `[v; w]`. Recursive mode: O(d²) from the kept inverse;
+    /// exact mode: an allocation-free O(d³) LU; min-norm mode: an SVD.
+    ///
+    /// A singular system (e.g. fewer than `d` samples with no regularization) is
+    /// [`AlgoError::Critic`] with [`LinalgError::Singular`]; the previous solution is kept
+    /// but [`LstdQ::is_solved`] turns false.
+    pub fn solve(&mut self) -> Result<(), AlgoError> {
+        let d = self.dim();
+        match &mut self.store {
+            Store::Recursive(inv) => inv.solve_into(&self.b, &mut self.solution),
+            Store::Dense { a, scratch } => match self.config.solver {
+                CriticSolver::Exact { ridge } => {
+                    scratch.copy_from_slice(a);
+                    for i in 0..d {
+                        scratch[i * d + i] += ridge;
+                    }
+                    self.diff.copy_from_slice(&self.b);
+                    lu_solve_in_place(scratch, &mut self.diff, d)?;
+                    self.solution.copy_from_slice(&self.diff);
+                }
+                CriticSolver::MinNorm { rcond } => {
+                    let m = Matrix::from_row_major(d, d, a.clone())?;
+                    let sol = lstsq_min_norm(&m, &self.b, rcond)?;
+                    self.solution.copy_from_slice(&sol.x);
+                }
+                CriticSolver::Recursive { .. } => unreachable!("dense store is never recursive"),
+            },
+        }
+        if self.solution.iter().any(|v| !v.is_finite()) {
+            self.solved = false;
+            return Err(AlgoError::NonFinite { what: "critic solution" });
+        }
+        self.solved = true;
+        Ok(())
+    }
+
+    /// `true` when the current solution reflects every observed sample.
+    pub fn is_solved(&self) -> bool {
+        self.solved
+    }
+
+    /// The value weights `v` of `V(x) = φ(x)ᵀv` (the first block of the solution).
+    pub fn value_weights(&self) -> &[f64] {
+        &self.solution[..self.nv]
+    }
+
+    /// The natural-gradient estimate `w` (the second block of the solution, Eq. 7), in the
+    /// policy's parameter layout.
+    pub fn natural_gradient(&self) -> &[f64] {
+        &self.solution[self.nv..]
+    }
+
+    /// The whole solution `[v; w]`.
+    pub fn solution(&self) -> &[f64] {
+        &self.solution
+    }
+
+    /// The accumulated right-hand side `b`.
+    pub fn rhs(&self) -> &[f64] {
+        &self.b
+    }
+
+    /// The accumulated matrix `A` (row-major; includes `δI` in recursive mode).
+    pub fn matrix(&self) -> &[f64] {
+        match &self.store {
+            Store::Dense { a, .. } => a,
+            Store::Recursive(inv) => inv.matrix(),
+        }
+    }
+
+    /// Forgetting after an actor update (Table 1, step 4): `z ← βz`, `A ← βA`, `b ← βb`.
+    /// `β = 0` restarts the statistics (in recursive mode from `δI`).
+    pub fn forget(&mut self, beta: f64) -> Result<(), AlgoError> {
+        check_unit_interval("beta", beta)?;
+        self.z.iter_mut().for_each(|v| *v *= beta);
+        self.b.iter_mut().for_each(|v| *v *= beta);
+        match &mut self.store {
+            Store::Dense { a, .. } => a.iter_mut().for_each(|v| *v *= beta),
+            Store::Recursive(inv) => inv.forget(beta)?,
+        }
+        self.samples = 0;
+        self.solved = false;
+        Ok(())
+    }
+
+    /// Recomputes the recursive inverse from the accumulated `A` (removes drift); a no-op
+    /// returning `Ok(None)` for the dense solvers. Returns `A`'s condition number.
+    pub fn rebuild(&mut self) -> Result<Option<f64>, AlgoError> {
+        match &mut self.store {
+            Store::Recursive(inv) => Ok(Some(inv.rebuild()?)),
+            Store::Dense { .. } => Ok(None),
+        }
+    }
+
+    /// The critic's condition estimate: recursive mode `‖A‖₁‖A⁻¹‖₁` from the kept
+    /// matrices (O(d²)); dense modes the exact 1-norm condition number (O(d³), allocates;
+    /// `inf` when singular). Meant for per-update diagnostics, not per step.
+    pub fn condition_estimate(&self) -> f64 {
+        match &self.store {
+            Store::Recursive(inv) => inv.condition_estimate(),
+            Store::Dense { a, .. } => {
+                let d = self.dim();
+                Matrix::from_row_major(d, d, a.clone())
+                    .ok()
+                    .and_then(|m| nac_linalg::condition_number(&m).ok())
+                    .unwrap_or(f64::INFINITY)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(solver: CriticSolver) -> LstdQConfig {
+        LstdQConfig { gamma: 0.5, lambda: 0.0, solver }
+    }
+
+    #[test]
+    fn terminated_enters_with_zero_next_features_and_truncated_bootstraps() {
+        let exact = CriticSolver::Exact { ridge: 0.0 };
+        // one value feature, one compatible feature: φ̂ = [1; 2], φ(x') = [3]
+        let mut t = LstdQ::new(1, 1, cfg(exact)).unwrap();
+        t.observe(&[1.0], &[2.0], -1.0, Next::Terminated).unwrap();
+        // A = φ̂ φ̂ᵀ (φ̃ = 0)
+        assert_eq!(t.matrix(), &[1.0, 2.0, 2.0, 4.0]);
+        assert_eq!(t.rhs(), &[-1.0, -2.0]);
+        let mut c = LstdQ::new(1, 1, cfg(exact)).unwrap();
+        c.observe(&[1.0], &[2.0], -1.0, Next::Truncated(&[3.0])).unwrap();
+        // A = φ̂ (φ̂ − γφ̃)ᵀ with φ̃ = [3; 0]: [1 − 1.5, 2] in the first row
+        assert_eq!(c.matrix(), &[-0.5, 2.0, -1.0, 4.0]);
+        // both cleared the trace; a continuing transition keeps it
+        let lam = LstdQConfig { gamma: 0.5, lambda: 1.0, solver: exact };
+        let mut k = LstdQ::new(1, 1, lam).unwrap();
+        k.observe(&[1.0], &[0.0], 0.0, Next::Continue(&[0.0])).unwrap();
+        k.observe(&[0.0], &[1.0], 1.0, Next::Continue(&[0.0])).unwrap();
+        // z = γλ·[1; 0] + [0; 1] = [0.5; 1] ⇒ b = [0.5; 1]
+        assert_eq!(k.rhs(), &[0.5, 1.0]);
+        let mut cut = LstdQ::new(1, 1, lam).unwrap();
+        cut.observe(&[1.0], &[0.0], 0.0, Next::Truncated(&[0.0])).unwrap();
+        cut.observe(&[0.0], &[1.0], 1.0, Next::Continue(&[0.0])).unwrap();
+        assert_eq!(cut.rhs(), &[0.0, 1.0]);
+    }
+
+    #[test]
+    fn exact_and_recursive_modes_agree() {
+        // the same stream into Exact{ridge: δ}, Recursive{δ} (identical systems), and
+        // Exact{ridge: 0} (differs by a perturbation of size δ)
+        let delta = 1e-6;
+        let mut ex = LstdQ::new(3, 2, cfg(CriticSolver::Exact { ridge: delta })).unwrap();
+        let mut rc = LstdQ::new(3, 2, cfg(CriticSolver::Recursive { delta })).unwrap();
+        let mut ex0 = LstdQ::new(3, 2, cfg(CriticSolver::Exact { ridge: 0.0 })).unwrap();
+        let mut s: u64 = 12345;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..200 {
+            let phi = [1.0, rnd(), rnd()];
+            let psi = [rnd(), rnd()];
+            let next = [1.0, rnd(), rnd()];
+            let r = rnd();
+            for c in [&mut ex, &mut rc, &mut ex0] {
+                c.observe(&phi, &psi, r, Next::Continue(&next)).unwrap();
+            }
+        }
+        ex.solve().unwrap();
+        rc.solve().unwrap();
+        ex0.solve().unwrap();
+        let cond = ex0.condition_estimate();
+        let scale = ex.solution().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let same = ex.solution().iter().zip(rc.solution()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(same <= 1e-12 * cond * scale, "identical systems differ by {same}");
+        // first-order perturbation bound: ‖Δx‖/‖x‖ ≲ κ · δ / ‖A‖
+        let a_norm = ex0.matrix().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = ex0.solution().iter().zip(rc.solution()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        let bound = 2.0 * cond * delta / a_norm * scale;
+        assert!(diff <= bound, "ridge-free and regularized differ by {diff} > {bound}");
+        assert!(diff > 0.0, "the regularization must have some effect");
+    }
+
+    #[test]
+    fn errors_are_typed() {
+        assert!(
+            LstdQ::new(1, 1, LstdQConfig { gamma: 1.0, ..cfg(CriticSolver::Exact { ridge: 0.0 }) }).is_err()
+        );
+        assert!(
+            LstdQ::new(1, 1, LstdQConfig { lambda: -0.1, ..cfg(CriticSolver::Exact { ridge: 0.0 }) })
+                .is_err()
+        );
+        assert!(LstdQ::new(1, 1, cfg(CriticSolver::Recursive { delta: 0.0 })).is_err());
+        assert!(LstdQ::new(1, 1, cfg(CriticSolver::Exact { ridge: -1.0 })).is_err());
+        assert!(LstdQ::new(1, 1, cfg(CriticSolver::MinNorm { rcond: 1.0 })).is_err());
+        assert!(LstdQ::new(1, 0, cfg(CriticSolver::Exact { ridge: 0.0 })).is_err());
+        let mut c = LstdQ::new(1, 1, cfg(CriticSolver::Exact { ridge: 0.0 })).unwrap();
+        assert!(matches!(
+            c.observe(&[1.0, 2.0], &[1.0], 0.0, Next::Terminated),
+            Err(AlgoError::DimensionMismatch { .. })
+        ));
+        assert!(matches!(
+            c.observe(&[1.0], &[1.0], f64::NAN, Next::Terminated),
+            Err(AlgoError::NonFinite { .. })
+        ));
+        assert!(matches!(
+            c.observe(&[1.0], &[f64::INFINITY], 0.0, Next::Terminated),
+            Err(AlgoError::NonFinite { .. })
+        ));
+        // a singular system (one sample, two unknowns) is reported, not solved into ±inf
+        c.observe(&[1.0], &[1.0], 1.0, Next::Terminated).unwrap();
+        assert!(matches!(c.solve(), Err(AlgoError::Critic(_))));
+        assert!(!c.is_solved());
+        assert!(c.forget(1.5).is_err());
+    }
+}

@@ -1,0 +1,645 @@
+//! The Natural Actor-Critic learner (Table 1): LSTD-Q(λ) critic, natural-gradient actor.
+//!
+//! Each environment step samples `u ~ π(·|x)`, observes `(r, x')`, feeds
+//! `φ̂ = [φ(x); ψ(x,u)]` and `φ̃ = [φ(x'); 0]` to the [`LstdQ`] critic, solves for
+//! `[v; w]`, and asks the [`ConvergenceMonitor`] whether `w` has settled. If so the actor
+//! steps `θ ← θ + αw` (projected into the policy's admissible set) and the critic forgets
+//! by `β`. The critic hands out `w` by name ([`LstdQ::natural_gradient`]); nothing here
+//! slices its solution.
+//!
+//! ```
+//! use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
+//! use nac_algo::convergence::ConvergenceTest;
+//! use nac_algo::nac::{Budget, Nac, NacConfig};
+//! use nac_env::{Lqr, LqrParams};
+//! use nac_linalg::Matrix;
+//! use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
+//! use rand_pcg::Pcg64;
+//!
+//! let m = |v: f64| Matrix::from_diag(&[v]);
+//! let env = Lqr::new(LqrParams { a: m(1.0), b: m(1.0), q: m(1.0), r: m(0.1), gamma: 0.9,
+//!     w: None, mu0: None, s0: Some(m(1.0)) }).unwrap();
+//! let policy = LinearGaussian::new(1, 1, &[-0.3], &[0.5], SigmaParam::Log).unwrap();
+//! let basis = QuadraticBasis::new(1, 1.0).unwrap();
+//! let config = NacConfig {
+//!     alpha: 0.1, beta: 0.0,
+//!     critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-6 } },
+//!     convergence: ConvergenceTest::nc2008(100),
+//!     ..NacConfig::default()
+//! };
+//! let mut nac = Nac::new(env, policy, basis, config).unwrap();
+//! let summary = nac.run(&mut Pcg64::new(1, 1), Budget::steps(5_000), |_, _| true);
+//! assert!(summary.updates > 0);
+//! ```
+
+use crate::convergence::{ConvergenceMonitor, ConvergenceTest, angle_between};
+use crate::error::{AlgoError, check_dim, check_positive, check_unit_interval};
+use crate::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
+use nac_env::Environment;
+use nac_policy::{Basis, Policy};
+use rand::Rng;
+
+/// Hyperparameters of the Natural Actor-Critic.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NacConfig {
+    /// Actor learning rate `α > 0`: `θ ← θ + αw`.
+    pub alpha: f64,
+    /// Forgetting `β ∈ [0, 1]` of the critic's statistics after each actor update.
+    pub beta: f64,
+    /// The critic (`γ` must equal the environment's discount).
+    pub critic: LstdQConfig,
+    /// When the actor steps.
+    pub convergence: ConvergenceTest,
+    /// Recursive critic only: recompute `A⁻¹` from `A` every this many samples (0 = never).
+    /// A rebuild allocates and costs O(d³).
+    pub rebuild_every: usize,
+    /// A state whose Euclidean norm exceeds this ends the run as diverged.
+    pub max_state_norm: f64,
+}
+
+impl Default for NacConfig {
+    /// `α = 0.1`, `β = 0`, `γ = 0.95`, `λ = 0`, recursive critic with `δ = 1e-6`, NC-2008's
+    /// one-step 1° test armed after 200 samples, no rebuilds, divergence at `‖x‖ > 10⁶`.
+    fn default() -> Self {
+        Self {
+            alpha: 0.1,
+            beta: 0.0,
+            critic: LstdQConfig { gamma: 0.95, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-6 } },
+            convergence: ConvergenceTest::nc2008(200),
+            rebuild_every: 0,
+            max_state_norm: 1e6,
+        }
+    }
+}
+
+/// What the learner reports at each actor update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateDiagnostics {
+    /// Actor updates so far, this one included.
+    pub update: usize,
+    /// Environment steps so far.
+    pub step: usize,
+    /// Environment steps since the previous actor update.
+    pub steps_since_update: usize,
+    /// `‖w‖` of the step taken.
+    pub w_norm: f64,
+    /// Angle (radians) between this update's `w` and the previous update's (NaN at the
+    /// first update).
+    pub angle_to_previous: f64,
+    /// Cosine between the last two per-step critic estimates (the convergence test's view).
+    pub last_cosine: f64,
+    /// The critic's condition estimate before forgetting.
+    pub critic_condition: f64,
+    /// The critic's estimate of `J` (unnormalized): `φ̄₀ᵀv`, with `φ̄₀` the mean value
+    /// features of the start states seen so far.
+    pub estimated_j: f64,
+    /// `true` when the step had to be projected into the policy's admissible set (e.g. a
+    /// bounded σ reached its bound).
+    pub projected: bool,
+    /// Critic solves that failed since the previous update (e.g. a singular `A`).
+    pub failed_solves: usize,
+}
+
+/// What one call to [`Nac::step`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepEvent {
+    /// A sample was absorbed; the actor did not move.
+    Sample,
+    /// The actor stepped.
+    Update(UpdateDiagnostics),
+}
+
+/// Limits of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    /// Maximum environment steps.
+    pub max_steps: usize,
+    /// Maximum actor updates.
+    pub max_updates: usize,
+    /// The run counts as converged when an actor step `‖αw‖` falls below this (0 = never).
+    pub min_step_norm: f64,
+}
+
+impl Budget {
+    /// A budget of environment steps only.
+    pub fn steps(max_steps: usize) -> Self {
+        Self { max_steps, max_updates: usize::MAX, min_step_norm: 0.0 }
+    }
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Termination {
+    /// The step budget was used up.
+    StepBudget,
+    /// The update budget was used up.
+    UpdateBudget,
+    /// The actor's steps became smaller than the budget's `min_step_norm`.
+    Converged,
+    /// The observer asked to stop.
+    Stopped,
+    /// The run diverged (e.g. the state blew up).
+    Diverged(String),
+    /// An error stopped the run.
+    Error(AlgoError),
+}
+
+/// The outcome of [`Nac::run`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Why the run ended.
+    pub reason: Termination,
+    /// Environment steps taken.
+    pub steps: usize,
+    /// Actor updates made.
+    pub updates: usize,
+}
+
+/// The Natural Actor-Critic with an LSTD-Q(λ) critic (Table 1).
+#[derive(Debug, Clone)]
+pub struct Nac<E, P, B> {
+    env: E,
+    policy: P,
+    basis: B,
+    config: NacConfig,
+    critic: LstdQ,
+    monitor: ConvergenceMonitor,
+    x: Vec<f64>,
+    x_next: Vec<f64>,
+    u: Vec<f64>,
+    psi: Vec<f64>,
+    phi_x: Vec<f64>,
+    phi_next: Vec<f64>,
+    phi0_mean: Vec<f64>,
+    starts: usize,
+    theta: Vec<f64>,
+    last_w: Vec<f64>,
+    has_last_w: bool,
+    needs_reset: bool,
+    steps: usize,
+    updates: usize,
+    steps_since_update: usize,
+    failed_solves: usize,
+    solve_from: usize,
+}
+
+impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
+    /// Checks that environment, policy and basis fit together and that the
+    /// hyperparameters are admissible, and allocates every buffer the loop needs.
+    pub fn new(env: E, policy: P, basis: B, config: NacConfig) -> Result<Self, AlgoError> {
+        check_positive("alpha", config.alpha)?;
+        check_unit_interval("beta", config.beta)?;
+        check_positive("max_state_norm", config.max_state_norm)?;
+        check_dim("policy state dimension", env.state_dim(), policy.state_dim())?;
+        check_dim("policy action dimension", env.action_dim(), policy.action_dim())?;
+        check_dim("basis input dimension", env.state_dim(), basis.input_dim())?;
+        if (config.critic.gamma - env.discount()).abs() > 1e-12 {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "critic.gamma",
+                reason: format!(
+                    "must equal the environment's discount {}, got {}",
+                    env.discount(),
+                    config.critic.gamma
+                ),
+            });
+        }
+        let (n, m, np, nv) = (env.state_dim(), env.action_dim(), policy.num_params(), basis.dim());
+        let critic = LstdQ::new(nv, np, config.critic)?;
+        let monitor = ConvergenceMonitor::new(config.convergence, np)?;
+        let solve_from = match config.convergence {
+            ConvergenceTest::OneStep { min_samples, .. } => min_samples.saturating_sub(1),
+            ConvergenceTest::Window { min_samples, h, .. } => min_samples.saturating_sub(h + 1),
+            ConvergenceTest::Every { n } => n,
+        }
+        .max(1);
+        let theta = policy.params().to_vec();
+        Ok(Self {
+            env,
+            policy,
+            basis,
+            config,
+            critic,
+            monitor,
+            x: vec![0.0; n],
+            x_next: vec![0.0; n],
+            u: vec![0.0; m],
+            psi: vec![0.0; np],
+            phi_x: vec![0.0; nv],
+            phi_next: vec![0.0; nv],
+            phi0_mean: vec![0.0; nv],
+            starts: 0,
+            theta,
+            last_w: vec![0.0; np],
+            has_last_w: false,
+            needs_reset: true,
+            steps: 0,
+            updates: 0,
+            steps_since_update: 0,
+            failed_solves: 0,
+            solve_from,
+        })
+    }
+
+    /// The policy being learned.
+    pub fn policy(&self) -> &P {
+        &self.policy
+    }
+
+    /// The environment.
+    pub fn env(&self) -> &E {
+        &self.env
+    }
+
+    /// The critic.
+    pub fn critic(&self) -> &LstdQ {
+        &self.critic
+    }
+
+    /// The hyperparameters.
+    pub fn config(&self) -> &NacConfig {
+        &self.config
+    }
+
+    /// Environment steps so far.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Actor updates so far.
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+
+    /// The current state (after the last step; a reset is pending after a truncation).
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// One environment step of Table 1, and an actor update if the critic has converged.
+    /// Allocation-free unless the actor steps with a rebuild due.
+    pub fn step<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Result<StepEvent, AlgoError> {
+        if self.needs_reset {
+            self.env.reset(rng, &mut self.x);
+            self.critic.clear_trace();
+            self.needs_reset = false;
+            self.basis.eval(&self.x, &mut self.phi_next);
+            self.starts += 1;
+            let inv = 1.0 / self.starts as f64;
+            for (mu, &p) in self.phi0_mean.iter_mut().zip(&self.phi_next) {
+                *mu += (p - *mu) * inv;
+            }
+        }
+        self.policy.sample(&self.x, rng, &mut self.u);
+        self.policy.score(&self.x, &self.u, &mut self.psi);
+        let outcome = self.env.step(&self.x, &self.u, rng, &mut self.x_next);
+        if !outcome.reward.is_finite() {
+            return Err(AlgoError::NonFinite { what: "reward" });
+        }
+        let norm = self.x_next.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !norm.is_finite() {
+            return Err(AlgoError::NonFinite { what: "next state" });
+        }
+        if norm > self.config.max_state_norm {
+            return Err(AlgoError::Diverged {
+                reason: format!(
+                    "state norm {norm:e} exceeds max_state_norm {:e}",
+                    self.config.max_state_norm
+                ),
+            });
+        }
+        self.basis.eval(&self.x, &mut self.phi_x);
+        let next = if outcome.terminated {
+            Next::Terminated
+        } else {
+            self.basis.eval(&self.x_next, &mut self.phi_next);
+            if outcome.truncated { Next::Truncated(&self.phi_next) } else { Next::Continue(&self.phi_next) }
+        };
+        self.critic.observe(&self.phi_x, &self.psi, outcome.reward, next)?;
+        std::mem::swap(&mut self.x, &mut self.x_next);
+        self.needs_reset = outcome.terminated || outcome.truncated;
+        self.steps += 1;
+        self.steps_since_update += 1;
+
+        if self.config.rebuild_every > 0 && self.critic.samples() % self.config.rebuild_every == 0 {
+            self.critic.rebuild()?;
+        }
+        if self.critic.samples() < self.solve_from {
+            return Ok(StepEvent::Sample);
+        }
+        if self.critic.solve().is_err() {
+            // not yet identifiable (e.g. fewer samples than unknowns): keep collecting
+            self.failed_solves += 1;
+            return Ok(StepEvent::Sample);
+        }
+        if !self.monitor.observe(self.critic.natural_gradient(), self.critic.samples()) {
+            return Ok(StepEvent::Sample);
+        }
+        self.actor_update().map(StepEvent::Update)
+    }
+
+    /// Table 1, step 4: `θ ← θ + αw`, projection, forgetting.
+    fn actor_update(&mut self) -> Result<UpdateDiagnostics, AlgoError> {
+        let w = self.critic.natural_gradient();
+        let w_norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let angle_to_previous = if self.has_last_w { angle_between(w, &self.last_w) } else { f64::NAN };
+        let estimated_j: f64 =
+            self.critic.value_weights().iter().zip(&self.phi0_mean).map(|(a, b)| a * b).sum();
+        let critic_condition = self.critic.condition_estimate();
+        self.theta.copy_from_slice(self.policy.params());
+        for (t, &wi) in self.theta.iter_mut().zip(w) {
+            *t += self.config.alpha * wi;
+        }
+        if self.theta.iter().any(|v| !v.is_finite()) {
+            return Err(AlgoError::NonFinite { what: "policy parameters after the actor step" });
+        }
+        let projected = self.policy.project_params(&mut self.theta);
+        self.policy.set_params(&self.theta)?;
+        self.last_w.copy_from_slice(w);
+        self.has_last_w = true;
+        self.critic.forget(self.config.beta)?;
+        self.monitor.reset();
+        self.updates += 1;
+        let diag = UpdateDiagnostics {
+            update: self.updates,
+            step: self.steps,
+            steps_since_update: self.steps_since_update,
+            w_norm,
+            angle_to_previous,
+            last_cosine: self.monitor.last_cosine(),
+            critic_condition,
+            estimated_j,
+            projected,
+            failed_solves: self.failed_solves,
+        };
+        self.steps_since_update = 0;
+        self.failed_solves = 0;
+        Ok(diag)
+    }
+
+    /// Runs until the budget is used up, the actor converges, the observer returns
+    /// `false`, or an error occurs; the reason is in the summary. The observer sees the
+    /// learner (and so the policy's parameters) after every actor update.
+    pub fn run<R, F>(&mut self, rng: &mut R, budget: Budget, mut observer: F) -> RunSummary
+    where
+        R: Rng + ?Sized,
+        F: FnMut(&Self, &UpdateDiagnostics) -> bool,
+    {
+        let reason = loop {
+            if self.steps >= budget.max_steps {
+                break Termination::StepBudget;
+            }
+            if self.updates >= budget.max_updates {
+                break Termination::UpdateBudget;
+            }
+            match self.step(rng) {
+                Ok(StepEvent::Sample) => {}
+                Ok(StepEvent::Update(d)) => {
+                    if !observer(self, &d) {
+                        break Termination::Stopped;
+                    }
+                    if self.config.alpha * d.w_norm < budget.min_step_norm {
+                        break Termination::Converged;
+                    }
+                }
+                Err(AlgoError::Diverged { reason }) => break Termination::Diverged(reason),
+                Err(e) => break Termination::Error(e),
+            }
+        };
+        RunSummary { reason, steps: self.steps, updates: self.updates }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nac_env::{CartPoleLinear, Lqr, LqrParams};
+    use nac_linalg::Matrix;
+    use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
+    use rand_pcg::Pcg64;
+
+    fn scalar_lqr(gamma: f64) -> Lqr {
+        let m = |v: f64| Matrix::from_diag(&[v]);
+        let mut p = LqrParams::new(m(1.0), m(1.0), m(1.0), m(0.1), gamma);
+        p.s0 = Some(m(1.0));
+        Lqr::new(p).unwrap()
+    }
+
+    fn two_state_lqr(m_inputs: usize, noise: f64) -> Lqr {
+        let a = Matrix::from_rows(&[vec![1.0, 0.1], vec![0.0, 0.9]]).unwrap();
+        let b = if m_inputs == 1 {
+            Matrix::from_rows(&[vec![0.0], vec![0.5]]).unwrap()
+        } else {
+            Matrix::from_rows(&[vec![0.3, 0.1], vec![0.2, 0.5]]).unwrap()
+        };
+        let r = if m_inputs == 1 {
+            Matrix::from_diag(&[0.1])
+        } else {
+            Matrix::from_rows(&[vec![0.2, 0.05], vec![0.05, 0.1]]).unwrap()
+        };
+        let mut p = LqrParams::new(a, b, Matrix::identity(2), r, 0.9);
+        p.s0 = Some(Matrix::identity(2));
+        if noise > 0.0 {
+            p.w = Some(Matrix::identity(2).scaled(noise * noise));
+        }
+        Lqr::new(p).unwrap()
+    }
+
+    /// Runs the critic only (the actor never steps) and returns (critic w, oracle w).
+    fn critic_estimate(
+        lqr: Lqr,
+        k: &[f64],
+        sigma: &[f64],
+        samples: usize,
+        solver: CriticSolver,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let (n, m) = (lqr.n(), lqr.m());
+        let policy = LinearGaussian::new(n, m, k, sigma, SigmaParam::Direct).unwrap();
+        let oracle = lqr
+            .evaluate(&Matrix::from_row_major(m, n, k.to_vec()).unwrap(), sigma)
+            .unwrap()
+            .natural_gradient()
+            .unwrap();
+        let config = NacConfig {
+            critic: LstdQConfig { gamma: lqr.gamma(), lambda: 0.0, solver },
+            convergence: ConvergenceTest::Every { n: usize::MAX },
+            ..NacConfig::default()
+        };
+        let mut nac = Nac::new(lqr, policy, QuadraticBasis::new(n, 1.0).unwrap(), config).unwrap();
+        let mut rng = Pcg64::new(7, 11);
+        for _ in 0..samples {
+            assert_eq!(nac.step(&mut rng).unwrap(), StepEvent::Sample);
+        }
+        let mut critic = nac.critic().clone();
+        critic.solve().unwrap();
+        (critic.natural_gradient().to_vec(), oracle)
+    }
+
+    fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+        let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();
+        d / b.iter().map(|v| v * v).sum::<f64>().sqrt()
+    }
+
+    #[test]
+    fn critic_recovers_the_exact_natural_gradient_without_noise() {
+        // deterministic transitions, single input: LSTD-Q's w is the natural gradient to rounding
+        for (lqr, k, sigma) in
+            [(scalar_lqr(0.9), vec![-0.4], vec![0.5]), (two_state_lqr(1, 0.0), vec![-0.5, -0.8], vec![0.3])]
+        {
+            let (w, truth) = critic_estimate(lqr, &k, &sigma, 300, CriticSolver::Exact { ridge: 0.0 });
+            assert!(rel_err(&w, &truth) < 1e-8, "w {w:?} vs oracle {truth:?}");
+        }
+    }
+
+    #[test]
+    fn critic_with_noise_and_multiple_inputs_is_close() {
+        // process noise: LSTD-Q is consistent, not exact, so the error must shrink with data
+        let noisy = |n| {
+            let (w, truth) = critic_estimate(
+                two_state_lqr(1, 0.02),
+                &[-0.5, -0.8],
+                &[0.3],
+                n,
+                CriticSolver::Exact { ridge: 0.0 },
+            );
+            rel_err(&w, &truth)
+        };
+        let (few, many) = (noisy(2_000), noisy(64_000));
+        eprintln!("noisy critic relative error: {few:.4} at 2 000 samples, {many:.4} at 64 000");
+        assert!(many < 0.5 * few && many < 0.05, "noisy critic: {few} -> {many}");
+        // two inputs with coupled H_uu: the compatible features cannot represent the
+        // cross term of the advantage, so a small residual remains even without noise
+        let (w, truth) = critic_estimate(
+            two_state_lqr(2, 0.0),
+            &[-0.5, -0.3, -0.2, -0.6],
+            &[0.3, 0.4],
+            5_000,
+            CriticSolver::Exact { ridge: 0.0 },
+        );
+        let e = rel_err(&w, &truth);
+        eprintln!("multi-input critic relative error {e:.2e}");
+        // measured 6.1e-2 with this seed: a genuine projection residual, not rounding
+        assert!(e > 1e-4 && e < 0.1, "multi-input: w {w:?} vs {truth:?} (rel err {e})");
+        // with decoupled inputs (diagonal H_uu) the compatible features are exact again
+        let mut p = LqrParams::new(
+            Matrix::from_diag(&[1.0, 0.9]),
+            Matrix::from_diag(&[0.5, 0.3]),
+            Matrix::identity(2),
+            Matrix::from_diag(&[0.1, 0.2]),
+            0.9,
+        );
+        p.s0 = Some(Matrix::identity(2));
+        let (w, truth) = critic_estimate(
+            Lqr::new(p).unwrap(),
+            &[-0.5, 0.0, 0.0, -0.6],
+            &[0.3, 0.4],
+            500,
+            CriticSolver::Exact { ridge: 0.0 },
+        );
+        assert!(rel_err(&w, &truth) < 1e-8, "decoupled multi-input: w {w:?} vs {truth:?}");
+    }
+
+    #[test]
+    fn nac_learns_the_optimal_gain_on_a_scalar_lqr() {
+        let lqr = scalar_lqr(0.9);
+        let k_star = lqr.optimal().unwrap().k.get(0, 0);
+        let policy = LinearGaussian::new(1, 1, &[-0.2], &[0.6], SigmaParam::nc2008()).unwrap();
+        let config = NacConfig {
+            alpha: 0.5,
+            critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-6 } },
+            convergence: ConvergenceTest::nc2008(50),
+            ..NacConfig::default()
+        };
+        let mut nac = Nac::new(lqr, policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+        let summary = nac.run(
+            &mut Pcg64::new(3, 5),
+            Budget { max_steps: 200_000, max_updates: 300, min_step_norm: 0.0 },
+            |_, _| true,
+        );
+        assert_eq!(summary.reason, Termination::UpdateBudget, "{summary:?}");
+        let k = nac.policy().gain()[0];
+        assert!((k - k_star).abs() <= 0.01 * k_star.abs(), "k = {k}, k* = {k_star}");
+    }
+
+    #[test]
+    fn nac_reaches_one_percent_of_j_star_on_the_cartpole() {
+        let cp = CartPoleLinear::peters2003();
+        let opt = cp.lqr().optimal().unwrap();
+        let k0: Vec<f64> = opt.k.as_slice().iter().zip([1.3, 0.8, 1.2, 0.7]).map(|(k, f)| k * f).collect();
+        let sp = SigmaParam::nc2008();
+        let policy = LinearGaussian::new(4, 1, &k0, &[0.7], sp).unwrap();
+        let config = NacConfig {
+            alpha: 30.0,
+            beta: 0.0,
+            // the critic's A reaches condition numbers near 1e11 here, so the recursive
+            // mode's regularization must be tiny (δ = 1e-6 biases w enough to stall NAC)
+            critic: LstdQConfig {
+                gamma: 0.99,
+                lambda: 0.0,
+                solver: CriticSolver::Recursive { delta: 1e-12 },
+            },
+            convergence: ConvergenceTest::nc2008(200),
+            ..NacConfig::default()
+        };
+        let basis = QuadraticBasis::new(4, 0.1).unwrap();
+        let lqr = cp.lqr().clone();
+        let mut nac = Nac::new(cp, policy, basis, config).unwrap();
+        let mut reached = None;
+        let summary = nac.run(&mut Pcg64::new(42, 1), Budget::steps(36_000), |n, d| {
+            let p = n.policy();
+            let j = lqr
+                .expected_return(&Matrix::from_row_major(1, 4, p.gain().to_vec()).unwrap(), &[p.sigma(0)])
+                .unwrap();
+            if j >= opt.j - 0.01 * opt.j.abs() {
+                reached = Some(d.step);
+                return false;
+            }
+            true
+        });
+        assert!(reached.is_some(), "NAC did not reach 1% of J* = {} within 36 000 steps: {summary:?}", opt.j);
+    }
+
+    #[test]
+    fn mismatched_parts_and_bad_hyperparameters_are_rejected() {
+        let lqr = scalar_lqr(0.9);
+        let policy = LinearGaussian::new(1, 1, &[-0.2], &[0.6], SigmaParam::Direct).unwrap();
+        let good = NacConfig {
+            critic: LstdQConfig { gamma: 0.9, ..NacConfig::default().critic },
+            ..NacConfig::default()
+        };
+        let basis2 = QuadraticBasis::new(2, 1.0).unwrap();
+        assert!(matches!(
+            Nac::new(lqr.clone(), policy.clone(), basis2, good),
+            Err(AlgoError::DimensionMismatch { .. })
+        ));
+        let basis = QuadraticBasis::new(1, 1.0).unwrap();
+        for bad in [
+            NacConfig { alpha: 0.0, ..good },
+            NacConfig { alpha: f64::NAN, ..good },
+            NacConfig { beta: 1.5, ..good },
+            NacConfig { critic: LstdQConfig { gamma: 0.95, ..good.critic }, ..good },
+        ] {
+            assert!(matches!(
+                Nac::new(lqr.clone(), policy.clone(), basis.clone(), bad),
+                Err(AlgoError::InvalidHyperparameter { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn a_blown_up_state_ends_the_run_as_diverged() {
+        // an unstable gain makes the state grow until max_state_norm
+        let lqr = scalar_lqr(0.9);
+        let policy = LinearGaussian::new(1, 1, &[1.0], &[0.1], SigmaParam::Direct).unwrap();
+        let config = NacConfig {
+            critic: LstdQConfig { gamma: 0.9, ..NacConfig::default().critic },
+            max_state_norm: 1e3,
+            convergence: ConvergenceTest::Every { n: usize::MAX },
+            ..NacConfig::default()
+        };
+        let mut nac = Nac::new(lqr, policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+        let s = nac.run(&mut Pcg64::new(1, 1), Budget::steps(10_000), |_, _| true);
+        assert!(matches!(s.reason, Termination::Diverged(_)), "{s:?}");
+        assert!(s.steps < 100);
+    }
+}
