@@ -321,7 +321,7 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         self.steps += 1;
         self.steps_since_update += 1;
 
-        if self.config.rebuild_every > 0 && self.critic.samples() % self.config.rebuild_every == 0 {
+        if self.config.rebuild_every > 0 && self.critic.samples().is_multiple_of(self.config.rebuild_every) {
             self.critic.rebuild()?;
         }
         if self.critic.samples() < self.solve_from {

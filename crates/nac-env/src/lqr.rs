@@ -1,0 +1,552 @@
+//! The general discounted linear-quadratic regulator `x' = Ax + Bu + w`.
+//!
+//! Conventions (one set, see `docs/environments-lqr.md`): reward `r = −(xᵀQx + uᵀRu)` (no
+//! factor ½), `w ~ N(0, W)`, start `x₀ ~ N(μ0, S0)`. The exact oracle for linear-Gaussian
+//! policies lives in `lqr_oracle.rs` ([`Lqr::evaluate`]).
+
+use crate::environment::{Environment, Step};
+use crate::error::EnvError;
+use nac_linalg::{Matrix, is_positive_definite};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Relative tolerance for symmetry and for the smallest eigenvalue of a PSD matrix.
+const PSD_TOLERANCE: f64 = 1e-10;
+
+/// Parameters of an [`Lqr`]: `x' = Ax + Bu + w`, `w ~ N(0, W)`, `x₀ ~ N(μ0, S0)`, reward
+/// `−(xᵀQx + uᵀRu)`, discount `γ`.
+///
+/// Shapes: `A: n×n`, `B: n×m`, `Q: n×n`, `R: m×m`, `W: n×n`, `μ0: n`, `S0: n×n`. `None`
+/// means zero (`W = 0`: deterministic transitions; `μ0 = 0`; `S0 = 0`: a fixed start).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqrParams {
+    /// State transition matrix `A` (`n×n`).
+    pub a: Matrix,
+    /// Input matrix `B` (`n×m`).
+    pub b: Matrix,
+    /// State cost `Q ⪰ 0`, symmetric (`n×n`).
+    pub q: Matrix,
+    /// Action cost `R ≻ 0`, symmetric (`m×m`).
+    pub r: Matrix,
+    /// Discount `γ ∈ [0, 1)`.
+    pub gamma: f64,
+    /// Transition-noise covariance `W ⪰ 0` (`n×n`); `None` is zero.
+    pub w: Option<Matrix>,
+    /// Start-state mean `μ0` (length `n`); `None` is zero.
+    pub mu0: Option<Vec<f64>>,
+    /// Start-state covariance `S0 ⪰ 0` (`n×n`); `None` is zero (a fixed start `μ0`).
+    pub s0: Option<Matrix>,
+}
+
+impl LqrParams {
+    /// Deterministic transitions from the fixed start `x₀ = 0` (set `w`, `mu0`, `s0` to
+    /// change that).
+    pub fn new(a: Matrix, b: Matrix, q: Matrix, r: Matrix, gamma: f64) -> Self {
+        Self { a, b, q, r, gamma, w: None, mu0: None, s0: None }
+    }
+}
+
+/// A validated discounted LQR environment `x' = Ax + Bu + w` with reward `−(xᵀQx + uᵀRu)`.
+///
+/// It never terminates and never truncates. Stepping and resetting are allocation-free: the
+/// noise and start covariances are factored once at construction (`W = L_W L_Wᵀ`,
+/// `S0 = L_S L_Sᵀ`, by a symmetric eigendecomposition, so singular PSD covariances are
+/// allowed) and their factors keep only the columns of non-zero eigenvalues.
+///
+/// ```
+/// use nac_env::{Environment, Lqr, LqrParams};
+/// use nac_linalg::Matrix;
+/// use rand_pcg::Pcg64;
+/// let one = |v: f64| Matrix::from_diag(&[v]);
+/// let lqr = Lqr::new(LqrParams::new(one(1.0), one(1.0), one(1.0), one(0.1), 0.95)).unwrap();
+/// let mut rng = Pcg64::new(1, 2);
+/// let mut x1 = [0.0];
+/// let step = lqr.step(&[0.3], &[-0.1], &mut rng, &mut x1);
+/// assert!((x1[0] - 0.2).abs() < 1e-15);
+/// assert!((step.reward + (0.09 + 0.1 * 0.01)).abs() < 1e-15);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lqr {
+    a: Matrix,
+    b: Matrix,
+    q: Matrix,
+    r: Matrix,
+    gamma: f64,
+    w: Matrix,
+    mu0: Vec<f64>,
+    s0: Matrix,
+    /// `n × r_W` factor of `W` (`None` when `W = 0`).
+    w_factor: Option<Matrix>,
+    /// `n × r_S` factor of `S0` (`None` when `S0 = 0`).
+    s0_factor: Option<Matrix>,
+}
+
+fn check_shape(m: &Matrix, what: &'static str, rows: usize, cols: usize) -> Result<(), EnvError> {
+    if m.rows() == rows && m.cols() == cols {
+        Ok(())
+    } else {
+        Err(EnvError::DimensionMismatch {
+            what,
+            expected: format!("{rows}x{cols}"),
+            found: format!("{}x{}", m.rows(), m.cols()),
+        })
+    }
+}
+
+fn check_finite(m: &Matrix, what: &'static str) -> Result<(), EnvError> {
+    if m.is_finite() { Ok(()) } else { Err(EnvError::NonFinite { what }) }
+}
+
+fn check_symmetric(m: &Matrix, name: &'static str) -> Result<(), EnvError> {
+    let n = m.rows();
+    let scale = m.max_abs().max(f64::MIN_POSITIVE);
+    for i in 0..n {
+        for j in 0..i {
+            if (m.get(i, j) - m.get(j, i)).abs() > PSD_TOLERANCE * scale {
+                return Err(EnvError::InvalidParameter {
+                    name,
+                    reason: format!("must be symmetric (entries ({i},{j}) and ({j},{i}) differ)"),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Eigen-decomposition of a symmetric matrix by cyclic Jacobi rotations: returns the
+/// eigenvalues and the matrix whose columns are the eigenvectors. Robust and accurate for
+/// the small matrices of this crate; used once per constructor, never per step.
+pub(crate) fn symmetric_eigen(s: &Matrix) -> (Vec<f64>, Matrix) {
+    let n = s.rows();
+    // work on S/‖S‖_max so that squares neither overflow nor underflow
+    let scale = s.max_abs();
+    if scale == 0.0 || !scale.is_finite() {
+        return ((0..n).map(|i| s.get(i, i)).collect(), Matrix::identity(n));
+    }
+    let mut a = s.scaled(1.0 / scale);
+    let mut v = Matrix::identity(n);
+    let total: f64 = a.as_slice().iter().map(|x| x * x).sum();
+    for _sweep in 0..100 {
+        let mut off = 0.0;
+        for p in 0..n {
+            for q in p + 1..n {
+                off += a.get(p, q) * a.get(p, q);
+            }
+        }
+        if off == 0.0 || off <= 1e-32 * total {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = a.get(p, q);
+                if apq == 0.0 {
+                    continue;
+                }
+                let theta = (a.get(q, q) - a.get(p, p)) / (2.0 * apq);
+                let t = if theta.abs() > 1e150 {
+                    0.5 / theta
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let sn = t * c;
+                for k in 0..n {
+                    let (akp, akq) = (a.get(k, p), a.get(k, q));
+                    a.set(k, p, c * akp - sn * akq);
+                    a.set(k, q, sn * akp + c * akq);
+                }
+                for k in 0..n {
+                    let (apk, aqk) = (a.get(p, k), a.get(q, k));
+                    a.set(p, k, c * apk - sn * aqk);
+                    a.set(q, k, sn * apk + c * aqk);
+                }
+                for k in 0..n {
+                    let (vkp, vkq) = (v.get(k, p), v.get(k, q));
+                    v.set(k, p, c * vkp - sn * vkq);
+                    v.set(k, q, sn * vkp + c * vkq);
+                }
+            }
+        }
+    }
+    ((0..n).map(|i| scale * a.get(i, i)).collect(), v)
+}
+
+/// Validates a symmetric PSD covariance and returns a factor `L` (`n × r`, `LLᵀ = S`) over
+/// its non-zero eigenvalues, or `None` when `S = 0`.
+fn psd_factor(s: &Matrix, name: &'static str) -> Result<Option<Matrix>, EnvError> {
+    check_symmetric(s, name)?;
+    let n = s.rows();
+    let (lambda, v) = symmetric_eigen(s);
+    let scale = lambda.iter().fold(0.0f64, |m, l| m.max(l.abs()));
+    if scale == 0.0 {
+        return Ok(None);
+    }
+    let min = lambda.iter().copied().fold(f64::INFINITY, f64::min);
+    if min < -PSD_TOLERANCE * scale {
+        return Err(EnvError::InvalidParameter {
+            name,
+            reason: format!("must be positive semidefinite (smallest eigenvalue {min:e})"),
+        });
+    }
+    let keep: Vec<usize> = (0..n).filter(|&i| lambda[i] > PSD_TOLERANCE * scale).collect();
+    let mut l = Matrix::zeros(n, keep.len());
+    for (col, &i) in keep.iter().enumerate() {
+        let sq = lambda[i].sqrt();
+        for row in 0..n {
+            l.set(row, col, v.get(row, i) * sq);
+        }
+    }
+    Ok(Some(l))
+}
+
+/// `out += L z`, `z ~ N(0, I)`, drawing one normal per column of `L`.
+#[inline]
+fn add_gaussian<R: Rng + ?Sized>(l: &Matrix, rng: &mut R, out: &mut [f64]) {
+    for j in 0..l.cols() {
+        let z: f64 = StandardNormal.sample(rng);
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += l.get(i, j) * z;
+        }
+    }
+}
+
+/// `vᵀ M v` for a square `M`, allocation-free.
+#[inline]
+pub(crate) fn quad_form(m: &Matrix, v: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..v.len() {
+        let row = m.row(i);
+        let mut t = 0.0;
+        for j in 0..v.len() {
+            t += row[j] * v[j];
+        }
+        s += v[i] * t;
+    }
+    s
+}
+
+impl Lqr {
+    /// Validates the parameters and factors the covariances.
+    ///
+    /// Errors: [`EnvError::DimensionMismatch`] for shapes (including an empty `A` or `B`),
+    /// [`EnvError::NonFinite`] for NaN/±inf entries, [`EnvError::InvalidParameter`] for
+    /// `γ ∉ [0, 1)`, `R` not symmetric positive definite, `Q`, `W` or `S0` not symmetric
+    /// positive semidefinite.
+    pub fn new(params: LqrParams) -> Result<Self, EnvError> {
+        let LqrParams { a, b, q, r, gamma, w, mu0, s0 } = params;
+        let n = a.rows();
+        let m = b.cols();
+        if n == 0 {
+            return Err(EnvError::DimensionMismatch {
+                what: "A",
+                expected: "a non-empty square matrix".into(),
+                found: format!("{}x{}", a.rows(), a.cols()),
+            });
+        }
+        check_shape(&a, "A", n, n)?;
+        if m == 0 {
+            return Err(EnvError::DimensionMismatch {
+                what: "B",
+                expected: format!("{n}xm with m >= 1"),
+                found: format!("{}x{}", b.rows(), b.cols()),
+            });
+        }
+        check_shape(&b, "B", n, m)?;
+        check_shape(&q, "Q", n, n)?;
+        check_shape(&r, "R", m, m)?;
+        let w = w.unwrap_or_else(|| Matrix::zeros(n, n));
+        let s0 = s0.unwrap_or_else(|| Matrix::zeros(n, n));
+        let mu0 = mu0.unwrap_or_else(|| vec![0.0; n]);
+        check_shape(&w, "W", n, n)?;
+        check_shape(&s0, "S0", n, n)?;
+        if mu0.len() != n {
+            return Err(EnvError::DimensionMismatch {
+                what: "mu0",
+                expected: format!("length {n}"),
+                found: format!("length {}", mu0.len()),
+            });
+        }
+        for (mat, what) in [(&a, "A"), (&b, "B"), (&q, "Q"), (&r, "R"), (&w, "W"), (&s0, "S0")] {
+            check_finite(mat, what)?;
+        }
+        if mu0.iter().any(|v| !v.is_finite()) {
+            return Err(EnvError::NonFinite { what: "mu0" });
+        }
+        if !gamma.is_finite() {
+            return Err(EnvError::NonFinite { what: "gamma" });
+        }
+        if !(0.0..1.0).contains(&gamma) {
+            return Err(EnvError::InvalidParameter {
+                name: "gamma",
+                reason: format!("discount must lie in [0, 1), got {gamma}"),
+            });
+        }
+        check_symmetric(&r, "R")?;
+        if !is_positive_definite(&r) {
+            return Err(EnvError::InvalidParameter { name: "R", reason: "must be positive definite".into() });
+        }
+        psd_factor(&q, "Q")?;
+        let w_factor = psd_factor(&w, "W")?;
+        let s0_factor = psd_factor(&s0, "S0")?;
+        Ok(Self { a, b, q, r, gamma, w, mu0, s0, w_factor, s0_factor })
+    }
+
+    /// State dimension `n`.
+    pub fn n(&self) -> usize {
+        self.a.rows()
+    }
+
+    /// Action dimension `m`.
+    pub fn m(&self) -> usize {
+        self.b.cols()
+    }
+
+    /// The transition matrix `A`.
+    pub fn a(&self) -> &Matrix {
+        &self.a
+    }
+
+    /// The input matrix `B`.
+    pub fn b(&self) -> &Matrix {
+        &self.b
+    }
+
+    /// The state cost `Q`.
+    pub fn q(&self) -> &Matrix {
+        &self.q
+    }
+
+    /// The action cost `R`.
+    pub fn r(&self) -> &Matrix {
+        &self.r
+    }
+
+    /// The discount `γ`.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    /// The transition-noise covariance `W` (zero when none was given).
+    pub fn w(&self) -> &Matrix {
+        &self.w
+    }
+
+    /// The start-state mean `μ0`.
+    pub fn mu0(&self) -> &[f64] {
+        &self.mu0
+    }
+
+    /// The start-state covariance `S0` (zero for a fixed start).
+    pub fn s0(&self) -> &Matrix {
+        &self.s0
+    }
+
+    /// The start-state second moment `E[x₀x₀ᵀ] = S0 + μ0μ0ᵀ`.
+    pub fn start_second_moment(&self) -> Matrix {
+        let n = self.n();
+        let mut s = self.s0.clone();
+        for i in 0..n {
+            for j in 0..n {
+                s[(i, j)] += self.mu0[i] * self.mu0[j];
+            }
+        }
+        s
+    }
+
+    /// The closed-loop matrix `A + BK` of the linear policy `u = Kx` (`K: m×n`).
+    pub fn closed_loop(&self, k: &Matrix) -> Result<Matrix, EnvError> {
+        check_shape(k, "K", self.m(), self.n())?;
+        Ok(self.a.add(&self.b.matmul(k)?)?)
+    }
+
+    /// `√γ ρ(A + BK)`: the policy with gain `K` is discounted-stable iff this is `< 1`.
+    pub fn scaled_radius(&self, k: &Matrix) -> Result<f64, EnvError> {
+        check_finite(k, "K")?;
+        let f = self.closed_loop(k)?;
+        Ok(self.gamma.sqrt() * nac_linalg::spectral_radius(&f)?)
+    }
+
+    /// The noiseless part of a transition: `x_next = Ax + Bu` (allocation-free).
+    #[inline]
+    pub fn mean_next(&self, x: &[f64], u: &[f64], x_next: &mut [f64]) {
+        let (n, m) = (self.n(), self.m());
+        debug_assert!(x.len() == n && u.len() == m && x_next.len() == n);
+        for i in 0..n {
+            let arow = self.a.row(i);
+            let brow = self.b.row(i);
+            let mut s = 0.0;
+            for j in 0..n {
+                s += arow[j] * x[j];
+            }
+            for j in 0..m {
+                s += brow[j] * u[j];
+            }
+            x_next[i] = s;
+        }
+    }
+
+    /// The reward `r(x, u) = −(xᵀQx + uᵀRu)` (allocation-free).
+    #[inline]
+    pub fn reward(&self, x: &[f64], u: &[f64]) -> f64 {
+        -(quad_form(&self.q, x) + quad_form(&self.r, u))
+    }
+}
+
+impl Environment for Lqr {
+    fn state_dim(&self) -> usize {
+        self.n()
+    }
+
+    fn action_dim(&self) -> usize {
+        self.m()
+    }
+
+    fn discount(&self) -> f64 {
+        self.gamma
+    }
+
+    /// `x₀ = μ0 + L_S z`, `z ~ N(0, I)` (draws `rank(S0)` normals; none for a fixed start).
+    fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
+        debug_assert_eq!(x.len(), self.n());
+        x.copy_from_slice(&self.mu0);
+        if let Some(l) = &self.s0_factor {
+            add_gaussian(l, rng, x);
+        }
+    }
+
+    /// `x' = Ax + Bu + L_W z` (draws `rank(W)` normals; none when `W = 0`), reward
+    /// `−(xᵀQx + uᵀRu)`; never terminated, never truncated.
+    fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step {
+        self.mean_next(x, u, x_next);
+        if let Some(l) = &self.w_factor {
+            add_gaussian(l, rng, x_next);
+        }
+        Step { reward: self.reward(x, u), terminated: false, truncated: false }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_pcg::Pcg64;
+
+    fn m(rows: &[&[f64]]) -> Matrix {
+        Matrix::from_rows(&rows.iter().map(|r| r.to_vec()).collect::<Vec<_>>()).unwrap()
+    }
+
+    fn base() -> LqrParams {
+        LqrParams::new(
+            m(&[&[1.0, 0.1], &[0.0, 1.0]]),
+            m(&[&[0.0], &[0.1]]),
+            Matrix::identity(2),
+            m(&[&[0.1]]),
+            0.9,
+        )
+    }
+
+    #[test]
+    fn jacobi_reconstructs_and_factors_singular_psd() {
+        let s = m(&[&[4.0, 2.0, 0.0], &[2.0, 1.0, 0.0], &[0.0, 0.0, 0.5]]); // rank 2
+        let (lam, v) = symmetric_eigen(&s);
+        let mut rec = Matrix::zeros(3, 3);
+        for i in 0..3 {
+            for j in 0..3 {
+                rec[(i, j)] = (0..3).map(|k| v.get(i, k) * lam[k] * v.get(j, k)).sum();
+            }
+        }
+        assert!(rec.sub(&s).unwrap().max_abs() < 1e-13);
+        let l = psd_factor(&s, "S").unwrap().unwrap();
+        assert_eq!(l.cols(), 2);
+        assert!(l.matmul(&l.transpose()).unwrap().sub(&s).unwrap().max_abs() < 1e-13);
+        assert!(psd_factor(&Matrix::zeros(3, 3), "S").unwrap().is_none());
+    }
+
+    #[test]
+    fn validation_errors_are_typed() {
+        assert!(Lqr::new(base()).is_ok());
+        let mut p = base();
+        p.gamma = 1.0;
+        assert!(matches!(Lqr::new(p), Err(EnvError::InvalidParameter { name: "gamma", .. })));
+        let mut p = base();
+        p.gamma = f64::NAN;
+        assert!(matches!(Lqr::new(p), Err(EnvError::NonFinite { what: "gamma" })));
+        let mut p = base();
+        p.r = m(&[&[0.0]]);
+        assert!(matches!(Lqr::new(p), Err(EnvError::InvalidParameter { name: "R", .. })));
+        let mut p = base();
+        p.r = m(&[&[-1.0]]);
+        assert!(matches!(Lqr::new(p), Err(EnvError::InvalidParameter { name: "R", .. })));
+        let mut p = base();
+        p.q = m(&[&[1.0, 0.0], &[0.0, -1.0]]);
+        assert!(matches!(Lqr::new(p), Err(EnvError::InvalidParameter { name: "Q", .. })));
+        let mut p = base();
+        p.q = m(&[&[1.0, 0.5], &[0.0, 1.0]]);
+        assert!(matches!(Lqr::new(p), Err(EnvError::InvalidParameter { name: "Q", .. })));
+        let mut p = base();
+        p.w = Some(m(&[&[1.0, 2.0], &[2.0, 1.0]]));
+        assert!(matches!(Lqr::new(p), Err(EnvError::InvalidParameter { name: "W", .. })));
+        let mut p = base();
+        p.s0 = Some(m(&[&[-1e-3, 0.0], &[0.0, 1.0]]));
+        assert!(matches!(Lqr::new(p), Err(EnvError::InvalidParameter { name: "S0", .. })));
+        let mut p = base();
+        p.a = m(&[&[1.0, f64::NAN], &[0.0, 1.0]]);
+        assert!(matches!(Lqr::new(p), Err(EnvError::NonFinite { what: "A" })));
+        let mut p = base();
+        p.mu0 = Some(vec![0.0, f64::INFINITY]);
+        assert!(matches!(Lqr::new(p), Err(EnvError::NonFinite { what: "mu0" })));
+        let mut p = base();
+        p.b = Matrix::zeros(3, 1);
+        assert!(matches!(Lqr::new(p), Err(EnvError::DimensionMismatch { what: "B", .. })));
+        let mut p = base();
+        p.r = Matrix::identity(2);
+        assert!(matches!(Lqr::new(p), Err(EnvError::DimensionMismatch { what: "R", .. })));
+        let mut p = base();
+        p.mu0 = Some(vec![0.0]);
+        assert!(matches!(Lqr::new(p), Err(EnvError::DimensionMismatch { what: "mu0", .. })));
+        let mut p = base();
+        p.a = Matrix::zeros(0, 0);
+        assert!(matches!(Lqr::new(p), Err(EnvError::DimensionMismatch { what: "A", .. })));
+        let mut p = base();
+        p.a = Matrix::zeros(2, 3);
+        assert!(matches!(Lqr::new(p), Err(EnvError::DimensionMismatch { what: "A", .. })));
+    }
+
+    #[test]
+    fn step_and_reset_moments() {
+        let mut p = base();
+        p.w = Some(m(&[&[0.04, 0.01], &[0.01, 0.09]]));
+        p.mu0 = Some(vec![1.0, -2.0]);
+        p.s0 = Some(m(&[&[0.25, 0.0], &[0.0, 0.0]]));
+        let lqr = Lqr::new(p).unwrap();
+        let mut rng = Pcg64::new(7, 11);
+        let n = 20_000;
+        let (mut s1, mut s11, mut s22) = (0.0, 0.0, 0.0);
+        let mut x = [0.0; 2];
+        for _ in 0..n {
+            lqr.reset(&mut rng, &mut x);
+            assert_eq!(x[1], -2.0);
+            s1 += x[0] - 1.0;
+            s11 += (x[0] - 1.0).powi(2);
+        }
+        // mean 0 and variance 0.25 of the first coordinate, within 4 standard errors
+        assert!((s1 / n as f64).abs() < 4.0 * 0.5 / (n as f64).sqrt());
+        assert!((s11 / n as f64 - 0.25).abs() < 4.0 * 0.25 * 2f64.sqrt() / (n as f64).sqrt());
+        let (mut c12, mut v2) = (0.0, 0.0);
+        let xs = [0.5, -0.5];
+        let mut mean = [0.0; 2];
+        lqr.mean_next(&xs, &[0.3], &mut mean);
+        let mut xn = [0.0; 2];
+        for _ in 0..n {
+            let st = lqr.step(&xs, &[0.3], &mut rng, &mut xn);
+            assert!(!st.terminated && !st.truncated);
+            assert!((st.reward + (0.5 + 0.1 * 0.09)).abs() < 1e-15);
+            c12 += (xn[0] - mean[0]) * (xn[1] - mean[1]);
+            v2 += (xn[1] - mean[1]).powi(2);
+            s22 += 1.0;
+        }
+        // E[w1 w2] = 0.01 with sd sqrt(0.04*0.09 + 0.01²) per sample; var of w2 = 0.09.
+        assert!((c12 / s22 - 0.01).abs() < 4.0 * (0.0036f64 + 1e-4).sqrt() / (n as f64).sqrt());
+        assert!((v2 / s22 - 0.09).abs() < 4.0 * 0.09 * 2f64.sqrt() / (n as f64).sqrt());
+        assert!((mean[0] - 0.45).abs() < 1e-15 && (mean[1] - (-0.5 + 0.03)).abs() < 1e-15);
+    }
+}
