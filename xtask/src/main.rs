@@ -4,10 +4,13 @@
 //! subcommands (`reproduce`, `bench`, `run`) are added by their issues.
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod analyze;
+mod reproduce;
+mod bench;
+mod run;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "nac: Natural Actor-Critic reproduction and tools")]
@@ -23,12 +26,76 @@ enum Command {
         /// Path of the JSON file.
         file: PathBuf,
     },
+    /// Regenerate the paper's figures and check its claims (all experiments by default).
+    Reproduce {
+        /// Experiments to run (default: all).
+        #[arg(value_enum)]
+        experiments: Vec<reproduce::Experiment>,
+        /// Reduced sizes for CI (about a minute in all).
+        #[arg(long)]
+        quick: bool,
+        /// Output folder (default: target/reproduce, or target/reproduce-quick with --quick).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Master seed of every random stream.
+        #[arg(long, default_value_t = 2003)]
+        seed: u64,
+    },
+    /// Measure the headline performance figures (medians over repeats) into DIR/bench.json.
+    Bench {
+        /// Output directory (default: target/bench under the workspace root).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Timed repeats per figure; the median is reported.
+        #[arg(long, default_value_t = 7)]
+        repeats: usize,
+        /// Run one workload only, without writing bench.json (for profiling).
+        #[arg(long, value_enum)]
+        only: Option<bench::Only>,
+        /// Runs 20 times shorter (a smoke test; the figures are noisier).
+        #[arg(long)]
+        quick: bool,
+    },
+    /// Train any algorithm on any built-in environment from a TOML config (docs/configs.md).
+    Run {
+        /// Path of the TOML config.
+        file: PathBuf,
+        /// Output folder (default: target/run/<file stem>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// The repository root (the parent of this crate's folder).
+fn project_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Analyze { file } => analyze::run(&file).map(|out| println!("{out}")),
+        Command::Reproduce { experiments, quick, out, seed } => {
+            let out = out.unwrap_or_else(|| {
+                project_root().join("target").join(if quick { "reproduce-quick" } else { "reproduce" })
+            });
+            let opts = reproduce::Options { quick, out, seed };
+            match reproduce::run(&experiments, &opts) {
+                Ok(true) => Ok(()),
+                Ok(false) => Err("some of the paper's claims failed (see summary.json)".into()),
+                Err(e) => Err(e),
+            }
+        }
+        Command::Bench { out, repeats, only, quick } => {
+            let out = out.unwrap_or_else(|| {
+                std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench")
+            });
+            bench::run(&out, repeats, only, quick).map(|s| println!("{s}"))
+        }
+        Command::Run { file, out } => {
+            let out = out.unwrap_or_else(|| run::default_out(&project_root(), &file));
+            run::run_file(&file, &out).map(|s| println!("{s}"))
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,182 @@
+//! Endnote 1: the all-action matrix `F(θ)` equals the Fisher information of the trajectory
+//! distribution.
+//!
+//! Trajectories start from the start distribution and stop with probability `1 − γ` after
+//! each step (a geometric horizon). Then `Ĝ = (1 − γ) · mean[(Σ_t ψ_t)(Σ_t ψ_t)ᵀ]`, the
+//! scaled outer product of the *summed* scores (the trajectory Fisher information), is an
+//! unbiased estimate of the normalized all-action matrix `F` of the LQR oracle, because the
+//! cross terms `E[ψ_s ψ_tᵀ]`, `s ≠ t`, vanish. The two are compared by the relative
+//! Frobenius error `‖Ĝ − F‖_F / ‖F‖_F`.
+
+use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
+use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, rng_for};
+use nac_env::{Environment, Lqr, LqrParams};
+use nac_linalg::Matrix;
+use nac_policy::{LinearGaussian, Policy, SigmaParam};
+use rand::RngExt;
+use rayon::prelude::*;
+use serde_json::json;
+use std::path::Path;
+
+/// Trajectories per parallel chunk (each chunk has its own random stream).
+const CHUNK: usize = 2_000;
+
+struct Case {
+    name: &'static str,
+    lqr: Lqr,
+    k: Vec<f64>,
+    sigma: Vec<f64>,
+}
+
+fn cases() -> Result<Vec<Case>, String> {
+    let e = |e: nac_env::EnvError| e.to_string();
+    let one = |v: f64| Matrix::from_diag(&[v]);
+    // the Fig. 1 system
+    let mut p1 = LqrParams::new(one(1.0), one(1.0), one(0.5), one(0.05), 0.95);
+    p1.mu0 = Some(vec![0.3]);
+    p1.s0 = Some(one(1e-4));
+    // a two-state, two-input system with process noise
+    let a = Matrix::from_rows(&[vec![0.9, 0.2], vec![-0.1, 0.8]]).map_err(|e| e.to_string())?;
+    let b = Matrix::from_rows(&[vec![1.0, 0.0], vec![0.3, 0.5]]).map_err(|e| e.to_string())?;
+    let mut p2 = LqrParams::new(a, b, Matrix::identity(2), Matrix::from_diag(&[0.1, 0.2]), 0.9);
+    p2.s0 = Some(Matrix::identity(2));
+    p2.w = Some(Matrix::identity(2).scaled(0.01));
+    Ok(vec![
+        Case { name: "fig1-lqr", lqr: Lqr::new(p1).map_err(e)?, k: vec![-0.5], sigma: vec![0.5] },
+        Case {
+            name: "two-input-lqr",
+            lqr: Lqr::new(p2).map_err(e)?,
+            k: vec![-0.4, -0.1, 0.0, -0.3],
+            sigma: vec![0.4, 0.6],
+        },
+    ])
+}
+
+/// Sums of `(Σψ)(Σψ)ᵀ` over `count` geometric-horizon trajectories of one stream.
+fn chunk_sum(case: &Case, policy: &LinearGaussian, count: usize, seed: u64, index: u64) -> Vec<f64> {
+    let (n, m, np) = (case.lqr.n(), case.lqr.m(), policy.num_params());
+    let gamma = case.lqr.gamma();
+    let mut rng = rng_for(seed, &format!("endnote1-{}", case.name), index);
+    let (mut x, mut xn, mut u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
+    let (mut psi, mut total) = (vec![0.0; np], vec![0.0; np]);
+    let mut acc = vec![0.0; np * np];
+    for _ in 0..count {
+        case.lqr.reset(&mut rng, &mut x);
+        total.fill(0.0);
+        loop {
+            policy.sample(&x, &mut rng, &mut u);
+            policy.score(&x, &u, &mut psi);
+            for (t, p) in total.iter_mut().zip(&psi) {
+                *t += p;
+            }
+            case.lqr.step(&x, &u, &mut rng, &mut xn);
+            std::mem::swap(&mut x, &mut xn);
+            if rng.random::<f64>() >= gamma {
+                break;
+            }
+        }
+        for i in 0..np {
+            for j in 0..np {
+                acc[i * np + j] += total[i] * total[j];
+            }
+        }
+    }
+    acc
+}
+
+/// Runs the Endnote 1 check.
+pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
+    let n_traj = if opts.quick { 40_000 } else { 400_000 };
+    let mut claims_measured = Vec::new();
+    let mut worst: f64 = 0.0;
+    let mut entries = Csv::new(&["case", "row", "col", "oracle_F", "monte_carlo_G"]);
+    let mut conv = Csv::new(&["case", "trajectories", "relative_frobenius_error"]);
+    let mut series = Vec::new();
+    for (ci, case) in cases()?.into_iter().enumerate() {
+        let (n, m) = (case.lqr.n(), case.lqr.m());
+        let policy =
+            LinearGaussian::new(n, m, &case.k, &case.sigma, SigmaParam::Direct).map_err(|e| e.to_string())?;
+        let kmat = Matrix::from_row_major(m, n, case.k.clone()).map_err(|e| e.to_string())?;
+        let f = case.lqr.evaluate(&kmat, &case.sigma).and_then(|ev| ev.fisher()).map_err(|e| e.to_string())?;
+        let np = policy.num_params();
+        let chunks = n_traj / CHUNK;
+        let sums: Vec<Vec<f64>> =
+            (0..chunks).into_par_iter().map(|c| chunk_sum(&case, &policy, CHUNK, opts.seed, c as u64)).collect();
+        // running estimate after each chunk, accumulated in chunk order (deterministic)
+        let gamma = case.lqr.gamma();
+        let mut acc = vec![0.0; np * np];
+        let mut err = f64::NAN;
+        let fnorm = f.frobenius_norm();
+        let mut pts = Vec::new();
+        for (c, s) in sums.iter().enumerate() {
+            for (a, v) in acc.iter_mut().zip(s) {
+                *a += v;
+            }
+            let count = ((c + 1) * CHUNK) as f64;
+            let diff: f64 = acc
+                .iter()
+                .zip(f.as_slice())
+                .map(|(a, fv)| {
+                    let g = (1.0 - gamma) * a / count;
+                    (g - fv) * (g - fv)
+                })
+                .sum::<f64>()
+                .sqrt();
+            err = diff / fnorm;
+            conv.row(&[case.name.into(), format!("{}", (c + 1) * CHUNK), fmt_num(err)]);
+            pts.push((count, err));
+        }
+        let count = (chunks * CHUNK) as f64;
+        for i in 0..np {
+            for j in 0..np {
+                entries.row(&[
+                    case.name.into(),
+                    i.to_string(),
+                    j.to_string(),
+                    fmt_num(f.get(i, j)),
+                    fmt_num((1.0 - gamma) * acc[i * np + j] / count),
+                ]);
+            }
+        }
+        series.push(Series { name: format!("{} (dim θ = {np})", case.name), points: pts, color: ci });
+        worst = worst.max(err);
+        claims_measured.push(json!({ "case": case.name, "trajectories": chunks * CHUNK, "rel_frobenius_error": err }));
+    }
+    entries.write(&dir.join("fisher_entries.csv"))?;
+    conv.write(&dir.join("convergence.csv"))?;
+    // the 1/√N reference line through the first point of the first series
+    if let Some(&(x0, y0)) = series.first().and_then(|s| s.points.first()) {
+        let last = series[0].points.last().map_or(x0, |p| p.0);
+        series.push(Series { name: "∝ 1/√N".into(), points: vec![(x0, y0), (last, y0 * (x0 / last).sqrt())], color: 5 });
+    }
+    write_line_plot(
+        &dir.join("convergence.svg"),
+        &PlotSpec {
+            title: "Endnote 1: trajectory Fisher information vs all-action matrix",
+            x_label: "trajectories N",
+            y_label: "relative Frobenius error ‖Ĝ − F‖ / ‖F‖",
+            x_scale: Scale::Log,
+            y_scale: Scale::Log,
+        },
+        &series,
+    )?;
+    let claim = Claim {
+        id: "endnote1.fisher".into(),
+        description: "The all-action matrix F (Eq. 6) equals the Fisher information of the trajectory distribution".into(),
+        target: "relative Frobenius error <= 0.05 on every case".into(),
+        measured: json!({ "max_rel_diff": worst, "cases": claims_measured }),
+        pass: worst <= 0.05,
+        kind: ClaimKind::Paper,
+    };
+    Ok(ExperimentOutput {
+        experiment: Experiment::Endnote1,
+        claims: vec![claim],
+        files: vec!["endnote1/fisher_entries.csv".into(), "endnote1/convergence.csv".into(), "endnote1/convergence.svg".into()],
+        settings: json!({ "trajectories": n_traj, "horizon": "geometric, stop with probability 1 - gamma after each step",
+                          "estimator": "(1 - gamma) * mean of outer products of summed scores" }),
+        report: format!(
+            "![convergence](convergence.svg)\n\nLargest relative Frobenius error over the cases: {worst:.4} \
+             with {n_traj} trajectories each; the error falls like 1/√N, as a Monte Carlo error should."
+        ),
+    })
+}

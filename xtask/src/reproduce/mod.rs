@@ -1,0 +1,255 @@
+//! `cargo xtask reproduce [NAME…] [--quick] [--out DIR] [--seed N]`: regenerates the
+//! paper's results, checks its claims, and writes CSV, SVG, `summary.json`, `report.md`
+//! and `manifest.json`.
+//!
+//! Every experiment is deterministic given `--seed`: independent trials run in parallel
+//! (rayon) but each draws from its own `Pcg64` stream derived from the seed and the trial
+//! index, and results are gathered in trial order, so the outputs are byte-identical
+//! whatever the thread count. Timings appear only in `manifest.json`.
+
+pub mod endnote1;
+pub mod fig1;
+pub mod fig2;
+pub mod output;
+pub mod sec4;
+
+use output::write_atomic;
+use serde::Serialize;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The experiments, by the names the command line accepts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Experiment {
+    /// Fig. 1: vanilla vs natural gradient on the 1-D LQR.
+    Fig1,
+    /// Fig. 2: NAC vs the true vanilla gradient on the Peters 2003 cart-pole.
+    Fig2,
+    /// Extension: Fig. 2 with transition noise of standard deviation 0.001.
+    #[value(name = "fig2-noise")]
+    Fig2Noise,
+    /// Section 4: Bradtke's Q-learning, Sutton's actor-critic and ε-soft SARSA.
+    Sec4,
+    /// Endnote 1: the all-action matrix equals the trajectory Fisher information.
+    Endnote1,
+}
+
+impl Experiment {
+    /// All experiments, in report order.
+    pub const ALL: [Experiment; 5] =
+        [Experiment::Fig1, Experiment::Fig2, Experiment::Fig2Noise, Experiment::Sec4, Experiment::Endnote1];
+
+    /// The command-line name (also the output sub-folder).
+    pub fn name(self) -> &'static str {
+        match self {
+            Experiment::Fig1 => "fig1",
+            Experiment::Fig2 => "fig2",
+            Experiment::Fig2Noise => "fig2-noise",
+            Experiment::Sec4 => "sec4",
+            Experiment::Endnote1 => "endnote1",
+        }
+    }
+}
+
+/// Options shared by every experiment.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Reduced sizes for CI (a minute or less in all).
+    pub quick: bool,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// Whether a claim is one of the paper's or one of ours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClaimKind {
+    /// A claim of the paper: failing it fails the command.
+    Paper,
+    /// An extension beyond the paper: reported, never fails the command.
+    Extension,
+}
+
+/// One checked claim of `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Claim {
+    /// Stable identifier, e.g. `fig2.nac_vs_vanilla`.
+    pub id: String,
+    /// What is claimed.
+    pub description: String,
+    /// The pass rule, in words.
+    pub target: String,
+    /// The measured numbers.
+    pub measured: Value,
+    /// Whether the rule holds.
+    pub pass: bool,
+    /// Paper claim or extension.
+    pub kind: ClaimKind,
+}
+
+/// What one experiment produced.
+#[derive(Debug, Clone)]
+pub struct ExperimentOutput {
+    /// Which experiment.
+    pub experiment: Experiment,
+    /// Its claims.
+    pub claims: Vec<Claim>,
+    /// Files written, relative to the output folder.
+    pub files: Vec<String>,
+    /// The settings used (for the report and manifest).
+    pub settings: Value,
+    /// A markdown section for `report.md` (figures and discussion).
+    pub report: String,
+}
+
+/// Derives the seed of stream `index` of experiment `tag` from the master seed.
+pub fn stream_seed(master: u64, tag: &str, index: u64) -> (u64, u64) {
+    // FNV-1a of the tag keeps experiments' streams apart; the index selects the PCG stream
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in tag.bytes() {
+        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+    }
+    (master ^ h, index)
+}
+
+/// A seeded generator for stream `index` of experiment `tag`.
+pub fn rng_for(master: u64, tag: &str, index: u64) -> rand_pcg::Pcg64 {
+    let (s, i) = stream_seed(master, tag, index);
+    rand_pcg::Pcg64::new(s as u128 | ((s as u128) << 64), i as u128)
+}
+
+/// A progress bar over `n` items (hidden when stderr is not a terminal).
+pub fn progress(n: usize, what: &str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new(n as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} ({elapsed})") {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb.set_message(what.to_string());
+    pb
+}
+
+/// Runs the given experiments and returns their outputs (without writing the summary).
+pub fn run_experiments(which: &[Experiment], opts: &Options) -> Result<Vec<(ExperimentOutput, f64)>, String> {
+    let mut outs = Vec::new();
+    for &e in which {
+        let t = Instant::now();
+        let dir = opts.out.join(e.name());
+        let out = match e {
+            Experiment::Fig1 => fig1::run(opts, &dir)?,
+            Experiment::Fig2 => fig2::run(opts, &dir, false)?,
+            Experiment::Fig2Noise => fig2::run(opts, &dir, true)?,
+            Experiment::Sec4 => sec4::run(opts, &dir)?,
+            Experiment::Endnote1 => endnote1::run(opts, &dir)?,
+        };
+        let secs = t.elapsed().as_secs_f64();
+        for c in &out.claims {
+            eprintln!("{} {:<28} {}", if c.pass { "PASS" } else { "FAIL" }, c.id, c.measured);
+        }
+        outs.push((out, secs));
+    }
+    Ok(outs)
+}
+
+fn command_output(cmd: &str, args: &[&str]) -> String {
+    std::process::Command::new(cmd)
+        .args(args)
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Writes `summary.json`, `report.md` and `manifest.json`.
+pub fn write_summary(outs: &[(ExperimentOutput, f64)], opts: &Options, total_secs: f64) -> Result<(), String> {
+    let claims: Vec<&Claim> = outs.iter().flat_map(|(o, _)| &o.claims).collect();
+    let summary = json!({ "claims": claims });
+    write_json(&opts.out.join("summary.json"), &summary)?;
+
+    let mut md = String::from("# nac: reproduction report\n\n");
+    md.push_str(&format!(
+        "Generated by `cargo xtask reproduce{}` with seed {}.\n\n",
+        if opts.quick { " --quick" } else { "" },
+        opts.seed
+    ));
+    md.push_str("## Claims\n\n| id | kind | target | measured | pass |\n|---|---|---|---|---|\n");
+    for c in &claims {
+        md.push_str(&format!(
+            "| `{}` | {} | {} | `{}` | {} |\n",
+            c.id,
+            match c.kind {
+                ClaimKind::Paper => "paper",
+                ClaimKind::Extension => "extension",
+            },
+            c.target.replace('|', "\\|"),
+            c.measured,
+            if c.pass { "yes" } else { "**no**" }
+        ));
+    }
+    for (o, _) in outs {
+        md.push_str(&format!("\n## {}\n\n{}\n\nSettings: `{}`\n", o.experiment.name(), o.report, o.settings));
+    }
+    write_atomic(&opts.out.join("report.md"), md.as_bytes())?;
+
+    let manifest = json!({
+        "command": std::env::args().collect::<Vec<_>>(),
+        "quick": opts.quick,
+        "seed": opts.seed,
+        "nac_version": env!("CARGO_PKG_VERSION"),
+        "rustc": command_output("rustc", &["--version"]),
+        "git_revision": command_output("git", &["rev-parse", "HEAD"]),
+        "threads": rayon::current_num_threads(),
+        "experiments": outs.iter().map(|(o, secs)| json!({
+            "name": o.experiment.name(),
+            "settings": o.settings,
+            "files": o.files,
+            "seconds": secs,
+        })).collect::<Vec<_>>(),
+        "total_seconds": total_secs,
+    });
+    write_json(&opts.out.join("manifest.json"), &manifest)
+}
+
+/// Serializes `value` as pretty JSON and writes it atomically.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), String> {
+    let mut s = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}
+
+/// The command: runs, writes, and returns whether every paper claim passed.
+pub fn run(which: &[Experiment], opts: &Options) -> Result<bool, String> {
+    let which: Vec<Experiment> = if which.is_empty() { Experiment::ALL.to_vec() } else { which.to_vec() };
+    let t = Instant::now();
+    let outs = run_experiments(&which, opts)?;
+    let total = t.elapsed().as_secs_f64();
+    write_summary(&outs, opts, total)?;
+    let failed: Vec<&str> = outs
+        .iter()
+        .flat_map(|(o, _)| &o.claims)
+        .filter(|c| c.kind == ClaimKind::Paper && !c.pass)
+        .map(|c| c.id.as_str())
+        .collect();
+    eprintln!("wrote {} ({total:.1} s)", opts.out.display());
+    if failed.is_empty() {
+        Ok(true)
+    } else {
+        eprintln!("paper claims that failed: {}", failed.join(", "));
+        Ok(false)
+    }
+}
+
+/// Median of a slice (NaN when empty); `None` entries count as +∞ (beyond the budget).
+pub fn median_opt(values: &[Option<f64>]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v: Vec<f64> = values.iter().map(|x| x.unwrap_or(f64::INFINITY)).collect();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let m = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+    m.is_finite().then_some(m)
+}
