@@ -238,15 +238,15 @@ mod tests {
         let mut m =
             ConvergenceMonitor::new(ConvergenceTest::Window { epsilon: DEG, h: 2, min_samples: 0 }, 2)
                 .unwrap();
-        // a slow drift of 0.6° per step: each step is within 1°, but lag 3 is 1.8° away
+        // a slow drift of 0.6° per step: each step is within 1°, but the lag-3 comparison is
+        // 1.8° away (h = 2 compares with the three previous directions)
         assert!(!m.observe(&dir(0.0), 1));
         assert!(!m.observe(&dir(0.6 * DEG), 2));
         assert!(!m.observe(&dir(1.2 * DEG), 3));
-        assert!(!m.observe(&dir(1.8 * DEG), 4), "lag 3 is 1.8 degrees away");
-        // now hold still: after three more steady observations every lag agrees
-        assert!(!m.observe(&dir(1.8 * DEG), 5));
-        assert!(!m.observe(&dir(1.8 * DEG), 6));
-        assert!(m.observe(&dir(1.8 * DEG), 7));
+        assert!(!m.observe(&dir(1.8 * DEG), 4), "the oldest direction is 1.8 degrees away");
+        // now hold still: 1.2° to the oldest still fails, then every lag is within 1°
+        assert!(!m.observe(&dir(1.8 * DEG), 5), "the oldest direction is 1.2 degrees away");
+        assert!(m.observe(&dir(1.8 * DEG), 6));
         // the same drift passes the one-step test
         let mut one =
             ConvergenceMonitor::new(ConvergenceTest::OneStep { epsilon: DEG, min_samples: 0 }, 2).unwrap();

@@ -30,3 +30,15 @@ pub mod tabular_natural;
 pub mod true_gradient;
 
 pub use error::AlgoError;
+
+// exact ascent, REINFORCE/GPOMDP, episodic NAC
+pub use episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacCritic, EpisodicNacEstimate};
+pub use reinforce::{GradientEstimate, PolicyGradientAscent, PolicyGradientConfig, PolicyGradientEstimator};
+pub use true_gradient::{
+    AscentKind, AscentTermination, ExactAscent, ExactAscentConfig, RateSearchResult, largest_convergent_rate,
+};
+
+// Section 4.1: Sutton's actor-critic, ε-soft SARSA, the exact tabular natural gradient
+pub use actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
+pub use sarsa::{Sarsa, SarsaConfig};
+pub use tabular_natural::TabularSolve;

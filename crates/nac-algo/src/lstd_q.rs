@@ -254,7 +254,7 @@ impl LstdQ {
     /// exact mode: an allocation-free O(d³) LU; min-norm mode: an SVD.
     ///
     /// A singular system (e.g. fewer than `d` samples with no regularization) is
-    /// [`AlgoError::Critic`] with [`LinalgError::Singular`]; the previous solution is kept
+    /// [`AlgoError::Critic`] with `LinalgError::Singular`; the previous solution is kept
     /// but [`LstdQ::is_solved`] turns false.
     pub fn solve(&mut self) -> Result<(), AlgoError> {
         let d = self.dim();
