@@ -17,7 +17,7 @@ use nac_algo::nac::{Budget, Nac, NacConfig, Termination};
 use nac_algo::true_gradient::{AscentKind, ExactAscent, ExactAscentConfig};
 use nac_env::{CartPoleLinear, Lqr};
 use nac_linalg::Matrix;
-use nac_policy::{LinearGaussian, Policy, QuadraticBasis, SigmaParam};
+use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
 use rand::RngExt;
 use rayon::prelude::*;
 use serde_json::json;
@@ -89,7 +89,6 @@ struct NacRun {
     curve: Curve,
     reached: Option<usize>,
     reason: String,
-    steps: usize,
 }
 
 fn run_nac(env: &CartPoleLinear, p: &InitialPolicy, s: &Settings, target: f64, seed: u64, tag: &str, i: usize) -> Result<NacRun, String> {
@@ -112,7 +111,7 @@ fn run_nac(env: &CartPoleLinear, p: &InitialPolicy, s: &Settings, target: f64, s
         Termination::Stopped | Termination::StepBudget => "ok".to_string(),
         other => format!("{other:?}"),
     };
-    Ok(NacRun { curve, reached, reason, steps: summary.steps })
+    Ok(NacRun { curve, reached, reason })
 }
 
 /// One vanilla learner of the rate search: exact gradient ascent, advanced in blocks.

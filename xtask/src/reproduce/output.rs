@@ -1,7 +1,6 @@
 //! Output helpers of the reproduction: atomic file writes, CSV tables and SVG line plots.
 
 use plotters::prelude::*;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// Writes `contents` to `path` atomically: a temporary file in the same folder, then a
@@ -33,19 +32,6 @@ impl Csv {
     pub fn row(&mut self, cells: &[String]) {
         debug_assert_eq!(cells.len(), self.columns);
         self.text.push_str(&cells.join(","));
-        self.text.push('\n');
-    }
-
-    /// Appends a row of numbers.
-    pub fn row_f64(&mut self, cells: &[f64]) {
-        let mut line = String::new();
-        for (i, v) in cells.iter().enumerate() {
-            if i > 0 {
-                line.push(',');
-            }
-            let _ = write!(line, "{}", fmt_num(*v));
-        }
-        self.text.push_str(&line);
         self.text.push('\n');
     }
 

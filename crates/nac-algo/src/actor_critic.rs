@@ -1,0 +1,759 @@
+//! Sutton's actor-critic on a discrete MDP (paper Section 4.1).
+//!
+//! Tabular Gibbs actor `π(u|x) = exp(θ_xu)/Σ_b exp(θ_xb)`, tabular TD(0) critic `V(x) = v_x`:
+//!
+//! ```text
+//! δ_t = r_t + γ V(x_{t+1}) − V(x_t)        (V(x_{t+1}) = 0 if the step terminated)
+//! θ_{x_t u_t} += α₁(t) δ_t                  (actor)
+//! v_{x_t}     += α₂(t) δ_t                  (critic)
+//! ```
+//!
+//! Why it is a natural actor-critic: for this policy the natural gradient is the advantage
+//! table, `w_xu = A(x,u)` (modulo a per-state constant, see
+//! [`tabular_natural`](crate::tabular_natural)), and with the critic at `V^π`,
+//! `E[δ | x, u] = A(x,u)`. So the update applied at each *visit* of `(x, u)` is the natural
+//! gradient component `w_xu` in expectation. (Averaged over the visit distribution
+//! `μ(x)π(u|x)` instead, the expected update per *step* is `μ(x)π(u|x)A(x,u)`, the vanilla
+//! gradient when `μ = d^π`.)
+//!
+//! A truncated step (`Step::truncated`) bootstraps from the real next state and then resets
+//! the rollout; a terminated one uses `V(x') = 0`. An optional restart probability turns the
+//! sampled state distribution of a continuing task into `d^π` (restart with probability
+//! `1 − γ` after each step; a restart is a truncation).
+//!
+//! The learner runs through the [`Environment`] and [`Policy`] traits; every buffer is
+//! allocated at construction, so a step allocates nothing.
+//!
+//! ```
+//! use nac_algo::actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
+//! use nac_env::DiscreteMdp;
+//! use nac_policy::GibbsTabular;
+//! use rand_pcg::Pcg64;
+//! let mdp = DiscreteMdp::two_state(0.9).unwrap();
+//! let config = ActorCriticConfig {
+//!     actor_step: Schedule::Constant(0.1),
+//!     critic_step: Schedule::Constant(0.2),
+//!     ..ActorCriticConfig::default()
+//! };
+//! let mut ac = ActorCritic::new(config, GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
+//! let report = ac.run(&mdp, 5_000, &mut Pcg64::new(1, 1)).unwrap();
+//! assert_eq!(report.stats.steps, 5_000);
+//! assert_eq!(ac.greedy_actions(), vec![1, 0]); // switch to state 1, then stay
+//! ```
+
+use crate::error::{AlgoError, check_dim, check_unit_interval};
+use crate::tabular_natural::argmax;
+use nac_env::Environment;
+use nac_policy::Policy;
+use rand::{Rng, RngExt};
+
+/// A step-size or temperature schedule `c(t)` over the learner's step counter `t`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Schedule {
+    /// `c(t) = c`.
+    Constant(f64),
+    /// `c(t) = max(floor, initial / (1 + t/τ)^κ)`. For step sizes, `κ ∈ (½, 1]` with
+    /// `floor = 0` satisfies the Robbins–Monro conditions; a positive floor keeps tracking.
+    Decaying {
+        /// `c(0)`, finite and `> 0`.
+        initial: f64,
+        /// Time scale `τ > 0` (steps).
+        tau: f64,
+        /// Exponent `κ > 0`.
+        power: f64,
+        /// Lower bound, `0 ≤ floor ≤ initial`.
+        floor: f64,
+    },
+}
+
+impl Schedule {
+    /// Checks the schedule once, at construction: all values finite, `c(t) > 0` for every
+    /// `t` if `positive_floor` (temperatures), `c(t) ≥ 0` otherwise, `τ, κ > 0`.
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`] naming the schedule.
+    pub fn validate(&self, name: &'static str, positive_floor: bool) -> Result<(), AlgoError> {
+        let bad = |reason: String| Err(AlgoError::InvalidHyperparameter { name, reason });
+        match *self {
+            Schedule::Constant(c) => {
+                if !(c.is_finite() && c > 0.0) {
+                    return bad(format!("constant value must be finite and > 0, got {c}"));
+                }
+            }
+            Schedule::Decaying { initial, tau, power, floor } => {
+                if !(initial.is_finite() && initial > 0.0) {
+                    return bad(format!("initial must be finite and > 0, got {initial}"));
+                }
+                if !(tau.is_finite() && tau > 0.0) {
+                    return bad(format!("tau must be finite and > 0, got {tau}"));
+                }
+                if !(power.is_finite() && power > 0.0) {
+                    return bad(format!("power must be finite and > 0, got {power}"));
+                }
+                if !(floor.is_finite() && (0.0..=initial).contains(&floor)) {
+                    return bad(format!("floor must lie in [0, initial = {initial}], got {floor}"));
+                }
+                if positive_floor && floor <= 0.0 {
+                    return bad("floor must be > 0 (a temperature may not reach 0)".into());
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The value `c(t)` at step `t`.
+    #[inline]
+    pub fn value(&self, t: u64) -> f64 {
+        match *self {
+            Schedule::Constant(c) => c,
+            Schedule::Decaying { initial, tau, power, floor } => {
+                (initial / (1.0 + t as f64 / tau).powf(power)).max(floor)
+            }
+        }
+    }
+}
+
+/// Hyperparameters of [`ActorCritic`], validated once by [`ActorCritic::new`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ActorCriticConfig {
+    /// Actor step size `α₁(t)` of `θ_xu += α₁δ`.
+    pub actor_step: Schedule,
+    /// Critic step size `α₂(t)` of `v_x += α₂δ` (two-timescale analyses want `α₁/α₂ → 0`).
+    pub critic_step: Schedule,
+    /// Probability in `[0, 1)` of restarting from `p(x₀)` after a step (treated as a
+    /// truncation: the critic bootstraps). `1 − γ` makes the visited states follow `d^π`;
+    /// `0` follows the environment's own episodes.
+    pub restart_probability: f64,
+    /// A run stops with [`StopReason::Diverged`] when `|θ_xu|` or `|v_x|` exceeds this.
+    pub divergence_threshold: f64,
+    /// If set, a run stops with [`StopReason::GreedyStable`] once the greedy action
+    /// (`argmax_u θ_xu`) of no state has changed for this many consecutive steps.
+    pub greedy_stable_steps: Option<u64>,
+}
+
+impl Default for ActorCriticConfig {
+    /// `α₁ = 0.05`, `α₂ = 0.1` (constant), no restarts, divergence at `1e8`, no greedy test.
+    fn default() -> Self {
+        Self {
+            actor_step: Schedule::Constant(0.05),
+            critic_step: Schedule::Constant(0.1),
+            restart_probability: 0.0,
+            divergence_threshold: 1e8,
+            greedy_stable_steps: None,
+        }
+    }
+}
+
+impl ActorCriticConfig {
+    /// Checks every hyperparameter (called by [`ActorCritic::new`]).
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`] naming the first bad one.
+    pub fn validate(&self) -> Result<(), AlgoError> {
+        self.actor_step.validate("actor_step", false)?;
+        self.critic_step.validate("critic_step", false)?;
+        check_restart(self.restart_probability)?;
+        check_threshold(self.divergence_threshold)?;
+        check_stable(self.greedy_stable_steps)
+    }
+}
+
+pub(crate) fn check_restart(p: f64) -> Result<(), AlgoError> {
+    check_unit_interval("restart_probability", p)?;
+    if p >= 1.0 {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "restart_probability",
+            reason: "must be < 1 (a restart after every step learns nothing beyond x0)".into(),
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_threshold(v: f64) -> Result<(), AlgoError> {
+    crate::error::check_positive("divergence_threshold", v)
+}
+
+pub(crate) fn check_stable(v: Option<u64>) -> Result<(), AlgoError> {
+    if v == Some(0) {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "greedy_stable_steps",
+            reason: "must be at least 1 (use None to disable)".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Why a run of a tabular learner ([`ActorCritic`], [`Sarsa`](crate::sarsa::Sarsa)) ended.
+/// Failures (a non-finite reward, a bad state index) are `Err` values instead.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub enum StopReason {
+    /// The step budget of the run was used up.
+    Budget,
+    /// No state's greedy action changed for `steps` consecutive steps
+    /// (`greedy_stable_steps`).
+    GreedyStable {
+        /// The configured window.
+        steps: u64,
+    },
+    /// A parameter exceeded `divergence_threshold` in magnitude.
+    Diverged {
+        /// Which table (`"actor"`, `"critic"`, `"q"`).
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+}
+
+/// What one transition of a tabular learner did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    /// State index `x_t`.
+    pub state: usize,
+    /// Action index `u_t`.
+    pub action: usize,
+    /// Next-state index `x_{t+1}`.
+    pub next_state: usize,
+    /// Reward `r_t`.
+    pub reward: f64,
+    /// The TD error `δ_t`.
+    pub td_error: f64,
+    /// The environment ended the task.
+    pub terminated: bool,
+    /// The environment cut the rollout.
+    pub truncated: bool,
+    /// The learner restarted after this step (`restart_probability`).
+    pub restarted: bool,
+    /// The greedy action of `x_t` changed.
+    pub greedy_changed: bool,
+}
+
+/// Diagnostics of one run of a tabular learner.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct RunStats {
+    /// Transitions performed in this run.
+    pub steps: u64,
+    /// Terminations reported by the environment.
+    pub terminations: u64,
+    /// Truncations reported by the environment.
+    pub truncations: u64,
+    /// Restarts drawn by the learner.
+    pub restarts: u64,
+    /// Steps at which some state's greedy action changed.
+    pub greedy_changes: u64,
+    /// Mean reward per step.
+    pub mean_reward: f64,
+    /// Mean `|δ|` over the run.
+    pub mean_abs_td_error: f64,
+    /// Exponential moving average of `|δ|` with weight `1e-3` per step (the recent level).
+    pub recent_abs_td_error: f64,
+}
+
+impl RunStats {
+    pub(crate) fn record(&mut self, tr: &Transition) {
+        self.steps += 1;
+        self.terminations += u64::from(tr.terminated);
+        self.truncations += u64::from(tr.truncated);
+        self.restarts += u64::from(tr.restarted);
+        self.greedy_changes += u64::from(tr.greedy_changed);
+        let k = self.steps as f64;
+        self.mean_reward += (tr.reward - self.mean_reward) / k;
+        let ad = tr.td_error.abs();
+        self.mean_abs_td_error += (ad - self.mean_abs_td_error) / k;
+        let beta = if self.steps == 1 { 1.0 } else { 1e-3 };
+        self.recent_abs_td_error += beta * (ad - self.recent_abs_td_error);
+    }
+}
+
+/// The result of [`ActorCritic::run`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ActorCriticReport {
+    /// Why the run ended.
+    pub stop: StopReason,
+    /// Counters and averages of the run.
+    pub stats: RunStats,
+    /// `α₁` at the last step.
+    pub actor_step: f64,
+    /// `α₂` at the last step.
+    pub critic_step: f64,
+}
+
+/// Sutton's actor-critic (Section 4.1) with a tabular-preference actor and a TD(0) critic.
+///
+/// The actor is any [`Policy`] over discrete states and actions whose θ is the state-major
+/// table `θ[x·|U| + u]` ([`GibbsTabular`](nac_policy::GibbsTabular) is the paper's; with
+/// [`EpsilonSoft`](nac_policy::EpsilonSoft) the preference is `Q/ε`). The update
+/// `θ_xu += α₁δ` goes through [`Policy::set_params`] on a preallocated copy of θ (an
+/// `O(|X||U|)` copy per step, no allocation).
+#[derive(Debug, Clone)]
+pub struct ActorCritic<P: Policy> {
+    config: ActorCriticConfig,
+    policy: P,
+    n_states: usize,
+    n_actions: usize,
+    values: Vec<f64>,
+    theta: Vec<f64>,
+    greedy: Vec<usize>,
+    x: [f64; 1],
+    x_next: [f64; 1],
+    u: [f64; 1],
+    needs_reset: bool,
+    t: u64,
+    since_greedy_change: u64,
+}
+
+impl<P: Policy> ActorCritic<P> {
+    /// A learner with critic `V = 0` and the given actor.
+    ///
+    /// Errors: an invalid configuration ([`AlgoError::InvalidHyperparameter`]); a policy that
+    /// is not over one state index and one action index, or whose θ is not `n_states ×
+    /// n_actions` ([`AlgoError::DimensionMismatch`]).
+    pub fn new(
+        config: ActorCriticConfig,
+        policy: P,
+        n_states: usize,
+        n_actions: usize,
+    ) -> Result<Self, AlgoError> {
+        config.validate()?;
+        check_tabular(&policy, n_states, n_actions)?;
+        let theta = policy.params().to_vec();
+        let greedy = theta.chunks_exact(n_actions).map(argmax).collect();
+        Ok(Self {
+            config,
+            policy,
+            n_states,
+            n_actions,
+            values: vec![0.0; n_states],
+            theta,
+            greedy,
+            x: [0.0],
+            x_next: [0.0],
+            u: [0.0],
+            needs_reset: true,
+            t: 0,
+            since_greedy_change: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ActorCriticConfig {
+        &self.config
+    }
+
+    /// The actor.
+    pub fn policy(&self) -> &P {
+        &self.policy
+    }
+
+    /// Consumes the learner, returning the actor.
+    pub fn into_policy(self) -> P {
+        self.policy
+    }
+
+    /// The critic's table `v_x`.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Replaces the critic's table (e.g. with the oracle's `V^π` to study the actor alone).
+    ///
+    /// Errors: wrong length or non-finite entries.
+    pub fn set_values(&mut self, v: &[f64]) -> Result<(), AlgoError> {
+        check_dim("critic values", self.n_states, v.len())?;
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(AlgoError::NonFinite { what: "critic values" });
+        }
+        self.values.copy_from_slice(v);
+        Ok(())
+    }
+
+    /// The greedy action `argmax_u θ_xu` of every state (first maximum).
+    pub fn greedy_actions(&self) -> Vec<usize> {
+        self.greedy.clone()
+    }
+
+    /// Steps taken over the learner's lifetime (the schedules' `t`).
+    pub fn total_steps(&self) -> u64 {
+        self.t
+    }
+
+    /// Forces a reset from `p(x₀)` before the next step.
+    pub fn restart(&mut self) {
+        self.needs_reset = true;
+    }
+
+    /// One transition: sample `u ~ π(·|x)`, step the environment, update critic and actor
+    /// with the same `δ`, and move on (or reset after a termination, truncation or restart).
+    ///
+    /// Errors: an environment or policy of the wrong shape, a state or action index out of
+    /// range ([`AlgoError::DimensionMismatch`]), a non-finite reward or TD error
+    /// ([`AlgoError::NonFinite`]), a refused parameter vector ([`AlgoError::Policy`]).
+    pub fn step<E: Environment, R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        rng: &mut R,
+    ) -> Result<Transition, AlgoError> {
+        check_env(env)?;
+        if self.needs_reset {
+            env.reset(rng, &mut self.x);
+            self.needs_reset = false;
+        }
+        let s = index("state index", self.x[0], self.n_states)?;
+        self.policy.sample(&self.x, rng, &mut self.u);
+        let a = index("action index", self.u[0], self.n_actions)?;
+        let step = env.step(&self.x, &self.u, rng, &mut self.x_next);
+        if !step.reward.is_finite() {
+            return Err(AlgoError::NonFinite { what: "reward" });
+        }
+        let s_next = index("next state index", self.x_next[0], self.n_states)?;
+        let v_next = if step.terminated { 0.0 } else { self.values[s_next] };
+        let delta = step.reward + env.discount() * v_next - self.values[s];
+        if !delta.is_finite() {
+            return Err(AlgoError::NonFinite { what: "TD error" });
+        }
+        let (a1, a2) = (self.config.actor_step.value(self.t), self.config.critic_step.value(self.t));
+        self.values[s] += a2 * delta;
+        let k = s * self.n_actions + a;
+        self.theta.copy_from_slice(self.policy.params());
+        self.theta[k] += a1 * delta;
+        self.policy.set_params(&self.theta)?;
+        let row = &self.theta[s * self.n_actions..(s + 1) * self.n_actions];
+        let best = argmax(row);
+        let greedy_changed = best != self.greedy[s];
+        self.greedy[s] = best;
+        self.since_greedy_change = if greedy_changed { 0 } else { self.since_greedy_change + 1 };
+
+        let restarted = !step.terminated
+            && !step.truncated
+            && self.config.restart_probability > 0.0
+            && rng.random::<f64>() < self.config.restart_probability;
+        if step.terminated || step.truncated || restarted {
+            self.needs_reset = true;
+        } else {
+            self.x = self.x_next;
+        }
+        self.t += 1;
+        Ok(Transition {
+            state: s,
+            action: a,
+            next_state: s_next,
+            reward: step.reward,
+            td_error: delta,
+            terminated: step.terminated,
+            truncated: step.truncated,
+            restarted,
+            greedy_changed,
+        })
+    }
+
+    /// Runs up to `max_steps` transitions ([`step`](Self::step)); the step counter of the
+    /// schedules continues across runs.
+    ///
+    /// Ends with [`StopReason::Budget`], [`StopReason::GreedyStable`] or
+    /// [`StopReason::Diverged`]; errors of [`step`](Self::step) are returned as `Err`.
+    pub fn run<E: Environment, R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        max_steps: u64,
+        rng: &mut R,
+    ) -> Result<ActorCriticReport, AlgoError> {
+        let mut stats = RunStats::default();
+        let mut stop = StopReason::Budget;
+        for _ in 0..max_steps {
+            let tr = self.step(env, rng)?;
+            stats.record(&tr);
+            let limit = self.config.divergence_threshold;
+            let theta = self.theta[tr.state * self.n_actions + tr.action];
+            let v = self.values[tr.state];
+            if theta.abs() > limit {
+                stop = StopReason::Diverged { what: "actor", value: theta };
+                break;
+            }
+            if v.abs() > limit {
+                stop = StopReason::Diverged { what: "critic", value: v };
+                break;
+            }
+            if let Some(window) = self.config.greedy_stable_steps
+                && self.since_greedy_change >= window
+            {
+                stop = StopReason::GreedyStable { steps: window };
+                break;
+            }
+        }
+        let t = self.t.saturating_sub(1);
+        Ok(ActorCriticReport {
+            stop,
+            stats,
+            actor_step: self.config.actor_step.value(t),
+            critic_step: self.config.critic_step.value(t),
+        })
+    }
+}
+
+/// Checks that a policy is over one state index and one action index with a
+/// `n_states × n_actions` parameter table.
+pub(crate) fn check_tabular<P: Policy>(
+    policy: &P,
+    n_states: usize,
+    n_actions: usize,
+) -> Result<(), AlgoError> {
+    if n_states == 0 || n_actions == 0 {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "n_states/n_actions",
+            reason: format!("must be at least 1, got {n_states} x {n_actions}"),
+        });
+    }
+    check_dim("policy state_dim (one state index)", 1, policy.state_dim())?;
+    check_dim("policy action_dim (one action index)", 1, policy.action_dim())?;
+    check_dim("policy parameters (table |X|·|U|)", n_states * n_actions, policy.num_params())
+}
+
+/// Checks that an environment carries one state index and one action index.
+#[inline]
+pub(crate) fn check_env<E: Environment>(env: &E) -> Result<(), AlgoError> {
+    check_dim("environment state_dim (one state index)", 1, env.state_dim())?;
+    check_dim("environment action_dim (one action index)", 1, env.action_dim())
+}
+
+/// Reads a discrete index stored as an `f64`, refusing anything but a whole number in
+/// `0..n` (an environment or policy that does not fit the table).
+#[inline]
+pub(crate) fn index(what: &'static str, v: f64, n: usize) -> Result<usize, AlgoError> {
+    if v >= 0.0 && v.fract() == 0.0 && v < n as f64 {
+        Ok(v as usize)
+    } else {
+        Err(AlgoError::DimensionMismatch {
+            what,
+            expected: n,
+            found: if v.is_finite() && v >= 0.0 { v as usize } else { usize::MAX },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tabular_natural::{
+        Centering, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient, policy_table,
+    };
+    use nac_env::DiscreteMdp;
+    use nac_policy::GibbsTabular;
+    use rand_pcg::Pcg64;
+
+    fn garnet(seed: u128, n: usize, m: usize, b: usize, gamma: f64) -> DiscreteMdp {
+        DiscreteMdp::garnet(n, m, b, gamma, &mut Pcg64::new(seed, 0xa11ce)).unwrap()
+    }
+
+    /// Learns on `mdp` and returns (J of the learned stochastic policy, the oracle optimum's
+    /// J, greedy actions, optimal actions) — all J normalized.
+    fn learn(
+        mdp: &DiscreteMdp,
+        config: ActorCriticConfig,
+        steps: u64,
+        seed: u128,
+    ) -> (f64, f64, Vec<usize>, Vec<usize>) {
+        let (n, m) = (mdp.n_states(), mdp.n_actions());
+        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(n, m).unwrap(), n, m).unwrap();
+        // Optimistic critic: V₀ = max R/(1−γ), above every true value.
+        let r_max = mdp.rewards().iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        ac.set_values(&vec![r_max / (1.0 - mdp.discount()); n]).unwrap();
+        let report = ac.run(mdp, steps, &mut Pcg64::new(seed, 7)).unwrap();
+        assert_eq!(report.stop, StopReason::Budget);
+        let eval = mdp.evaluate(&policy_table(ac.policy(), n, m).unwrap()).unwrap();
+        let opt = mdp.optimal().unwrap();
+        (eval.j_norm, opt.j_norm, ac.greedy_actions(), opt.actions)
+    }
+
+    fn slow_decay(initial: f64, tau: f64) -> Schedule {
+        Schedule::Decaying { initial, tau, power: 0.6, floor: 0.0 }
+    }
+
+    /// On small MDPs the learned policy's greedy actions are the optimal ones and its return
+    /// is within 2% of the optimum.
+    ///
+    /// The restart probability 1 − γ samples states from d^π (the named MDPs start in one
+    /// state and would otherwise rarely revisit it); the steps decay slowly (κ = 0.6) so that
+    /// the preferences keep growing (the return of the stochastic Gibbs policy approaches
+    /// J* only as the preference gaps grow) while the noise of late updates shrinks. The
+    /// actor is 5× slower than the critic: with α₁ = 1 > α₂ = 0.5 the actor commits to
+    /// RiverSwim's small left reward before the critic has seen the right end (gap 96%).
+    /// The critic starts optimistic, `V₀ = max R/(1−γ)`: from `V₀ = 0` the same happens on
+    /// RiverSwim for 8 of 10 seeds (α₁ = 0.1), from `V₀ = max R/(1−γ)` for none of them.
+    #[test]
+    fn learns_optimal_policies_on_small_mdps() {
+        let cases: [(&str, DiscreteMdp, u64); 6] = [
+            ("two_state", DiscreteMdp::two_state(0.9).unwrap(), 100_000),
+            ("chain5", DiscreteMdp::chain(5, 0.9).unwrap(), 200_000),
+            ("riverswim", DiscreteMdp::riverswim(0.9).unwrap(), 400_000),
+            ("garnet 8x3 #1", garnet(1, 8, 3, 3, 0.9), 300_000),
+            ("garnet 8x3 #2", garnet(2, 8, 3, 3, 0.9), 300_000),
+            ("garnet 10x2 #2", garnet(2, 10, 2, 2, 0.9), 300_000),
+        ];
+        for (name, mdp, steps) in cases {
+            let gamma = mdp.discount();
+            let config = ActorCriticConfig {
+                actor_step: slow_decay(0.1, 1e4),
+                critic_step: slow_decay(0.5, 1e4),
+                restart_probability: 1.0 - gamma,
+                ..ActorCriticConfig::default()
+            };
+            let (j, j_star, greedy, optimal) = learn(&mdp, config, steps, 11);
+            let gap = (j_star - j) / j_star.abs();
+            eprintln!("actor-critic on {name}: J_norm {j:.5}, J*_norm {j_star:.5}, relative gap {gap:.4}");
+            assert_eq!(greedy, optimal, "{name}");
+            assert!(gap <= 0.02, "{name}: J_norm {j} vs J* {j_star} (gap {gap:.4})");
+        }
+    }
+
+    /// `E[δ | x, u] = A(x, u)` (Section 4.1): with the critic at the oracle's `V^π` and a
+    /// frozen actor, the mean of the learner's own TD errors at each visited `(x, u)` matches
+    /// the advantage within 4 standard errors (computed from the samples of each pair), and
+    /// so the natural gradient `w` modulo a per-state constant; with a wrong critic it does
+    /// not.
+    #[test]
+    fn expected_td_error_is_the_advantage_and_the_natural_gradient() {
+        let (n, m) = (4, 3);
+        let mdp = garnet(8, n, m, 2, 0.8);
+        let theta = [0.5, -0.5, 0.1, 0.3, -0.2, 0.2, 1.0, 0.4, -0.7, 0.6, -0.3, 0.25];
+        let pi = GibbsTabular::new(n, m, &theta).unwrap();
+        let ng = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(0)).unwrap();
+        let eval = &ng.evaluation;
+        let config = ActorCriticConfig {
+            // Frozen tables: steps of 1e-300·δ leave entries of magnitude ≥ 0.1 unchanged in
+            // double precision (checked below).
+            actor_step: Schedule::Constant(1e-300),
+            critic_step: Schedule::Constant(1e-300),
+            restart_probability: 0.2,
+            ..ActorCriticConfig::default()
+        };
+        for (shift, should_match) in [(0.0, true), (1.0, false)] {
+            let mut ac = ActorCritic::new(config, pi.clone(), n, m).unwrap();
+            let v: Vec<f64> = eval.v.iter().enumerate().map(|(s, v)| v + shift * (s as f64 - 1.5)).collect();
+            ac.set_values(&v).unwrap();
+            let mut rng = Pcg64::new(17, 3);
+            let (mut sum, mut sum2, mut count) = (vec![0.0; n * m], vec![0.0; n * m], vec![0usize; n * m]);
+            for _ in 0..200_000 {
+                let tr = ac.step(&mdp, &mut rng).unwrap();
+                let k = tr.state * m + tr.action;
+                sum[k] += tr.td_error;
+                sum2[k] += tr.td_error * tr.td_error;
+                count[k] += 1;
+            }
+            assert_eq!(ac.policy().params(), pi.params(), "actor frozen");
+            let mut worst: f64 = 0.0;
+            for k in 0..n * m {
+                assert!(count[k] > 1000, "pair {k} visited {} times", count[k]);
+                let c = count[k] as f64;
+                let mu = sum[k] / c;
+                let se = ((sum2[k] / c - mu * mu).max(0.0) / (c - 1.0)).sqrt().max(1e-12);
+                worst = worst.max((mu - eval.advantage[k]).abs() / se);
+            }
+            if should_match {
+                assert!(worst < 4.0, "largest deviation {worst:.2} SE");
+                let mean: Vec<f64> = (0..n * m).map(|k| sum[k] / count[k] as f64).collect();
+                let diff =
+                    max_abs_diff_modulo_state_constant(&mean, &ng.w, m, Centering::Policy(&eval.policy))
+                        .unwrap();
+                // 4 SE of the per-pair means, doubled for the centering (a sum of means).
+                let se_max = (0..n * m)
+                    .map(|k| {
+                        let c = count[k] as f64;
+                        let mu = sum[k] / c;
+                        ((sum2[k] / c - mu * mu).max(0.0) / (c - 1.0)).sqrt()
+                    })
+                    .fold(0.0, f64::max);
+                assert!(diff < 8.0 * se_max, "E[δ] vs w: {diff:e} (SE {se_max:e})");
+            } else {
+                assert!(worst > 10.0, "a wrong critic went unnoticed ({worst:.2} SE)");
+            }
+        }
+    }
+
+    #[test]
+    fn terminal_and_truncated_transitions() {
+        // 0 → 1 → 2 (terminal); entering 2 pays 1 and gives V(x') = 0, and the learner resets.
+        let p = [
+            1.0, 0.0, 0.0, // s0 a0 → s0
+            0.0, 1.0, 0.0, // s0 a1 → s1
+            0.0, 0.0, 1.0, // s1 a0 → s2 (terminal)
+            0.0, 0.0, 1.0, // s1 a1 → s2 (terminal)
+            0.0, 0.0, 1.0, 0.0, 0.0, 1.0, // s2 absorbing
+        ];
+        let mdp = DiscreteMdp::new(3, 2, &p, &[0.0, 0.0, 1.0, 1.0, 0.0, 0.0], &[1.0, 0.0, 0.0], 0.9)
+            .unwrap()
+            .with_terminal_states(&[2])
+            .unwrap();
+        let config =
+            ActorCriticConfig { critic_step: Schedule::Constant(0.5), ..ActorCriticConfig::default() };
+        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(3, 2).unwrap(), 3, 2).unwrap();
+        // Critic of the terminal state set to a large value: it must never be used.
+        ac.set_values(&[0.0, 0.0, 100.0]).unwrap();
+        let mut rng = Pcg64::new(2, 2);
+        let report = ac.run(&mdp, 2_000, &mut rng).unwrap();
+        assert!(report.stats.terminations > 100);
+        // V(1) converges to 1 (reward 1, then V(terminal) = 0), not 1 + 0.9·100.
+        assert!((ac.values()[1] - 1.0).abs() < 1e-6, "{:?}", ac.values());
+        assert_eq!(ac.values()[2], 100.0, "the terminal state is never updated");
+        // Restarts never happen without restart_probability, and every step is counted.
+        assert_eq!(report.stats.restarts, 0);
+        assert_eq!(report.stats.steps, 2_000);
+    }
+
+    #[test]
+    fn invalid_configuration_is_rejected() {
+        let pi = GibbsTabular::uniform(2, 2).unwrap();
+        let bad = [
+            ActorCriticConfig { actor_step: Schedule::Constant(0.0), ..Default::default() },
+            ActorCriticConfig { critic_step: Schedule::Constant(f64::NAN), ..Default::default() },
+            ActorCriticConfig {
+                actor_step: Schedule::Decaying { initial: 1.0, tau: 0.0, power: 1.0, floor: 0.0 },
+                ..Default::default()
+            },
+            ActorCriticConfig {
+                critic_step: Schedule::Decaying { initial: 1.0, tau: 1.0, power: 1.0, floor: 2.0 },
+                ..Default::default()
+            },
+            ActorCriticConfig { restart_probability: 1.0, ..Default::default() },
+            ActorCriticConfig { restart_probability: -0.1, ..Default::default() },
+            ActorCriticConfig { divergence_threshold: 0.0, ..Default::default() },
+            ActorCriticConfig { greedy_stable_steps: Some(0), ..Default::default() },
+        ];
+        for config in bad {
+            let e = ActorCritic::new(config, pi.clone(), 2, 2).unwrap_err();
+            assert!(matches!(e, AlgoError::InvalidHyperparameter { .. }), "{config:?}: {e}");
+        }
+        let e = ActorCritic::new(ActorCriticConfig::default(), pi.clone(), 3, 2).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
+        // An environment with more states than the tables: an index error, not a panic.
+        let big = DiscreteMdp::chain(5, 0.9).unwrap();
+        let mut ac = ActorCritic::new(ActorCriticConfig::default(), pi, 2, 2).unwrap();
+        let mut rng = Pcg64::new(1, 1);
+        let e = (0..100).find_map(|_| ac.step(&big, &mut rng).err()).expect("state 2 is reached");
+        assert!(matches!(e, AlgoError::DimensionMismatch { what: "next state index", .. }), "{e}");
+    }
+
+    #[test]
+    fn schedules() {
+        let s = Schedule::Decaying { initial: 1.0, tau: 10.0, power: 1.0, floor: 0.01 };
+        assert_eq!(s.value(0), 1.0);
+        assert!((s.value(10) - 0.5).abs() < 1e-15);
+        assert_eq!(s.value(1_000_000), 0.01);
+        assert_eq!(Schedule::Constant(0.3).value(12345), 0.3);
+        assert!(
+            Schedule::Decaying { initial: 1.0, tau: 1.0, power: 1.0, floor: 0.0 }
+                .validate("t", true)
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn stops_on_divergence_and_greedy_stability() {
+        let mdp = DiscreteMdp::two_state(0.9).unwrap();
+        let config = ActorCriticConfig { divergence_threshold: 0.5, ..Default::default() };
+        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
+        let r = ac.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
+        assert!(matches!(r.stop, StopReason::Diverged { .. }), "{r:?}");
+        let config = ActorCriticConfig { greedy_stable_steps: Some(500), ..Default::default() };
+        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
+        let r = ac.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
+        assert_eq!(r.stop, StopReason::GreedyStable { steps: 500 });
+        assert!(r.stats.steps < 100_000);
+    }
+}

@@ -1,0 +1,486 @@
+//! ε-soft SARSA with a lookup table (paper Section 4.1).
+//!
+//! Policy `π(u|x) = exp(Q(x,u)/ε) / Σ_b exp(Q(x,b)/ε)`
+//! ([`EpsilonSoft`], parameters `θ_xu = Q(x,u)`), on-policy TD update
+//!
+//! ```text
+//! u_{t+1} ~ π(·|x_{t+1})
+//! δ_t = r_t + γ Q(x_{t+1}, u_{t+1}) − Q(x_t, u_t)      (Q(x_{t+1}, ·) = 0 if terminated)
+//! Q(x_t, u_t) += α(t) δ_t
+//! ```
+//!
+//! **Relation to the natural gradient.** With `θ = Q` the ε-soft policy is the Gibbs policy
+//! on `Q/ε`, its score is `1/ε` times the Gibbs score and its Fisher `1/ε²` times, so the
+//! natural gradient in Q-coordinates is exactly `w_xu = ε A^π(x,u)` modulo a per-state
+//! constant (tested in [`tabular_natural`](crate::tabular_natural)). The paper then reads the
+//! SARSA update as an approximate natural-gradient step,
+//! `w_xu = εA(x,u) ≈ ε E[r + γQ(x',u') − Q(x,u) | x,u]`, i.e. `Q += αδ ≈ (α/ε) w`. That
+//! second step is an approximation: it is exact when each row of the table is the constant
+//! `V^π(x)` of the policy it induces (then `E[δ | x,u] = A^π(x,u)`, checked by a test
+//! below), and it degrades as `Q` approaches `Q^π`, where `E[δ | x,u] → 0` while `A^π` does
+//! not vanish.
+//!
+//! Episode handling, restarts, divergence and the greedy-stability stop are those of the
+//! [actor-critic](crate::actor_critic); every buffer is allocated at construction.
+//!
+//! ```
+//! use nac_algo::actor_critic::Schedule;
+//! use nac_algo::sarsa::{Sarsa, SarsaConfig};
+//! use nac_env::DiscreteMdp;
+//! use rand_pcg::Pcg64;
+//! let mdp = DiscreteMdp::two_state(0.9).unwrap();
+//! let config = SarsaConfig {
+//!     step: Schedule::Constant(0.1),
+//!     temperature: Schedule::Constant(0.2),
+//!     restart_probability: 0.1, // 1 − γ: sample states from d^π
+//!     ..SarsaConfig::default()
+//! };
+//! // Optimistic start, Q₀ = max R/(1−γ) = 10 (from Q₀ = 0 the first action tried wins).
+//! let mut sarsa = Sarsa::with_q(config, 2, 2, &[10.0; 4]).unwrap();
+//! sarsa.run(&mdp, 20_000, &mut Pcg64::new(1, 1)).unwrap();
+//! assert_eq!(sarsa.greedy_actions(), vec![1, 0]);
+//! ```
+
+use crate::actor_critic::{
+    RunStats, Schedule, StopReason, Transition, check_env, check_restart, check_stable, check_threshold,
+    index,
+};
+use crate::error::{AlgoError, check_dim};
+use crate::tabular_natural::argmax;
+use nac_env::Environment;
+use nac_policy::{EpsilonSoft, Policy};
+use rand::{Rng, RngExt};
+
+/// Hyperparameters of [`Sarsa`], validated once by [`Sarsa::new`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SarsaConfig {
+    /// Step size `α(t)` of `Q += αδ`.
+    pub step: Schedule,
+    /// Temperature `ε(t) > 0` of the policy (annealing it towards a small floor makes the
+    /// learned policy nearly greedy).
+    pub temperature: Schedule,
+    /// Probability in `[0, 1)` of restarting from `p(x₀)` after a step (a truncation: the
+    /// update bootstraps). `1 − γ` makes the visited states follow `d^π`.
+    pub restart_probability: f64,
+    /// A run stops with [`StopReason::Diverged`] when `|Q(x,u)|` exceeds this.
+    pub divergence_threshold: f64,
+    /// If set, a run stops with [`StopReason::GreedyStable`] once no state's greedy action
+    /// has changed for this many consecutive steps.
+    pub greedy_stable_steps: Option<u64>,
+}
+
+impl Default for SarsaConfig {
+    /// `α = 0.1`, `ε = 0.1` (constant), no restarts, divergence at `1e8`, no greedy test.
+    fn default() -> Self {
+        Self {
+            step: Schedule::Constant(0.1),
+            temperature: Schedule::Constant(0.1),
+            restart_probability: 0.0,
+            divergence_threshold: 1e8,
+            greedy_stable_steps: None,
+        }
+    }
+}
+
+impl SarsaConfig {
+    /// Checks every hyperparameter (called by [`Sarsa::new`]).
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`] naming the first bad one.
+    pub fn validate(&self) -> Result<(), AlgoError> {
+        self.step.validate("step", false)?;
+        self.temperature.validate("temperature", true)?;
+        check_restart(self.restart_probability)?;
+        check_threshold(self.divergence_threshold)?;
+        check_stable(self.greedy_stable_steps)
+    }
+}
+
+/// The result of [`Sarsa::run`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SarsaReport {
+    /// Why the run ended.
+    pub stop: StopReason,
+    /// Counters and averages of the run.
+    pub stats: RunStats,
+    /// `α` at the last step.
+    pub step: f64,
+    /// `ε` at the last step.
+    pub temperature: f64,
+}
+
+/// ε-soft SARSA (Section 4.1): on-policy TD(0) on a Q-table with the Boltzmann policy
+/// [`EpsilonSoft`] over it.
+#[derive(Debug, Clone)]
+pub struct Sarsa {
+    config: SarsaConfig,
+    policy: EpsilonSoft,
+    n_states: usize,
+    n_actions: usize,
+    q: Vec<f64>,
+    greedy: Vec<usize>,
+    x: [f64; 1],
+    x_next: [f64; 1],
+    u: [f64; 1],
+    u_next: [f64; 1],
+    needs_reset: bool,
+    t: u64,
+    since_greedy_change: u64,
+}
+
+impl Sarsa {
+    /// A learner with `Q = 0` (the uniform policy).
+    ///
+    /// Errors: an invalid configuration or zero sizes
+    /// ([`AlgoError::InvalidHyperparameter`]).
+    pub fn new(config: SarsaConfig, n_states: usize, n_actions: usize) -> Result<Self, AlgoError> {
+        Self::with_q(config, n_states, n_actions, &vec![0.0; n_states.saturating_mul(n_actions)])
+    }
+
+    /// A learner starting from the Q-table `q` (row-major `[x][u]`).
+    ///
+    /// Errors: as [`new`](Self::new); a table of the wrong length or with non-finite
+    /// entries ([`AlgoError::DimensionMismatch`], [`AlgoError::Policy`]).
+    pub fn with_q(
+        config: SarsaConfig,
+        n_states: usize,
+        n_actions: usize,
+        q: &[f64],
+    ) -> Result<Self, AlgoError> {
+        config.validate()?;
+        if n_states == 0 || n_actions == 0 {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "n_states/n_actions",
+                reason: format!("must be at least 1, got {n_states} x {n_actions}"),
+            });
+        }
+        check_dim("initial Q-table", n_states * n_actions, q.len())?;
+        let policy = EpsilonSoft::new(n_states, n_actions, q, config.temperature.value(0))?;
+        Ok(Self {
+            config,
+            policy,
+            n_states,
+            n_actions,
+            q: q.to_vec(),
+            greedy: q.chunks_exact(n_actions).map(argmax).collect(),
+            x: [0.0],
+            x_next: [0.0],
+            u: [0.0],
+            u_next: [0.0],
+            needs_reset: true,
+            t: 0,
+            since_greedy_change: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SarsaConfig {
+        &self.config
+    }
+
+    /// The current ε-soft policy (its temperature is the schedule's at the last step).
+    pub fn policy(&self) -> &EpsilonSoft {
+        &self.policy
+    }
+
+    /// The Q-table, row-major `[x][u]`.
+    pub fn q(&self) -> &[f64] {
+        self.policy.q()
+    }
+
+    /// The greedy action `argmax_u Q(x,u)` of every state (first maximum).
+    pub fn greedy_actions(&self) -> Vec<usize> {
+        self.greedy.clone()
+    }
+
+    /// Steps taken over the learner's lifetime (the schedules' `t`).
+    pub fn total_steps(&self) -> u64 {
+        self.t
+    }
+
+    /// Forces a reset from `p(x₀)` before the next step.
+    pub fn restart(&mut self) {
+        self.needs_reset = true;
+    }
+
+    /// One SARSA transition `(x, u, r, x', u')` and its update.
+    ///
+    /// The temperature is set to `ε(t)` before any action of step `t` is drawn. After a
+    /// termination no `u'` is drawn; after a truncation or restart `u'` is drawn at the real
+    /// `x'` for the bootstrap and the rollout then resets (a fresh action is drawn at the new
+    /// start state).
+    ///
+    /// Errors: an environment of the wrong shape or an index out of range
+    /// ([`AlgoError::DimensionMismatch`]), a non-finite reward or TD error
+    /// ([`AlgoError::NonFinite`]), a refused table ([`AlgoError::Policy`]).
+    pub fn step<E: Environment, R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        rng: &mut R,
+    ) -> Result<Transition, AlgoError> {
+        check_env(env)?;
+        self.policy.set_epsilon(self.config.temperature.value(self.t))?;
+        if self.needs_reset {
+            env.reset(rng, &mut self.x);
+            self.policy.sample(&self.x, rng, &mut self.u);
+            self.needs_reset = false;
+        }
+        let s = index("state index", self.x[0], self.n_states)?;
+        let a = index("action index", self.u[0], self.n_actions)?;
+        let step = env.step(&self.x, &self.u, rng, &mut self.x_next);
+        if !step.reward.is_finite() {
+            return Err(AlgoError::NonFinite { what: "reward" });
+        }
+        let s_next = index("next state index", self.x_next[0], self.n_states)?;
+        let q_next = if step.terminated {
+            0.0
+        } else {
+            self.policy.sample(&self.x_next, rng, &mut self.u_next);
+            let a_next = index("action index", self.u_next[0], self.n_actions)?;
+            self.q[s_next * self.n_actions + a_next]
+        };
+        let k = s * self.n_actions + a;
+        let delta = step.reward + env.discount() * q_next - self.q[k];
+        if !delta.is_finite() {
+            return Err(AlgoError::NonFinite { what: "TD error" });
+        }
+        self.q[k] += self.config.step.value(self.t) * delta;
+        self.policy.set_params(&self.q)?;
+        let best = argmax(&self.q[s * self.n_actions..(s + 1) * self.n_actions]);
+        let greedy_changed = best != self.greedy[s];
+        self.greedy[s] = best;
+        self.since_greedy_change = if greedy_changed { 0 } else { self.since_greedy_change + 1 };
+
+        let restarted = !step.terminated
+            && !step.truncated
+            && self.config.restart_probability > 0.0
+            && rng.random::<f64>() < self.config.restart_probability;
+        if step.terminated || step.truncated || restarted {
+            self.needs_reset = true;
+        } else {
+            self.x = self.x_next;
+            self.u = self.u_next;
+        }
+        self.t += 1;
+        Ok(Transition {
+            state: s,
+            action: a,
+            next_state: s_next,
+            reward: step.reward,
+            td_error: delta,
+            terminated: step.terminated,
+            truncated: step.truncated,
+            restarted,
+            greedy_changed,
+        })
+    }
+
+    /// Runs up to `max_steps` transitions ([`step`](Self::step)); the schedules' step counter
+    /// continues across runs.
+    ///
+    /// Ends with [`StopReason::Budget`], [`StopReason::GreedyStable`] or
+    /// [`StopReason::Diverged`]; errors of [`step`](Self::step) are returned as `Err`.
+    pub fn run<E: Environment, R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        max_steps: u64,
+        rng: &mut R,
+    ) -> Result<SarsaReport, AlgoError> {
+        let mut stats = RunStats::default();
+        let mut stop = StopReason::Budget;
+        for _ in 0..max_steps {
+            let tr = self.step(env, rng)?;
+            stats.record(&tr);
+            let q = self.q[tr.state * self.n_actions + tr.action];
+            if q.abs() > self.config.divergence_threshold {
+                stop = StopReason::Diverged { what: "q", value: q };
+                break;
+            }
+            if let Some(window) = self.config.greedy_stable_steps
+                && self.since_greedy_change >= window
+            {
+                stop = StopReason::GreedyStable { steps: window };
+                break;
+            }
+        }
+        let t = self.t.saturating_sub(1);
+        Ok(SarsaReport {
+            stop,
+            stats,
+            step: self.config.step.value(t),
+            temperature: self.config.temperature.value(t),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tabular_natural::policy_table;
+    use nac_env::DiscreteMdp;
+    use rand_pcg::Pcg64;
+
+    fn garnet(seed: u128, n: usize, m: usize, b: usize, gamma: f64) -> DiscreteMdp {
+        DiscreteMdp::garnet(n, m, b, gamma, &mut Pcg64::new(seed, 0xa11ce)).unwrap()
+    }
+
+    /// On small MDPs SARSA's greedy actions are the optimal ones and the return of the
+    /// learned ε-soft policy (at its final temperature) is within 2% of the optimum.
+    ///
+    /// For a fair comparison with the deterministic optimum the temperature is annealed,
+    /// `ε(t) = max(0.002, 1/(1 + t/2000))` (0.0066 after 3·10⁵ steps), and the step size
+    /// decays slowly (`0.5/(1+t/10⁴)^0.6`); restarts with probability `1 − γ` sample states
+    /// from `d^π`. The table starts optimistic, `Q₀ = max R/(1−γ)`: from `Q₀ = 0` (below
+    /// every true value, the rewards being nonnegative) the first actions tried look best and
+    /// the annealed policy locks onto them (8.6% gap on the 8×3 GARNET with this seed).
+    #[test]
+    fn learns_optimal_policies_on_small_mdps() {
+        let cases: [(&str, DiscreteMdp, u64); 6] = [
+            ("two_state", DiscreteMdp::two_state(0.9).unwrap(), 100_000),
+            ("chain5", DiscreteMdp::chain(5, 0.9).unwrap(), 200_000),
+            ("riverswim", DiscreteMdp::riverswim(0.9).unwrap(), 400_000),
+            ("garnet 8x3 #1", garnet(1, 8, 3, 3, 0.9), 300_000),
+            ("garnet 8x3 #2", garnet(2, 8, 3, 3, 0.9), 300_000),
+            ("garnet 10x2 #6", garnet(6, 10, 2, 2, 0.9), 300_000),
+        ];
+        for (name, mdp, steps) in cases {
+            let (n, m) = (mdp.n_states(), mdp.n_actions());
+            let r_max = mdp.rewards().iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let q0 = vec![r_max / (1.0 - mdp.discount()); n * m];
+            let config = SarsaConfig {
+                step: Schedule::Decaying { initial: 0.5, tau: 1e4, power: 0.6, floor: 0.0 },
+                temperature: Schedule::Decaying { initial: 1.0, tau: 2e3, power: 1.0, floor: 0.002 },
+                restart_probability: 1.0 - mdp.discount(),
+                ..SarsaConfig::default()
+            };
+            let mut sarsa = Sarsa::with_q(config, n, m, &q0).unwrap();
+            let report = sarsa.run(&mdp, steps, &mut Pcg64::new(21, 3)).unwrap();
+            assert_eq!(report.stop, StopReason::Budget);
+            let eval = mdp.evaluate(&policy_table(sarsa.policy(), n, m).unwrap()).unwrap();
+            let opt = mdp.optimal().unwrap();
+            let gap = (opt.j_norm - eval.j_norm) / opt.j_norm.abs();
+            eprintln!(
+                "SARSA on {name}: J_norm {:.5}, J*_norm {:.5}, relative gap {gap:.4}, final eps {:.4}",
+                eval.j_norm, opt.j_norm, report.temperature
+            );
+            assert_eq!(sarsa.greedy_actions(), opt.actions, "{name}");
+            assert!(gap <= 0.02, "{name}: gap {gap:.4}");
+        }
+    }
+
+    /// Where the paper's approximation is exact: with every row of the table equal to the
+    /// constant `V^π(x)` of the (uniform) policy it induces, SARSA's expected TD error is the
+    /// advantage, `E[δ | x,u] = A^π(x,u) = w_xu/ε`. Checked on the learner's own TD errors
+    /// (frozen table) within 4 standard errors per pair; a table off by a non-constant shift
+    /// is detected.
+    #[test]
+    fn expected_td_error_is_the_advantage_for_a_value_table() {
+        let (n, m) = (4, 3);
+        let mdp = garnet(4, n, m, 2, 0.8);
+        let uniform = mdp.evaluate(&mdp.uniform_policy()).unwrap();
+        for (shift, should_match) in [(0.0, true), (0.5, false)] {
+            let q: Vec<f64> = (0..n * m)
+                .map(|k| uniform.v[k / m] + shift * ((k % m) as f64 - 1.0) * (k / m) as f64)
+                .collect();
+            let config = SarsaConfig {
+                // Frozen: 1e-300·δ does not change entries of magnitude ~1.
+                step: Schedule::Constant(1e-300),
+                // Any ε: constant rows give the uniform policy; for the shifted table a warm
+                // temperature keeps every pair visited.
+                temperature: Schedule::Constant(2.0),
+                restart_probability: 0.2,
+                ..SarsaConfig::default()
+            };
+            let mut sarsa = Sarsa::with_q(config, n, m, &q).unwrap();
+            let mut rng = Pcg64::new(8, 8);
+            let (mut sum, mut sum2, mut count) = (vec![0.0; n * m], vec![0.0; n * m], vec![0usize; n * m]);
+            for _ in 0..200_000 {
+                let tr = sarsa.step(&mdp, &mut rng).unwrap();
+                let k = tr.state * m + tr.action;
+                sum[k] += tr.td_error;
+                sum2[k] += tr.td_error * tr.td_error;
+                count[k] += 1;
+            }
+            assert_eq!(sarsa.q(), &q[..], "table frozen");
+            let mut worst: f64 = 0.0;
+            for k in 0..n * m {
+                let c = count[k] as f64;
+                assert!(c > 100.0, "pair {k} visited {c} times");
+                let mu = sum[k] / c;
+                let se = ((sum2[k] / c - mu * mu).max(0.0) / (c - 1.0)).sqrt().max(1e-12);
+                worst = worst.max((mu - uniform.advantage[k]).abs() / se);
+            }
+            if should_match {
+                assert!(worst < 4.0, "largest deviation {worst:.2} SE");
+            } else {
+                assert!(worst > 10.0, "a wrong table went unnoticed ({worst:.2} SE)");
+            }
+        }
+    }
+
+    #[test]
+    fn terminal_transitions_do_not_bootstrap() {
+        let p = [
+            1.0, 0.0, 0.0, 0.0, 1.0, 0.0, // s0: stay / go to s1
+            0.0, 0.0, 1.0, 0.0, 0.0, 1.0, // s1 → terminal s2
+            0.0, 0.0, 1.0, 0.0, 0.0, 1.0, // s2 absorbing
+        ];
+        let mdp = DiscreteMdp::new(3, 2, &p, &[0.0, 0.0, 1.0, 1.0, 0.0, 0.0], &[1.0, 0.0, 0.0], 0.9)
+            .unwrap()
+            .with_terminal_states(&[2])
+            .unwrap();
+        let config = SarsaConfig {
+            step: Schedule::Constant(0.5),
+            temperature: Schedule::Constant(1.0),
+            ..Default::default()
+        };
+        // A huge value in the terminal state's row must never be used.
+        let q = [0.0, 0.0, 0.0, 0.0, 50.0, 50.0];
+        let mut sarsa = Sarsa::with_q(config, 3, 2, &q).unwrap();
+        let r = sarsa.run(&mdp, 3_000, &mut Pcg64::new(4, 4)).unwrap();
+        assert!(r.stats.terminations > 100);
+        for a in 0..2 {
+            assert!((sarsa.q()[2 + a] - 1.0).abs() < 1e-6, "{:?}", sarsa.q());
+        }
+        assert_eq!(&sarsa.q()[4..], &[50.0, 50.0]);
+    }
+
+    #[test]
+    fn invalid_configuration_is_rejected() {
+        let bad = [
+            SarsaConfig { step: Schedule::Constant(-1.0), ..Default::default() },
+            SarsaConfig { temperature: Schedule::Constant(0.0), ..Default::default() },
+            SarsaConfig {
+                temperature: Schedule::Decaying { initial: 1.0, tau: 10.0, power: 1.0, floor: 0.0 },
+                ..Default::default()
+            },
+            SarsaConfig { restart_probability: 1.5, ..Default::default() },
+            SarsaConfig { divergence_threshold: f64::NAN, ..Default::default() },
+            SarsaConfig { greedy_stable_steps: Some(0), ..Default::default() },
+        ];
+        for config in bad {
+            let e = Sarsa::new(config, 2, 2).unwrap_err();
+            assert!(matches!(e, AlgoError::InvalidHyperparameter { .. }), "{config:?}: {e}");
+        }
+        assert!(matches!(
+            Sarsa::new(SarsaConfig::default(), 0, 2),
+            Err(AlgoError::InvalidHyperparameter { .. })
+        ));
+        let e = Sarsa::with_q(SarsaConfig::default(), 2, 2, &[0.0; 3]).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
+        let e = Sarsa::with_q(SarsaConfig::default(), 1, 2, &[0.0, f64::NAN]).unwrap_err();
+        assert!(matches!(e, AlgoError::Policy(_)), "{e}");
+    }
+
+    #[test]
+    fn stops_on_divergence_and_greedy_stability() {
+        let mdp = DiscreteMdp::two_state(0.9).unwrap();
+        let config = SarsaConfig { divergence_threshold: 1.0, ..Default::default() };
+        let mut sarsa = Sarsa::new(config, 2, 2).unwrap();
+        let r = sarsa.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
+        assert!(matches!(r.stop, StopReason::Diverged { what: "q", .. }), "{r:?}");
+        let config = SarsaConfig { greedy_stable_steps: Some(1_000), ..Default::default() };
+        let mut sarsa = Sarsa::new(config, 2, 2).unwrap();
+        let r = sarsa.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
+        assert_eq!(r.stop, StopReason::GreedyStable { steps: 1_000 });
+    }
+}

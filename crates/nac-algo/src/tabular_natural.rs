@@ -1,0 +1,611 @@
+//! The exact natural gradient of a tabular-state policy on a [`DiscreteMdp`] (Section 4.1).
+//!
+//! Everything here is computed from the discrete oracle ([`DiscreteMdp::evaluate`]: `d^π`,
+//! `A^π`, `J_norm`) and from the policy's own score and point Fisher
+//! ([`Policy::score`], [`Policy::all_action_fisher`]); no value, distribution or advantage
+//! is re-derived. This file is the one home of the exact tabular gradient:
+//!
+//! * `∇J_norm = Σ_s d^π(s) Σ_a π(a|s) ψ(s,a) A^π(s,a)` (policy-gradient theorem, Eq. 4, with
+//!   the baseline `b = V^π`), for `J_norm = (1−γ)J` (Eq. 2) and the normalized `d^π`. For the
+//!   tabular Gibbs policy it reduces to `∂J_norm/∂θ_sa = d^π(s) π(a|s) A^π(s,a)`.
+//! * `F = Σ_s d^π(s) F(θ, s)` (Eq. 6), `F(θ, s)` the policy's closed-form point Fisher.
+//! * `w = F⁻¹∇J_norm` (Eq. 3, 7). For the Gibbs table, `F` has a null direction per state
+//!   (`π` is invariant to adding a constant to a state's row), so `w` is defined only up to
+//!   a per-state constant and the solve must say how it picks one ([`TabularSolve`]): a fixed
+//!   reference action per state, or an explicit minimum-norm solve. There is no silent
+//!   pseudo-inverse fallback.
+//!
+//! **The scaling.** With `J_norm` and the normalized `d^π`, the natural gradient of the Gibbs
+//! table is the (unnormalized) advantage itself, `w_sa = A^π(s,a) + c_s`: block `s` of `Fw`
+//! is `d^π(s)(diag π − ππᵀ)(A_s + c_s 1) = d^π(s) π ⊙ A_s` because `πᵀA_s = 0`. With the
+//! unnormalized `J = J_norm/(1−γ)` it would be `A/(1−γ)`. For the ε-soft policy over a
+//! Q-table (`θ = Q`, score and Fisher scaled by `1/ε` and `1/ε²`) it is `w = εA`.
+//!
+//! ```
+//! use nac_algo::tabular_natural::{Centering, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient};
+//! use nac_env::DiscreteMdp;
+//! use nac_policy::GibbsTabular;
+//! let mdp = DiscreteMdp::two_state(0.9).unwrap();
+//! let pi = GibbsTabular::new(2, 2, &[0.3, -0.2, 1.0, 0.0]).unwrap();
+//! let ng = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(0)).unwrap();
+//! let diff = max_abs_diff_modulo_state_constant(&ng.w, &ng.evaluation.advantage, 2, Centering::Uniform).unwrap();
+//! assert!(diff < 1e-10);
+//! ```
+
+use crate::error::{AlgoError, check_dim};
+use nac_env::{DiscreteEvaluation, DiscreteMdp};
+use nac_linalg::{LinalgError, Lu, Matrix, SolveOptions, lstsq_min_norm};
+use nac_policy::Policy;
+
+/// A relative singular-value cutoff for [`TabularSolve::MinimumNorm`]. It separates the
+/// per-state null directions of `F` (singular values at rounding level, `≲ 1e-15 σ_max`)
+/// from the rest of the spectrum, whose smallest values are of order
+/// `min_s d^π(s) · min_a π(a|s)`; a policy so nearly deterministic that these fall below
+/// `1e-12 σ_max` makes the solve fail by name (rank check) rather than lose directions.
+pub const DEFAULT_RCOND: f64 = 1e-12;
+
+/// How [`natural_gradient`] resolves the null directions of the tabular all-action matrix.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum TabularSolve {
+    /// Fix `θ_{s,a_ref}` in every state: solve `F_red w_red = ∇J_norm,red` on the other
+    /// `|S|(|A|−1)` parameters (the rows and columns of `a_ref` removed) by the kernel's
+    /// checked LU and set `w_{s,a_ref} = 0`. Then `w_sa = A(s,a) − A(s,a_ref)`.
+    ///
+    /// Needs the state-major table layout `θ[s·|A| + a]` (as in
+    /// [`GibbsTabular`](nac_policy::GibbsTabular) and [`EpsilonSoft`](nac_policy::EpsilonSoft)).
+    /// Fails with [`AlgoError::Critic`] when the reduced matrix is singular or
+    /// ill-conditioned, e.g. when some state has `d^π(s) = 0`.
+    ReferenceAction(usize),
+    /// As [`ReferenceAction`](Self::ReferenceAction), with each state's reference the most
+    /// probable action under the current policy (first maximum of `π(·|s)`).
+    ///
+    /// Better conditioned when the policy is far from uniform: block `s` of the reduced
+    /// matrix is `d^π(s)(diag π_f − π_f π_fᵀ)` over the free actions `f`, whose smallest
+    /// eigenvalue is of order `d^π(s) · π(a_ref|s) · min_f π(f|s)`; a rarely chosen reference
+    /// makes it nearly singular.
+    MostProbableReference,
+    /// The explicit minimum-norm solution `w = F⁺∇J_norm` by the kernel's
+    /// [`lstsq_min_norm`], dropping singular values below `rcond · σ_max`. For the Gibbs table
+    /// the shortest solution has rows summing to zero, i.e. `w_sa = A(s,a) − mean_b A(s,b)`
+    /// (centred under the uniform distribution).
+    ///
+    /// The expected rank is `|S|(|A|−1)`, one null direction per state; if more singular
+    /// values fall below the cutoff (a state with `d^π(s) ≈ 0`, a nearly deterministic
+    /// row), the solve would silently zero part of the gradient, so it fails with
+    /// [`AlgoError::Critic`] instead.
+    MinimumNorm {
+        /// Relative cutoff in `(0, 1)`; [`DEFAULT_RCOND`] is a good default.
+        rcond: f64,
+    },
+}
+
+/// The exact natural gradient of a tabular-state policy and everything it was built from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TabularNaturalGradient {
+    /// The oracle's evaluation of the policy (`V`, `Q`, `A`, `J`, `J_norm`, `d^π`).
+    pub evaluation: DiscreteEvaluation,
+    /// `∇_θ J_norm` (Eq. 4), length `num_params`.
+    pub gradient: Vec<f64>,
+    /// The all-action matrix `F = Σ_s d^π(s) F(θ,s)` (Eq. 6), `num_params × num_params`.
+    pub fisher: Matrix,
+    /// The natural gradient `w = F⁻¹∇J_norm` (Eq. 7), with the per-state constant fixed by
+    /// [`solve`](Self::solve).
+    pub w: Vec<f64>,
+    /// How the null directions were handled.
+    pub solve: TabularSolve,
+    /// Rank of the system actually solved (reduced dimension, or the number of kept singular
+    /// values).
+    pub rank: usize,
+    /// Condition number of the system solved (1-norm for the LU, 2-norm for the SVD).
+    pub condition: f64,
+}
+
+/// The policy table `π(a|s) = exp(log π(a|s))`, row-major `[s][a]`, of a policy over
+/// discrete states and actions (`x = [s]`, `u = [a]`).
+///
+/// Errors: [`AlgoError::DimensionMismatch`] unless `state_dim() == action_dim() == 1`.
+pub fn policy_table<P: Policy>(policy: &P, n_states: usize, n_actions: usize) -> Result<Vec<f64>, AlgoError> {
+    check_dim("policy state_dim (discrete states carry one index)", 1, policy.state_dim())?;
+    check_dim("policy action_dim (discrete actions carry one index)", 1, policy.action_dim())?;
+    let mut pi = vec![0.0; n_states * n_actions];
+    for s in 0..n_states {
+        for a in 0..n_actions {
+            pi[s * n_actions + a] = policy.log_prob(&[s as f64], &[a as f64]).exp();
+        }
+    }
+    Ok(pi)
+}
+
+/// The exact `∇_θ J_norm = Σ_s d^π(s) Σ_a π(a|s) ψ(s,a) A^π(s,a)` (Eq. 4 with baseline
+/// `V^π`, normalized objective of Eq. 2) from an oracle evaluation of the same policy.
+///
+/// For [`GibbsTabular`](nac_policy::GibbsTabular) this is `d^π(s) π(a|s) A^π(s,a)` in
+/// component `(s,a)`. Any parameter layout works (the score supplies it).
+///
+/// Errors: [`AlgoError::DimensionMismatch`] if the evaluation's sizes or the policy's
+/// dimensions do not fit.
+pub fn exact_gradient<P: Policy>(policy: &P, evaluation: &DiscreteEvaluation) -> Result<Vec<f64>, AlgoError> {
+    let (n, m) = (evaluation.n_states, evaluation.n_actions);
+    check_policy(policy)?;
+    let mut grad = vec![0.0; policy.num_params()];
+    let mut psi = vec![0.0; policy.num_params()];
+    for s in 0..n {
+        let d = evaluation.state_distribution[s];
+        if d == 0.0 {
+            continue;
+        }
+        for a in 0..m {
+            let weight = d * evaluation.policy[s * m + a] * evaluation.advantage[s * m + a];
+            if weight == 0.0 {
+                continue;
+            }
+            policy.score(&[s as f64], &[a as f64], &mut psi);
+            for (g, p) in grad.iter_mut().zip(&psi) {
+                *g += weight * p;
+            }
+        }
+    }
+    Ok(grad)
+}
+
+/// The all-action matrix `F = Σ_s d^π(s) F(θ, s)` (Eq. 6) of a policy over discrete states,
+/// from the policy's closed-form point Fisher and a state distribution (normally the
+/// oracle's `d^π`), row-major `num_params × num_params`.
+///
+/// Errors: [`AlgoError::DimensionMismatch`] if the policy is not over discrete states.
+pub fn all_action_matrix<P: Policy>(policy: &P, state_distribution: &[f64]) -> Result<Matrix, AlgoError> {
+    check_policy(policy)?;
+    let p = policy.num_params();
+    let mut f = Matrix::zeros(p, p);
+    let mut point = vec![0.0; p * p];
+    for (s, &d) in state_distribution.iter().enumerate() {
+        if d == 0.0 {
+            continue;
+        }
+        policy.all_action_fisher(&[s as f64], &mut point);
+        for (fij, pij) in f.as_mut_slice().iter_mut().zip(&point) {
+            *fij += d * pij;
+        }
+    }
+    Ok(f)
+}
+
+/// The exact natural gradient `w = F⁻¹∇J_norm` (Eq. 3, 7) of a policy over the states and
+/// actions of `mdp`, with the null directions of `F` handled as `solve` says.
+///
+/// Evaluates the policy with the oracle, builds [`exact_gradient`] and
+/// [`all_action_matrix`], and solves. For the tabular Gibbs policy the result equals the
+/// advantage table modulo a per-state constant (see the module documentation).
+///
+/// Errors: dimension mismatches; an oracle failure ([`AlgoError::Env`]); a singular or
+/// ill-conditioned system, or a minimum-norm solve that dropped more than one direction per
+/// state ([`AlgoError::Critic`]); an invalid reference action or `rcond`
+/// ([`AlgoError::InvalidHyperparameter`]).
+pub fn natural_gradient<P: Policy>(
+    mdp: &DiscreteMdp,
+    policy: &P,
+    solve_with: TabularSolve,
+) -> Result<TabularNaturalGradient, AlgoError> {
+    let (n, m) = (mdp.n_states(), mdp.n_actions());
+    let pi = policy_table(policy, n, m)?;
+    let evaluation = mdp.evaluate(&pi)?;
+    let gradient = exact_gradient(policy, &evaluation)?;
+    let fisher = all_action_matrix(policy, &evaluation.state_distribution)?;
+    let p = policy.num_params();
+    let (w, rank, condition) = match solve_with {
+        TabularSolve::ReferenceAction(reference) => {
+            if reference >= m {
+                return Err(AlgoError::InvalidHyperparameter {
+                    name: "reference action",
+                    reason: format!("{reference} is not an action in 0..{m}"),
+                });
+            }
+            solve_reduced(&fisher, &gradient, n, m, &vec![reference; n])?
+        }
+        TabularSolve::MostProbableReference => {
+            let refs: Vec<usize> = pi.chunks_exact(m).map(argmax).collect();
+            solve_reduced(&fisher, &gradient, n, m, &refs)?
+        }
+        TabularSolve::MinimumNorm { rcond } => {
+            if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
+                return Err(AlgoError::InvalidHyperparameter {
+                    name: "rcond",
+                    reason: format!("must lie in (0, 1), got {rcond}"),
+                });
+            }
+            let expected = n * (m - 1);
+            if expected == 0 {
+                (vec![0.0; p], 0, 1.0)
+            } else {
+                let sol = lstsq_min_norm(&fisher, &gradient, rcond)?;
+                if sol.rank != expected {
+                    return Err(AlgoError::Critic(LinalgError::Singular {
+                        what: "tabular all-action matrix: the minimum-norm solve would drop more than \
+                               one null direction per state (kept rank differs from |S|(|A|-1))",
+                        condition: sol.condition,
+                    }));
+                }
+                (sol.x, sol.rank, sol.condition)
+            }
+        }
+    };
+    if w.iter().any(|v| !v.is_finite()) {
+        return Err(AlgoError::NonFinite { what: "tabular natural gradient" });
+    }
+    Ok(TabularNaturalGradient { evaluation, gradient, fisher, w, solve: solve_with, rank, condition })
+}
+
+/// The weights under which [`center_per_state`] removes each state's constant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Centering<'a> {
+    /// Subtract each row's plain mean `(1/|A|) Σ_b t(s,b)` (what the minimum-norm solve
+    /// produces for the Gibbs table).
+    Uniform,
+    /// Subtract each row's mean under a policy table `π(·|s)` (row-major `[s][a]`), so that
+    /// `Σ_a π(a|s) t(s,a) = 0`: the convention of the advantage `A^π` itself.
+    Policy(&'a [f64]),
+}
+
+/// `t(s,a) − Σ_b c(b|s) t(s,b)` with the weights `c` of `centering`: the representative of a
+/// table modulo a per-state constant.
+///
+/// Two tables that differ by a per-state constant have identical centred versions under any
+/// weights summing to one per state; so comparing centred tables compares them "modulo a
+/// per-state constant", whichever centering is chosen.
+///
+/// Errors: [`AlgoError::DimensionMismatch`] if the length is not a multiple of
+/// `n_actions`, or the policy table's length differs.
+pub fn center_per_state(
+    table: &[f64],
+    n_actions: usize,
+    centering: Centering<'_>,
+) -> Result<Vec<f64>, AlgoError> {
+    if n_actions == 0 || !table.len().is_multiple_of(n_actions) {
+        return Err(AlgoError::DimensionMismatch {
+            what: "table length (a multiple of n_actions)",
+            expected: n_actions * table.len().div_ceil(n_actions.max(1)),
+            found: table.len(),
+        });
+    }
+    if let Centering::Policy(pi) = centering {
+        check_dim("centering policy table", table.len(), pi.len())?;
+    }
+    let mut out = table.to_vec();
+    for (s, row) in out.chunks_exact_mut(n_actions).enumerate() {
+        let mean = match centering {
+            Centering::Uniform => row.iter().sum::<f64>() / n_actions as f64,
+            Centering::Policy(pi) => {
+                let w = &pi[s * n_actions..(s + 1) * n_actions];
+                row.iter().zip(w).map(|(t, p)| t * p).sum::<f64>() / w.iter().sum::<f64>()
+            }
+        };
+        row.iter_mut().for_each(|t| *t -= mean);
+    }
+    Ok(out)
+}
+
+/// `max_{s,a} |ā(s,a) − b̄(s,a)|` for the tables centred per state ([`center_per_state`]):
+/// the distance between two advantage-like tables modulo a per-state constant.
+///
+/// Errors: as [`center_per_state`], or tables of different lengths.
+pub fn max_abs_diff_modulo_state_constant(
+    a: &[f64],
+    b: &[f64],
+    n_actions: usize,
+    centering: Centering<'_>,
+) -> Result<f64, AlgoError> {
+    check_dim("compared tables", a.len(), b.len())?;
+    let ca = center_per_state(a, n_actions, centering)?;
+    let cb = center_per_state(b, n_actions, centering)?;
+    Ok(ca.iter().zip(&cb).fold(0.0, |acc, (x, y)| f64::max(acc, (x - y).abs())))
+}
+
+/// The greedy action of each state of a table (first maximum), e.g. of Gibbs preferences or
+/// a Q-table, row-major `[s][a]`.
+pub fn greedy_actions(table: &[f64], n_actions: usize) -> Vec<usize> {
+    table.chunks_exact(n_actions).map(argmax).collect()
+}
+
+/// Index of the first maximum of a non-empty row.
+pub(crate) fn argmax(row: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &x) in row.iter().enumerate() {
+        if x > row[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// Solves `F w = g` on the parameters other than `θ_{s, refs[s]}` (tabular layout
+/// `θ[s·|A| + a]`) and sets `w_{s, refs[s]} = 0`. Returns `(w, reduced dimension, κ₁)`.
+fn solve_reduced(
+    fisher: &Matrix,
+    gradient: &[f64],
+    n: usize,
+    m: usize,
+    refs: &[usize],
+) -> Result<(Vec<f64>, usize, f64), AlgoError> {
+    let p = gradient.len();
+    check_dim("policy parameters (tabular layout |S|·|A|)", n * m, p)?;
+    let free: Vec<usize> = (0..p).filter(|k| k % m != refs[k / m]).collect();
+    let mut w = vec![0.0; p];
+    if free.is_empty() {
+        // One action per state: the policy has nothing to learn.
+        return Ok((w, 0, 1.0));
+    }
+    let r = free.len();
+    let mut reduced = Matrix::zeros(r, r);
+    for (i, &ki) in free.iter().enumerate() {
+        for (j, &kj) in free.iter().enumerate() {
+            reduced[(i, j)] = fisher[(ki, kj)];
+        }
+    }
+    let rhs: Vec<f64> = free.iter().map(|&k| gradient[k]).collect();
+    let lu = Lu::new(&reduced, SolveOptions::default())?;
+    let sol = lu.solve(&rhs)?;
+    for (&k, v) in free.iter().zip(sol) {
+        w[k] = v;
+    }
+    Ok((w, r, lu.condition()))
+}
+
+fn check_policy<P: Policy>(policy: &P) -> Result<(), AlgoError> {
+    check_dim("policy state_dim (discrete states carry one index)", 1, policy.state_dim())?;
+    check_dim("policy action_dim (discrete actions carry one index)", 1, policy.action_dim())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nac_policy::{EpsilonSoft, GibbsTabular};
+    use proptest::prelude::*;
+    use rand::RngExt;
+    use rand_pcg::Pcg64;
+
+    fn garnet(seed: u64, n: usize, m: usize, b: usize, gamma: f64) -> DiscreteMdp {
+        DiscreteMdp::garnet(n, m, b, gamma, &mut Pcg64::new(seed as u128, 0xa11ce)).unwrap()
+    }
+
+    fn random_gibbs(seed: u64, n: usize, m: usize, scale: f64) -> GibbsTabular {
+        let mut rng = Pcg64::new(seed as u128, 0xb0b);
+        let theta: Vec<f64> = (0..n * m).map(|_| scale * (2.0 * rng.random::<f64>() - 1.0)).collect();
+        GibbsTabular::new(n, m, &theta).unwrap()
+    }
+
+    fn case() -> impl Strategy<Value = (u64, usize, usize, usize, f64)> {
+        (any::<u64>(), 2usize..8, 2usize..5, 0.5f64..0.95)
+            .prop_flat_map(|(seed, n, m, g)| (Just(seed), Just(n), Just(m), 1..=n, Just(g)))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Section 4.1: for the Gibbs table, w = F⁻¹∇J_norm is the advantage table modulo a
+        /// per-state constant, with either null-space handling; the two solutions differ by
+        /// exactly such a constant.
+        #[test]
+        fn natural_gradient_is_the_advantage((seed, n, m, b, g) in case()) {
+            let mdp = garnet(seed, n, m, b, g);
+            let pi = random_gibbs(seed, n, m, 2.0);
+            let reference = (seed % m as u64) as usize;
+            let by_ref = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(reference)).unwrap();
+            let by_svd = natural_gradient(&mdp, &pi, TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }).unwrap();
+            let by_greedy = natural_gradient(&mdp, &pi, TabularSolve::MostProbableReference).unwrap();
+            let adv = &by_ref.evaluation.advantage;
+            for ng in [&by_ref, &by_svd, &by_greedy] {
+                for c in [Centering::Uniform, Centering::Policy(&ng.evaluation.policy)] {
+                    let diff = max_abs_diff_modulo_state_constant(&ng.w, adv, m, c).unwrap();
+                    prop_assert!(diff <= 1e-8, "{:?}: diff {diff:e}", ng.solve);
+                }
+            }
+            // The representatives: w_{s,ref} = 0 exactly, so w = A − A(·, ref);
+            // the minimum-norm rows sum to zero, so w = A − mean A.
+            for s in 0..n {
+                prop_assert_eq!(by_ref.w[s * m + reference], 0.0);
+                let row_sum: f64 = by_svd.w[s * m..(s + 1) * m].iter().sum();
+                prop_assert!(row_sum.abs() <= 1e-8, "row {s} sums to {row_sum:e}");
+                for a in 0..m {
+                    let want = adv[s * m + a] - adv[s * m + reference];
+                    prop_assert!((by_ref.w[s * m + a] - want).abs() <= 1e-8);
+                }
+            }
+            prop_assert_eq!(by_ref.rank, n * (m - 1));
+            prop_assert_eq!(by_svd.rank, n * (m - 1));
+        }
+
+        /// The ε-soft policy over a Q-table: w = εA modulo a per-state constant (the step that
+        /// SARSA's TD update approximates, Section 4.1).
+        #[test]
+        fn epsilon_soft_natural_gradient_is_epsilon_times_advantage(
+            (seed, n, m, b, g) in case(), eps in 0.2f64..3.0,
+        ) {
+            let mdp = garnet(seed, n, m, b, g);
+            let gibbs = random_gibbs(seed, n, m, 2.0);
+            let q: Vec<f64> = gibbs.params().iter().map(|t| t * eps).collect();
+            let pi = EpsilonSoft::new(n, m, &q, eps).unwrap();
+            let ng = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(0)).unwrap();
+            let eps_adv: Vec<f64> = ng.evaluation.advantage.iter().map(|a| eps * a).collect();
+            let diff = max_abs_diff_modulo_state_constant(&ng.w, &eps_adv, m, Centering::Uniform).unwrap();
+            prop_assert!(diff <= 1e-8 * eps.max(1.0), "diff {diff:e}");
+        }
+    }
+
+    /// `∇J_norm` against central differences of the oracle's `J_norm` (not `J`): this fixes
+    /// the normalization (a gradient of the unnormalized `J` is off by `1/(1−γ)` = 10 here).
+    #[test]
+    fn gradient_matches_finite_differences_of_j_norm() {
+        let (n, m) = (5, 3);
+        let mdp = garnet(3, n, m, 3, 0.9);
+        let pi = random_gibbs(4, n, m, 1.5);
+        let eval = mdp.evaluate(&policy_table(&pi, n, m).unwrap()).unwrap();
+        let grad = exact_gradient(&pi, &eval).unwrap();
+        let h = 1e-6;
+        let mut max_err: f64 = 0.0;
+        let mut max_grad: f64 = 0.0;
+        for k in 0..n * m {
+            let mut theta = pi.params().to_vec();
+            theta[k] += h;
+            let jp = mdp
+                .evaluate(&policy_table(&GibbsTabular::new(n, m, &theta).unwrap(), n, m).unwrap())
+                .unwrap();
+            theta[k] -= 2.0 * h;
+            let jm = mdp
+                .evaluate(&policy_table(&GibbsTabular::new(n, m, &theta).unwrap(), n, m).unwrap())
+                .unwrap();
+            let fd = (jp.j_norm - jm.j_norm) / (2.0 * h);
+            max_err = max_err.max((fd - grad[k]).abs());
+            max_grad = max_grad.max(grad[k].abs());
+            // The Gibbs closed form d(s) π(a|s) A(s,a).
+            let s = k / m;
+            let closed = eval.state_distribution[s] * eval.policy[k] * eval.advantage[k];
+            assert!((closed - grad[k]).abs() < 1e-14, "closed form at {k}");
+        }
+        // Central-difference error ~ h² |∂³J| + ε|J|/h ≈ 1e-10 here; the gradient is O(1e-2).
+        assert!(max_grad > 1e-3, "a degenerate test case");
+        assert!(max_err < 1e-8, "max error {max_err:e} (max |grad| {max_grad:e})");
+    }
+
+    /// The oracle's expected TD error of the true values is the advantage, hence the natural
+    /// gradient: `E[δ | s, a] = A(s,a) = w_sa` modulo a per-state constant.
+    #[test]
+    fn expected_td_error_is_the_natural_gradient() {
+        let (n, m) = (6, 3);
+        let mdp = garnet(9, n, m, 2, 0.9);
+        let pi = random_gibbs(10, n, m, 1.0);
+        let ng = natural_gradient(&mdp, &pi, TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }).unwrap();
+        let td = mdp.expected_td_error(&ng.evaluation.v).unwrap();
+        let diff = max_abs_diff_modulo_state_constant(&td, &ng.w, m, Centering::Uniform).unwrap();
+        assert!(diff < 1e-9, "{diff:e}");
+        // … and a wrong value table gives a different expected TD error.
+        let v: Vec<f64> = ng.evaluation.v.iter().enumerate().map(|(s, v)| v + 0.5 * s as f64).collect();
+        let td = mdp.expected_td_error(&v).unwrap();
+        assert!(max_abs_diff_modulo_state_constant(&td, &ng.w, m, Centering::Uniform).unwrap() > 0.1);
+    }
+
+    /// The all-action matrix has exactly one null direction per state, the per-state
+    /// constant, and the gradient is orthogonal to it.
+    #[test]
+    fn fisher_null_space_is_the_per_state_constant() {
+        let (n, m) = (4, 3);
+        let mdp = garnet(21, n, m, 4, 0.8);
+        let pi = random_gibbs(22, n, m, 1.0);
+        let ng = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(1)).unwrap();
+        for s in 0..n {
+            let mut ones = vec![0.0; n * m];
+            ones[s * m..(s + 1) * m].fill(1.0);
+            let f1 = ng.fisher.matvec(&ones).unwrap();
+            assert!(f1.iter().all(|v| v.abs() < 1e-15));
+            let g1: f64 = ng.gradient[s * m..(s + 1) * m].iter().sum();
+            assert!(g1.abs() < 1e-15);
+        }
+        let eig = nac_linalg::symmetric_eigenvalues(&ng.fisher).unwrap();
+        let small = eig.iter().filter(|e| e.abs() < 1e-12).count();
+        assert_eq!(small, n, "eigenvalues {eig:?}");
+    }
+
+    /// An unreachable state (`d^π(s) = 0`) has a zero Fisher block: both solves refuse by
+    /// name rather than return a silently truncated answer.
+    #[test]
+    fn unreachable_state_is_an_explicit_error() {
+        // Chain of 3 with a 4th state nobody enters and μ0 on state 0.
+        let mut p = vec![0.0; 4 * 2 * 4];
+        for s in 0..4usize {
+            p[(s * 2) * 4 + s.saturating_sub(1).min(2)] = 1.0;
+            p[(s * 2 + 1) * 4 + (s + 1).min(2)] = 1.0;
+        }
+        let mdp =
+            DiscreteMdp::new(4, 2, &p, &[0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.5, 0.5], &[1.0, 0.0, 0.0, 0.0], 0.9)
+                .unwrap();
+        let pi = GibbsTabular::uniform(4, 2).unwrap();
+        let e = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(0)).unwrap_err();
+        assert!(matches!(e, AlgoError::Critic(LinalgError::Singular { .. })), "{e}");
+        let e = natural_gradient(&mdp, &pi, TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }).unwrap_err();
+        assert!(matches!(e, AlgoError::Critic(LinalgError::Singular { .. })), "{e}");
+        assert!(e.to_string().contains("null direction"), "{e}");
+    }
+
+    #[test]
+    fn invalid_arguments_are_typed() {
+        let mdp = DiscreteMdp::two_state(0.9).unwrap();
+        let pi = GibbsTabular::uniform(2, 2).unwrap();
+        let e = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(2)).unwrap_err();
+        assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "reference action", .. }));
+        for rcond in [0.0, 1.0, f64::NAN] {
+            let e = natural_gradient(&mdp, &pi, TabularSolve::MinimumNorm { rcond }).unwrap_err();
+            assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "rcond", .. }));
+        }
+        let wrong = GibbsTabular::uniform(3, 2).unwrap();
+        assert!(natural_gradient(&mdp, &wrong, TabularSolve::ReferenceAction(0)).is_err());
+        assert!(center_per_state(&[1.0, 2.0, 3.0], 2, Centering::Uniform).is_err());
+        assert!(max_abs_diff_modulo_state_constant(&[1.0, 2.0], &[1.0], 2, Centering::Uniform).is_err());
+        // Single-action MDP: nothing to learn, w = 0 by both methods.
+        let one = DiscreteMdp::new(1, 1, &[1.0], &[1.0], &[1.0], 0.5).unwrap();
+        let pi1 = GibbsTabular::uniform(1, 1).unwrap();
+        for solve in [TabularSolve::ReferenceAction(0), TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }] {
+            assert_eq!(natural_gradient(&one, &pi1, solve).unwrap().w, vec![0.0]);
+        }
+    }
+
+    #[test]
+    fn centering_removes_exactly_a_per_state_constant() {
+        let t = [1.0, 2.0, 4.0, -1.0, 0.0, 1.0];
+        let shifted = [11.0, 12.0, 14.0, -4.0, -3.0, -2.0];
+        let pi = [0.2, 0.3, 0.5, 0.6, 0.2, 0.2];
+        for c in [Centering::Uniform, Centering::Policy(&pi)] {
+            assert!(max_abs_diff_modulo_state_constant(&t, &shifted, 3, c).unwrap() < 1e-14);
+        }
+        let not_shifted = [1.0, 2.0, 4.5, -1.0, 0.0, 1.0];
+        assert!(max_abs_diff_modulo_state_constant(&t, &not_shifted, 3, Centering::Uniform).unwrap() > 0.3);
+        let cp = center_per_state(&t, 3, Centering::Policy(&pi)).unwrap();
+        assert!((0.2 * cp[0] + 0.3 * cp[1] + 0.5 * cp[2]).abs() < 1e-15);
+        assert_eq!(greedy_actions(&t, 3), vec![2, 2]);
+    }
+
+    /// Relative gap to `J*` at which the natural-policy-iteration test stops. Tighter targets
+    /// are out of reach of the *solve*, not of the iteration: as π becomes nearly
+    /// deterministic the smallest non-null eigenvalues of `F` shrink like `d^π(s) π_min(s)`,
+    /// and the reduced system passes `κ₁ = 10¹²` (where the kernel refuses it by name) at a
+    /// gap of about 2·10⁻³ on RiverSwim (γ = 0.95) and 6·10⁻³ on the 8×4 GARNET below, for
+    /// any step size α (both the gap and `π_min` shrink geometrically in α·iterations).
+    const NPI_TARGET: f64 = 1e-2;
+
+    /// Exact natural policy iteration θ ← θ + α w (Section 4.1 with an exact critic): the
+    /// return increases monotonically and reaches the oracle's optimum.
+    #[test]
+    fn natural_policy_iteration_converges_to_the_optimum() {
+        let mdps = [
+            ("two_state", DiscreteMdp::two_state(0.9).unwrap()),
+            ("chain6", DiscreteMdp::chain(6, 0.9).unwrap()),
+            ("riverswim", DiscreteMdp::riverswim(0.95).unwrap()),
+            ("garnet 10x3", garnet(5, 10, 3, 3, 0.9)),
+            ("garnet 8x4", garnet(6, 8, 4, 2, 0.95)),
+        ];
+        for (name, mdp) in mdps {
+            let (n, m) = (mdp.n_states(), mdp.n_actions());
+            let opt = mdp.optimal().unwrap();
+            let mut pi = GibbsTabular::uniform(n, m).unwrap();
+            let alpha = 1.0;
+            let mut last = f64::NEG_INFINITY;
+            let mut iterations = 0;
+            for it in 0..500 {
+                let ng = natural_gradient(&mdp, &pi, TabularSolve::MostProbableReference).unwrap();
+                let j = ng.evaluation.j_norm;
+                assert!(j >= last - 1e-12, "{name}: J_norm decreased at iteration {it}: {last} -> {j}");
+                last = j;
+                iterations = it;
+                if (opt.j_norm - j).abs() <= NPI_TARGET * opt.j_norm.abs() {
+                    break;
+                }
+                let theta: Vec<f64> = pi.params().iter().zip(&ng.w).map(|(t, w)| t + alpha * w).collect();
+                pi.set_params(&theta).unwrap();
+            }
+            let gap = (opt.j_norm - last) / opt.j_norm.abs();
+            assert!(gap <= NPI_TARGET, "{name}: relative gap {gap:e} after {iterations} iterations");
+            assert_eq!(greedy_actions(pi.params(), m), opt.actions, "{name}");
+            eprintln!(
+                "natural policy iteration on {name}: relative gap {gap:.2e} after {iterations} iterations"
+            );
+        }
+    }
+}
