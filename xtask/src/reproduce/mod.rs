@@ -253,3 +253,44 @@ pub fn median_opt(values: &[Option<f64>]) -> Option<f64> {
     let m = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
     m.is_finite().then_some(m)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `cargo xtask reproduce --quick` passes every paper claim and writes every output.
+    #[test]
+    fn quick_reproduction_passes_every_paper_claim() {
+        let out = std::env::temp_dir().join(format!("nac-reproduce-test-{}", std::process::id()));
+        let opts = Options { quick: true, out: out.clone(), seed: 2003 };
+        assert!(run(&[], &opts).unwrap(), "a paper claim failed in the quick run");
+        let summary: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        let ids: Vec<&str> = summary["claims"].as_array().unwrap().iter().map(|c| c["id"].as_str().unwrap()).collect();
+        for id in [
+            "cartpole.optimal_gain",
+            "fig1.vanilla",
+            "fig1.natural",
+            "fig2.nac_vs_vanilla",
+            "fig2noise.nac_vs_vanilla",
+            "sec4.bradtke_step",
+            "sec4.bradtke_learning",
+            "sec4.actor_critic",
+            "endnote1.fisher",
+        ] {
+            assert!(ids.contains(&id), "summary.json lacks {id}");
+        }
+        for f in ["report.md", "manifest.json", "fig1/toolbox_natural.svg", "fig2/by_update.svg", "sec4/tabular_learning.svg"] {
+            assert!(out.join(f).is_file(), "{f} missing");
+        }
+        std::fs::remove_dir_all(&out).ok();
+    }
+
+    #[test]
+    fn stream_seeds_differ_between_experiments_and_trials() {
+        assert_ne!(stream_seed(1, "fig2-nac", 0), stream_seed(1, "fig2noise-nac", 0));
+        assert_ne!(stream_seed(1, "fig2-nac", 0), stream_seed(1, "fig2-nac", 1));
+        assert_eq!(median_opt(&[Some(1.0), None, Some(3.0)]), Some(3.0));
+        assert_eq!(median_opt(&[Some(1.0), None, None]), None);
+    }
+}
