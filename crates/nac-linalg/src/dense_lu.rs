@@ -100,6 +100,6 @@ mod tests {
         assert!(lu_solve_in_place(&mut z, &mut x, 2).is_err());
         let mut nan = vec![f64::NAN, 0.0, 0.0, 1.0];
         assert!(matches!(lu_solve_in_place(&mut nan, &mut x, 2), Err(LinalgError::NonFinite { .. })));
-        assert!(lu_solve_in_place(&mut vec![1.0; 3], &mut x, 2).is_err());
+        assert!(lu_solve_in_place(&mut [1.0; 3], &mut x, 2).is_err());
     }
 }

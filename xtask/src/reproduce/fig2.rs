@@ -104,8 +104,8 @@ fn run_nac(env: &CartPoleLinear, p: &InitialPolicy, s: &Settings, target: f64, s
         if reached.is_none() && j >= target {
             reached = Some(d.step);
         }
-        // after reaching the band keep going a little, to show it stays there
-        reached.is_none_or(|r| d.step < r + 5_000)
+        // keep learning for the whole budget, so the curves show where NAC settles
+        true
     });
     let reason = match summary.reason {
         Termination::Stopped | Termination::StepBudget => "ok".to_string(),

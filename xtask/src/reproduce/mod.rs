@@ -61,6 +61,8 @@ pub struct Options {
     pub out: PathBuf,
     /// Master seed.
     pub seed: u64,
+    /// When set, also write `results.md` and the figures into this docs folder.
+    pub publish_docs: Option<PathBuf>,
 }
 
 /// Whether a claim is one of the paper's or one of ours.
@@ -213,6 +215,48 @@ pub fn write_summary(outs: &[(ExperimentOutput, f64)], opts: &Options, total_sec
     write_json(&opts.out.join("manifest.json"), &manifest)
 }
 
+/// Writes `docs/results.md` (claims table and figures) and copies the SVG figures into
+/// `docs/results/`, for the repository's record of the latest full run.
+pub fn publish_results(outs: &[(ExperimentOutput, f64)], opts: &Options, docs: &Path) -> Result<(), String> {
+    let mut md = String::from("# Latest reproduction results
+
+");
+    md.push_str(&format!(
+        "Written by `cargo xtask reproduce{} --publish-docs` (seed {}, nac {}, git {}). Total time {:.0} s          on this machine; see `docs/reproduction.md` for what each experiment does.\n\n",
+        if opts.quick { " --quick" } else { "" },
+        opts.seed,
+        env!("CARGO_PKG_VERSION"),
+        command_output("git", &["rev-parse", "--short", "HEAD"]),
+        outs.iter().map(|(_, s)| s).sum::<f64>(),
+    ));
+    md.push_str("| claim | kind | target | measured | pass |\n|---|---|---|---|---|\n");
+    for (o, _) in outs {
+        for c in &o.claims {
+            md.push_str(&format!(
+                "| `{}` | {} | {} | `{}` | {} |\n",
+                c.id,
+                if c.kind == ClaimKind::Paper { "paper" } else { "extension" },
+                c.target.replace('|', "\\|"),
+                c.measured,
+                if c.pass { "yes" } else { "**no**" }
+            ));
+        }
+    }
+    for (o, _) in outs {
+        md.push_str(&format!("\n## {}\n\n", o.experiment.name()));
+        let mut section = o.report.clone();
+        for f in o.files.iter().filter(|f| f.ends_with(".svg")) {
+            let name = Path::new(f).file_name().and_then(|n| n.to_str()).unwrap_or("");
+            let svg = std::fs::read(opts.out.join(f)).map_err(|e| format!("{f}: {e}"))?;
+            write_atomic(&docs.join("results").join(o.experiment.name()).join(name), &svg)?;
+            section = section.replace(&format!("]({name})"), &format!("](results/{}/{name})", o.experiment.name()));
+        }
+        md.push_str(&section);
+        md.push('\n');
+    }
+    write_atomic(&docs.join("results.md"), md.as_bytes())
+}
+
 /// Serializes `value` as pretty JSON and writes it atomically.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), String> {
     let mut s = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
@@ -227,6 +271,9 @@ pub fn run(which: &[Experiment], opts: &Options) -> Result<bool, String> {
     let outs = run_experiments(&which, opts)?;
     let total = t.elapsed().as_secs_f64();
     write_summary(&outs, opts, total)?;
+    if let Some(docs) = &opts.publish_docs {
+        publish_results(&outs, opts, docs)?;
+    }
     let failed: Vec<&str> = outs
         .iter()
         .flat_map(|(o, _)| &o.claims)
@@ -262,7 +309,7 @@ mod tests {
     #[test]
     fn quick_reproduction_passes_every_paper_claim() {
         let out = std::env::temp_dir().join(format!("nac-reproduce-test-{}", std::process::id()));
-        let opts = Options { quick: true, out: out.clone(), seed: 2003 };
+        let opts = Options { quick: true, out: out.clone(), seed: 2003, publish_docs: None };
         assert!(run(&[], &opts).unwrap(), "a paper claim failed in the quick run");
         let summary: Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();

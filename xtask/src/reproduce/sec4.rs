@@ -29,6 +29,9 @@ use rand::RngExt;
 use serde_json::json;
 use std::path::Path;
 
+/// A curve of `(x, y)` points.
+type Curve = Vec<(f64, f64)>;
+
 fn err<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
@@ -74,7 +77,7 @@ fn bradtke_step(opts: &Options, csv: &mut Csv) -> Result<f64, String> {
 }
 
 /// Bradtke's Q-learning on the cart-pole: (relative gain error, iterations, per-iteration errors).
-fn bradtke_learning(opts: &Options) -> Result<(f64, usize, Vec<(f64, f64)>), String> {
+fn bradtke_learning(opts: &Options) -> Result<(f64, usize, Curve), String> {
     let cp = CartPoleLinear::peters2003();
     let k_star = cp.lqr().optimal().map_err(err)?.k.into_vec();
     let k0: Vec<f64> = k_star.iter().zip([1.3, 0.7, 1.3, 1.3]).map(|(k, f)| k * f).collect();
@@ -118,7 +121,7 @@ fn j_norm_of<P: Policy>(mdp: &DiscreteMdp, policy: &P) -> Result<f64, String> {
 }
 
 /// Learning curves `(steps, J_norm)` of the three tabular learners on one GARNET.
-fn tabular_learning(opts: &Options) -> Result<(f64, [Vec<(f64, f64)>; 3]), String> {
+fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
     let mdp = DiscreteMdp::garnet(8, 3, 3, 0.9, &mut rng_for(opts.seed, "sec4-garnet-learning", 0)).map_err(err)?;
     let (n, m) = (mdp.n_states(), mdp.n_actions());
     let j_star = mdp.optimal().map_err(err)?.j_norm;
