@@ -8,6 +8,7 @@
 //! | the Peters 2003 linear cart-pole, 60 Hz, cart-acceleration input (`CartPoleLinear`; not Gymnasium's `CartPole-v1`) | `cartpole.rs` | the LQR oracle |
 //! | a nonlinear cart-pole (`CartPoleNonlinear`) | `cartpole.rs` | — (linearizes to the above) |
 //! | tabular MDPs, random GARNET MDPs | `discrete.rs` | `discrete_oracle.rs` |
+//! | any of them, restarted with probability `p` per step (`Restarting`) | `restart.rs` | the inner one's |
 
 pub mod cartpole;
 pub mod discrete;
@@ -16,6 +17,7 @@ pub mod environment;
 pub mod error;
 pub mod lqr;
 pub mod lqr_oracle;
+pub mod restart;
 
 pub use cartpole::{CartPoleLinear, CartPoleNonlinear};
 pub use discrete::{DiscreteMdp, PROBABILITY_TOLERANCE};
@@ -26,3 +28,4 @@ pub use environment::{Environment, Step};
 pub use error::EnvError;
 pub use lqr::{Lqr, LqrParams};
 pub use lqr_oracle::{LqrEvaluation, LqrOptimum};
+pub use restart::Restarting;
