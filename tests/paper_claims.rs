@@ -37,7 +37,10 @@ fn advantage_is_the_compatible_function_of_the_policy_score() {
             policy.score(&x, &u, &mut psi);
             let compatible: f64 = psi.iter().zip(&w).map(|(a, b)| a * b).sum();
             let a = ev.advantage(&x, &u);
-            assert!((a - compatible).abs() <= 1e-9 * (1.0 + a.abs()), "{sp:?}: A = {a}, psi'w = {compatible}");
+            assert!(
+                (a - compatible).abs() <= 1e-9 * (1.0 + a.abs()),
+                "{sp:?}: A = {a}, psi'w = {compatible}"
+            );
         }
     }
 }
@@ -47,7 +50,12 @@ fn advantage_is_the_compatible_function_of_the_policy_score() {
 #[test]
 fn lstd_q_recovers_the_oracle_natural_gradient_on_the_cartpole() {
     let (cp, policy, k, sigma) = cartpole_policy(SigmaParam::nc2008());
-    let truth = cp.lqr().evaluate(&k, &[sigma]).unwrap().natural_gradient_in_param(&[policy.dsigma_dparam(0)]).unwrap();
+    let truth = cp
+        .lqr()
+        .evaluate(&k, &[sigma])
+        .unwrap()
+        .natural_gradient_in_param(&[policy.dsigma_dparam(0)])
+        .unwrap();
     let config = NacConfig {
         critic: LstdQConfig { gamma: 0.99, lambda: 0.0, solver: CriticSolver::Exact { ridge: 0.0 } },
         convergence: ConvergenceTest::Every { n: usize::MAX },

@@ -101,7 +101,7 @@ pub fn run(path: &Path) -> Result<String, String> {
 }
 
 /// The answer for a JSON document (see the module docs).
-fn analyze_str(text: &str) -> Result<String, String> {
+pub(crate) fn analyze_str(text: &str) -> Result<String, String> {
     let input: Input = serde_json::from_str(text).map_err(|e| format!("invalid input: {e}"))?;
     let mut params = LqrParams::new(
         matrix(&input.a, "A")?,

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod analyze;
-mod reproduce;
 mod bench;
+mod reproduce;
 mod run;
 
 #[derive(Parser)]
@@ -40,6 +40,9 @@ enum Command {
         /// Master seed of every random stream.
         #[arg(long, default_value_t = 2003)]
         seed: u64,
+        /// Also write docs/results.md and its figures (for the published full run).
+        #[arg(long)]
+        publish_docs: bool,
     },
     /// Measure the headline performance figures (medians over repeats) into DIR/bench.json.
     Bench {
@@ -68,18 +71,22 @@ enum Command {
 
 /// The repository root (the parent of this crate's folder).
 fn project_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Analyze { file } => analyze::run(&file).map(|out| println!("{out}")),
-        Command::Reproduce { experiments, quick, out, seed } => {
+        Command::Reproduce { experiments, quick, out, seed, publish_docs } => {
             let out = out.unwrap_or_else(|| {
                 project_root().join("target").join(if quick { "reproduce-quick" } else { "reproduce" })
             });
-            let opts = reproduce::Options { quick, out, seed };
+            let docs = publish_docs.then(|| project_root().join("docs"));
+            let opts = reproduce::Options { quick, out, seed, publish_docs: docs };
             match reproduce::run(&experiments, &opts) {
                 Ok(true) => Ok(()),
                 Ok(false) => Err("some of the paper's claims failed (see summary.json)".into()),
@@ -87,9 +94,7 @@ fn main() -> ExitCode {
             }
         }
         Command::Bench { out, repeats, only, quick } => {
-            let out = out.unwrap_or_else(|| {
-                std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench")
-            });
+            let out = out.unwrap_or_else(|| project_root().join("target").join("bench"));
             bench::run(&out, repeats, only, quick).map(|s| println!("{s}"))
         }
         Command::Run { file, out } => {

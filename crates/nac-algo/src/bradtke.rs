@@ -383,6 +383,9 @@ impl BradtkeLearner {
     ) -> Result<(), AlgoError> {
         if self.needs_reset || self.steps_in_rollout >= self.config.rollout_length {
             env.reset(rng, &mut self.x);
+            if self.x.iter().any(|v| !v.is_finite()) {
+                return Err(AlgoError::NonFinite { what: "start state" });
+            }
             self.needs_reset = false;
             self.has_pending_action = false;
             self.steps_in_rollout = 0;
@@ -396,6 +399,10 @@ impl BradtkeLearner {
         let step = env.step(&self.x, &self.u, rng, &mut self.x_next);
         if !step.reward.is_finite() {
             return Err(AlgoError::NonFinite { what: "reward" });
+        }
+        // NaN is a fault of the environment, not a divergence (±inf still counts as one)
+        if self.x_next.iter().any(|v| v.is_nan()) {
+            return Err(AlgoError::NonFinite { what: "next state" });
         }
         let size = self.x_next.iter().fold(
             0.0f64,

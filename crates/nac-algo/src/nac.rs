@@ -171,6 +171,9 @@ pub struct Nac<E, P, B> {
     psi: Vec<f64>,
     phi_x: Vec<f64>,
     phi_next: Vec<f64>,
+    /// `phi_next` holds `φ(x)` for the current `x` (set by the reset and by a completed
+    /// step), so the next step reuses it instead of evaluating the basis again.
+    phi_next_is_current: bool,
     phi0_mean: Vec<f64>,
     starts: usize,
     theta: Vec<f64>,
@@ -227,6 +230,7 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
             psi: vec![0.0; np],
             phi_x: vec![0.0; nv],
             phi_next: vec![0.0; nv],
+            phi_next_is_current: false,
             phi0_mean: vec![0.0; nv],
             starts: 0,
             theta,
@@ -271,6 +275,13 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         self.updates
     }
 
+    /// Critic solves that failed since the last actor update (e.g. a singular `A`). A run
+    /// that ends with no update and a positive count never had a usable critic; the
+    /// per-update count is [`UpdateDiagnostics::failed_solves`].
+    pub fn failed_solves(&self) -> usize {
+        self.failed_solves
+    }
+
     /// The current state (after the last step; a reset is pending after a truncation).
     pub fn state(&self) -> &[f64] {
         &self.x
@@ -281,9 +292,13 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
     pub fn step<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Result<StepEvent, AlgoError> {
         if self.needs_reset {
             self.env.reset(rng, &mut self.x);
+            if self.x.iter().any(|v| !v.is_finite()) {
+                return Err(AlgoError::NonFinite { what: "start state" });
+            }
             self.critic.clear_trace();
             self.needs_reset = false;
             self.basis.eval(&self.x, &mut self.phi_next);
+            self.phi_next_is_current = true;
             self.starts += 1;
             let inv = 1.0 / self.starts as f64;
             for (mu, &p) in self.phi0_mean.iter_mut().zip(&self.phi_next) {
@@ -308,7 +323,12 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
                 ),
             });
         }
-        self.basis.eval(&self.x, &mut self.phi_x);
+        if self.phi_next_is_current {
+            std::mem::swap(&mut self.phi_x, &mut self.phi_next);
+            self.phi_next_is_current = false;
+        } else {
+            self.basis.eval(&self.x, &mut self.phi_x);
+        }
         let next = if outcome.terminated {
             Next::Terminated
         } else {
@@ -317,6 +337,7 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         };
         self.critic.observe(&self.phi_x, &self.psi, outcome.reward, next)?;
         std::mem::swap(&mut self.x, &mut self.x_next);
+        self.phi_next_is_current = !outcome.terminated;
         self.needs_reset = outcome.terminated || outcome.truncated;
         self.steps += 1;
         self.steps_since_update += 1;
@@ -641,5 +662,53 @@ mod tests {
         let s = nac.run(&mut Pcg64::new(1, 1), Budget::steps(10_000), |_, _| true);
         assert!(matches!(s.reason, Termination::Diverged(_)), "{s:?}");
         assert!(s.steps < 100);
+    }
+
+    #[test]
+    fn nac_with_the_min_norm_critic_solves_small_discrete_mdps() {
+        // the tabular softmax makes LSTD-Q's A singular (one null direction per state): the
+        // explicit minimum-norm solve handles it; NAC's greedy actions must be the optimal
+        // ones and its return within 2% of the optimum
+        use nac_env::DiscreteMdp;
+        use nac_policy::{GibbsTabular, OneHotBasis};
+        let mdps = [
+            ("two_state", DiscreteMdp::two_state(0.9).unwrap()),
+            ("chain5", DiscreteMdp::chain(5, 0.9).unwrap()),
+            ("garnet", DiscreteMdp::garnet(6, 3, 3, 0.9, &mut Pcg64::new(4, 4)).unwrap()),
+        ];
+        for (name, mdp) in mdps {
+            let (n, m) = (mdp.n_states(), mdp.n_actions());
+            let opt = mdp.optimal().unwrap();
+            let config = NacConfig {
+                alpha: 0.5,
+                critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+                convergence: ConvergenceTest::Every { n: 1_000 },
+                ..NacConfig::default()
+            };
+            // restarts with probability 1 − γ: a single trajectory would never revisit the
+            // chain's early states
+            let env = nac_env::Restarting::discounted(mdp.clone()).unwrap();
+            let mut nac =
+                Nac::new(env, GibbsTabular::uniform(n, m).unwrap(), OneHotBasis::new(n).unwrap(), config).unwrap();
+            let s = nac.run(&mut Pcg64::new(8, 2), Budget::steps(100_000), |_, _| true);
+            assert_eq!(s.reason, Termination::StepBudget, "{name}: {s:?}");
+            let theta = nac.policy().params();
+            let mut pi = vec![0.0; n * m];
+            for st in 0..n {
+                let row = &theta[st * m..(st + 1) * m];
+                let mx = row.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                let z: f64 = row.iter().map(|t| (t - mx).exp()).sum();
+                for a in 0..m {
+                    pi[st * m + a] = (row[a] - mx).exp() / z;
+                }
+            }
+            let j = mdp.evaluate(&pi).unwrap().j;
+            let greedy: Vec<usize> = (0..n)
+                .map(|st| (0..m).max_by(|&a, &b| theta[st * m + a].total_cmp(&theta[st * m + b])).unwrap())
+                .collect();
+            let gap = (opt.j - j) / opt.j.abs();
+            assert_eq!(greedy, opt.actions, "{name}");
+            assert!(gap <= 0.02, "{name}: gap {gap}");
+        }
     }
 }

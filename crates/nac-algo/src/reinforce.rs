@@ -118,8 +118,8 @@ impl RolloutScratch {
 /// Runs one rollout of `policy` on `env`, calling `on_step(t, ω_t, ψ_t, r_t)` after every
 /// step (`ω_t = γ^t` for a fixed horizon, 1 for a geometric one). Allocation-free.
 ///
-/// Errors: [`AlgoError::NonFinite`] if a reward or the score is not finite (a state that
-/// blew up under an unstable gain, a user environment returning NaN).
+/// Errors: [`AlgoError::NonFinite`] if a start state, a reward, a next state or the score is
+/// not finite (a state that blew up under an unstable gain, a user environment returning NaN).
 pub(crate) fn rollout<E, P, R, F>(
     env: &E,
     policy: &P,
@@ -136,7 +136,12 @@ where
 {
     let gamma = env.discount();
     let RolloutScratch { x, x_next, u, psi } = scratch;
+    let start_finite = |x: &[f64]| match x.iter().all(|v| v.is_finite()) {
+        true => Ok(()),
+        false => Err(AlgoError::NonFinite { what: "start state of a rollout" }),
+    };
     env.reset(rng, x);
+    start_finite(x)?;
     let mut weight = 1.0;
     let mut t = 0;
     loop {
@@ -145,6 +150,9 @@ where
         let step = env.step(x, u, rng, x_next);
         if !step.reward.is_finite() {
             return Err(AlgoError::NonFinite { what: "reward of a rollout step" });
+        }
+        if !step.terminated && x_next.iter().any(|v| !v.is_finite()) {
+            return Err(AlgoError::NonFinite { what: "next state of a rollout step" });
         }
         if psi.iter().any(|p| !p.is_finite()) {
             return Err(AlgoError::NonFinite { what: "score of a rollout step" });
@@ -156,6 +164,7 @@ where
         }
         if step.truncated {
             env.reset(rng, x);
+            start_finite(x)?;
         } else {
             std::mem::swap(x, x_next);
         }

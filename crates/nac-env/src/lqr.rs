@@ -202,10 +202,13 @@ fn psd_factor(s: &Matrix, name: &'static str) -> Result<Option<Matrix>, EnvError
 /// `out += L z`, `z ~ N(0, I)`, drawing one normal per column of `L`.
 #[inline]
 fn add_gaussian<R: Rng + ?Sized>(l: &Matrix, rng: &mut R, out: &mut [f64]) {
-    for j in 0..l.cols() {
+    // flat slices, not `Matrix::get`: this runs once per step (the same sums, in the same order)
+    let cols = l.cols();
+    let data = l.as_slice();
+    for j in 0..cols {
         let z: f64 = StandardNormal.sample(rng);
-        for (i, o) in out.iter_mut().enumerate() {
-            *o += l.get(i, j) * z;
+        for (o, row) in out.iter_mut().zip(data.chunks_exact(cols)) {
+            *o += row[j] * z;
         }
     }
 }
@@ -213,14 +216,15 @@ fn add_gaussian<R: Rng + ?Sized>(l: &Matrix, rng: &mut R, out: &mut [f64]) {
 /// `vᵀ M v` for a square `M`, allocation-free.
 #[inline]
 pub(crate) fn quad_form(m: &Matrix, v: &[f64]) -> f64 {
+    let n = v.len();
+    let data = &m.as_slice()[..n * n];
     let mut s = 0.0;
-    for i in 0..v.len() {
-        let row = m.row(i);
+    for (&vi, row) in v.iter().zip(data.chunks_exact(n)) {
         let mut t = 0.0;
-        for j in 0..v.len() {
-            t += row[j] * v[j];
+        for (&mij, &vj) in row.iter().zip(v) {
+            t += mij * vj;
         }
-        s += v[i] * t;
+        s += vi * t;
     }
     s
 }
@@ -371,17 +375,17 @@ impl Lqr {
     pub fn mean_next(&self, x: &[f64], u: &[f64], x_next: &mut [f64]) {
         let (n, m) = (self.n(), self.m());
         debug_assert!(x.len() == n && u.len() == m && x_next.len() == n);
-        for i in 0..n {
-            let arow = self.a.row(i);
-            let brow = self.b.row(i);
+        // flat row slices instead of `Matrix::row` per entry (same sums, same order)
+        let rows = self.a.as_slice().chunks_exact(n).zip(self.b.as_slice().chunks_exact(m));
+        for (xn, (arow, brow)) in x_next[..n].iter_mut().zip(rows) {
             let mut s = 0.0;
-            for j in 0..n {
-                s += arow[j] * x[j];
+            for (&aij, &xj) in arow.iter().zip(&x[..n]) {
+                s += aij * xj;
             }
-            for j in 0..m {
-                s += brow[j] * u[j];
+            for (&bij, &uj) in brow.iter().zip(&u[..m]) {
+                s += bij * uj;
             }
-            x_next[i] = s;
+            *xn = s;
         }
     }
 
@@ -417,12 +421,78 @@ impl Environment for Lqr {
     /// `x' = Ax + Bu + L_W z` (draws `rank(W)` normals; none when `W = 0`), reward
     /// `−(xᵀQx + uᵀRu)`; never terminated, never truncated.
     fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step {
-        self.mean_next(x, u, x_next);
-        if let Some(l) = &self.w_factor {
-            add_gaussian(l, rng, x_next);
+        // the common small shapes get fully unrolled code (the same sums in the same order,
+        // so bit-identical to the general path)
+        match (self.n(), self.m()) {
+            (1, 1) => self.step_fixed::<1, 1, R>(x, u, rng, x_next),
+            (2, 1) => self.step_fixed::<2, 1, R>(x, u, rng, x_next),
+            (2, 2) => self.step_fixed::<2, 2, R>(x, u, rng, x_next),
+            (4, 1) => self.step_fixed::<4, 1, R>(x, u, rng, x_next),
+            _ => {
+                self.mean_next(x, u, x_next);
+                if let Some(l) = &self.w_factor {
+                    add_gaussian(l, rng, x_next);
+                }
+                Step { reward: self.reward(x, u), terminated: false, truncated: false }
+            }
         }
-        Step { reward: self.reward(x, u), terminated: false, truncated: false }
     }
+}
+
+impl Lqr {
+    /// [`Environment::step`] for `n = N`, `m = M` known at compile time.
+    #[inline(always)]
+    fn step_fixed<const N: usize, const M: usize, R: Rng + ?Sized>(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        rng: &mut R,
+        x_next: &mut [f64],
+    ) -> Step {
+        let x: &[f64; N] = x.try_into().expect("state buffer of length n");
+        let u: &[f64; M] = u.try_into().expect("action buffer of length m");
+        let x_next: &mut [f64; N] = x_next.try_into().expect("next-state buffer of length n");
+        let a = &self.a.as_slice()[..N * N];
+        let b = &self.b.as_slice()[..N * M];
+        for i in 0..N {
+            let mut s = 0.0;
+            for j in 0..N {
+                s += a[i * N + j] * x[j];
+            }
+            for j in 0..M {
+                s += b[i * M + j] * u[j];
+            }
+            x_next[i] = s;
+        }
+        if let Some(l) = &self.w_factor {
+            let cols = l.cols();
+            let data = &l.as_slice()[..N * cols];
+            for j in 0..cols {
+                let z: f64 = StandardNormal.sample(rng);
+                for i in 0..N {
+                    x_next[i] += data[i * cols + j] * z;
+                }
+            }
+        }
+        let reward =
+            -(quad_form_fixed::<N>(self.q.as_slice(), x) + quad_form_fixed::<M>(self.r.as_slice(), u));
+        Step { reward, terminated: false, truncated: false }
+    }
+}
+
+/// [`quad_form`] for a compile-time size (same sums, same order).
+#[inline(always)]
+fn quad_form_fixed<const N: usize>(m: &[f64], v: &[f64; N]) -> f64 {
+    let m = &m[..N * N];
+    let mut s = 0.0;
+    for i in 0..N {
+        let mut t = 0.0;
+        for j in 0..N {
+            t += m[i * N + j] * v[j];
+        }
+        s += v[i] * t;
+    }
+    s
 }
 
 #[cfg(test)]

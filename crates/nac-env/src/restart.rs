@@ -99,7 +99,10 @@ mod tests {
         }
         // binomial: mean n p, sd sqrt(n p (1 − p)) ≈ 95
         assert!((cuts as f64 - 10_000.0).abs() < 4.0 * 94.9, "{cuts} restarts");
-        assert_eq!(Restarting::discounted(DiscreteMdp::chain(5, 0.9).unwrap()).unwrap().probability(), 1.0 - 0.9);
+        assert_eq!(
+            Restarting::discounted(DiscreteMdp::chain(5, 0.9).unwrap()).unwrap().probability(),
+            1.0 - 0.9
+        );
     }
 
     #[test]

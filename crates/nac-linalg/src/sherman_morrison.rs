@@ -118,14 +118,10 @@ impl RecursiveInverse {
         }
         // inv_u = A⁻¹ u ; vt_inv = vᵀ A⁻¹
         self.vt_inv.fill(0.0);
-        for i in 0..d {
-            let row = &self.inv[i * d..(i + 1) * d];
-            self.inv_u[i] = row.iter().zip(u).map(|(a, b)| a * b).sum();
-            let vi = v[i];
+        matvec(&self.inv, u, &mut self.inv_u);
+        for (row, &vi) in self.inv.chunks_exact(d).zip(v) {
             if vi != 0.0 {
-                for (acc, &r) in self.vt_inv.iter_mut().zip(row) {
-                    *acc += vi * r;
-                }
+                axpy(&mut self.vt_inv, vi, row);
             }
         }
         let vt_inv_u: f64 = v.iter().zip(&self.inv_u).map(|(a, b)| a * b).sum();
@@ -134,17 +130,11 @@ impl RecursiveInverse {
             return Err(LinalgError::Singular { what: "Sherman-Morrison update", condition: f64::INFINITY });
         }
         let inv_denom = 1.0 / denom;
-        for i in 0..d {
+        let rows = self.a.chunks_exact_mut(d).zip(self.inv.chunks_exact_mut(d));
+        for (i, (arow, row)) in rows.enumerate() {
             let ci = self.inv_u[i] * inv_denom;
-            let ui = u[i];
-            let arow = &mut self.a[i * d..(i + 1) * d];
-            for (aij, &vj) in arow.iter_mut().zip(v) {
-                *aij += ui * vj;
-            }
-            let row = &mut self.inv[i * d..(i + 1) * d];
-            for (r, &w) in row.iter_mut().zip(&self.vt_inv) {
-                *r -= ci * w;
-            }
+            axpy(arow, u[i], v);
+            axmy(row, ci, &self.vt_inv);
         }
         Ok(())
     }
@@ -158,11 +148,8 @@ impl RecursiveInverse {
     /// `x = A⁻¹ b` from the maintained inverse, O(d²). Lengths must equal `d` (checked in
     /// debug builds).
     pub fn solve_into(&self, b: &[f64], x: &mut [f64]) {
-        let d = self.d;
-        debug_assert!(b.len() == d && x.len() == d);
-        for (i, xi) in x.iter_mut().enumerate() {
-            *xi = self.inv[i * d..(i + 1) * d].iter().zip(b).map(|(a, c)| a * c).sum();
-        }
+        debug_assert!(b.len() == self.d && x.len() == self.d);
+        matvec(&self.inv, b, x);
     }
 
     /// Recomputes `A⁻¹` from the accumulated `A` by a checked LU solve (stops drift), and
@@ -190,6 +177,59 @@ impl RecursiveInverse {
         let n1 =
             |m: &[f64]| (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max);
         n1(&self.a) * n1(&self.inv)
+    }
+}
+
+// The O(d²) kernels of the update, as separate, non-inlined functions taking slices: only
+// at a function boundary does the compiler know that the rows of `A⁻¹` and the buffers of
+// `self` do not alias, and only then does it vectorize the loops (inlined into
+// `rank_one_update` they compiled to scalar code). Roundings are unchanged: the element-wise
+// loops are element-wise, and the dot products of four rows are interleaved with each row
+// still summed left to right from −0.0, exactly as `Iterator::sum` does.
+
+/// `y += a·x`, element by element.
+#[inline(never)]
+fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, &xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// `y −= a·x`, element by element.
+#[inline(never)]
+fn axmy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, &xi) in y.iter_mut().zip(x) {
+        *yi -= a * xi;
+    }
+}
+
+/// `out = M x` for the row-major `out.len() × x.len()` matrix `m`; each entry is the
+/// left-to-right sum `Σ_j m_ij x_j` starting from −0.0 (as `Iterator::sum`).
+#[inline(never)]
+fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
+    let d = x.len();
+    let mut blocks = m.chunks_exact(4 * d);
+    let mut outs = out.chunks_exact_mut(4);
+    for (rows, o) in (&mut blocks).zip(&mut outs) {
+        let (r0, rest) = rows.split_at(d);
+        let (r1, rest) = rest.split_at(d);
+        let (r2, r3) = rest.split_at(d);
+        let (mut s0, mut s1, mut s2, mut s3) = (-0.0, -0.0, -0.0, -0.0);
+        for j in 0..d {
+            let xj = x[j];
+            s0 += r0[j] * xj;
+            s1 += r1[j] * xj;
+            s2 += r2[j] * xj;
+            s3 += r3[j] * xj;
+        }
+        o.copy_from_slice(&[s0, s1, s2, s3]);
+    }
+    for (row, o) in blocks.remainder().chunks_exact(d).zip(outs.into_remainder()) {
+        let mut s = -0.0;
+        for (&a, &b) in row.iter().zip(x) {
+            s += a * b;
+        }
+        *o = s;
     }
 }
 

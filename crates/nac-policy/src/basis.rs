@@ -8,10 +8,13 @@
 //! | [`PolynomialBasis`] | `C(n+d, d)` | smooth value functions |
 //! | [`GaussianRbfBasis`] | number of centers | nonlinear cart-pole |
 //! | [`FourierBasis`] | `(k+1)^n` | nonlinear cart-pole |
+//! | [`ConcatBasis`] | sum of both | e.g. quadratic + RBF features |
+//! | [`SelectBasis`] | the inner one's | a basis over some coordinates of the state |
 //!
 //! Every set validates its arguments at construction and never allocates in
 //! [`eval`](Basis::eval).
 
+mod combinators;
 mod constant;
 mod fourier;
 mod one_hot;
@@ -19,6 +22,7 @@ mod polynomial;
 mod quadratic;
 mod rbf;
 
+pub use combinators::{ConcatBasis, MAX_SELECTED, SelectBasis};
 pub use constant::ConstantBasis;
 pub use fourier::FourierBasis;
 pub use one_hot::OneHotBasis;

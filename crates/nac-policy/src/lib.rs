@@ -53,7 +53,8 @@ mod softmax;
 mod testutil;
 
 pub use basis::{
-    Basis, ConstantBasis, FourierBasis, GaussianRbfBasis, OneHotBasis, PolynomialBasis, QuadraticBasis,
+    Basis, ConcatBasis, ConstantBasis, FourierBasis, GaussianRbfBasis, OneHotBasis, PolynomialBasis,
+    QuadraticBasis, SelectBasis,
 };
 pub use epsilon_soft::EpsilonSoft;
 pub use error::PolicyError;

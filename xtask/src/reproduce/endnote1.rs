@@ -97,11 +97,14 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         let policy =
             LinearGaussian::new(n, m, &case.k, &case.sigma, SigmaParam::Direct).map_err(|e| e.to_string())?;
         let kmat = Matrix::from_row_major(m, n, case.k.clone()).map_err(|e| e.to_string())?;
-        let f = case.lqr.evaluate(&kmat, &case.sigma).and_then(|ev| ev.fisher()).map_err(|e| e.to_string())?;
+        let f =
+            case.lqr.evaluate(&kmat, &case.sigma).and_then(|ev| ev.fisher()).map_err(|e| e.to_string())?;
         let np = policy.num_params();
         let chunks = n_traj / CHUNK;
-        let sums: Vec<Vec<f64>> =
-            (0..chunks).into_par_iter().map(|c| chunk_sum(&case, &policy, CHUNK, opts.seed, c as u64)).collect();
+        let sums: Vec<Vec<f64>> = (0..chunks)
+            .into_par_iter()
+            .map(|c| chunk_sum(&case, &policy, CHUNK, opts.seed, c as u64))
+            .collect();
         // running estimate after each chunk, accumulated in chunk order (deterministic)
         let gamma = case.lqr.gamma();
         let mut acc = vec![0.0; np * np];
@@ -140,14 +143,19 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         }
         series.push(Series { name: format!("{} (dim θ = {np})", case.name), points: pts, color: ci });
         worst = worst.max(err);
-        claims_measured.push(json!({ "case": case.name, "trajectories": chunks * CHUNK, "rel_frobenius_error": err }));
+        claims_measured
+            .push(json!({ "case": case.name, "trajectories": chunks * CHUNK, "rel_frobenius_error": err }));
     }
     entries.write(&dir.join("fisher_entries.csv"))?;
     conv.write(&dir.join("convergence.csv"))?;
     // the 1/√N reference line through the first point of the first series
     if let Some(&(x0, y0)) = series.first().and_then(|s| s.points.first()) {
         let last = series[0].points.last().map_or(x0, |p| p.0);
-        series.push(Series { name: "∝ 1/√N".into(), points: vec![(x0, y0), (last, y0 * (x0 / last).sqrt())], color: 5 });
+        series.push(Series {
+            name: "∝ 1/√N".into(),
+            points: vec![(x0, y0), (last, y0 * (x0 / last).sqrt())],
+            color: 5,
+        });
     }
     write_line_plot(
         &dir.join("convergence.svg"),
@@ -162,7 +170,9 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     )?;
     let claim = Claim {
         id: "endnote1.fisher".into(),
-        description: "The all-action matrix F (Eq. 6) equals the Fisher information of the trajectory distribution".into(),
+        description:
+            "The all-action matrix F (Eq. 6) equals the Fisher information of the trajectory distribution"
+                .into(),
         target: "relative Frobenius error <= 0.05 on every case".into(),
         measured: json!({ "max_rel_diff": worst, "cases": claims_measured }),
         pass: worst <= 0.05,
@@ -171,7 +181,11 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     Ok(ExperimentOutput {
         experiment: Experiment::Endnote1,
         claims: vec![claim],
-        files: vec!["endnote1/fisher_entries.csv".into(), "endnote1/convergence.csv".into(), "endnote1/convergence.svg".into()],
+        files: vec![
+            "endnote1/fisher_entries.csv".into(),
+            "endnote1/convergence.csv".into(),
+            "endnote1/convergence.svg".into(),
+        ],
         settings: json!({ "trajectories": n_traj, "horizon": "geometric, stop with probability 1 - gamma after each step",
                           "estimator": "(1 - gamma) * mean of outer products of summed scores" }),
         report: format!(

@@ -93,7 +93,8 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         }
         land.write(&dir.join(format!("{}_landscape.csv", v.name)))?;
         // the two normalized fields on the arrow grid (k ∈ [−2, 0] for both variants)
-        let mut field = Csv::new(&["k", "sigma", "vanilla_dk", "vanilla_dsigma", "natural_dk", "natural_dsigma"]);
+        let mut field =
+            Csv::new(&["k", "sigma", "vanilla_dk", "vanilla_dsigma", "natural_dk", "natural_dsigma"]);
         let (ak0, ak1) = (-2.0, 0.0);
         let mut arrows = [Vec::new(), Vec::new()];
         let len = 0.6 * (ak1 - ak0) / arrows_n as f64;
@@ -104,7 +105,9 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
                 let s = (s0 + j as f64 * (s1 - s0) / (arrows_n - 1) as f64).max(1e-3);
                 let van = direction(&lqr, k, s, false);
                 let nat = direction(&lqr, k, s, true);
-                let f = |d: Option<(f64, f64)>| d.map_or(("nan".to_string(), "nan".to_string()), |(a, b)| (fmt_num(a), fmt_num(b)));
+                let f = |d: Option<(f64, f64)>| {
+                    d.map_or(("nan".to_string(), "nan".to_string()), |(a, b)| (fmt_num(a), fmt_num(b)))
+                };
                 let (va, vb) = f(van);
                 let (na, nb) = f(nat);
                 field.row(&[fmt_num(k), fmt_num(s), va, vb, na, nb]);
@@ -140,9 +143,21 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
                     cell_half: (dk / 2.0, ds / 2.0),
                     arrows: arrows[slot].clone(),
                     paths: vec![
-                        Series { name: format!("vanilla ({} steps)", vanilla.steps), points: vanilla.path.clone(), color: 1 },
-                        Series { name: format!("natural ({} steps)", natural.steps), points: natural.path.clone(), color: 2 },
-                        Series { name: format!("k* = {k_star:.3}"), points: vec![(k_star, s0), (k_star, s1)], color: 4 },
+                        Series {
+                            name: format!("vanilla ({} steps)", vanilla.steps),
+                            points: vanilla.path.clone(),
+                            color: 1,
+                        },
+                        Series {
+                            name: format!("natural ({} steps)", natural.steps),
+                            points: natural.path.clone(),
+                            color: 2,
+                        },
+                        Series {
+                            name: format!("k* = {k_star:.3}"),
+                            points: vec![(k_star, s0), (k_star, s1)],
+                            color: 4,
+                        },
                     ],
                     x_range: (-2.0, 0.0),
                     y_range: (s0, s1),
@@ -190,16 +205,11 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
                 description: "Natural gradients lead to the optimum".into(),
                 target: "|final_k - k_star| <= 0.03 |k_star| when sigma < 0.1".into(),
                 measured: measured(&natural),
-                pass: matches!(natural.reason, AscentTermination::SigmaBelow) && (nk - k_star).abs() <= 0.03 * k_star.abs(),
+                pass: matches!(natural.reason, AscentTermination::SigmaBelow)
+                    && (nk - k_star).abs() <= 0.03 * k_star.abs(),
                 kind: ClaimKind::Paper,
             });
         }
     }
-    Ok(ExperimentOutput {
-        experiment: Experiment::Fig1,
-        claims,
-        files,
-        settings: json!(settings),
-        report,
-    })
+    Ok(ExperimentOutput { experiment: Experiment::Fig1, claims, files, settings: json!(settings), report })
 }

@@ -91,10 +91,19 @@ struct NacRun {
     reason: String,
 }
 
-fn run_nac(env: &CartPoleLinear, p: &InitialPolicy, s: &Settings, target: f64, seed: u64, tag: &str, i: usize) -> Result<NacRun, String> {
+fn run_nac(
+    env: &CartPoleLinear,
+    p: &InitialPolicy,
+    s: &Settings,
+    target: f64,
+    seed: u64,
+    tag: &str,
+    i: usize,
+) -> Result<NacRun, String> {
     let lqr = env.lqr().clone();
     let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
-    let mut nac = Nac::new(env.clone(), policy_of(p)?, basis, nac_config(s.min_samples)).map_err(|e| e.to_string())?;
+    let mut nac =
+        Nac::new(env.clone(), policy_of(p)?, basis, nac_config(s.min_samples)).map_err(|e| e.to_string())?;
     let mut rng = rng_for(seed, tag, i as u64);
     let mut curve = vec![(0, 0, j_of(&lqr, nac.policy()))];
     let mut reached = None;
@@ -220,10 +229,21 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
     let k_star = opt.k.as_slice().to_vec();
     let target = opt.j - 0.01 * opt.j.abs();
     let s = match (opts.quick, noise) {
-        (false, false) => Settings { n_policies: 100, nac_step_budget: 100_000, min_samples: 200, vanilla_updates: 60_000, },
-        (false, true) => Settings { n_policies: 100, nac_step_budget: 300_000, min_samples: 2_000, vanilla_updates: 60_000, },
-        (true, false) => Settings { n_policies: 12, nac_step_budget: 40_000, min_samples: 200, vanilla_updates: 3_000, },
-        (true, true) => Settings { n_policies: 6, nac_step_budget: 60_000, min_samples: 2_000, vanilla_updates: 1_000, },
+        (false, false) => {
+            Settings { n_policies: 100, nac_step_budget: 100_000, min_samples: 200, vanilla_updates: 60_000 }
+        }
+        (false, true) => Settings {
+            n_policies: 100,
+            nac_step_budget: 300_000,
+            min_samples: 2_000,
+            vanilla_updates: 60_000,
+        },
+        (true, false) => {
+            Settings { n_policies: 12, nac_step_budget: 40_000, min_samples: 200, vanilla_updates: 3_000 }
+        }
+        (true, true) => {
+            Settings { n_policies: 6, nac_step_budget: 60_000, min_samples: 2_000, vanilla_updates: 1_000 }
+        }
     };
     let policies = initial_policies(&lqr, &k_star, s.n_policies, opts.seed);
 
@@ -246,7 +266,19 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
     // tables
     let mut nac_csv = Csv::new(&["policy", "update", "steps", "J", "J_over_Jstar"]);
     let mut van_csv = Csv::new(&["policy", "update", "steps", "J", "J_over_Jstar"]);
-    let mut per = Csv::new(&["policy", "k0", "k1", "k2", "k3", "sigma0", "J0", "nac_steps_to_1pct", "vanilla_updates_to_1pct", "vanilla_steps_to_1pct", "nac_end"]);
+    let mut per = Csv::new(&[
+        "policy",
+        "k0",
+        "k1",
+        "k2",
+        "k3",
+        "sigma0",
+        "J0",
+        "nac_steps_to_1pct",
+        "vanilla_updates_to_1pct",
+        "vanilla_steps_to_1pct",
+        "nac_end",
+    ]);
     let mut nac_steps = Vec::new();
     let mut van_steps = Vec::new();
     for (i, ((p, nr), vr)) in policies.iter().zip(&nac_runs).zip(&vanilla_runs).enumerate() {
@@ -254,7 +286,13 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
             nac_csv.row(&[i.to_string(), u.to_string(), st.to_string(), fmt_num(j), fmt_num(j / opt.j)]);
         }
         for &(u, j) in &vr.curve {
-            van_csv.row(&[i.to_string(), u.to_string(), fmt_num(vanilla_steps(&nr.curve, u)), fmt_num(j), fmt_num(j / opt.j)]);
+            van_csv.row(&[
+                i.to_string(),
+                u.to_string(),
+                fmt_num(vanilla_steps(&nr.curve, u)),
+                fmt_num(j),
+                fmt_num(j / opt.j),
+            ]);
         }
         let vs = vr.reached_update.map(|u| vanilla_steps(&nr.curve, u));
         nac_steps.push(nr.reached.map(|x| x as f64));
@@ -293,8 +331,14 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
     let rel = |j: f64| if j.is_finite() { j / opt.j - 1.0 } else { f64::NAN };
     let max_u = vanilla_runs.iter().map(|v| v.curve.last().map_or(0, |c| c.0)).max().unwrap_or(1).max(1);
     let ugrid: Vec<f64> = (0..=200).map(|i| (max_u as f64).powf(i as f64 / 200.0)).collect();
-    let nac_by_u = median_curve(nac_runs.iter().map(|r| r.curve.iter().map(|&(u, _, j)| (u as f64, rel(j))).collect()).collect(), &ugrid);
-    let van_by_u = median_curve(vanilla_runs.iter().map(|r| r.curve.iter().map(|&(u, j)| (u as f64, rel(j))).collect()).collect(), &ugrid);
+    let nac_by_u = median_curve(
+        nac_runs.iter().map(|r| r.curve.iter().map(|&(u, _, j)| (u as f64, rel(j))).collect()).collect(),
+        &ugrid,
+    );
+    let van_by_u = median_curve(
+        vanilla_runs.iter().map(|r| r.curve.iter().map(|&(u, j)| (u as f64, rel(j))).collect()).collect(),
+        &ugrid,
+    );
     let spec = PlotSpec {
         title: "Cart-pole: median (J/J* − 1) over initial policies, by update",
         x_label: "actor updates",
@@ -302,10 +346,14 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         x_scale: Scale::Log,
         y_scale: Scale::Log,
     };
-    write_line_plot(&dir.join("by_update.svg"), &spec, &[
-        Series { name: "NAC".into(), points: nac_by_u, color: 0 },
-        Series { name: format!("true vanilla gradient (rate {rate})"), points: van_by_u, color: 1 },
-    ])?;
+    write_line_plot(
+        &dir.join("by_update.svg"),
+        &spec,
+        &[
+            Series { name: "NAC".into(), points: nac_by_u, color: 0 },
+            Series { name: format!("true vanilla gradient (rate {rate})"), points: van_by_u, color: 1 },
+        ],
+    )?;
     let max_t = vanilla_runs
         .iter()
         .zip(&nac_runs)
@@ -313,9 +361,16 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         .fold(1.0, f64::max);
     let tgrid: Vec<f64> = (0..=200).map(|i| (60.0 * max_t.max(60.0) / 60.0).powf(i as f64 / 200.0)).collect();
     let secs = |steps: f64| steps / 60.0;
-    let nac_by_t = median_curve(nac_runs.iter().map(|r| r.curve.iter().map(|&(_, st, j)| (st as f64, rel(j))).collect()).collect(), &tgrid);
+    let nac_by_t = median_curve(
+        nac_runs.iter().map(|r| r.curve.iter().map(|&(_, st, j)| (st as f64, rel(j))).collect()).collect(),
+        &tgrid,
+    );
     let van_by_t = median_curve(
-        vanilla_runs.iter().zip(&nac_runs).map(|(v, n)| v.curve.iter().map(|&(u, j)| (vanilla_steps(&n.curve, u), rel(j))).collect()).collect(),
+        vanilla_runs
+            .iter()
+            .zip(&nac_runs)
+            .map(|(v, n)| v.curve.iter().map(|&(u, j)| (vanilla_steps(&n.curve, u), rel(j))).collect())
+            .collect(),
         &tgrid,
     );
     let spec = PlotSpec {
@@ -326,15 +381,24 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         y_scale: Scale::Log,
     };
     let to_secs = |v: Vec<(f64, f64)>| v.into_iter().map(|(x, y)| (secs(x), y)).collect();
-    write_line_plot(&dir.join("by_time.svg"), &spec, &[
-        Series { name: "NAC".into(), points: to_secs(nac_by_t), color: 0 },
-        Series { name: format!("true vanilla gradient (rate {rate})"), points: to_secs(van_by_t), color: 1 },
-    ])?;
+    write_line_plot(
+        &dir.join("by_time.svg"),
+        &spec,
+        &[
+            Series { name: "NAC".into(), points: to_secs(nac_by_t), color: 0 },
+            Series {
+                name: format!("true vanilla gradient (rate {rate})"),
+                points: to_secs(van_by_t),
+                color: 1,
+            },
+        ],
+    )?;
 
     let n = policies.len();
     let nac_median = median_opt(&nac_steps);
     let van_median = median_opt(&van_steps);
-    let success = nac_steps.iter().filter(|s| s.is_some_and(|x| x <= NAC_STEP_TARGET as f64)).count() as f64 / n as f64;
+    let success =
+        nac_steps.iter().filter(|s| s.is_some_and(|x| x <= NAC_STEP_TARGET as f64)).count() as f64 / n as f64;
     let van_success = van_steps.iter().filter(|s| s.is_some()).count() as f64 / n as f64;
     let ratio_ok = match (nac_median, van_median) {
         (Some(a), Some(b)) => b >= 5.0 * a,
@@ -342,14 +406,16 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         _ => false,
     };
     let full_n = if noise { true } else { opts.quick || n == 100 };
-    let pass = full_n && nac_median.is_some_and(|m| m <= NAC_STEP_TARGET as f64) && success >= 0.95 && ratio_ok;
+    let pass =
+        full_n && nac_median.is_some_and(|m| m <= NAC_STEP_TARGET as f64) && success >= 0.95 && ratio_ok;
     let mut claims = Vec::new();
     if !noise {
         let gains: Vec<f64> = k_star.clone();
         let gain_ok = gains.iter().zip(PUBLISHED_GAIN).all(|(k, p)| ((k - p) / p).abs() <= 0.01);
         claims.push(Claim {
             id: "cartpole.optimal_gain".into(),
-            description: "The Riccati gain of the inferred cart-pole model matches NC-2008's published optimum".into(),
+            description:
+                "The Riccati gain of the inferred cart-pole model matches NC-2008's published optimum".into(),
             target: "each component within 1% of [5.71, 11.3, -82.1, -21.6]".into(),
             measured: json!({ "K": gains }),
             pass: gain_ok,

@@ -126,7 +126,8 @@ pub fn rng_for(master: u64, tag: &str, index: u64) -> rand_pcg::Pcg64 {
 /// A progress bar over `n` items (hidden when stderr is not a terminal).
 pub fn progress(n: usize, what: &str) -> indicatif::ProgressBar {
     let pb = indicatif::ProgressBar::new(n as u64);
-    if let Ok(style) = indicatif::ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} ({elapsed})") {
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} ({elapsed})")
+    {
         pb.set_style(style.progress_chars("=> "));
     }
     pb.set_message(what.to_string());
@@ -166,7 +167,11 @@ fn command_output(cmd: &str, args: &[&str]) -> String {
 }
 
 /// Writes `summary.json`, `report.md` and `manifest.json`.
-pub fn write_summary(outs: &[(ExperimentOutput, f64)], opts: &Options, total_secs: f64) -> Result<(), String> {
+pub fn write_summary(
+    outs: &[(ExperimentOutput, f64)],
+    opts: &Options,
+    total_secs: f64,
+) -> Result<(), String> {
     let claims: Vec<&Claim> = outs.iter().flat_map(|(o, _)| &o.claims).collect();
     let summary = json!({ "claims": claims });
     write_json(&opts.out.join("summary.json"), &summary)?;
@@ -218,9 +223,11 @@ pub fn write_summary(outs: &[(ExperimentOutput, f64)], opts: &Options, total_sec
 /// Writes `docs/results.md` (claims table and figures) and copies the SVG figures into
 /// `docs/results/`, for the repository's record of the latest full run.
 pub fn publish_results(outs: &[(ExperimentOutput, f64)], opts: &Options, docs: &Path) -> Result<(), String> {
-    let mut md = String::from("# Latest reproduction results
+    let mut md = String::from(
+        "# Latest reproduction results
 
-");
+",
+    );
     md.push_str(&format!(
         "Written by `cargo xtask reproduce{} --publish-docs` (seed {}, nac {}, git {}). Total time {:.0} s          on this machine; see `docs/reproduction.md` for what each experiment does.\n\n",
         if opts.quick { " --quick" } else { "" },
@@ -249,7 +256,8 @@ pub fn publish_results(outs: &[(ExperimentOutput, f64)], opts: &Options, docs: &
             let name = Path::new(f).file_name().and_then(|n| n.to_str()).unwrap_or("");
             let svg = std::fs::read(opts.out.join(f)).map_err(|e| format!("{f}: {e}"))?;
             write_atomic(&docs.join("results").join(o.experiment.name()).join(name), &svg)?;
-            section = section.replace(&format!("]({name})"), &format!("](results/{}/{name})", o.experiment.name()));
+            section =
+                section.replace(&format!("]({name})"), &format!("](results/{}/{name})", o.experiment.name()));
         }
         md.push_str(&section);
         md.push('\n');
@@ -313,7 +321,8 @@ mod tests {
         assert!(run(&[], &opts).unwrap(), "a paper claim failed in the quick run");
         let summary: Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-        let ids: Vec<&str> = summary["claims"].as_array().unwrap().iter().map(|c| c["id"].as_str().unwrap()).collect();
+        let ids: Vec<&str> =
+            summary["claims"].as_array().unwrap().iter().map(|c| c["id"].as_str().unwrap()).collect();
         for id in [
             "cartpole.optimal_gain",
             "fig1.vanilla",
@@ -327,7 +336,13 @@ mod tests {
         ] {
             assert!(ids.contains(&id), "summary.json lacks {id}");
         }
-        for f in ["report.md", "manifest.json", "fig1/toolbox_natural.svg", "fig2/by_update.svg", "sec4/tabular_learning.svg"] {
+        for f in [
+            "report.md",
+            "manifest.json",
+            "fig1/toolbox_natural.svg",
+            "fig2/by_update.svg",
+            "sec4/tabular_learning.svg",
+        ] {
             assert!(out.join(f).is_file(), "{f} missing");
         }
         std::fs::remove_dir_all(&out).ok();

@@ -134,7 +134,11 @@ pub fn line_plot_svg(spec: &PlotSpec<'_>, series: &[Series]) -> Result<String, S
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let ((x0, x1), (y0, y1)) = bounds(series, spec.x_scale, spec.y_scale);
         let mut builder = ChartBuilder::on(&root);
-        builder.caption(spec.title, ("sans-serif", 20)).margin(15).x_label_area_size(45).y_label_area_size(70);
+        builder
+            .caption(spec.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70);
         macro_rules! draw {
             ($chart:expr) => {{
                 let mut chart = $chart;
@@ -161,7 +165,9 @@ pub fn line_plot_svg(spec: &PlotSpec<'_>, series: &[Series]) -> Result<String, S
                         .draw_series(LineSeries::new(pts, color.stroke_width(2)))
                         .map_err(|e| e.to_string())?
                         .label(s.name.clone())
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                        });
                 }
                 chart
                     .configure_series_labels()
@@ -182,7 +188,9 @@ pub fn line_plot_svg(spec: &PlotSpec<'_>, series: &[Series]) -> Result<String, S
                 draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(|e| e.to_string())?)
             }
             (Scale::Log, Scale::Log) => draw!(
-                builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(|e| e.to_string())?
+                builder
+                    .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                    .map_err(|e| e.to_string())?
             ),
         }
         root.present().map_err(|e| e.to_string())?;
@@ -251,7 +259,9 @@ pub fn write_field_plot(path: &Path, plot: &FieldPlot<'_>) -> Result<(), String>
             }))
             .map_err(|e| e.to_string())?;
         chart
-            .draw_series(plot.arrows.iter().map(|&(x, y, dx, dy)| Circle::new((x + dx, y + dy), 2, BLACK.filled())))
+            .draw_series(
+                plot.arrows.iter().map(|&(x, y, dx, dy)| Circle::new((x + dx, y + dy), 2, BLACK.filled())),
+            )
             .map_err(|e| e.to_string())?;
         for s in &plot.paths {
             let color = PALETTE[s.color % PALETTE.len()];

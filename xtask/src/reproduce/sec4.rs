@@ -20,7 +20,8 @@ use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
 use nac_algo::nac::{Budget, Nac, NacConfig};
 use nac_algo::sarsa::{Sarsa, SarsaConfig};
 use nac_algo::tabular_natural::{
-    Centering, DEFAULT_RCOND, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient, policy_table,
+    Centering, DEFAULT_RCOND, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient,
+    policy_table,
 };
 use nac_env::{CartPoleLinear, DiscreteMdp, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;
@@ -41,7 +42,8 @@ fn bradtke_step(opts: &Options, csv: &mut Csv) -> Result<f64, String> {
     let mut worst: f64 = 0.0;
     let mut check = |name: String, lqr: &Lqr, k: &[f64], sigma: f64| -> Result<(), String> {
         let n = lqr.n();
-        let ev = lqr.evaluate(&Matrix::from_row_major(1, n, k.to_vec()).map_err(err)?, &[sigma]).map_err(err)?;
+        let ev =
+            lqr.evaluate(&Matrix::from_row_major(1, n, k.to_vec()).map_err(err)?, &[sigma]).map_err(err)?;
         let step = bradtke_step_from_natural_gradient(&ev).map_err(err)?;
         let greedy = greedy_gain(lqr, &ev).map_err(err)?;
         let d = step.sub(&greedy).map_err(err)?.max_abs();
@@ -59,8 +61,10 @@ fn bradtke_step(opts: &Options, csv: &mut Csv) -> Result<f64, String> {
     let mut made = 0;
     while made < if opts.quick { 20 } else { 200 } {
         let n = rng.random_range(1..=4usize);
-        let a = Matrix::from_row_major(n, n, (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect()).map_err(err)?;
-        let b = Matrix::from_row_major(n, 1, (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()).map_err(err)?;
+        let a = Matrix::from_row_major(n, n, (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .map_err(err)?;
+        let b = Matrix::from_row_major(n, 1, (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .map_err(err)?;
         let mut p = LqrParams::new(a, b, Matrix::identity(n), Matrix::from_diag(&[0.1]), 0.9);
         p.s0 = Some(Matrix::identity(n));
         let lqr = Lqr::new(p).map_err(err)?;
@@ -107,7 +111,8 @@ fn natural_gradient_is_advantage(opts: &Options) -> Result<f64, String> {
         let mdp = DiscreteMdp::garnet(n, m, m.min(n), 0.9, &mut rng).map_err(err)?;
         let theta: Vec<f64> = (0..n * m).map(|_| rng.random_range(-2.0..2.0)).collect();
         let pi = GibbsTabular::new(n, m, &theta).map_err(err)?;
-        let ng = natural_gradient(&mdp, &pi, TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }).map_err(err)?;
+        let ng =
+            natural_gradient(&mdp, &pi, TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }).map_err(err)?;
         let d = max_abs_diff_modulo_state_constant(&ng.w, &ng.evaluation.advantage, m, Centering::Uniform)
             .map_err(err)?;
         worst = worst.max(d);
@@ -122,14 +127,16 @@ fn j_norm_of<P: Policy>(mdp: &DiscreteMdp, policy: &P) -> Result<f64, String> {
 
 /// Learning curves `(steps, J_norm)` of the three tabular learners on one GARNET.
 fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
-    let mdp = DiscreteMdp::garnet(8, 3, 3, 0.9, &mut rng_for(opts.seed, "sec4-garnet-learning", 0)).map_err(err)?;
+    let mdp =
+        DiscreteMdp::garnet(8, 3, 3, 0.9, &mut rng_for(opts.seed, "sec4-garnet-learning", 0)).map_err(err)?;
     let (n, m) = (mdp.n_states(), mdp.n_actions());
     let j_star = mdp.optimal().map_err(err)?.j_norm;
     let total: u64 = 300_000;
     let chunk: u64 = 5_000;
     let r_max = mdp.rewards().iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let v0 = r_max / (1.0 - mdp.discount());
-    let decay = |initial: f64, tau: f64, power: f64, floor: f64| Schedule::Decaying { initial, tau, power, floor };
+    let decay =
+        |initial: f64, tau: f64, power: f64, floor: f64| Schedule::Decaying { initial, tau, power, floor };
 
     // Sutton's actor-critic: tabular Gibbs actor, TD(0) critic (optimistic start)
     let ac_cfg = ActorCriticConfig {
@@ -165,13 +172,22 @@ fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
     let config = NacConfig {
         alpha: 0.5,
         beta: 0.0,
-        critic: LstdQConfig { gamma: mdp.discount(), lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+        critic: LstdQConfig {
+            gamma: mdp.discount(),
+            lambda: 0.0,
+            solver: CriticSolver::MinNorm { rcond: 1e-10 },
+        },
         convergence: ConvergenceTest::Every { n: 2_000 },
         rebuild_every: 0,
         max_state_norm: 1e9,
     };
-    let mut nac = Nac::new(mdp.clone(), GibbsTabular::uniform(n, m).map_err(err)?, OneHotBasis::new(n).map_err(err)?, config)
-        .map_err(err)?;
+    let mut nac = Nac::new(
+        mdp.clone(),
+        GibbsTabular::uniform(n, m).map_err(err)?,
+        OneHotBasis::new(n).map_err(err)?,
+        config,
+    )
+    .map_err(err)?;
     let mut nac_curve = vec![(0.0, j_norm_of(&mdp, nac.policy())?)];
     let mut evals = Vec::new();
     let summary = nac.run(&mut rng_for(opts.seed, "sec4-nac", 0), Budget::steps(total as usize), |l, d| {
@@ -272,10 +288,16 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     Ok(ExperimentOutput {
         experiment: Experiment::Sec4,
         claims,
-        files: ["bradtke_step.csv", "bradtke_learning.csv", "bradtke_learning.svg", "tabular_learning.csv", "tabular_learning.svg"]
-            .iter()
-            .map(|f| format!("sec4/{f}"))
-            .collect(),
+        files: [
+            "bradtke_step.csv",
+            "bradtke_learning.csv",
+            "bradtke_learning.svg",
+            "tabular_learning.csv",
+            "tabular_learning.svg",
+        ]
+        .iter()
+        .map(|f| format!("sec4/{f}"))
+        .collect(),
         settings: json!({
             "bradtke": { "sigma_explore": 0.5, "samples_per_iteration": 200, "start": "K*(1.3, 0.7, 1.3, 1.3)" },
             "garnet": { "states": 8, "actions": 3, "branching": 3, "gamma": 0.9, "steps": 300_000 },

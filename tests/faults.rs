@@ -1,0 +1,338 @@
+//! Numerical faults, each injected on purpose: a singular critic, an unstable closed loop,
+//! a σ at its bound, states that blow up, and a user environment that returns NaN. Each must
+//! be detected and reported by name (a typed error or a diagnostic), and the learner's
+//! parameters must never turn into NaN silently.
+
+use nac::algo::AlgoError;
+use nac::algo::actor_critic::{ActorCritic, ActorCriticConfig};
+use nac::algo::bradtke::{BradtkeConfig, BradtkeLearner};
+use nac::algo::convergence::ConvergenceTest;
+use nac::algo::episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacLearnerConfig};
+use nac::algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
+use nac::algo::nac::{Budget, Nac, NacConfig, Termination};
+use nac::algo::reinforce::{
+    Baseline, Estimator, Horizon, PolicyGradientAscent, PolicyGradientAscentConfig, PolicyGradientConfig,
+};
+use nac::algo::sarsa::{Sarsa, SarsaConfig};
+use nac::algo::true_gradient::{AscentKind, AscentTermination, ExactAscent, ExactAscentConfig};
+use nac::env::{DiscreteMdp, EnvError, Environment, Lqr, LqrParams, Step};
+use nac::linalg::{LinalgError, Matrix};
+use nac::policy::{Basis, GibbsTabular, LinearGaussian, Policy, QuadraticBasis, SigmaParam};
+use rand::Rng;
+use rand_pcg::Pcg64;
+use std::cell::Cell;
+
+fn one(v: f64) -> Matrix {
+    Matrix::from_diag(&[v])
+}
+
+/// `x' = x + u`, `Q = 1`, `R = 0.1`, `γ = 0.9`, `x₀ ~ N(0, 1)`.
+fn scalar_lqr() -> Lqr {
+    let mut p = LqrParams::new(one(1.0), one(1.0), one(1.0), one(0.1), 0.9);
+    p.s0 = Some(one(1.0));
+    Lqr::new(p).unwrap()
+}
+
+fn nac_config(solver: CriticSolver, convergence: ConvergenceTest) -> NacConfig {
+    NacConfig { critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver }, convergence, ..NacConfig::default() }
+}
+
+fn gaussian(k: f64, sigma: f64, param: SigmaParam) -> LinearGaussian {
+    LinearGaussian::new(1, 1, &[k], &[sigma], param).unwrap()
+}
+
+fn assert_finite(theta: &[f64]) {
+    assert!(theta.iter().all(|v| v.is_finite()), "parameters turned non-finite: {theta:?}");
+}
+
+/// A basis whose features are all zero: the critic's value block of `A` is zero.
+#[derive(Debug, Clone)]
+struct ZeroBasis;
+
+impl Basis for ZeroBasis {
+    fn input_dim(&self) -> usize {
+        1
+    }
+    fn dim(&self) -> usize {
+        2
+    }
+    fn eval(&self, _x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+    }
+}
+
+#[test]
+fn a_singular_critic_is_reported_by_name() {
+    // the critic alone: an all-zero system is singular, a typed error, not ±inf
+    let mut critic =
+        LstdQ::new(2, 2, LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::Exact { ridge: 0.0 } })
+            .unwrap();
+    for _ in 0..10 {
+        critic.observe(&[0.0, 0.0], &[0.0, 0.0], 1.0, Next::Continue(&[0.0, 0.0])).unwrap();
+    }
+    assert!(matches!(critic.solve(), Err(AlgoError::Critic(LinalgError::Singular { .. }))));
+    assert!(!critic.is_solved());
+    assert_finite(critic.natural_gradient());
+
+    // inside NAC: a zero value basis never yields a solvable critic; the actor never moves
+    // and the failed solves are counted, so the stall is visible
+    let policy = gaussian(-0.3, 0.5, SigmaParam::Direct);
+    let config = nac_config(CriticSolver::Exact { ridge: 0.0 }, ConvergenceTest::nc2008(20));
+    let mut nac = Nac::new(scalar_lqr(), policy, ZeroBasis, config).unwrap();
+    let s = nac.run(&mut Pcg64::new(1, 1), Budget::steps(500), |_, _| true);
+    assert_eq!((s.reason, s.updates), (Termination::StepBudget, 0));
+    assert!(nac.failed_solves() > 400, "failed solves {}", nac.failed_solves());
+    assert_eq!(nac.policy().params(), &[-0.3, 0.5]);
+
+    // an ill-conditioned critic is diagnosed: a quadratic basis on states of scale 1e-4 (the
+    // spec's warning; here σ = 1e-4 keeps them there) gives a condition estimate far above
+    // 1e8 at the first update
+    let policy = gaussian(-0.3, 1e-4, SigmaParam::Direct);
+    let config = nac_config(CriticSolver::Exact { ridge: 0.0 }, ConvergenceTest::Every { n: 100 });
+    let mut p = LqrParams::new(one(1.0), one(1.0), one(1.0), one(0.1), 0.9);
+    p.s0 = Some(one(1e-8));
+    let mut nac =
+        Nac::new(Lqr::new(p).unwrap(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+    let mut condition = 0.0;
+    nac.run(&mut Pcg64::new(2, 1), Budget::steps(100), |_, d| {
+        condition = d.critic_condition;
+        true
+    });
+    assert!(condition > 1e8, "condition estimate {condition:e}");
+    assert_finite(nac.policy().params());
+}
+
+#[test]
+fn an_unstable_closed_loop_has_minus_infinite_return() {
+    let lqr = scalar_lqr();
+    let k = one(0.5); // x' = 1.5 x: sqrt(0.9)·1.5 > 1
+    match lqr.evaluate(&k, &[0.3]) {
+        Err(EnvError::UnstablePolicy { scaled_radius }) => assert!(scaled_radius >= 1.0, "{scaled_radius}"),
+        other => panic!("expected UnstablePolicy, got {other:?}"),
+    }
+    let j = lqr.expected_return(&k, &[0.3]).unwrap();
+    assert_eq!(j, f64::NEG_INFINITY);
+    // the boundary itself and a huge gain are unstable too, never NaN
+    let edge = 1.0 / 0.9f64.sqrt() - 1.0;
+    for g in [edge, 1e150, -1e150] {
+        assert_eq!(lqr.expected_return(&one(g), &[0.3]).unwrap(), f64::NEG_INFINITY, "gain {g}");
+    }
+    // exact ascent from an unstable gain ends as diverged, with J = −∞
+    let mut asc = ExactAscent::new(
+        &lqr,
+        gaussian(0.5, 0.3, SigmaParam::Direct),
+        ExactAscentConfig::new(AscentKind::Vanilla, 0.01),
+    )
+    .unwrap();
+    let out = asc.run();
+    assert_eq!(out.reason, AscentTermination::Diverged);
+    assert_eq!(out.j, f64::NEG_INFINITY);
+    assert_finite(&out.theta);
+    // and a step too large to stay stable is caught at once
+    let mut asc = ExactAscent::new(
+        &lqr,
+        gaussian(-0.5, 0.3, SigmaParam::Direct),
+        ExactAscentConfig::new(AscentKind::Vanilla, 1e3),
+    )
+    .unwrap();
+    let out = asc.run();
+    assert_eq!(out.reason, AscentTermination::Diverged, "{out:?}");
+    assert_finite(&out.theta);
+}
+
+#[test]
+fn a_sigma_at_its_bound_is_projected_and_reported() {
+    let sp = SigmaParam::Bounded { sigma_min: 0.1, eta_max: 2.0 };
+    let policy = gaussian(-0.3, 0.25, sp);
+    let config = NacConfig {
+        alpha: 5.0,
+        ..nac_config(CriticSolver::Recursive { delta: 1e-8 }, ConvergenceTest::Every { n: 200 })
+    };
+    let mut nac = Nac::new(scalar_lqr(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+    let mut projected = 0;
+    let s = nac.run(
+        &mut Pcg64::new(3, 1),
+        Budget { max_steps: 20_000, max_updates: 40, min_step_norm: 0.0 },
+        |n, d| {
+            projected += usize::from(d.projected);
+            assert_finite(n.policy().params());
+            true
+        },
+    );
+    assert_eq!(s.reason, Termination::UpdateBudget, "{s:?}");
+    assert!(projected > 0, "σ never reached its bound");
+    let eta = nac.policy().params()[1];
+    assert_eq!(eta, 2.0, "η = {eta} should sit on its bound η_max = 2");
+    assert!((nac.policy().sigma(0) - sp.sigma_range().0).abs() < 1e-15);
+}
+
+#[test]
+fn states_that_blow_up_end_the_run_as_diverged() {
+    let policy = gaussian(2.0, 0.1, SigmaParam::Direct); // x' = 3x
+    let config = NacConfig {
+        max_state_norm: 1e4,
+        ..nac_config(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: usize::MAX })
+    };
+    let mut nac = Nac::new(scalar_lqr(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+    let s = nac.run(&mut Pcg64::new(4, 1), Budget::steps(100_000), |_, _| true);
+    match &s.reason {
+        Termination::Diverged(reason) => assert!(reason.contains("max_state_norm"), "{reason}"),
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+    assert!(s.steps < 50, "{s:?}");
+    assert_finite(nac.policy().params());
+    // without a norm limit the state overflows: reported as a non-finite state, not NaN
+    let config = NacConfig {
+        max_state_norm: f64::MAX,
+        ..nac_config(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: usize::MAX })
+    };
+    let policy = gaussian(2.0, 0.1, SigmaParam::Direct);
+    let mut nac = Nac::new(scalar_lqr(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+    let s = nac.run(&mut Pcg64::new(4, 1), Budget::steps(100_000), |_, _| true);
+    assert!(
+        matches!(&s.reason, Termination::Error(AlgoError::NonFinite { .. }) | Termination::Diverged(_)),
+        "{s:?}"
+    );
+    assert_finite(nac.policy().params());
+}
+
+/// What a faulty user environment corrupts, and after how many steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Fault {
+    Reward,
+    NextState,
+    StartState,
+}
+
+/// A user's environment wrapping an LQR (or an MDP) that turns NaN after `after` steps.
+struct Faulty<E> {
+    inner: E,
+    fault: Fault,
+    after: usize,
+    steps: Cell<usize>,
+}
+
+impl<E> Faulty<E> {
+    fn new(inner: E, fault: Fault, after: usize) -> Self {
+        Self { inner, fault, after, steps: Cell::new(0) }
+    }
+}
+
+impl<E: Environment> Environment for Faulty<E> {
+    fn state_dim(&self) -> usize {
+        self.inner.state_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.inner.action_dim()
+    }
+    fn discount(&self) -> f64 {
+        self.inner.discount()
+    }
+    fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
+        self.inner.reset(rng, x);
+        if self.fault == Fault::StartState && self.steps.get() >= self.after {
+            x[0] = f64::NAN;
+        }
+    }
+    fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step {
+        let mut s = self.inner.step(x, u, rng, x_next);
+        self.steps.set(self.steps.get() + 1);
+        if self.steps.get() > self.after {
+            match self.fault {
+                Fault::Reward => s.reward = f64::NAN,
+                Fault::NextState => x_next[0] = f64::NAN,
+                Fault::StartState => s.truncated = true, // force resets, which then go bad
+            }
+        }
+        s
+    }
+}
+
+fn non_finite_name(e: &AlgoError) -> &'static str {
+    match e {
+        AlgoError::NonFinite { what } => what,
+        AlgoError::Policy(nac::policy::PolicyError::NonFinite { what, .. }) => what,
+        other => panic!("expected a NonFinite error, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_user_environment_returning_nan_is_named_for_every_learner() {
+    for (fault, names) in [
+        (Fault::Reward, &["reward"][..]),
+        (Fault::NextState, &["next state", "critic features", "score", "state"][..]),
+        (Fault::StartState, &["start state", "critic features", "score", "state"][..]),
+    ] {
+        let check = |who: &str, e: &AlgoError| {
+            let what = non_finite_name(e);
+            assert!(names.iter().any(|n| what.contains(n)), "{who}, {fault:?}: unexpected quantity {what:?}");
+        };
+        // NAC
+        let env = Faulty::new(scalar_lqr(), fault, 30);
+        let config = nac_config(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: 10 });
+        let mut nac =
+            Nac::new(env, gaussian(-0.3, 0.5, SigmaParam::Log), QuadraticBasis::new(1, 1.0).unwrap(), config)
+                .unwrap();
+        let s = nac.run(&mut Pcg64::new(5, 1), Budget::steps(1_000), |_, _| true);
+        match &s.reason {
+            Termination::Error(e) => check("nac", e),
+            other => panic!("nac, {fault:?}: expected an error, got {other:?}"),
+        }
+        assert_finite(nac.policy().params());
+
+        // REINFORCE / GPOMDP
+        let env = Faulty::new(scalar_lqr(), fault, 30);
+        let cfg = PolicyGradientAscentConfig {
+            estimator: PolicyGradientConfig {
+                estimator: Estimator::Gpomdp,
+                baseline: Baseline::VarianceOptimal,
+                horizon: Horizon::Geometric { max_steps: 100 },
+            },
+            learning_rate: 0.01,
+            normalized: false,
+            rollouts_per_update: 10,
+        };
+        let mut pg = PolicyGradientAscent::new(cfg, &env, gaussian(-0.3, 0.5, SigmaParam::Log)).unwrap();
+        let mut rng = Pcg64::new(6, 1);
+        let e =
+            (0..100).find_map(|_| pg.step(&env, &mut rng).err()).expect("policy gradient: NaN not detected");
+        check("policy_gradient", &e);
+        assert_finite(pg.policy().params());
+
+        // episodic NAC
+        let env = Faulty::new(scalar_lqr(), fault, 30);
+        let cfg = EpisodicNacLearnerConfig {
+            critic: EpisodicNacConfig { horizon: Horizon::Geometric { max_steps: 100 }, baseline: true },
+            learning_rate: 0.01,
+            rollouts_per_update: 10,
+        };
+        let mut en = EpisodicNac::new(cfg, &env, gaussian(-0.3, 0.5, SigmaParam::Log)).unwrap();
+        let mut rng = Pcg64::new(7, 1);
+        let e = (0..100).find_map(|_| en.step(&env, &mut rng).err()).expect("episodic NAC: NaN not detected");
+        check("episodic_nac", &e);
+        assert_finite(en.policy().params());
+
+        // Bradtke
+        let env = Faulty::new(scalar_lqr(), fault, 30);
+        let cfg = BradtkeConfig { samples_per_iteration: 20, rollout_length: 10, ..BradtkeConfig::default() };
+        let mut b = BradtkeLearner::new(cfg, &env, &[-0.3]).unwrap();
+        let mut rng = Pcg64::new(8, 1);
+        let e = (0..10).find_map(|_| b.iterate(&env, &mut rng).err()).expect("bradtke: NaN not detected");
+        check("bradtke", &e);
+        assert_finite(b.gain());
+    }
+
+    // the tabular learners (a NaN reward; their states are indices)
+    let mdp = DiscreteMdp::two_state(0.9).unwrap();
+    let env = Faulty::new(mdp.clone(), Fault::Reward, 30);
+    let mut ac =
+        ActorCritic::new(ActorCriticConfig::default(), GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
+    let e = ac.run(&env, 1_000, &mut Pcg64::new(9, 1)).unwrap_err();
+    assert_eq!(non_finite_name(&e), "reward");
+    assert_finite(ac.policy().params());
+    let env = Faulty::new(mdp, Fault::Reward, 30);
+    let mut sarsa = Sarsa::new(SarsaConfig::default(), 2, 2).unwrap();
+    let e = sarsa.run(&env, 1_000, &mut Pcg64::new(10, 1)).unwrap_err();
+    assert_eq!(non_finite_name(&e), "reward");
+    assert_finite(sarsa.q());
+}

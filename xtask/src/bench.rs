@@ -1,0 +1,348 @@
+//! `cargo xtask bench [--out DIR] [--repeats N] [--only nac|env|critic] [--quick]`: the headline performance figures of
+//! issue 7, written to `DIR/bench.json` (default `target/bench/`).
+//!
+//! Every figure is the **median over `N` repeats** (default 7) of one timed, single-threaded
+//! run, so a noisy shared machine moves it little; the minimum and maximum are reported
+//! beside it. The workloads (documented in `docs/performance.md`):
+//!
+//! - `nac_steps_per_sec`: [`Nac::run`] end to end on `CartPoleLinear::peters2003()`
+//!   (noise-free, the paper's Fig. 2 setting): `QuadraticBasis::new(4, 0.1)` (11 value
+//!   features) + 5 policy parameters, so d = 16; `LinearGaussian` with
+//!   `SigmaParam::nc2008()` from `K = K*·[1.3, 0.8, 1.2, 0.7]`, `σ = 0.7`; `ConvergenceTest::nc2008(200)`,
+//!   `α = 30`, `β = 0`, `λ = 0`, critic `Recursive { delta: 1e-12 }`. Also reported: the same
+//!   with transition noise sd 0.001 and with the exact critic (`Exact { ridge: 1e-9 }`).
+//! - `env_steps_per_sec`: `CartPoleLinear::peters2003().with_noise_sd(0.001)` stepped under the
+//!   deterministic feedback `u = K*x`, resetting on truncation.
+//! - `critic_update_ns`: one [`LstdQ::observe`] + [`LstdQ::solve`] of the recursive critic
+//!   (Sherman–Morrison) at d = 16, 64, 256 (d/2 value + d/2 compatible features, drawn once
+//!   from `U(−1, 1)` into a pool of 64 transitions that is cycled), in nanoseconds.
+
+use nac_algo::convergence::ConvergenceTest;
+use nac_algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
+use nac_algo::nac::{Budget, Nac, NacConfig, Termination};
+use nac_env::{CartPoleLinear, Environment};
+use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
+use rand::RngExt;
+use rand_pcg::Pcg64;
+use serde::Serialize;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+/// Environment steps per timed NAC run.
+const NAC_STEPS: usize = 400_000;
+/// Environment steps per timed environment run.
+const ENV_STEPS: usize = 20_000_000;
+/// Critic updates per timed run are `CRITIC_WORK / d²` (about 0.3 s at any d).
+const CRITIC_WORK: usize = 200_000_000;
+/// Transitions in the critic benchmark's pool of random features.
+const POOL: usize = 64;
+/// The critic dimensions measured.
+const CRITIC_DIMS: [usize; 3] = [16, 64, 256];
+
+/// `(φ(x), ψ(x, u), φ(x'), r)` of one random transition of the critic benchmark.
+type Transition = (Vec<f64>, Vec<f64>, Vec<f64>, f64);
+
+/// Median, minimum and maximum of the repeats.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Spread {
+    median: f64,
+    min: f64,
+    max: f64,
+}
+
+impl Spread {
+    fn of(mut v: Vec<f64>) -> Self {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+        Self { median, min: v[0], max: v[n - 1] }
+    }
+}
+
+/// `critic_update_ns`, keyed by d in the issue's order.
+#[derive(Debug, Serialize)]
+struct ByDim {
+    #[serde(rename = "16")]
+    d16: f64,
+    #[serde(rename = "64")]
+    d64: f64,
+    #[serde(rename = "256")]
+    d256: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct Machine {
+    cpu_model: String,
+    logical_cores: usize,
+    threads_used: usize,
+    rustc: String,
+    os: String,
+    profile: &'static str,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    nac_steps_per_sec: f64,
+    env_steps_per_sec: f64,
+    critic_update_ns: ByDim,
+    /// `t(4d)/t(d)`: 16 for O(d²), 64 for O(d³).
+    critic_ratio_per_quadrupling: serde_json::Value,
+    repeats: usize,
+    timing: &'static str,
+    details: serde_json::Value,
+    machine: Machine,
+    targets: serde_json::Value,
+}
+
+/// Which workloads to run and how long (`--only`, `--quick`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Only {
+    /// The NAC learner (recursive critic, noise-free) only.
+    Nac,
+    /// The environment step only.
+    Env,
+    /// The critic update at d = 16, 64, 256 only.
+    Critic,
+}
+
+/// Runs the measurements, writes `out/bench.json` and returns a human-readable summary.
+///
+/// `only` runs one workload without writing `bench.json` (for profiling, e.g. under
+/// `valgrind --tool=callgrind`); `quick` divides every run's length by 20.
+pub fn run(out: &Path, repeats: usize, only: Option<Only>, quick: bool) -> Result<String, String> {
+    if repeats == 0 {
+        return Err("--repeats must be at least 1".into());
+    }
+    let scale = if quick { 20 } else { 1 };
+    let recursive = CriticSolver::Recursive { delta: 1e-12 };
+    match only {
+        Some(Only::Nac) => {
+            let s = Spread::of(rep(repeats, || nac_steps_per_sec(0.0, recursive, NAC_STEPS / scale))?);
+            return Ok(format!("NAC (recursive critic, d = 16): {:.3e} steps/s", s.median));
+        }
+        Some(Only::Env) => {
+            let s = Spread::of(rep(repeats, || env_steps_per_sec(ENV_STEPS / scale))?);
+            return Ok(format!("env (peters2003, noise 0.001): {:.3e} steps/s", s.median));
+        }
+        Some(Only::Critic) => {
+            let mut line = String::from("critic observe+solve:");
+            for d in CRITIC_DIMS {
+                let s = Spread::of(rep(repeats, || critic_update_ns(d, CRITIC_WORK / scale))?);
+                line += &format!(" d={d} {:.0} ns", s.median);
+            }
+            return Ok(line);
+        }
+        None => {}
+    }
+    let nac = Spread::of(rep(repeats, || nac_steps_per_sec(0.0, recursive, NAC_STEPS / scale))?);
+    let nac_noisy = Spread::of(rep(repeats, || nac_steps_per_sec(0.001, recursive, NAC_STEPS / scale))?);
+    let nac_exact = Spread::of(rep(repeats, || {
+        nac_steps_per_sec(0.0, CriticSolver::Exact { ridge: 1e-9 }, NAC_STEPS / scale)
+    })?);
+    let env = Spread::of(rep(repeats, || env_steps_per_sec(ENV_STEPS / scale))?);
+    let mut critic = Vec::new();
+    for d in CRITIC_DIMS {
+        critic.push(Spread::of(rep(repeats, || critic_update_ns(d, CRITIC_WORK / scale))?));
+    }
+    let report = Report {
+        nac_steps_per_sec: nac.median,
+        env_steps_per_sec: env.median,
+        critic_update_ns: ByDim { d16: critic[0].median, d64: critic[1].median, d256: critic[2].median },
+        critic_ratio_per_quadrupling: serde_json::json!({
+            "16->64": critic[1].median / critic[0].median,
+            "64->256": critic[2].median / critic[1].median,
+        }),
+        repeats,
+        timing: clock_kind(),
+        details: serde_json::json!({
+            "nac_steps_per_sec": nac,
+            "nac_noisy_steps_per_sec": nac_noisy,
+            "nac_exact_critic_steps_per_sec": nac_exact,
+            "env_steps_per_sec": env,
+            "critic_update_ns": { "16": critic[0], "64": critic[1], "256": critic[2] },
+            "nac_steps_per_run": NAC_STEPS / scale,
+            "env_steps_per_run": ENV_STEPS / scale,
+        }),
+        machine: machine(),
+        targets: serde_json::json!({
+            "nac_steps_per_sec": 2.0e6,
+            "env_steps_per_sec": 2.0e7,
+            "critic_ratio_per_quadrupling": "near 16 (O(d^2)), far from 64",
+        }),
+    };
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let path = out.join("bench.json");
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    std::fs::write(&path, json + "\n").map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    Ok(format!(
+        "NAC (recursive critic, d = 16): {:.3e} steps/s   [noise 0.001: {:.3e}; exact critic: {:.3e}]\n\
+         env (peters2003, noise 0.001): {:.3e} steps/s\n\
+         critic observe+solve: d=16 {:.0} ns, d=64 {:.0} ns, d=256 {:.0} ns (ratios {:.1}, {:.1})\n\
+         medians of {repeats} repeats; wrote {}",
+        nac.median,
+        nac_noisy.median,
+        nac_exact.median,
+        env.median,
+        critic[0].median,
+        critic[1].median,
+        critic[2].median,
+        critic[1].median / critic[0].median,
+        critic[2].median / critic[1].median,
+        path.display()
+    ))
+}
+
+/// Times one run: by the thread's own on-CPU time where Linux reports it
+/// (`/proc/thread-self/schedstat`, nanoseconds), so that time slices lost to other
+/// processes on a shared machine do not count; by the wall clock elsewhere.
+struct Clock {
+    wall: Instant,
+    cpu_ns: Option<u64>,
+}
+
+impl Clock {
+    fn start() -> Self {
+        Self { cpu_ns: thread_cpu_ns(), wall: Instant::now() }
+    }
+
+    fn seconds(&self) -> f64 {
+        let wall = self.wall.elapsed().as_secs_f64();
+        match (self.cpu_ns, thread_cpu_ns()) {
+            (Some(a), Some(b)) if b > a => (b - a) as f64 * 1e-9,
+            _ => wall,
+        }
+    }
+}
+
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat").ok()?.split_whitespace().next()?.parse().ok()
+}
+
+/// What the figures are timed by (recorded in `bench.json`).
+fn clock_kind() -> &'static str {
+    if thread_cpu_ns().is_some_and(|t| t > 0) {
+        "thread on-CPU time (/proc/thread-self/schedstat)"
+    } else {
+        "wall clock"
+    }
+}
+
+fn rep(repeats: usize, mut f: impl FnMut() -> Result<f64, String>) -> Result<Vec<f64>, String> {
+    f()?; // warm-up: page in code and data, settle the clock
+    (0..repeats).map(|_| f()).collect()
+}
+
+/// The initial gain of the NAC workload, `K* ∘ K0_FACTORS` (the one of nac.rs's cart-pole test).
+const K0_FACTORS: [f64; 4] = [1.3, 0.8, 1.2, 0.7];
+/// The initial σ of the NAC workload.
+const SIGMA0: f64 = 0.7;
+
+/// The Fig. 2 learner of the issue's target, from `K = K* ∘ K0_FACTORS`, `σ = SIGMA0`.
+fn nac_steps_per_sec(noise_sd: f64, solver: CriticSolver, steps: usize) -> Result<f64, String> {
+    let env = CartPoleLinear::peters2003().with_noise_sd(noise_sd).map_err(|e| e.to_string())?;
+    let k_star = env.lqr().optimal().map_err(|e| e.to_string())?.k;
+    let k0: Vec<f64> = k_star.as_slice().iter().zip(K0_FACTORS).map(|(k, f)| k * f).collect();
+    let policy =
+        LinearGaussian::new(4, 1, &k0, &[SIGMA0], SigmaParam::nc2008()).map_err(|e| e.to_string())?;
+    let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
+    let config = NacConfig {
+        alpha: 30.0,
+        beta: 0.0,
+        critic: LstdQConfig { gamma: env.discount(), lambda: 0.0, solver },
+        // with noise the critic needs ≈2 000 samples per update (reproduction spec)
+        convergence: ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }),
+        ..NacConfig::default()
+    };
+    let mut nac = Nac::new(env, policy, basis, config).map_err(|e| e.to_string())?;
+    let mut rng = Pcg64::new(42, 1);
+    let start = Clock::start();
+    let summary = nac.run(&mut rng, Budget::steps(steps), |_, _| true);
+    let secs = start.seconds();
+    if summary.reason != Termination::StepBudget {
+        return Err(format!(
+            "the NAC benchmark run (noise sd {noise_sd}, {solver:?}) ended early: {:?} after {} steps",
+            summary.reason, summary.steps
+        ));
+    }
+    black_box(&nac);
+    Ok(summary.steps as f64 / secs)
+}
+
+/// `peters2003` with noise sd 0.001 under `u = K*x`, resetting on truncation.
+fn env_steps_per_sec(steps: usize) -> Result<f64, String> {
+    let env = CartPoleLinear::peters2003().with_noise_sd(0.001).map_err(|e| e.to_string())?;
+    let k = env.lqr().optimal().map_err(|e| e.to_string())?.k.into_vec();
+    let mut rng = Pcg64::new(60, 1);
+    let (mut x, mut x_next, mut u) = ([0.0; 4], [0.0; 4], [0.0; 1]);
+    env.reset(&mut rng, &mut x);
+    let mut total = 0.0;
+    let start = Clock::start();
+    for _ in 0..steps {
+        u[0] = k[0] * x[0] + k[1] * x[1] + k[2] * x[2] + k[3] * x[3];
+        let st = env.step(&x, &u, &mut rng, &mut x_next);
+        total += st.reward;
+        if st.truncated || st.terminated {
+            env.reset(&mut rng, &mut x);
+        } else {
+            std::mem::swap(&mut x, &mut x_next);
+        }
+    }
+    let secs = start.seconds();
+    black_box(total);
+    Ok(steps as f64 / secs)
+}
+
+/// One recursive-critic `observe` + `solve` at dimension `d`, in nanoseconds.
+fn critic_update_ns(d: usize, work: usize) -> Result<f64, String> {
+    let (nv, nw) = (d / 2, d - d / 2);
+    let cfg = LstdQConfig { gamma: 0.95, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-3 } };
+    let mut critic = LstdQ::new(nv, nw, cfg).map_err(|e| e.to_string())?;
+    let mut rng = Pcg64::new(d as u128, 3);
+    let mut draw = |len: usize| -> Vec<f64> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let pool: Vec<Transition> = (0..POOL).map(|_| (draw(nv), draw(nw), draw(nv), draw(1)[0])).collect();
+    let iters = (work / (d * d)).max(POOL);
+    let mut failures = 0usize;
+    let start = Clock::start();
+    for t in 0..iters {
+        let (phi, psi, phi_next, r) = &pool[t % POOL];
+        if critic.observe(phi, psi, *r, Next::Continue(phi_next)).is_err() || critic.solve().is_err() {
+            failures += 1;
+        }
+    }
+    let secs = start.seconds();
+    black_box(critic.solution());
+    if failures > 0 {
+        return Err(format!("critic benchmark at d = {d}: {failures} of {iters} updates failed"));
+    }
+    Ok(secs * 1e9 / iters as f64)
+}
+
+fn machine() -> Machine {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let cpu_model = cpuinfo
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split_once(':'))
+        .map(|(_, v)| v.trim().to_string())
+        .unwrap_or_else(|| "unknown".into());
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let rustc = std::process::Command::new(rustc)
+        .arg("--version")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".into());
+    let os = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| format!("{} {}", std::env::consts::OS, s.trim()))
+        .unwrap_or_else(|_| std::env::consts::OS.into());
+    Machine {
+        cpu_model,
+        logical_cores: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        threads_used: 1,
+        rustc,
+        os,
+        profile: if cfg!(debug_assertions) { "debug" } else { "release" },
+    }
+}

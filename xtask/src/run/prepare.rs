@@ -1,0 +1,1156 @@
+//! From TOML text to a validated, ready-to-run experiment, or a one-line error naming the
+//! field and its line and column.
+
+use super::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
+use super::config::*;
+use super::locate::{line_col, path_at, refine, span_of};
+use nac_algo::AlgoError;
+use nac_algo::actor_critic::{ActorCriticConfig, Schedule};
+use nac_algo::bradtke::{BradtkeConfig, QCritic, TargetAction};
+use nac_algo::convergence::ConvergenceTest;
+use nac_algo::episodic_nac::{EpisodicNacConfig, EpisodicNacLearnerConfig};
+use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
+use nac_algo::nac::NacConfig;
+use nac_algo::reinforce::{Baseline, Estimator, Horizon, PolicyGradientAscentConfig, PolicyGradientConfig};
+use nac_algo::sarsa::SarsaConfig;
+use nac_algo::tabular_natural::TabularSolve;
+use nac_algo::true_gradient::{AscentKind, ExactAscentConfig};
+use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrParams};
+use nac_linalg::Matrix;
+use nac_policy::{
+    ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsTabular, LinearGaussian, OneHotBasis,
+    PolicyError, PolynomialBasis, QuadraticBasis, SigmaParam,
+};
+use rand::RngExt;
+use std::ops::Range;
+
+/// Largest accepted configuration file (bytes).
+pub const MAX_FILE_BYTES: usize = 1 << 20;
+/// Largest number of trials.
+pub const MAX_TRIALS: usize = 10_000;
+/// Largest LQR state or action dimension (the oracle's Lyapunov solves are `O(n⁶)`).
+pub const MAX_LQR_DIM: usize = 32;
+/// Largest number of states of a tabular MDP.
+pub const MAX_STATES: usize = 1_000;
+/// Largest number of actions of a tabular MDP.
+pub const MAX_ACTIONS: usize = 100;
+/// Largest dimension of a learner's linear system (NAC: value features + parameters;
+/// tabular natural gradient: parameters), so that its `d × d` matrices stay below 32 MiB.
+pub const MAX_SYSTEM_DIM: usize = 2_048;
+/// Largest number of `f64`s a learner may allocate for one buffer (GPOMDP's per-step
+/// baseline table, the convergence window).
+pub const MAX_BUFFER: usize = 10_000_000;
+
+/// A problem with the configuration, located by its dotted path (and, for parse errors, the
+/// byte span that `toml` reported).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// Dotted path of the field, e.g. `algorithm.alpha` (empty for the whole file).
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+    /// The byte span in the file, when known.
+    pub span: Option<Range<usize>>,
+}
+
+impl ConfigError {
+    /// The one-line message `LABEL:LINE:COL: PATH: MESSAGE`.
+    pub fn render(&self, label: &str, src: &str) -> String {
+        let span = self.span.clone().or_else(|| span_of(src, &self.path));
+        let place = match span {
+            Some(s) => {
+                let (l, c) = line_col(src, s.start);
+                format!("{label}:{l}:{c}")
+            }
+            None => label.to_string(),
+        };
+        let msg = one_line(&self.message);
+        if self.path.is_empty() {
+            format!("{place}: {msg}")
+        } else {
+            format!("{place}: {}: {msg}", self.path)
+        }
+    }
+}
+
+/// Collapses a multi-line message into one line.
+pub fn one_line(s: &str) -> String {
+    s.split('\n').map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ")
+}
+
+type CResult<T> = Result<T, ConfigError>;
+
+fn err<T>(path: impl Into<String>, message: impl Into<String>) -> CResult<T> {
+    Err(ConfigError { path: path.into(), message: message.into(), span: None })
+}
+
+fn at(path: impl Into<String>) -> impl FnOnce(String) -> ConfigError {
+    let path = path.into();
+    move |message| ConfigError { path, message, span: None }
+}
+
+/// How the initial gain of a linear-Gaussian policy is chosen.
+#[derive(Debug, Clone)]
+pub enum GainInit {
+    /// The given gain, row-major.
+    Fixed(Vec<f64>),
+    /// `K*·(1 + U(−s, s))`, redrawn until discounted-stable.
+    Spread {
+        /// `K*`, row-major.
+        k_star: Vec<f64>,
+        /// `s`.
+        spread: f64,
+    },
+}
+
+/// How the initial σ is chosen.
+#[derive(Debug, Clone)]
+pub enum SigmaInit {
+    /// The given σ.
+    Fixed(Vec<f64>),
+    /// `U(lo, hi)` per action.
+    Range(f64, f64),
+}
+
+/// The recipe for each trial's initial policy.
+#[derive(Debug, Clone)]
+pub enum PolicyPlan {
+    /// A linear-Gaussian policy.
+    Gaussian {
+        /// State dimension.
+        n: usize,
+        /// Action dimension.
+        m: usize,
+        /// Initial gain.
+        gain: GainInit,
+        /// Initial σ.
+        sigma: SigmaInit,
+        /// σ parameterization.
+        param: SigmaParam,
+    },
+    /// A tabular Gibbs policy.
+    Gibbs {
+        /// States.
+        n_states: usize,
+        /// Actions.
+        n_actions: usize,
+        /// Initial table.
+        theta: Vec<f64>,
+    },
+    /// An ε-soft policy.
+    Soft {
+        /// States.
+        n_states: usize,
+        /// Actions.
+        n_actions: usize,
+        /// Initial Q-table.
+        q: Vec<f64>,
+        /// Temperature.
+        epsilon: f64,
+    },
+}
+
+/// The validated algorithm, as the library's own configuration types.
+#[derive(Debug, Clone)]
+pub enum AlgoPlan {
+    /// NAC.
+    Nac(NacConfig),
+    /// Exact ascent.
+    TrueGradient(ExactAscentConfig),
+    /// REINFORCE / GPOMDP ascent.
+    PolicyGradient(PolicyGradientAscentConfig),
+    /// Episodic NAC.
+    EpisodicNac(EpisodicNacLearnerConfig),
+    /// ε-soft SARSA.
+    Sarsa(SarsaConfig),
+    /// Sutton's actor-critic.
+    ActorCritic(ActorCriticConfig),
+    /// Exact tabular natural gradient ascent.
+    TabularNatural {
+        /// Step size.
+        learning_rate: f64,
+        /// Null-direction handling.
+        solve: TabularSolve,
+    },
+    /// Bradtke's Q-learning.
+    Bradtke(BradtkeConfig),
+}
+
+/// The validated limits of a trial.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Environment-step cap (`usize::MAX` when not given).
+    pub max_steps: usize,
+    /// Update cap (`usize::MAX` when not given).
+    pub max_updates: usize,
+    /// NAC's convergence threshold.
+    pub min_step_norm: f64,
+    /// Curve resolution (updates, or steps for step-wise learners).
+    pub record_every: usize,
+}
+
+/// Caps applied after validation (the tests' tiny budgets).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Overrides {
+    /// At most this many environment steps.
+    pub max_steps: Option<usize>,
+    /// At most this many updates.
+    pub max_updates: Option<usize>,
+    /// At most this many trials.
+    pub trials: Option<usize>,
+}
+
+/// A validated experiment.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The parsed configuration.
+    pub config: RunConfig,
+    /// The label of plots and the summary.
+    pub name: String,
+    /// The environment (shared by every trial).
+    pub env: AnyEnv,
+    /// Its oracle.
+    pub oracle: Oracle,
+    /// `J*`, when known.
+    pub j_star: Option<f64>,
+    /// The critic's basis (NAC).
+    pub basis: Option<AnyBasis>,
+    /// Each trial's initial policy.
+    pub policy: PolicyPlan,
+    /// The algorithm.
+    pub algo: AlgoPlan,
+    /// The limits.
+    pub limits: Limits,
+    /// Number of trials.
+    pub trials: usize,
+}
+
+/// Parses `src` into a [`RunConfig`], locating serde's errors.
+pub fn parse(src: &str) -> CResult<RunConfig> {
+    if src.len() > MAX_FILE_BYTES {
+        return err("", format!("the file has {} bytes, more than the {MAX_FILE_BYTES} accepted", src.len()));
+    }
+    toml::from_str::<RunConfig>(src).map_err(|e| {
+        let mut span = e.span();
+        let mut path = span.as_ref().and_then(|s| path_at(src, s.start)).unwrap_or_default();
+        let message = e.message().to_string();
+        // inside tagged tables serde only knows the table: narrow to the field
+        if let Some((p, s)) = refine(src, &path, &message) {
+            (path, span) = (p, Some(s));
+        }
+        ConfigError { path, message, span }
+    })
+}
+
+/// Parses, validates and builds everything a run needs (without running it).
+pub fn prepare(src: &str, default_name: &str, ov: Overrides) -> CResult<Prepared> {
+    let config = parse(src)?;
+    let name = match &config.name {
+        Some(n) if n.chars().count() > 200 => return err("name", "must be at most 200 characters"),
+        Some(n) => n.clone(),
+        None => default_name.to_string(),
+    };
+    if !(1..=MAX_TRIALS).contains(&config.trials) {
+        return err("trials", format!("must lie in [1, {MAX_TRIALS}], got {}", config.trials));
+    }
+    let env = build_env(&config.environment)?;
+    let oracle = Oracle::of(&env);
+    let j_star = oracle.j_star();
+    let policy = plan_policy(&config.policy, &env, &oracle)?;
+    let algo = plan_algo(&config.algorithm, &env, &policy)?;
+    if let PolicyConfig::LinearGaussian { sigma: None, sigma_range: None, .. } = &config.policy
+        && !matches!(config.algorithm, AlgoConfig::Bradtke { .. })
+    {
+        return err("policy", "missing field `sigma` (or `sigma_range`)");
+    }
+    let basis = plan_basis(config.basis.as_ref(), &config.algorithm, &env)?;
+    let mut limits = plan_limits(&config.budget, &config.algorithm)?;
+    if let Some(s) = ov.max_steps {
+        limits.max_steps = limits.max_steps.min(s);
+        limits.record_every = limits.record_every.min(s.max(1));
+    }
+    if let Some(u) = ov.max_updates {
+        limits.max_updates = limits.max_updates.min(u);
+    }
+    let mut algo = algo;
+    if let AlgoPlan::Bradtke(b) = &mut algo
+        && let Some(s) = ov.max_steps
+    {
+        // a tiny step budget also shrinks each policy evaluation (but keeps it identifiable)
+        let d = (env.state_dim() + env.action_dim()) * (env.state_dim() + env.action_dim() + 1) / 2 + 1;
+        b.samples_per_iteration = b.samples_per_iteration.min(s.max(2 * d));
+    }
+    let trials = ov.trials.map_or(config.trials, |t| config.trials.min(t.max(1)));
+    let prepared = Prepared { config, name, env, oracle, j_star, basis, policy, algo, limits, trials };
+    // build every learner once with trial 0's policy: the library's own checks, located
+    super::trial::dry_run(&prepared)?;
+    Ok(prepared)
+}
+
+fn finite(path: &str, v: f64) -> CResult<f64> {
+    if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {v}")) }
+}
+
+fn positive(path: &str, v: f64) -> CResult<f64> {
+    if v.is_finite() && v > 0.0 { Ok(v) } else { err(path, format!("must be finite and > 0, got {v}")) }
+}
+
+fn unit(path: &str, v: f64) -> CResult<f64> {
+    if v.is_finite() && (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        err(path, format!("must lie in [0, 1], got {v}"))
+    }
+}
+
+fn discount(path: &str, v: f64) -> CResult<f64> {
+    if v.is_finite() && (0.0..1.0).contains(&v) {
+        Ok(v)
+    } else {
+        err(path, format!("must lie in [0, 1), got {v}"))
+    }
+}
+
+fn finite_vec(path: &str, v: &[f64]) -> CResult<()> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => err(format!("{path}[{i}]"), format!("must be a finite number, got {}", v[i])),
+        None => Ok(()),
+    }
+}
+
+/// A non-empty rectangular matrix of finite numbers, optionally of a required shape.
+fn matrix(path: &str, rows: &[Vec<f64>], shape: Option<(usize, usize)>) -> CResult<Matrix> {
+    if rows.is_empty() || rows[0].is_empty() {
+        return err(path, "must be a non-empty list of rows, e.g. [[1.0, 0.0], [0.0, 1.0]]");
+    }
+    if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != rows[0].len()) {
+        return err(format!("{path}[{i}]"), format!("has {} entries, row 0 has {}", r.len(), rows[0].len()));
+    }
+    for (i, r) in rows.iter().enumerate() {
+        finite_vec(&format!("{path}[{i}]"), r)?;
+    }
+    let (r, c) = (rows.len(), rows[0].len());
+    if let Some((er, ec)) = shape
+        && (r, c) != (er, ec)
+    {
+        return err(path, format!("must be {er}x{ec}, found {r}x{c}"));
+    }
+    if r > MAX_LQR_DIM || c > MAX_LQR_DIM {
+        return err(path, format!("dimensions above {MAX_LQR_DIM} are not supported, found {r}x{c}"));
+    }
+    Matrix::from_rows(rows).map_err(|e| ConfigError { path: path.into(), message: e.to_string(), span: None })
+}
+
+fn env_error(e: EnvError) -> ConfigError {
+    let field = match &e {
+        EnvError::DimensionMismatch { what, .. } | EnvError::NonFinite { what } => what.to_lowercase(),
+        EnvError::InvalidParameter { name, .. } => name.to_lowercase(),
+        _ => String::new(),
+    };
+    let path = if field.is_empty() { "environment".to_string() } else { format!("environment.{field}") };
+    ConfigError { path, message: e.to_string(), span: None }
+}
+
+fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
+    let p = |f: &str| format!("environment.{f}");
+    Ok(match c {
+        EnvConfig::Lqr { a, b, q, r, gamma, w, mu0, s0 } => {
+            let am = matrix(&p("a"), a, None)?;
+            let n = am.rows();
+            if am.cols() != n {
+                return err(p("a"), format!("must be square, found {}x{}", n, am.cols()));
+            }
+            let bm = matrix(&p("b"), b, None)?;
+            if bm.rows() != n {
+                return err(p("b"), format!("must have n = {n} rows (as A), found {}", bm.rows()));
+            }
+            let m = bm.cols();
+            let mut params = LqrParams::new(
+                am,
+                bm,
+                matrix(&p("q"), q, Some((n, n)))?,
+                matrix(&p("r"), r, Some((m, m)))?,
+                discount(&p("gamma"), *gamma)?,
+            );
+            params.w = w.as_deref().map(|w| matrix(&p("w"), w, Some((n, n)))).transpose()?;
+            params.s0 = s0.as_deref().map(|s| matrix(&p("s0"), s, Some((n, n)))).transpose()?;
+            if let Some(mu) = mu0 {
+                if mu.len() != n {
+                    return err(p("mu0"), format!("must have length n = {n}, found {}", mu.len()));
+                }
+                finite_vec(&p("mu0"), mu)?;
+            }
+            params.mu0 = mu0.clone();
+            AnyEnv::Lqr(Lqr::new(params).map_err(env_error)?)
+        }
+        EnvConfig::CartpoleLinear { noise_sd } => {
+            let sd = noise(&p("noise_sd"), *noise_sd)?;
+            AnyEnv::CartLinear(CartPoleLinear::peters2003().with_noise_sd(sd).map_err(env_error)?)
+        }
+        EnvConfig::CartpoleNonlinear { noise_sd } => {
+            let sd = noise(&p("noise_sd"), *noise_sd)?;
+            AnyEnv::CartNonlinear(CartPoleNonlinear::peters2003().with_noise_sd(sd).map_err(env_error)?)
+        }
+        EnvConfig::TwoState { gamma } => {
+            AnyEnv::Discrete(DiscreteMdp::two_state(discount(&p("gamma"), *gamma)?).map_err(env_error)?)
+        }
+        EnvConfig::Riverswim { gamma } => {
+            AnyEnv::Discrete(DiscreteMdp::riverswim(discount(&p("gamma"), *gamma)?).map_err(env_error)?)
+        }
+        EnvConfig::Chain { n_states, gamma } => {
+            if !(2..=MAX_STATES).contains(n_states) {
+                return err(p("n_states"), format!("must lie in [2, {MAX_STATES}], got {n_states}"));
+            }
+            AnyEnv::Discrete(
+                DiscreteMdp::chain(*n_states, discount(&p("gamma"), *gamma)?).map_err(env_error)?,
+            )
+        }
+        EnvConfig::Garnet { n_states, n_actions, branching, gamma, seed } => {
+            if !(1..=MAX_STATES).contains(n_states) {
+                return err(p("n_states"), format!("must lie in [1, {MAX_STATES}], got {n_states}"));
+            }
+            if !(1..=MAX_ACTIONS).contains(n_actions) {
+                return err(p("n_actions"), format!("must lie in [1, {MAX_ACTIONS}], got {n_actions}"));
+            }
+            if !(1..=*n_states).contains(branching) {
+                return err(
+                    p("branching"),
+                    format!("must lie in [1, n_states = {n_states}], got {branching}"),
+                );
+            }
+            let g = discount(&p("gamma"), *gamma)?;
+            let mut rng = rand_pcg::Pcg64::new(u128::from(*seed), 0);
+            AnyEnv::Discrete(
+                DiscreteMdp::garnet(*n_states, *n_actions, *branching, g, &mut rng).map_err(env_error)?,
+            )
+        }
+    })
+}
+
+fn noise(path: &str, sd: f64) -> CResult<f64> {
+    if sd.is_finite() && sd >= 0.0 { Ok(sd) } else { err(path, format!("must be finite and >= 0, got {sd}")) }
+}
+
+fn policy_error(e: PolicyError) -> ConfigError {
+    let field = match &e {
+        PolicyError::WrongLength { what, .. }
+        | PolicyError::NonFinite { what, .. }
+        | PolicyError::OutOfBounds { what, .. } => *what,
+        PolicyError::NonPositiveSigma { .. } => "sigma",
+        PolicyError::NonPositiveTemperature { .. } => "epsilon",
+        PolicyError::InvalidArgument { name, .. } => name,
+        _ => "",
+    };
+    let path = if field.is_empty() { "policy".to_string() } else { format!("policy.{field}") };
+    ConfigError { path, message: e.to_string(), span: None }
+}
+
+fn discrete_sizes(env: &AnyEnv, path: &str) -> CResult<(usize, usize)> {
+    match env.mdp() {
+        Some(m) => Ok((m.n_states(), m.n_actions())),
+        None => {
+            err(path, "a tabular policy needs a discrete environment (two_state, chain, riverswim, garnet)")
+        }
+    }
+}
+
+fn plan_policy(c: &PolicyConfig, env: &AnyEnv, oracle: &Oracle) -> CResult<PolicyPlan> {
+    let p = |f: &str| format!("policy.{f}");
+    match c {
+        PolicyConfig::LinearGaussian {
+            gain,
+            gain_spread,
+            sigma,
+            sigma_range,
+            sigma_param,
+            sigma_min,
+            eta_max,
+        } => {
+            if env.mdp().is_some() {
+                return err(
+                    "policy.kind",
+                    "linear_gaussian needs a continuous environment; use gibbs_tabular",
+                );
+            }
+            let (n, m) = (env.state_dim(), env.action_dim());
+            if *sigma_param != SigmaKind::Bounded {
+                if sigma_min.is_some() {
+                    return err(p("sigma_min"), "only used with sigma_param = \"bounded\"");
+                }
+                if eta_max.is_some() {
+                    return err(p("eta_max"), "only used with sigma_param = \"bounded\"");
+                }
+            }
+            let param = match sigma_param {
+                SigmaKind::Direct => SigmaParam::Direct,
+                SigmaKind::Log => SigmaParam::Log,
+                SigmaKind::Bounded => {
+                    let sm = sigma_min.unwrap_or(nac_policy::NC2008_SIGMA_MIN);
+                    let em = eta_max.unwrap_or(nac_policy::DEFAULT_ETA_MAX);
+                    finite(&p("sigma_min"), sm)?;
+                    finite(&p("eta_max"), em)?;
+                    let sp = SigmaParam::Bounded { sigma_min: sm, eta_max: em };
+                    sp.validate().map_err(policy_error)?;
+                    sp
+                }
+            };
+            let gain = match (gain, gain_spread) {
+                (Some(_), Some(_)) => {
+                    return err(p("gain_spread"), "give either gain or gain_spread, not both");
+                }
+                (None, None) => return err("policy", "missing field `gain` (or `gain_spread`)"),
+                (Some(g), None) => GainInit::Fixed(matrix(&p("gain"), g, Some((m, n)))?.into_vec()),
+                (None, Some(s)) => {
+                    let s = positive(&p("gain_spread"), *s)?;
+                    let Oracle::Lqr(lqr) = oracle else {
+                        return err(
+                            p("gain_spread"),
+                            "needs an environment with an LQR oracle (lqr, cartpole_linear)",
+                        );
+                    };
+                    let opt = lqr.optimal().map_err(|e| ConfigError {
+                        path: p("gain_spread"),
+                        message: format!("needs K*, but: {e}"),
+                        span: None,
+                    })?;
+                    GainInit::Spread { k_star: opt.k.into_vec(), spread: s }
+                }
+            };
+            let sigma = match (sigma, sigma_range) {
+                (Some(_), Some(_)) => {
+                    return err(p("sigma_range"), "give either sigma or sigma_range, not both");
+                }
+                (None, None) => SigmaInit::Fixed(vec![1.0; m]), // only Bradtke gets here (checked later)
+                (Some(s), None) => {
+                    if s.len() != m {
+                        return err(p("sigma"), format!("must have length m = {m}, found {}", s.len()));
+                    }
+                    finite_vec(&p("sigma"), s)?;
+                    if let Some(i) = s.iter().position(|v| *v <= 0.0) {
+                        return err(format!("{}[{i}]", p("sigma")), format!("must be > 0, got {}", s[i]));
+                    }
+                    for (i, &v) in s.iter().enumerate() {
+                        param.param(v).map_err(|e| at(format!("{}[{i}]", p("sigma")))(e.to_string()))?;
+                    }
+                    SigmaInit::Fixed(s.clone())
+                }
+                (None, Some([lo, hi])) => {
+                    let lo = positive(&format!("{}[0]", p("sigma_range")), *lo)?;
+                    let hi = positive(&format!("{}[1]", p("sigma_range")), *hi)?;
+                    if hi < lo {
+                        return err(p("sigma_range"), format!("needs lo <= hi, got [{lo}, {hi}]"));
+                    }
+                    param.param(lo).map_err(|e| at(format!("{}[0]", p("sigma_range")))(e.to_string()))?;
+                    param.param(hi).map_err(|e| at(format!("{}[1]", p("sigma_range")))(e.to_string()))?;
+                    SigmaInit::Range(lo, hi)
+                }
+            };
+            Ok(PolicyPlan::Gaussian { n, m, gain, sigma, param })
+        }
+        PolicyConfig::GibbsTabular { theta } => {
+            let (ns, na) = discrete_sizes(env, "policy.kind")?;
+            let theta = match theta {
+                Some(t) => {
+                    if t.len() != ns * na {
+                        return err(
+                            p("theta"),
+                            format!("must have |S|·|A| = {} entries, found {}", ns * na, t.len()),
+                        );
+                    }
+                    finite_vec(&p("theta"), t)?;
+                    t.clone()
+                }
+                None => vec![0.0; ns * na],
+            };
+            GibbsTabular::new(ns, na, &theta).map_err(policy_error)?;
+            Ok(PolicyPlan::Gibbs { n_states: ns, n_actions: na, theta })
+        }
+        PolicyConfig::EpsilonSoft { epsilon, q } => {
+            let (ns, na) = discrete_sizes(env, "policy.kind")?;
+            let epsilon = positive(&p("epsilon"), *epsilon)?;
+            let q = match q {
+                Some(t) => {
+                    if t.len() != ns * na {
+                        return err(
+                            p("q"),
+                            format!("must have |S|·|A| = {} entries, found {}", ns * na, t.len()),
+                        );
+                    }
+                    finite_vec(&p("q"), t)?;
+                    t.clone()
+                }
+                None => vec![0.0; ns * na],
+            };
+            EpsilonSoft::new(ns, na, &q, epsilon).map_err(policy_error)?;
+            Ok(PolicyPlan::Soft { n_states: ns, n_actions: na, q, epsilon })
+        }
+    }
+}
+
+impl PolicyPlan {
+    /// Number of policy parameters.
+    pub fn num_params(&self) -> usize {
+        match self {
+            PolicyPlan::Gaussian { n, m, .. } => m * n + m,
+            PolicyPlan::Gibbs { theta, .. } => theta.len(),
+            PolicyPlan::Soft { q, .. } => q.len(),
+        }
+    }
+
+    /// Trial `trial`'s initial policy; random parts draw from `rng` (the trial's init stream).
+    pub fn initial<R: rand::Rng + ?Sized>(&self, oracle: &Oracle, rng: &mut R) -> Result<AnyPolicy, String> {
+        match self {
+            PolicyPlan::Gaussian { n, m, gain, sigma, param } => {
+                let sigma = match sigma {
+                    SigmaInit::Fixed(s) => s.clone(),
+                    SigmaInit::Range(lo, hi) => {
+                        (0..*m).map(|_| lo + (hi - lo) * rng.random::<f64>()).collect()
+                    }
+                };
+                let k = match gain {
+                    GainInit::Fixed(k) => k.clone(),
+                    GainInit::Spread { k_star, spread } => {
+                        let Oracle::Lqr(lqr) = oracle else {
+                            return Err("gain_spread needs an LQR oracle".into());
+                        };
+                        let mut found = None;
+                        for _ in 0..1000 {
+                            let k: Vec<f64> = k_star
+                                .iter()
+                                .map(|k| k * (1.0 + spread * (2.0 * rng.random::<f64>() - 1.0)))
+                                .collect();
+                            let km = Matrix::from_row_major(*m, *n, k.clone()).map_err(|e| e.to_string())?;
+                            if lqr.scaled_radius(&km).map_err(|e| e.to_string())? < 1.0 {
+                                found = Some(k);
+                                break;
+                            }
+                        }
+                        found.ok_or("no discounted-stable gain in 1000 draws of gain_spread")?
+                    }
+                };
+                LinearGaussian::new(*n, *m, &k, &sigma, *param)
+                    .map(AnyPolicy::Gaussian)
+                    .map_err(|e| e.to_string())
+            }
+            PolicyPlan::Gibbs { n_states, n_actions, theta } => {
+                GibbsTabular::new(*n_states, *n_actions, theta)
+                    .map(AnyPolicy::Gibbs)
+                    .map_err(|e| e.to_string())
+            }
+            PolicyPlan::Soft { n_states, n_actions, q, epsilon } => {
+                EpsilonSoft::new(*n_states, *n_actions, q, *epsilon)
+                    .map(AnyPolicy::Soft)
+                    .map_err(|e| e.to_string())
+            }
+        }
+    }
+}
+
+/// `C(n + d, d)`, or `None` above `cap`.
+fn binomial_capped(n: usize, d: u32, cap: usize) -> Option<usize> {
+    let mut c: usize = 1;
+    for k in 1..=d as usize {
+        c = c.checked_mul(n + k)? / k;
+        if c > cap {
+            return None;
+        }
+    }
+    Some(c)
+}
+
+fn plan_basis(c: Option<&BasisConfig>, algo: &AlgoConfig, env: &AnyEnv) -> CResult<Option<AnyBasis>> {
+    let needs = matches!(algo, AlgoConfig::Nac { .. });
+    let Some(c) = c else {
+        return if needs {
+            err("basis", "missing table [basis] (the critic's value basis)")
+        } else {
+            Ok(None)
+        };
+    };
+    if !needs {
+        return err("basis", format!("only the nac algorithm uses a basis, not {}", algo.kind()));
+    }
+    let n = env.state_dim();
+    let p = |f: &str| format!("basis.{f}");
+    let perr = |e: PolicyError| {
+        let mut ce = policy_error(e);
+        ce.path = ce.path.replacen("policy", "basis", 1);
+        ce
+    };
+    let basis = match c {
+        BasisConfig::Constant {} => AnyBasis::Constant(ConstantBasis::new(n)),
+        BasisConfig::OneHot {} => {
+            let (ns, _) = discrete_sizes(env, "basis.kind")?;
+            AnyBasis::OneHot(OneHotBasis::new(ns).map_err(perr)?)
+        }
+        BasisConfig::Quadratic { scale, scales } => {
+            if env.mdp().is_some() {
+                return err("basis.kind", "a quadratic basis needs a continuous environment; use one_hot");
+            }
+            match (scale, scales) {
+                (Some(_), Some(_)) => return err(p("scales"), "give either scale or scales, not both"),
+                (_, Some(s)) => {
+                    if s.len() != n {
+                        return err(p("scales"), format!("must have length n = {n}, found {}", s.len()));
+                    }
+                    finite_vec(&p("scales"), s)?;
+                    AnyBasis::Quadratic(QuadraticBasis::with_scales(s).map_err(perr)?)
+                }
+                (s, None) => {
+                    let s = positive(&p("scale"), s.unwrap_or(1.0))?;
+                    AnyBasis::Quadratic(QuadraticBasis::new(n, s).map_err(perr)?)
+                }
+            }
+        }
+        BasisConfig::Polynomial { degree, scale } => {
+            if binomial_capped(n, *degree, MAX_SYSTEM_DIM).is_none() {
+                return err(
+                    p("degree"),
+                    format!("degree {degree} gives more than {MAX_SYSTEM_DIM} features"),
+                );
+            }
+            let s = positive(&p("scale"), scale.unwrap_or(1.0))?;
+            AnyBasis::Polynomial(PolynomialBasis::new(n, *degree, s).map_err(perr)?)
+        }
+        BasisConfig::RbfGrid { lo, hi, counts, normalized } => {
+            box_dims(&p(""), lo, hi, n)?;
+            if counts.len() != n {
+                return err(p("counts"), format!("must have length n = {n}, found {}", counts.len()));
+            }
+            let total =
+                counts.iter().try_fold(1usize, |acc, &c| acc.checked_mul(c).filter(|&t| t <= MAX_SYSTEM_DIM));
+            if total.is_none_or(|t| t == 0) {
+                return err(
+                    p("counts"),
+                    format!("the grid must have between 1 and {MAX_SYSTEM_DIM} centers"),
+                );
+            }
+            AnyBasis::Rbf(GaussianRbfBasis::grid(lo, hi, counts, *normalized).map_err(perr)?)
+        }
+        BasisConfig::Fourier { lo, hi, order } => {
+            box_dims(&p(""), lo, hi, n)?;
+            let dim = u32::try_from(n).ok().and_then(|n| order.checked_add(1)?.checked_pow(n));
+            if dim.is_none_or(|d| d > MAX_SYSTEM_DIM) {
+                return err(p("order"), format!("order {order} gives more than {MAX_SYSTEM_DIM} features"));
+            }
+            AnyBasis::Fourier(FourierBasis::new(lo, hi, *order).map_err(perr)?)
+        }
+    };
+    Ok(Some(basis))
+}
+
+fn box_dims(prefix: &str, lo: &[f64], hi: &[f64], n: usize) -> CResult<()> {
+    for (name, v) in [("lo", lo), ("hi", hi)] {
+        if v.len() != n {
+            return err(format!("{prefix}{name}"), format!("must have length n = {n}, found {}", v.len()));
+        }
+        finite_vec(&format!("{prefix}{name}"), v)?;
+    }
+    Ok(())
+}
+
+fn schedule(path: &str, s: &ScheduleConfig) -> CResult<Schedule> {
+    Ok(match *s {
+        ScheduleConfig::Constant { value } => Schedule::Constant(positive(&format!("{path}.value"), value)?),
+        ScheduleConfig::Decaying { initial, tau, power, floor } => {
+            positive(&format!("{path}.initial"), initial)?;
+            positive(&format!("{path}.tau"), tau)?;
+            positive(&format!("{path}.power"), power)?;
+            finite(&format!("{path}.floor"), floor)?;
+            if !(0.0..=initial).contains(&floor) {
+                return err(
+                    format!("{path}.floor"),
+                    format!("must lie in [0, initial = {initial}], got {floor}"),
+                );
+            }
+            Schedule::Decaying { initial, tau, power, floor }
+        }
+    })
+}
+
+fn need_gaussian(policy: &PolicyPlan, algo: &str) -> CResult<()> {
+    match policy {
+        PolicyPlan::Gaussian { .. } => Ok(()),
+        _ => err("policy.kind", format!("{algo} needs a linear_gaussian policy")),
+    }
+}
+
+fn need_tabular(policy: &PolicyPlan, env: &AnyEnv, algo: &str) -> CResult<()> {
+    if env.mdp().is_none() {
+        return err("environment.kind", format!("{algo} needs a discrete environment"));
+    }
+    match policy {
+        PolicyPlan::Gaussian { .. } => err("policy.kind", format!("{algo} needs a tabular policy")),
+        _ => Ok(()),
+    }
+}
+
+fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoPlan> {
+    let p = |f: &str| format!("algorithm.{f}");
+    Ok(match c {
+        AlgoConfig::Nac { alpha, beta, lambda, solver, convergence, rebuild_every, max_state_norm } => {
+            positive(&p("alpha"), *alpha)?;
+            unit(&p("beta"), *beta)?;
+            unit(&p("lambda"), *lambda)?;
+            positive(&p("max_state_norm"), *max_state_norm)?;
+            match *solver {
+                CriticSolver::Exact { ridge } => {
+                    if !(ridge.is_finite() && ridge >= 0.0) {
+                        return err(p("solver.ridge"), format!("must be finite and >= 0, got {ridge}"));
+                    }
+                }
+                CriticSolver::MinNorm { rcond } => {
+                    if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
+                        return err(p("solver.rcond"), format!("must lie in (0, 1), got {rcond}"));
+                    }
+                }
+                CriticSolver::Recursive { delta } => {
+                    positive(&p("solver.delta"), delta)?;
+                }
+            }
+            let np = policy.num_params();
+            match *convergence {
+                ConvergenceTest::OneStep { epsilon, .. } => angle(&p("convergence.epsilon"), epsilon)?,
+                ConvergenceTest::Window { epsilon, h, .. } => {
+                    angle(&p("convergence.epsilon"), epsilon)?;
+                    if h.checked_add(1).and_then(|l| l.checked_mul(np)).is_none_or(|t| t > MAX_BUFFER) {
+                        return err(
+                            p("convergence.h"),
+                            format!("(h + 1)·dim θ must be at most {MAX_BUFFER}"),
+                        );
+                    }
+                }
+                ConvergenceTest::Every { n } => {
+                    if n == 0 {
+                        return err(p("convergence.n"), "must be >= 1");
+                    }
+                }
+            }
+            AlgoPlan::Nac(NacConfig {
+                alpha: *alpha,
+                beta: *beta,
+                critic: LstdQConfig { gamma: env.discount(), lambda: *lambda, solver: *solver },
+                convergence: *convergence,
+                rebuild_every: *rebuild_every,
+                max_state_norm: *max_state_norm,
+            })
+        }
+        AlgoConfig::TrueGradient { direction, learning_rate, normalized, gradient_tol, sigma_stop } => {
+            if env.lqr().is_none() {
+                return err("environment.kind", "true_gradient needs an LQR oracle (lqr or cartpole_linear)");
+            }
+            need_gaussian(policy, "true_gradient")?;
+            positive(&p("learning_rate"), *learning_rate)?;
+            if !(gradient_tol.is_finite() && *gradient_tol >= 0.0) {
+                return err(p("gradient_tol"), format!("must be finite and >= 0, got {gradient_tol}"));
+            }
+            if let Some(s) = sigma_stop {
+                positive(&p("sigma_stop"), *s)?;
+            }
+            AlgoPlan::TrueGradient(ExactAscentConfig {
+                kind: match direction {
+                    Direction::Vanilla => AscentKind::Vanilla,
+                    Direction::Natural => AscentKind::Natural,
+                },
+                learning_rate: *learning_rate,
+                normalized: *normalized,
+                max_updates: 1, // set from the budget by the trial
+                gradient_tol: *gradient_tol,
+                sigma_stop: *sigma_stop,
+            })
+        }
+        AlgoConfig::PolicyGradient {
+            estimator,
+            baseline,
+            horizon,
+            learning_rate,
+            normalized,
+            rollouts_per_update,
+        } => {
+            positive(&p("learning_rate"), *learning_rate)?;
+            if *rollouts_per_update < 2 {
+                return err(
+                    p("rollouts_per_update"),
+                    format!("must be at least 2, got {rollouts_per_update}"),
+                );
+            }
+            let horizon = plan_horizon(horizon, policy)?;
+            AlgoPlan::PolicyGradient(PolicyGradientAscentConfig {
+                estimator: PolicyGradientConfig {
+                    estimator: match estimator {
+                        EstimatorKind::Reinforce => Estimator::Reinforce,
+                        EstimatorKind::Gpomdp => Estimator::Gpomdp,
+                    },
+                    baseline: match baseline {
+                        BaselineKind::None => Baseline::None,
+                        BaselineKind::VarianceOptimal => Baseline::VarianceOptimal,
+                    },
+                    horizon,
+                },
+                learning_rate: *learning_rate,
+                normalized: *normalized,
+                rollouts_per_update: *rollouts_per_update,
+            })
+        }
+        AlgoConfig::EpisodicNac { horizon, baseline, learning_rate, rollouts_per_update } => {
+            positive(&p("learning_rate"), *learning_rate)?;
+            let min = policy.num_params() + 1 + usize::from(*baseline);
+            if *rollouts_per_update < min {
+                return err(
+                    p("rollouts_per_update"),
+                    format!(
+                        "must be at least dim θ + {} = {min}, got {rollouts_per_update}",
+                        min - policy.num_params()
+                    ),
+                );
+            }
+            AlgoPlan::EpisodicNac(EpisodicNacLearnerConfig {
+                critic: EpisodicNacConfig { horizon: plan_horizon(horizon, policy)?, baseline: *baseline },
+                learning_rate: *learning_rate,
+                rollouts_per_update: *rollouts_per_update,
+            })
+        }
+        AlgoConfig::Sarsa {
+            step,
+            temperature,
+            restart_probability,
+            divergence_threshold,
+            greedy_stable_steps,
+        } => {
+            need_tabular(policy, env, "sarsa")?;
+            let PolicyPlan::Soft { epsilon, .. } = policy else {
+                return err("policy.kind", "sarsa needs an epsilon_soft policy (its Q-table is the policy)");
+            };
+            let temperature = match temperature {
+                None => Schedule::Constant(*epsilon),
+                Some(t) => {
+                    let t = schedule(&p("temperature"), t)?;
+                    if let Schedule::Decaying { floor, .. } = t
+                        && floor <= 0.0
+                    {
+                        return err(p("temperature.floor"), "must be > 0 (a temperature may not reach 0)");
+                    }
+                    if t.value(0) != *epsilon {
+                        return err(
+                            p("temperature"),
+                            format!("starts at {}, but policy.epsilon = {epsilon}", t.value(0)),
+                        );
+                    }
+                    t
+                }
+            };
+            let rp = unit(&p("restart_probability"), *restart_probability)?;
+            if rp >= 1.0 {
+                return err(p("restart_probability"), "must be < 1");
+            }
+            positive(&p("divergence_threshold"), *divergence_threshold)?;
+            if *greedy_stable_steps == Some(0) {
+                return err(p("greedy_stable_steps"), "must be at least 1 (leave it out to disable)");
+            }
+            AlgoPlan::Sarsa(SarsaConfig {
+                step: schedule(&p("step"), step)?,
+                temperature,
+                restart_probability: rp,
+                divergence_threshold: *divergence_threshold,
+                greedy_stable_steps: *greedy_stable_steps,
+            })
+        }
+        AlgoConfig::ActorCritic {
+            actor_step,
+            critic_step,
+            restart_probability,
+            divergence_threshold,
+            greedy_stable_steps,
+        } => {
+            need_tabular(policy, env, "actor_critic")?;
+            let rp = unit(&p("restart_probability"), *restart_probability)?;
+            if rp >= 1.0 {
+                return err(p("restart_probability"), "must be < 1");
+            }
+            positive(&p("divergence_threshold"), *divergence_threshold)?;
+            if *greedy_stable_steps == Some(0) {
+                return err(p("greedy_stable_steps"), "must be at least 1 (leave it out to disable)");
+            }
+            AlgoPlan::ActorCritic(ActorCriticConfig {
+                actor_step: schedule(&p("actor_step"), actor_step)?,
+                critic_step: schedule(&p("critic_step"), critic_step)?,
+                restart_probability: rp,
+                divergence_threshold: *divergence_threshold,
+                greedy_stable_steps: *greedy_stable_steps,
+            })
+        }
+        AlgoConfig::TabularNatural { learning_rate, solve } => {
+            need_tabular(policy, env, "tabular_natural")?;
+            positive(&p("learning_rate"), *learning_rate)?;
+            if policy.num_params() > MAX_SYSTEM_DIM {
+                return err(
+                    "environment",
+                    format!("|S|·|A| must be at most {MAX_SYSTEM_DIM} for tabular_natural"),
+                );
+            }
+            let solve = match *solve {
+                TabularSolveConfig::ReferenceAction { action } => {
+                    let na = env.mdp().map_or(0, |m| m.n_actions());
+                    if action >= na {
+                        return err(p("solve.action"), format!("must be an action in 0..{na}, got {action}"));
+                    }
+                    TabularSolve::ReferenceAction(action)
+                }
+                TabularSolveConfig::MostProbable {} => TabularSolve::MostProbableReference,
+                TabularSolveConfig::MinNorm { rcond } => {
+                    if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
+                        return err(p("solve.rcond"), format!("must lie in (0, 1), got {rcond}"));
+                    }
+                    TabularSolve::MinimumNorm { rcond }
+                }
+            };
+            AlgoPlan::TabularNatural { learning_rate: *learning_rate, solve }
+        }
+        AlgoConfig::Bradtke {
+            sigma_explore,
+            samples_per_iteration,
+            gain_tolerance,
+            rollout_length,
+            divergence_threshold,
+            feature_scales,
+            max_condition,
+            target_action,
+            critic,
+        } => {
+            need_gaussian(policy, "bradtke")?;
+            positive(&p("sigma_explore"), *sigma_explore)?;
+            positive(&p("gain_tolerance"), *gain_tolerance)?;
+            positive(&p("divergence_threshold"), *divergence_threshold)?;
+            positive(&p("max_condition"), *max_condition)?;
+            if *rollout_length == 0 {
+                return err(p("rollout_length"), "must be at least 1");
+            }
+            let nz = env.state_dim() + env.action_dim();
+            let d = nz * (nz + 1) / 2 + 1;
+            if *samples_per_iteration < d {
+                return err(
+                    p("samples_per_iteration"),
+                    format!("must be at least the number of Q-features {d}, got {samples_per_iteration}"),
+                );
+            }
+            if let Some(s) = feature_scales {
+                if s.len() != nz {
+                    return err(
+                        p("feature_scales"),
+                        format!("must have length n + m = {nz}, found {}", s.len()),
+                    );
+                }
+                for (i, &v) in s.iter().enumerate() {
+                    positive(&format!("{}[{i}]", p("feature_scales")), v)?;
+                }
+            }
+            let critic = match *critic {
+                QCriticConfig::Exact {} => QCritic::Exact,
+                QCriticConfig::Recursive { delta } => {
+                    QCritic::Recursive { delta: positive(&p("critic.delta"), delta)? }
+                }
+            };
+            AlgoPlan::Bradtke(BradtkeConfig {
+                sigma_explore: *sigma_explore,
+                samples_per_iteration: *samples_per_iteration,
+                max_iterations: 1, // set from the budget by the trial
+                gain_tolerance: *gain_tolerance,
+                rollout_length: *rollout_length,
+                divergence_threshold: *divergence_threshold,
+                feature_scales: feature_scales.clone(),
+                max_condition: *max_condition,
+                target_action: match target_action {
+                    TargetKind::CurrentGain => TargetAction::CurrentGain,
+                    TargetKind::Sampled => TargetAction::Sampled,
+                },
+                critic,
+            })
+        }
+    })
+}
+
+fn plan_horizon(h: &HorizonConfig, policy: &PolicyPlan) -> CResult<Horizon> {
+    let (horizon, path) = match *h {
+        HorizonConfig::Geometric { max_steps } => {
+            (Horizon::Geometric { max_steps }, "algorithm.horizon.max_steps")
+        }
+        HorizonConfig::Fixed { steps } => (Horizon::Fixed(steps), "algorithm.horizon.steps"),
+    };
+    let len = horizon.max_len();
+    if len == 0 {
+        return err(path, "a rollout must have at least 1 step");
+    }
+    if len.checked_mul(policy.num_params()).is_none_or(|t| t > MAX_BUFFER) {
+        return err(path, format!("horizon·dim θ must be at most {MAX_BUFFER}"));
+    }
+    Ok(horizon)
+}
+
+fn angle(path: &str, e: f64) -> CResult<()> {
+    if e.is_finite() && e > 0.0 && e < std::f64::consts::PI {
+        Ok(())
+    } else {
+        err(path, format!("angle tolerance must lie in (0, pi) radians, got {e}"))
+    }
+}
+
+fn plan_limits(b: &BudgetConfig, algo: &AlgoConfig) -> CResult<Limits> {
+    let kind = algo.kind();
+    let need_steps =
+        matches!(algo, AlgoConfig::Nac { .. } | AlgoConfig::ActorCritic { .. } | AlgoConfig::Sarsa { .. });
+    let need_updates = !need_steps;
+    if need_steps && b.max_steps.is_none() {
+        return err("budget", format!("missing field `max_steps` (required by {kind})"));
+    }
+    if need_updates && b.max_updates.is_none() {
+        return err("budget", format!("missing field `max_updates` (required by {kind})"));
+    }
+    if b.max_steps == Some(0) {
+        return err("budget.max_steps", "must be at least 1");
+    }
+    if b.max_updates == Some(0) {
+        return err("budget.max_updates", "must be at least 1");
+    }
+    if !(b.min_step_norm.is_finite() && b.min_step_norm >= 0.0) {
+        return err("budget.min_step_norm", format!("must be finite and >= 0, got {}", b.min_step_norm));
+    }
+    if b.min_step_norm > 0.0 && !matches!(algo, AlgoConfig::Nac { .. }) {
+        return err("budget.min_step_norm", format!("only used by nac, not {kind}"));
+    }
+    let max_steps = b.max_steps.unwrap_or(usize::MAX);
+    let record_every = match b.record_every {
+        Some(0) => return err("budget.record_every", "must be at least 1"),
+        Some(r) => r,
+        None if matches!(algo, AlgoConfig::ActorCritic { .. } | AlgoConfig::Sarsa { .. }) => {
+            (max_steps / 200).max(1)
+        }
+        None => 1,
+    };
+    Ok(Limits {
+        max_steps,
+        max_updates: b.max_updates.unwrap_or(usize::MAX),
+        min_step_norm: b.min_step_norm,
+        record_every,
+    })
+}
+
+/// Maps a library error of the algorithm's construction to a config path.
+pub fn algo_error(e: &AlgoError, algo: &AlgoConfig) -> ConfigError {
+    let path = match e {
+        AlgoError::InvalidHyperparameter { name, .. } => match (*name, algo) {
+            ("delta" | "ridge" | "rcond", AlgoConfig::Nac { .. }) => format!("algorithm.solver.{name}"),
+            ("delta", AlgoConfig::Bradtke { .. }) => "algorithm.critic.delta".into(),
+            ("epsilon" | "h" | "n" | "min_samples", AlgoConfig::Nac { .. }) => {
+                format!("algorithm.convergence.{name}")
+            }
+            ("max_updates" | "max_iterations", _) => "budget.max_updates".into(),
+            ("gamma" | "critic.gamma", _) => "environment.gamma".into(),
+            (n, _) if n.chars().all(|c| c.is_ascii_lowercase() || c == '_') => format!("algorithm.{n}"),
+            _ => "algorithm".into(),
+        },
+        AlgoError::Policy(pe) => policy_error(pe.clone()).path,
+        AlgoError::DimensionMismatch { .. } => "policy".into(),
+        _ => "algorithm".into(),
+    };
+    ConfigError { path, message: e.to_string(), span: None }
+}
