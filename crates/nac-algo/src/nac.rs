@@ -36,6 +36,7 @@ use crate::convergence::{ConvergenceMonitor, ConvergenceTest, angle_between};
 use crate::error::{AlgoError, check_dim, check_positive, check_unit_interval};
 use crate::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
 use nac_env::Environment;
+use nac_linalg::LinalgError;
 use nac_policy::{Basis, Policy};
 use rand::Rng;
 
@@ -92,7 +93,11 @@ pub struct UpdateDiagnostics {
     /// The critic's condition estimate before forgetting.
     pub critic_condition: f64,
     /// The critic's estimate of `J` (unnormalized): `φ̄₀ᵀv`, with `φ̄₀` the mean value
-    /// features of the start states seen so far.
+    /// features of the start states seen so far. It averages over the episodes actually
+    /// started, so with few resets (a long trajectory that never leaves the admissible
+    /// region) it is the value of those few start states, not of the start distribution;
+    /// and the value block `v` is far less well determined than `w` when `γ` is near 1
+    /// (the constant feature enters the TD equation with weight `1 − γ`).
     pub estimated_j: f64,
     /// `true` when the step had to be projected into the policy's admissible set (e.g. a
     /// bounded σ reached its bound).
@@ -348,10 +353,14 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         if self.critic.samples() < self.solve_from {
             return Ok(StepEvent::Sample);
         }
-        if self.critic.solve().is_err() {
+        match self.critic.solve() {
+            Ok(()) => {}
             // not yet identifiable (e.g. fewer samples than unknowns): keep collecting
-            self.failed_solves += 1;
-            return Ok(StepEvent::Sample);
+            Err(AlgoError::Critic(LinalgError::Singular { .. } | LinalgError::IllConditioned { .. })) => {
+                self.failed_solves += 1;
+                return Ok(StepEvent::Sample);
+            }
+            Err(e) => return Err(e),
         }
         if !self.monitor.observe(self.critic.natural_gradient(), self.critic.samples()) {
             return Ok(StepEvent::Sample);
@@ -681,7 +690,11 @@ mod tests {
             let opt = mdp.optimal().unwrap();
             let config = NacConfig {
                 alpha: 0.5,
-                critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+                critic: LstdQConfig {
+                    gamma: 0.9,
+                    lambda: 0.0,
+                    solver: CriticSolver::MinNorm { rcond: 1e-10 },
+                },
                 convergence: ConvergenceTest::Every { n: 1_000 },
                 ..NacConfig::default()
             };
@@ -689,7 +702,8 @@ mod tests {
             // chain's early states
             let env = nac_env::Restarting::discounted(mdp.clone()).unwrap();
             let mut nac =
-                Nac::new(env, GibbsTabular::uniform(n, m).unwrap(), OneHotBasis::new(n).unwrap(), config).unwrap();
+                Nac::new(env, GibbsTabular::uniform(n, m).unwrap(), OneHotBasis::new(n).unwrap(), config)
+                    .unwrap();
             let s = nac.run(&mut Pcg64::new(8, 2), Budget::steps(100_000), |_, _| true);
             assert_eq!(s.reason, Termination::StepBudget, "{name}: {s:?}");
             let theta = nac.policy().params();
