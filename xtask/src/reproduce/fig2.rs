@@ -430,9 +430,9 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
             "NAC reaches 1% of J* far faster than the true vanilla gradient at its largest convergent rate".into()
         },
         target: format!(
-            "n_policies = {} {}, NAC median <= {NAC_STEP_TARGET} steps, >= 95% of policies within {NAC_STEP_TARGET} steps, vanilla median >= 5x NAC's",
+            "n_policies = {}{}, NAC median <= {NAC_STEP_TARGET} steps, >= 95% of policies within {NAC_STEP_TARGET} steps, vanilla median >= 5x NAC's",
             if opts.quick { n } else { 100 },
-            if opts.quick { "(quick run)" } else { "" }
+            if opts.quick { " (quick run)" } else { "" }
         ),
         measured: json!({
             "n_policies": n,

@@ -229,7 +229,7 @@ pub fn publish_results(outs: &[(ExperimentOutput, f64)], opts: &Options, docs: &
 ",
     );
     md.push_str(&format!(
-        "Written by `cargo xtask reproduce{} --publish-docs` (seed {}, nac {}, git {}). Total time {:.0} s          on this machine; see `docs/reproduction.md` for what each experiment does.\n\n",
+        "Written by `cargo xtask reproduce{} --publish-docs` (seed {}, nac {}, git {}). Total time {:.0} s on this machine; see `docs/reproduction.md` for what each experiment does.\n\n",
         if opts.quick { " --quick" } else { "" },
         opts.seed,
         env!("CARGO_PKG_VERSION"),
