@@ -399,3 +399,26 @@ fn batch_learners_allocate_per_update_not_per_step() {
     let (short, long) = (per_update(20), per_update(400));
     assert_eq!(short, long, "allocations per update grow with the rollout length (short, long)");
 }
+
+/// Bradtke's Q-learning solves its least-squares system once per policy-iteration step; its
+/// sampling loop must not allocate per step, so the allocations of one iteration must not
+/// grow with the number of samples per iteration.
+#[test]
+fn bradtke_allocates_per_iteration_not_per_step() {
+    use nac::algo::bradtke::{BradtkeConfig, BradtkeLearner};
+    let cp = CartPoleLinear::peters2003();
+    let k = cp.lqr().optimal().unwrap().k.into_vec();
+    let per_iteration = |samples: usize| {
+        let config = BradtkeConfig {
+            samples_per_iteration: samples,
+            feature_scales: Some(vec![0.1, 0.1, 0.1, 0.1, 1.0]),
+            ..BradtkeConfig::default()
+        };
+        let mut learner = BradtkeLearner::new(config, &cp, &k).unwrap();
+        let mut rng = Pcg64::new(12, 12);
+        learner.iterate(&cp, &mut rng).unwrap(); // first iteration: lazily sized buffers, if any
+        allocations_in(|| learner.iterate(&cp, &mut rng).unwrap()).0
+    };
+    let (short, long) = (per_iteration(200), per_iteration(2_000));
+    assert_eq!(short, long, "allocations per iteration grow with the samples per iteration");
+}

@@ -4,7 +4,11 @@
 //!   recursive critic must scale as O(d²): ratio ≈ 16 per quadrupling of d);
 //! - `nac_step_*`: one [`Nac::step`] on the Peters 2003 cart-pole (d = 16), the issue's
 //!   end-to-end target (≥ 2·10⁶ steps/s, i.e. ≤ 500 ns);
-//! - `convergence_*`: the actor's angle test.
+//! - `convergence_*`: the actor's angle test;
+//! - one step (or update, or iteration) of each other learner: Sutton's actor-critic and
+//!   ε-soft SARSA on a GARNET(20, 3), exact vanilla ascent on the cart-pole oracle,
+//!   GPOMDP with the optimal baseline and episodic NAC (10 and 20 rollouts of 100 steps),
+//!   and one policy-iteration step of Bradtke's Q-learning (200 samples).
 
 use divan::{Bencher, black_box};
 use nac_algo::convergence::{ConvergenceMonitor, ConvergenceTest};
@@ -101,5 +105,104 @@ fn convergence_window(bencher: Bencher, h: usize) {
         let a = t as f64 * 0.1;
         let w = [a.cos(), a.sin(), 0.3, -0.2, 0.1];
         black_box(m.observe(&w, t))
+    });
+}
+
+fn garnet() -> nac_env::DiscreteMdp {
+    nac_env::DiscreteMdp::garnet(20, 3, 4, 0.9, &mut Pcg64::new(8, 8)).expect("valid GARNET")
+}
+
+#[divan::bench]
+fn actor_critic_step(bencher: Bencher) {
+    use nac_algo::actor_critic::{ActorCritic, ActorCriticConfig};
+    let mdp = garnet();
+    let mut ac = ActorCritic::new(
+        ActorCriticConfig::default(),
+        nac_policy::GibbsTabular::uniform(20, 3).unwrap(),
+        20,
+        3,
+    )
+    .unwrap();
+    let mut rng = Pcg64::new(9, 9);
+    bencher.bench_local(|| black_box(ac.step(&mdp, &mut rng).unwrap()));
+}
+
+#[divan::bench]
+fn sarsa_step(bencher: Bencher) {
+    use nac_algo::sarsa::{Sarsa, SarsaConfig};
+    let mdp = garnet();
+    let mut sarsa = Sarsa::new(SarsaConfig::default(), 20, 3).unwrap();
+    let mut rng = Pcg64::new(9, 9);
+    bencher.bench_local(|| black_box(sarsa.step(&mdp, &mut rng).unwrap()));
+}
+
+fn cartpole_policy() -> (CartPoleLinear, LinearGaussian, Vec<f64>) {
+    let cp = CartPoleLinear::peters2003();
+    let k = cp.lqr().optimal().unwrap().k.into_vec();
+    let k0: Vec<f64> = k.iter().zip([1.3, 0.8, 1.2, 0.7]).map(|(a, f)| a * f).collect();
+    let policy = LinearGaussian::new(4, 1, &k0, &[0.7], SigmaParam::nc2008()).unwrap();
+    (cp, policy, k)
+}
+
+#[divan::bench]
+fn exact_vanilla_ascent_update(bencher: Bencher) {
+    use nac_algo::true_gradient::{AscentKind, ExactAscent, ExactAscentConfig};
+    let (cp, policy, _) = cartpole_policy();
+    let mut cfg = ExactAscentConfig::new(AscentKind::Vanilla, 1e-4);
+    cfg.normalized = false;
+    cfg.max_updates = usize::MAX;
+    let mut asc = ExactAscent::new(cp.lqr(), policy, cfg).unwrap();
+    bencher.bench_local(|| black_box(asc.step().unwrap()));
+}
+
+#[divan::bench]
+fn gpomdp_update_10_rollouts(bencher: Bencher) {
+    use nac_algo::reinforce::{
+        Baseline, Estimator, Horizon, PolicyGradientAscent, PolicyGradientAscentConfig, PolicyGradientConfig,
+    };
+    let (cp, policy, _) = cartpole_policy();
+    let config = PolicyGradientAscentConfig {
+        estimator: PolicyGradientConfig {
+            estimator: Estimator::Gpomdp,
+            baseline: Baseline::VarianceOptimal,
+            horizon: Horizon::Fixed(100),
+        },
+        learning_rate: 1e-9,
+        normalized: false,
+        rollouts_per_update: 10,
+    };
+    let mut learner = PolicyGradientAscent::new(config, &cp, policy).unwrap();
+    let mut rng = Pcg64::new(10, 10);
+    bencher.bench_local(|| black_box(learner.step(&cp, &mut rng).unwrap()));
+}
+
+#[divan::bench]
+fn episodic_nac_update_20_rollouts(bencher: Bencher) {
+    use nac_algo::episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacLearnerConfig};
+    use nac_algo::reinforce::Horizon;
+    let (cp, policy, _) = cartpole_policy();
+    let config = EpisodicNacLearnerConfig {
+        critic: EpisodicNacConfig { horizon: Horizon::Fixed(100), baseline: true },
+        learning_rate: 1e-9,
+        rollouts_per_update: 20,
+    };
+    let mut learner = EpisodicNac::new(config, &cp, policy).unwrap();
+    let mut rng = Pcg64::new(11, 11);
+    bencher.bench_local(|| black_box(learner.step(&cp, &mut rng).unwrap()));
+}
+
+#[divan::bench]
+fn bradtke_iteration_200_samples(bencher: Bencher) {
+    use nac_algo::bradtke::{BradtkeConfig, BradtkeLearner};
+    let (cp, _, k) = cartpole_policy();
+    let config = BradtkeConfig {
+        samples_per_iteration: 200,
+        feature_scales: Some(vec![0.1, 0.1, 0.1, 0.1, 1.0]),
+        ..BradtkeConfig::default()
+    };
+    let mut rng = Pcg64::new(12, 12);
+    bencher.bench_local(|| {
+        let mut learner = BradtkeLearner::new(config.clone(), &cp, &k).unwrap();
+        black_box(learner.iterate(&cp, &mut rng).unwrap())
     });
 }
