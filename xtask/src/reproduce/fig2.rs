@@ -34,6 +34,7 @@ struct Settings {
     n_policies: usize,
     nac_step_budget: usize,
     min_samples: usize,
+    restart: f64,
     vanilla_updates: usize,
 }
 
@@ -102,8 +103,11 @@ fn run_nac(
 ) -> Result<NacRun, String> {
     let lqr = env.lqr().clone();
     let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
+    // the noisy extension restarts with probability 1 − γ (a truncation), which the spec's
+    // prototype found to help under noise; the paper's noise-free setting does not restart
+    let env = nac_env::Restarting::new(env.clone(), s.restart).map_err(|e| e.to_string())?;
     let mut nac =
-        Nac::new(env.clone(), policy_of(p)?, basis, nac_config(s.min_samples)).map_err(|e| e.to_string())?;
+        Nac::new(env, policy_of(p)?, basis, nac_config(s.min_samples)).map_err(|e| e.to_string())?;
     let mut rng = rng_for(seed, tag, i as u64);
     let mut curve = vec![(0, 0, j_of(&lqr, nac.policy()))];
     let mut reached = None;
@@ -228,22 +232,36 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
     let opt = lqr.optimal().map_err(|e| e.to_string())?;
     let k_star = opt.k.as_slice().to_vec();
     let target = opt.j - 0.01 * opt.j.abs();
+    let restart = if noise { 1.0 - lqr.gamma() } else { 0.0 };
     let s = match (opts.quick, noise) {
-        (false, false) => {
-            Settings { n_policies: 100, nac_step_budget: 100_000, min_samples: 200, vanilla_updates: 60_000 }
-        }
-        (false, true) => Settings {
+        (false, false) => Settings {
             n_policies: 100,
-            nac_step_budget: 300_000,
-            min_samples: 2_000,
+            nac_step_budget: 100_000,
+            min_samples: 200,
+            restart,
             vanilla_updates: 60_000,
         },
-        (true, false) => {
-            Settings { n_policies: 12, nac_step_budget: 40_000, min_samples: 200, vanilla_updates: 3_000 }
-        }
-        (true, true) => {
-            Settings { n_policies: 6, nac_step_budget: 60_000, min_samples: 2_000, vanilla_updates: 1_000 }
-        }
+        (false, true) => Settings {
+            n_policies: 100,
+            nac_step_budget: 200_000,
+            min_samples: 1_000,
+            restart,
+            vanilla_updates: 60_000,
+        },
+        (true, false) => Settings {
+            n_policies: 12,
+            nac_step_budget: 40_000,
+            min_samples: 200,
+            restart,
+            vanilla_updates: 3_000,
+        },
+        (true, true) => Settings {
+            n_policies: 6,
+            nac_step_budget: 60_000,
+            min_samples: 1_000,
+            restart,
+            vanilla_updates: 1_000,
+        },
     };
     let policies = initial_policies(&lqr, &k_star, s.n_policies, opts.seed);
 
@@ -452,7 +470,8 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         "n_policies": n,
         "nac": { "alpha": 30.0, "beta": 0.0, "lambda": 0.0, "epsilon_deg": 1.0, "min_samples": s.min_samples,
                  "critic": "exact (allocation-free LU at every step), no ridge", "basis": "quadratic monomials of x/0.1 plus constant (11)",
-                 "sigma": "0.1 + 1/(1+e^eta), |eta| <= 5", "step_budget": s.nac_step_budget },
+                 "sigma": "0.1 + 1/(1+e^eta), |eta| <= 5", "step_budget": s.nac_step_budget,
+                 "restart_probability": s.restart },
         "vanilla": { "objective": "unnormalized J", "grid": VANILLA_RATE_GRID,
                      "rate": rate, "search": search_log, "update_budget": s.vanilla_updates },
         "initial_policies": "K = K*(1 + U(-0.5, 0.5)) per component, discounted-stable; sigma0 ~ U(0.5, 1)",
