@@ -42,10 +42,10 @@
 //! ```
 
 use crate::error::{AlgoError, check_dim, check_unit_interval};
-use crate::tabular_natural::argmax;
+use crate::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes};
 use nac_env::Environment;
 use nac_policy::Policy;
-use rand::{Rng, RngExt};
+use rand::Rng;
 
 /// A step-size or temperature schedule `c(t)` over the learner's step counter `t`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -285,18 +285,54 @@ pub struct ActorCriticReport {
 #[derive(Debug, Clone)]
 pub struct ActorCritic<P: Policy> {
     config: ActorCriticConfig,
+    core: TabularCore,
     policy: P,
-    n_states: usize,
-    n_actions: usize,
     values: Vec<f64>,
     theta: Vec<f64>,
-    greedy: Vec<usize>,
-    x: [f64; 1],
-    x_next: [f64; 1],
-    u: [f64; 1],
-    needs_reset: bool,
-    t: u64,
-    since_greedy_change: u64,
+}
+
+/// The actor-critic's part of a step of the shared tabular loop.
+struct ActorCriticRule<'a, P> {
+    config: &'a ActorCriticConfig,
+    policy: &'a mut P,
+    values: &'a mut [f64],
+    theta: &'a mut [f64],
+}
+
+impl<P: Policy> TabularRule for ActorCriticRule<'_, P> {
+    const TABLE: &'static str = "actor";
+
+    fn act<R: Rng + ?Sized>(&mut self, x: &[f64], rng: &mut R, u: &mut [f64]) {
+        self.policy.sample(x, rng, u);
+    }
+
+    fn td_error<R: Rng + ?Sized>(
+        &mut self,
+        _core: &TabularCore,
+        tr: &Visit,
+        _rng: &mut R,
+    ) -> Result<f64, AlgoError> {
+        let v_next = if tr.step.terminated { 0.0 } else { self.values[tr.s_next] };
+        Ok(tr.step.reward + tr.discount * v_next - self.values[tr.s])
+    }
+
+    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<(), AlgoError> {
+        let (a1, a2) = (self.config.actor_step.value(core.t), self.config.critic_step.value(core.t));
+        self.values[s] += a2 * delta;
+        let k = s * core.n_actions + a;
+        self.theta.copy_from_slice(self.policy.params());
+        self.theta[k] += a1 * delta;
+        self.policy.set_params(self.theta)?;
+        Ok(())
+    }
+
+    fn table(&self) -> &[f64] {
+        self.theta
+    }
+
+    fn extra_value(&self, s: usize) -> Option<(&'static str, f64)> {
+        Some(("critic", self.values[s]))
+    }
 }
 
 impl<P: Policy> ActorCritic<P> {
@@ -314,22 +350,19 @@ impl<P: Policy> ActorCritic<P> {
         config.validate()?;
         check_tabular(&policy, n_states, n_actions)?;
         let theta = policy.params().to_vec();
-        let greedy = theta.chunks_exact(n_actions).map(argmax).collect();
         Ok(Self {
             config,
+            core: TabularCore::new(n_states, n_actions, &theta),
             policy,
-            n_states,
-            n_actions,
             values: vec![0.0; n_states],
             theta,
-            greedy,
-            x: [0.0],
-            x_next: [0.0],
-            u: [0.0],
-            needs_reset: true,
-            t: 0,
-            since_greedy_change: 0,
         })
+    }
+
+    /// The learner's state and its part of the shared tabular loop, borrowed apart.
+    fn parts(&mut self) -> (&mut TabularCore, ActorCriticRule<'_, P>) {
+        let Self { config, core, policy, values, theta } = self;
+        (core, ActorCriticRule { config, policy, values, theta })
     }
 
     /// The configuration.
@@ -356,7 +389,7 @@ impl<P: Policy> ActorCritic<P> {
     ///
     /// Errors: wrong length or non-finite entries.
     pub fn set_values(&mut self, v: &[f64]) -> Result<(), AlgoError> {
-        check_dim("critic values", self.n_states, v.len())?;
+        check_dim("critic values", self.core.n_states, v.len())?;
         if v.iter().any(|x| !x.is_finite()) {
             return Err(AlgoError::NonFinite { what: "critic values" });
         }
@@ -366,17 +399,17 @@ impl<P: Policy> ActorCritic<P> {
 
     /// The greedy action `argmax_u θ_xu` of every state (first maximum).
     pub fn greedy_actions(&self) -> Vec<usize> {
-        self.greedy.clone()
+        self.core.greedy_actions()
     }
 
     /// Steps taken over the learner's lifetime (the schedules' `t`).
     pub fn total_steps(&self) -> u64 {
-        self.t
+        self.core.t
     }
 
     /// Forces a reset from `p(x₀)` before the next step.
     pub fn restart(&mut self) {
-        self.needs_reset = true;
+        self.core.restart();
     }
 
     /// One transition: sample `u ~ π(·|x)`, step the environment, update critic and actor
@@ -390,57 +423,9 @@ impl<P: Policy> ActorCritic<P> {
         env: &E,
         rng: &mut R,
     ) -> Result<Transition, AlgoError> {
-        check_env(env)?;
-        if self.needs_reset {
-            env.reset(rng, &mut self.x);
-            self.needs_reset = false;
-        }
-        let s = index("state index", self.x[0], self.n_states)?;
-        self.policy.sample(&self.x, rng, &mut self.u);
-        let a = index("action index", self.u[0], self.n_actions)?;
-        let step = env.step(&self.x, &self.u, rng, &mut self.x_next);
-        if !step.reward.is_finite() {
-            return Err(AlgoError::NonFinite { what: "reward" });
-        }
-        let s_next = index("next state index", self.x_next[0], self.n_states)?;
-        let v_next = if step.terminated { 0.0 } else { self.values[s_next] };
-        let delta = step.reward + env.discount() * v_next - self.values[s];
-        if !delta.is_finite() {
-            return Err(AlgoError::NonFinite { what: "TD error" });
-        }
-        let (a1, a2) = (self.config.actor_step.value(self.t), self.config.critic_step.value(self.t));
-        self.values[s] += a2 * delta;
-        let k = s * self.n_actions + a;
-        self.theta.copy_from_slice(self.policy.params());
-        self.theta[k] += a1 * delta;
-        self.policy.set_params(&self.theta)?;
-        let row = &self.theta[s * self.n_actions..(s + 1) * self.n_actions];
-        let best = argmax(row);
-        let greedy_changed = best != self.greedy[s];
-        self.greedy[s] = best;
-        self.since_greedy_change = if greedy_changed { 0 } else { self.since_greedy_change + 1 };
-
-        let restarted = !step.terminated
-            && !step.truncated
-            && self.config.restart_probability > 0.0
-            && rng.random::<f64>() < self.config.restart_probability;
-        if step.terminated || step.truncated || restarted {
-            self.needs_reset = true;
-        } else {
-            self.x = self.x_next;
-        }
-        self.t += 1;
-        Ok(Transition {
-            state: s,
-            action: a,
-            next_state: s_next,
-            reward: step.reward,
-            td_error: delta,
-            terminated: step.terminated,
-            truncated: step.truncated,
-            restarted,
-            greedy_changed,
-        })
+        let restart_probability = self.config.restart_probability;
+        let (core, mut rule) = self.parts();
+        core.step(&mut rule, env, rng, restart_probability)
     }
 
     /// Runs up to `max_steps` transitions ([`step`](Self::step)); the step counter of the
@@ -454,35 +439,23 @@ impl<P: Policy> ActorCritic<P> {
         max_steps: u64,
         rng: &mut R,
     ) -> Result<ActorCriticReport, AlgoError> {
-        let mut stats = RunStats::default();
-        let mut stop = StopReason::Budget;
-        for _ in 0..max_steps {
-            let tr = self.step(env, rng)?;
-            stats.record(&tr);
-            let limit = self.config.divergence_threshold;
-            let theta = self.theta[tr.state * self.n_actions + tr.action];
-            let v = self.values[tr.state];
-            if theta.abs() > limit {
-                stop = StopReason::Diverged { what: "actor", value: theta };
-                break;
-            }
-            if v.abs() > limit {
-                stop = StopReason::Diverged { what: "critic", value: v };
-                break;
-            }
-            if let Some(window) = self.config.greedy_stable_steps
-                && self.since_greedy_change >= window
-            {
-                stop = StopReason::GreedyStable { steps: window };
-                break;
-            }
-        }
-        let t = self.t.saturating_sub(1);
+        let c = self.config;
+        let (core, mut rule) = self.parts();
+        let (stop, stats) = core.run(
+            &mut rule,
+            env,
+            max_steps,
+            rng,
+            c.restart_probability,
+            c.divergence_threshold,
+            c.greedy_stable_steps,
+        )?;
+        let t = self.core.last_t();
         Ok(ActorCriticReport {
             stop,
             stats,
-            actor_step: self.config.actor_step.value(t),
-            critic_step: self.config.critic_step.value(t),
+            actor_step: c.actor_step.value(t),
+            critic_step: c.critic_step.value(t),
         })
     }
 }
@@ -494,37 +467,10 @@ pub(crate) fn check_tabular<P: Policy>(
     n_states: usize,
     n_actions: usize,
 ) -> Result<(), AlgoError> {
-    if n_states == 0 || n_actions == 0 {
-        return Err(AlgoError::InvalidHyperparameter {
-            name: "n_states/n_actions",
-            reason: format!("must be at least 1, got {n_states} x {n_actions}"),
-        });
-    }
+    check_sizes(n_states, n_actions)?;
     check_dim("policy state_dim (one state index)", 1, policy.state_dim())?;
     check_dim("policy action_dim (one action index)", 1, policy.action_dim())?;
     check_dim("policy parameters (table |X|·|U|)", n_states * n_actions, policy.num_params())
-}
-
-/// Checks that an environment carries one state index and one action index.
-#[inline]
-pub(crate) fn check_env<E: Environment>(env: &E) -> Result<(), AlgoError> {
-    check_dim("environment state_dim (one state index)", 1, env.state_dim())?;
-    check_dim("environment action_dim (one action index)", 1, env.action_dim())
-}
-
-/// Reads a discrete index stored as an `f64`, refusing anything but a whole number in
-/// `0..n` (an environment or policy that does not fit the table).
-#[inline]
-pub(crate) fn index(what: &'static str, v: f64, n: usize) -> Result<usize, AlgoError> {
-    if v >= 0.0 && v.fract() == 0.0 && v < n as f64 {
-        Ok(v as usize)
-    } else {
-        Err(AlgoError::DimensionMismatch {
-            what,
-            expected: n,
-            found: if v.is_finite() && v >= 0.0 { v as usize } else { usize::MAX },
-        })
-    }
 }
 
 #[cfg(test)]

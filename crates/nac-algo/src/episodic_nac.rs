@@ -51,8 +51,8 @@
 //! through the origin (`b = 0`): consistent for the same `w` (the summed scores have mean
 //! zero) but with the whole return as residual, hence far noisier.
 
-use crate::error::{AlgoError, check_dim, check_positive};
-use crate::reinforce::{Horizon, RolloutScratch, rollout};
+use crate::error::{AlgoError, check_positive};
+use crate::reinforce::{Horizon, RolloutBatch, ascend, check_rollouts_per_update};
 use nac_env::Environment;
 use nac_linalg::{Matrix, inverse, lstsq, norm2};
 use nac_policy::Policy;
@@ -114,10 +114,7 @@ pub struct EpisodicNacEstimate {
 #[derive(Debug, Clone)]
 pub struct EpisodicNacCritic {
     config: EpisodicNacConfig,
-    state_dim: usize,
-    action_dim: usize,
-    d: usize,
-    scratch: RolloutScratch,
+    batch: RolloutBatch,
     phi: Vec<f64>,
     /// The design matrix's storage, row-major `N × p`, reused across calls.
     design: Vec<f64>,
@@ -131,20 +128,9 @@ impl EpisodicNacCritic {
         E: Environment + ?Sized,
         P: Policy + ?Sized,
     {
-        config.horizon.validate()?;
-        check_dim("policy state dimension", env.state_dim(), policy.state_dim())?;
-        check_dim("policy action dimension", env.action_dim(), policy.action_dim())?;
-        let d = policy.num_params();
-        Ok(Self {
-            config,
-            state_dim: env.state_dim(),
-            action_dim: env.action_dim(),
-            d,
-            scratch: RolloutScratch::new(env.state_dim(), env.action_dim(), d),
-            phi: vec![0.0; d],
-            design: Vec::new(),
-            returns: Vec::new(),
-        })
+        let batch = RolloutBatch::new(config.horizon, env, policy)?;
+        let d = batch.num_params();
+        Ok(Self { config, batch, phi: vec![0.0; d], design: Vec::new(), returns: Vec::new() })
     }
 
     /// The config.
@@ -154,7 +140,7 @@ impl EpisodicNacCritic {
 
     /// Number of regressors `p = dim θ + 1` (with the baseline) or `dim θ`.
     pub fn num_regressors(&self) -> usize {
-        self.d + usize::from(self.config.baseline)
+        self.batch.num_params() + usize::from(self.config.baseline)
     }
 
     /// The least number of rollouts that can determine `[w; J]`: `p + 1` (one more than the
@@ -187,32 +173,21 @@ impl EpisodicNacCritic {
                 name: "n_rollouts",
                 reason: format!(
                     "episodic NAC needs at least dim theta + {} = {} rollouts, got {n_rollouts}",
-                    self.min_rollouts() - self.d,
+                    self.min_rollouts() - self.batch.num_params(),
                     self.min_rollouts()
                 ),
             });
         }
-        check_dim("environment state dimension", self.state_dim, env.state_dim())?;
-        check_dim("environment action dimension", self.action_dim, env.action_dim())?;
-        check_dim("policy parameters", self.d, policy.num_params())?;
-        let horizon = self.config.horizon;
+        self.batch.begin(env, policy)?;
         let mut design = std::mem::take(&mut self.design);
         design.clear();
         self.returns.clear();
-        let (mut steps, mut capped) = (0usize, 0usize);
         for _ in 0..n_rollouts {
             self.phi.fill(0.0);
-            let mut ret = 0.0;
             let phi = &mut self.phi;
-            let end = rollout(env, policy, horizon, &mut self.scratch, rng, |_, w, psi, r| {
-                ret += w * r;
+            let (ret, _) = self.batch.rollout(env, policy, rng, |_, w, psi, _| {
                 phi.iter_mut().zip(psi).for_each(|(a, p)| *a += w * p);
             })?;
-            if !ret.is_finite() {
-                return Err(AlgoError::NonFinite { what: "rollout return" });
-            }
-            steps += end.len;
-            capped += usize::from(end.capped);
             design.extend_from_slice(&self.phi);
             if self.config.baseline {
                 design.push(1.0);
@@ -231,7 +206,8 @@ impl EpisodicNacCritic {
         let (sol, inv) = result?;
         let dof = (n_rollouts - p) as f64;
         let s2 = sol.residual_norm * sol.residual_norm / dof;
-        let w_std_err: Vec<f64> = (0..self.d).map(|k| (s2 * inv.get(k, k)).max(0.0).sqrt()).collect();
+        let w_std_err: Vec<f64> =
+            (0..self.batch.num_params()).map(|k| (s2 * inv.get(k, k)).max(0.0).sqrt()).collect();
         let mut w = sol.x;
         let j = if self.config.baseline { w.pop() } else { None };
         let mean_return = self.returns.iter().sum::<f64>() / n_rollouts as f64;
@@ -242,8 +218,8 @@ impl EpisodicNacCritic {
             condition: sol.condition,
             mean_return,
             n_rollouts,
-            steps,
-            capped_rollouts: capped,
+            steps: self.batch.steps,
+            capped_rollouts: self.batch.capped,
         })
     }
 }
@@ -293,16 +269,7 @@ impl<P: Policy> EpisodicNac<P> {
     ) -> Result<Self, AlgoError> {
         check_positive("learning_rate", config.learning_rate)?;
         let critic = EpisodicNacCritic::new(config.critic, env, &policy)?;
-        if config.rollouts_per_update < critic.min_rollouts() {
-            return Err(AlgoError::InvalidHyperparameter {
-                name: "rollouts_per_update",
-                reason: format!(
-                    "must be at least {}, got {}",
-                    critic.min_rollouts(),
-                    config.rollouts_per_update
-                ),
-            });
-        }
+        check_rollouts_per_update(config.rollouts_per_update, critic.min_rollouts())?;
         let theta = vec![0.0; policy.num_params()];
         Ok(Self { policy, critic, config, updates: 0, theta })
     }
@@ -328,12 +295,7 @@ impl<P: Policy> EpisodicNac<P> {
     ) -> Result<EpisodicNacUpdate, AlgoError> {
         let estimate = self.critic.estimate(env, &self.policy, self.config.rollouts_per_update, rng)?;
         let alpha = self.config.learning_rate;
-        self.theta.copy_from_slice(self.policy.params());
-        for (t, w) in self.theta.iter_mut().zip(&estimate.w) {
-            *t += alpha * w;
-        }
-        let projected = self.policy.project_params(&mut self.theta);
-        self.policy.set_params(&self.theta)?;
+        let projected = ascend(&mut self.policy, &mut self.theta, alpha, &estimate.w)?;
         self.updates += 1;
         let w_norm = norm2(&estimate.w);
         Ok(EpisodicNacUpdate { update: self.updates, estimate, w_norm, projected })

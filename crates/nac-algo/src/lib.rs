@@ -26,6 +26,7 @@ pub mod lstd_q;
 pub mod nac;
 pub mod reinforce;
 pub mod sarsa;
+mod tabular_loop;
 pub mod tabular_natural;
 pub mod true_gradient;
 

@@ -187,6 +187,131 @@ where
     }
 }
 
+/// What the batch estimators (REINFORCE/GPOMDP here, [episodic NAC](crate::episodic_nac))
+/// share: the horizon, the dimensions fixed at construction, the rollout buffers and the
+/// step counts of the current batch.
+#[derive(Debug, Clone)]
+pub(crate) struct RolloutBatch {
+    horizon: Horizon,
+    state_dim: usize,
+    action_dim: usize,
+    d: usize,
+    scratch: RolloutScratch,
+    /// Environment steps of the batch so far.
+    pub(crate) steps: usize,
+    /// Geometric rollouts of the batch cut by `max_steps`.
+    pub(crate) capped: usize,
+}
+
+impl RolloutBatch {
+    /// Validates the horizon and the policy's dimensions against `env`, and sizes the buffers.
+    pub(crate) fn new<E, P>(horizon: Horizon, env: &E, policy: &P) -> Result<Self, AlgoError>
+    where
+        E: Environment + ?Sized,
+        P: Policy + ?Sized,
+    {
+        horizon.validate()?;
+        check_dim("policy state dimension", env.state_dim(), policy.state_dim())?;
+        check_dim("policy action dimension", env.action_dim(), policy.action_dim())?;
+        let d = policy.num_params();
+        Ok(Self {
+            horizon,
+            state_dim: env.state_dim(),
+            action_dim: env.action_dim(),
+            d,
+            scratch: RolloutScratch::new(env.state_dim(), env.action_dim(), d),
+            steps: 0,
+            capped: 0,
+        })
+    }
+
+    /// `dim θ`.
+    pub(crate) fn num_params(&self) -> usize {
+        self.d
+    }
+
+    /// Starts a batch: checks that `env` and the policy's θ have the dimensions of
+    /// construction, and zeroes the step counts.
+    pub(crate) fn begin<E, P>(&mut self, env: &E, policy: &P) -> Result<(), AlgoError>
+    where
+        E: Environment + ?Sized,
+        P: Policy + ?Sized,
+    {
+        check_dim("environment state dimension", self.state_dim, env.state_dim())?;
+        check_dim("environment action dimension", self.action_dim, env.action_dim())?;
+        check_dim("policy parameters", self.d, policy.num_params())?;
+        (self.steps, self.capped) = (0, 0);
+        Ok(())
+    }
+
+    /// Checks the policy's state and action dimensions against construction.
+    pub(crate) fn check_policy_dims<P: Policy + ?Sized>(&self, policy: &P) -> Result<(), AlgoError> {
+        check_dim("policy state dimension", self.state_dim, policy.state_dim())?;
+        check_dim("policy action dimension", self.action_dim, policy.action_dim())
+    }
+
+    /// One [`rollout`] of the batch; returns its return `R = Σ_t ω_t r_t` (accumulated before
+    /// `on_step` sees each step) and its end, and adds it to the step counts.
+    ///
+    /// Errors: those of [`rollout`]; a non-finite return.
+    pub(crate) fn rollout<E, P, R, F>(
+        &mut self,
+        env: &E,
+        policy: &P,
+        rng: &mut R,
+        mut on_step: F,
+    ) -> Result<(f64, RolloutEnd), AlgoError>
+    where
+        E: Environment + ?Sized,
+        P: Policy + ?Sized,
+        R: Rng + ?Sized,
+        F: FnMut(usize, f64, &[f64], f64),
+    {
+        let mut ret = 0.0;
+        let end = rollout(env, policy, self.horizon, &mut self.scratch, rng, |t, w, psi, r| {
+            ret += w * r;
+            on_step(t, w, psi, r);
+        })?;
+        if !ret.is_finite() {
+            return Err(AlgoError::NonFinite { what: "rollout return" });
+        }
+        self.steps += end.len;
+        self.capped += usize::from(end.capped);
+        Ok((ret, end))
+    }
+}
+
+/// Checks `rollouts_per_update ≥ min` for the batch learners.
+pub(crate) fn check_rollouts_per_update(n: usize, min: usize) -> Result<(), AlgoError> {
+    if n < min {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "rollouts_per_update",
+            reason: format!("must be at least {min}, got {n}"),
+        });
+    }
+    Ok(())
+}
+
+/// The actor step of the batch learners, `θ ← Π(θ + step · direction)` with `Π` the
+/// policy's projection, through the preallocated `theta`; returns whether the projection
+/// changed the step.
+///
+/// Errors: the policy's `set_params` (the policy is then unchanged).
+pub(crate) fn ascend<P: Policy + ?Sized>(
+    policy: &mut P,
+    theta: &mut [f64],
+    step: f64,
+    direction: &[f64],
+) -> Result<bool, AlgoError> {
+    theta.copy_from_slice(policy.params());
+    for (t, g) in theta.iter_mut().zip(direction) {
+        *t += step * g;
+    }
+    let projected = policy.project_params(theta);
+    policy.set_params(theta)?;
+    Ok(projected)
+}
+
 /// The two likelihood-ratio estimators (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Estimator {
@@ -266,10 +391,7 @@ pub struct GradientEstimate {
 #[derive(Debug, Clone)]
 pub struct PolicyGradientEstimator {
     config: PolicyGradientConfig,
-    state_dim: usize,
-    action_dim: usize,
-    d: usize,
-    scratch: RolloutScratch,
+    batch: RolloutBatch,
     /// Current rollout: summed score `s` (REINFORCE) or cumulative score `c_t` (GPOMDP).
     score_sum: Vec<f64>,
     /// Current rollout, GPOMDP: `Σ_t c_t ω_t r_t`.
@@ -297,19 +419,14 @@ impl PolicyGradientEstimator {
         E: Environment + ?Sized,
         P: Policy + ?Sized,
     {
-        config.horizon.validate()?;
-        check_dim("policy state dimension", env.state_dim(), policy.state_dim())?;
-        check_dim("policy action dimension", env.action_dim(), policy.action_dim())?;
-        let d = policy.num_params();
+        let batch = RolloutBatch::new(config.horizon, env, policy)?;
+        let d = batch.num_params();
         let per_step =
             matches!((config.estimator, config.baseline), (Estimator::Gpomdp, Baseline::VarianceOptimal));
         let len = if per_step { config.horizon.max_len() } else { 0 };
         Ok(Self {
             config,
-            state_dim: env.state_dim(),
-            action_dim: env.action_dim(),
-            d,
-            scratch: RolloutScratch::new(env.state_dim(), env.action_dim(), d),
+            batch,
             score_sum: vec![0.0; d],
             gp_sum: vec![0.0; d],
             acc: vec![[0.0; 5]; d],
@@ -324,18 +441,6 @@ impl PolicyGradientEstimator {
     /// The config.
     pub fn config(&self) -> &PolicyGradientConfig {
         &self.config
-    }
-
-    fn check_fits<E: Environment + ?Sized, P: Policy + ?Sized>(
-        &self,
-        env: &E,
-        policy: &P,
-    ) -> Result<(), AlgoError> {
-        check_dim("environment state dimension", self.state_dim, env.state_dim())?;
-        check_dim("environment action dimension", self.action_dim, env.action_dim())?;
-        check_dim("policy parameters", self.d, policy.num_params())?;
-        check_dim("policy state dimension", self.state_dim, policy.state_dim())?;
-        check_dim("policy action dimension", self.action_dim, policy.action_dim())
     }
 
     /// Estimates `∇_θ J` (unnormalized) from `n_rollouts ≥ 2` fresh rollouts (module docs for
@@ -361,32 +466,28 @@ impl PolicyGradientEstimator {
                 reason: format!("need at least 2 rollouts for a standard error, got {n_rollouts}"),
             });
         }
-        self.check_fits(env, policy)?;
-        let d = self.d;
-        let horizon = self.config.horizon;
+        self.batch.begin(env, policy)?;
+        self.batch.check_policy_dims(policy)?;
+        let d = self.batch.num_params();
         self.acc.iter_mut().for_each(|a| *a = [0.0; 5]);
         self.per_time.iter_mut().for_each(|a| *a = [0.0; 3]);
         self.batch_c.clear();
         self.batch_len.clear();
         self.batch_a.clear();
         let (mut sum_r, mut sum_r2) = (0.0, 0.0);
-        let (mut steps, mut capped) = (0usize, 0usize);
         for _ in 0..n_rollouts {
             self.score_sum.fill(0.0);
             self.gp_sum.fill(0.0);
-            let mut ret = 0.0;
-            let end = match (self.config.estimator, self.config.baseline) {
+            let (ret, end) = match (self.config.estimator, self.config.baseline) {
                 (Estimator::Reinforce, _) => {
                     let s = &mut self.score_sum;
-                    rollout(env, policy, horizon, &mut self.scratch, rng, |_, w, psi, r| {
-                        ret += w * r;
+                    self.batch.rollout(env, policy, rng, |_, _, psi, _| {
                         s.iter_mut().zip(psi).for_each(|(a, p)| *a += p);
                     })?
                 }
                 (Estimator::Gpomdp, Baseline::None) => {
                     let (c, g) = (&mut self.score_sum, &mut self.gp_sum);
-                    rollout(env, policy, horizon, &mut self.scratch, rng, |_, w, psi, r| {
-                        ret += w * r;
+                    self.batch.rollout(env, policy, rng, |_, w, psi, r| {
                         for k in 0..d {
                             c[k] += psi[k];
                             g[k] += c[k] * w * r;
@@ -396,8 +497,7 @@ impl PolicyGradientEstimator {
                 (Estimator::Gpomdp, Baseline::VarianceOptimal) => {
                     let (c, g, pt, tc) =
                         (&mut self.score_sum, &mut self.gp_sum, &mut self.per_time, &mut self.traj_c);
-                    rollout(env, policy, horizon, &mut self.scratch, rng, |t, w, psi, r| {
-                        ret += w * r;
+                    self.batch.rollout(env, policy, rng, |t, w, psi, r| {
                         let wr = w * r;
                         for k in 0..d {
                             c[k] += psi[k];
@@ -411,11 +511,6 @@ impl PolicyGradientEstimator {
                     })?
                 }
             };
-            if !ret.is_finite() {
-                return Err(AlgoError::NonFinite { what: "rollout return" });
-            }
-            steps += end.len;
-            capped += usize::from(end.capped);
             sum_r += ret;
             sum_r2 += ret * ret;
             match (self.config.estimator, self.config.baseline) {
@@ -525,8 +620,8 @@ impl PolicyGradientEstimator {
             mean_return,
             return_std_err,
             n_rollouts,
-            steps,
-            capped_rollouts: capped,
+            steps: self.batch.steps,
+            capped_rollouts: self.batch.capped,
         })
     }
 }
@@ -593,12 +688,7 @@ impl<P: Policy> PolicyGradientAscent<P> {
         policy: P,
     ) -> Result<Self, AlgoError> {
         check_positive("learning_rate", config.learning_rate)?;
-        if config.rollouts_per_update < 2 {
-            return Err(AlgoError::InvalidHyperparameter {
-                name: "rollouts_per_update",
-                reason: format!("must be at least 2, got {}", config.rollouts_per_update),
-            });
-        }
+        check_rollouts_per_update(config.rollouts_per_update, 2)?;
         let estimator = PolicyGradientEstimator::new(config.estimator, env, &policy)?;
         let theta = vec![0.0; policy.num_params()];
         Ok(Self { policy, estimator, config, updates: 0, theta })
@@ -627,12 +717,7 @@ impl<P: Policy> PolicyGradientAscent<P> {
             self.estimator.estimate_gradient(env, &self.policy, self.config.rollouts_per_update, rng)?;
         let c = if self.config.normalized { 1.0 - env.discount() } else { 1.0 };
         let alpha = self.config.learning_rate;
-        self.theta.copy_from_slice(self.policy.params());
-        for (t, g) in self.theta.iter_mut().zip(&estimate.grad) {
-            *t += alpha * c * g;
-        }
-        let projected = self.policy.project_params(&mut self.theta);
-        self.policy.set_params(&self.theta)?;
+        let projected = ascend(&mut self.policy, &mut self.theta, alpha * c, &estimate.grad)?;
         self.updates += 1;
         let direction_norm = c * norm2(&estimate.grad);
         Ok(PolicyGradientUpdate { update: self.updates, estimate, direction_norm, projected })

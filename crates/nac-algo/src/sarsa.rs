@@ -42,14 +42,13 @@
 //! ```
 
 use crate::actor_critic::{
-    RunStats, Schedule, StopReason, Transition, check_env, check_restart, check_stable, check_threshold,
-    index,
+    RunStats, Schedule, StopReason, Transition, check_restart, check_stable, check_threshold,
 };
 use crate::error::{AlgoError, check_dim};
-use crate::tabular_natural::argmax;
+use crate::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes, index};
 use nac_env::Environment;
 use nac_policy::{EpsilonSoft, Policy};
-use rand::{Rng, RngExt};
+use rand::Rng;
 
 /// Hyperparameters of [`Sarsa`], validated once by [`Sarsa::new`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -113,18 +112,63 @@ pub struct SarsaReport {
 #[derive(Debug, Clone)]
 pub struct Sarsa {
     config: SarsaConfig,
+    core: TabularCore,
     policy: EpsilonSoft,
-    n_states: usize,
-    n_actions: usize,
     q: Vec<f64>,
-    greedy: Vec<usize>,
-    x: [f64; 1],
-    x_next: [f64; 1],
-    u: [f64; 1],
     u_next: [f64; 1],
-    needs_reset: bool,
-    t: u64,
-    since_greedy_change: u64,
+}
+
+/// SARSA's part of a step of the shared tabular loop.
+struct SarsaRule<'a> {
+    config: &'a SarsaConfig,
+    policy: &'a mut EpsilonSoft,
+    q: &'a mut [f64],
+    u_next: &'a mut [f64; 1],
+}
+
+impl TabularRule for SarsaRule<'_> {
+    const TABLE: &'static str = "q";
+
+    fn begin_step(&mut self, core: &TabularCore) -> Result<(), AlgoError> {
+        self.policy.set_epsilon(self.config.temperature.value(core.t))?;
+        Ok(())
+    }
+
+    fn on_reset<R: Rng + ?Sized>(&mut self, x: &[f64], rng: &mut R, u: &mut [f64]) {
+        self.policy.sample(x, rng, u);
+    }
+
+    fn td_error<R: Rng + ?Sized>(
+        &mut self,
+        core: &TabularCore,
+        tr: &Visit,
+        rng: &mut R,
+    ) -> Result<f64, AlgoError> {
+        let q_next = if tr.step.terminated {
+            0.0
+        } else {
+            self.policy.sample(&core.x_next, rng, self.u_next);
+            let a_next = index("action index", self.u_next[0], core.n_actions)?;
+            self.q[tr.s_next * core.n_actions + a_next]
+        };
+        let k = tr.s * core.n_actions + tr.a;
+        Ok(tr.step.reward + tr.discount * q_next - self.q[k])
+    }
+
+    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<(), AlgoError> {
+        let k = s * core.n_actions + a;
+        self.q[k] += self.config.step.value(core.t) * delta;
+        self.policy.set_params(self.q)?;
+        Ok(())
+    }
+
+    fn table(&self) -> &[f64] {
+        self.q
+    }
+
+    fn advance(&mut self, u: &mut [f64]) {
+        u.copy_from_slice(self.u_next);
+    }
 }
 
 impl Sarsa {
@@ -147,29 +191,22 @@ impl Sarsa {
         q: &[f64],
     ) -> Result<Self, AlgoError> {
         config.validate()?;
-        if n_states == 0 || n_actions == 0 {
-            return Err(AlgoError::InvalidHyperparameter {
-                name: "n_states/n_actions",
-                reason: format!("must be at least 1, got {n_states} x {n_actions}"),
-            });
-        }
+        check_sizes(n_states, n_actions)?;
         check_dim("initial Q-table", n_states * n_actions, q.len())?;
         let policy = EpsilonSoft::new(n_states, n_actions, q, config.temperature.value(0))?;
         Ok(Self {
             config,
+            core: TabularCore::new(n_states, n_actions, q),
             policy,
-            n_states,
-            n_actions,
             q: q.to_vec(),
-            greedy: q.chunks_exact(n_actions).map(argmax).collect(),
-            x: [0.0],
-            x_next: [0.0],
-            u: [0.0],
             u_next: [0.0],
-            needs_reset: true,
-            t: 0,
-            since_greedy_change: 0,
         })
+    }
+
+    /// The learner's state and its part of the shared tabular loop, borrowed apart.
+    fn parts(&mut self) -> (&mut TabularCore, SarsaRule<'_>) {
+        let Self { config, core, policy, q, u_next } = self;
+        (core, SarsaRule { config, policy, q, u_next })
     }
 
     /// The configuration.
@@ -189,17 +226,17 @@ impl Sarsa {
 
     /// The greedy action `argmax_u Q(x,u)` of every state (first maximum).
     pub fn greedy_actions(&self) -> Vec<usize> {
-        self.greedy.clone()
+        self.core.greedy_actions()
     }
 
     /// Steps taken over the learner's lifetime (the schedules' `t`).
     pub fn total_steps(&self) -> u64 {
-        self.t
+        self.core.t
     }
 
     /// Forces a reset from `p(x₀)` before the next step.
     pub fn restart(&mut self) {
-        self.needs_reset = true;
+        self.core.restart();
     }
 
     /// One SARSA transition `(x, u, r, x', u')` and its update.
@@ -217,61 +254,9 @@ impl Sarsa {
         env: &E,
         rng: &mut R,
     ) -> Result<Transition, AlgoError> {
-        check_env(env)?;
-        self.policy.set_epsilon(self.config.temperature.value(self.t))?;
-        if self.needs_reset {
-            env.reset(rng, &mut self.x);
-            self.policy.sample(&self.x, rng, &mut self.u);
-            self.needs_reset = false;
-        }
-        let s = index("state index", self.x[0], self.n_states)?;
-        let a = index("action index", self.u[0], self.n_actions)?;
-        let step = env.step(&self.x, &self.u, rng, &mut self.x_next);
-        if !step.reward.is_finite() {
-            return Err(AlgoError::NonFinite { what: "reward" });
-        }
-        let s_next = index("next state index", self.x_next[0], self.n_states)?;
-        let q_next = if step.terminated {
-            0.0
-        } else {
-            self.policy.sample(&self.x_next, rng, &mut self.u_next);
-            let a_next = index("action index", self.u_next[0], self.n_actions)?;
-            self.q[s_next * self.n_actions + a_next]
-        };
-        let k = s * self.n_actions + a;
-        let delta = step.reward + env.discount() * q_next - self.q[k];
-        if !delta.is_finite() {
-            return Err(AlgoError::NonFinite { what: "TD error" });
-        }
-        self.q[k] += self.config.step.value(self.t) * delta;
-        self.policy.set_params(&self.q)?;
-        let best = argmax(&self.q[s * self.n_actions..(s + 1) * self.n_actions]);
-        let greedy_changed = best != self.greedy[s];
-        self.greedy[s] = best;
-        self.since_greedy_change = if greedy_changed { 0 } else { self.since_greedy_change + 1 };
-
-        let restarted = !step.terminated
-            && !step.truncated
-            && self.config.restart_probability > 0.0
-            && rng.random::<f64>() < self.config.restart_probability;
-        if step.terminated || step.truncated || restarted {
-            self.needs_reset = true;
-        } else {
-            self.x = self.x_next;
-            self.u = self.u_next;
-        }
-        self.t += 1;
-        Ok(Transition {
-            state: s,
-            action: a,
-            next_state: s_next,
-            reward: step.reward,
-            td_error: delta,
-            terminated: step.terminated,
-            truncated: step.truncated,
-            restarted,
-            greedy_changed,
-        })
+        let restart_probability = self.config.restart_probability;
+        let (core, mut rule) = self.parts();
+        core.step(&mut rule, env, rng, restart_probability)
     }
 
     /// Runs up to `max_steps` transitions ([`step`](Self::step)); the schedules' step counter
@@ -285,30 +270,19 @@ impl Sarsa {
         max_steps: u64,
         rng: &mut R,
     ) -> Result<SarsaReport, AlgoError> {
-        let mut stats = RunStats::default();
-        let mut stop = StopReason::Budget;
-        for _ in 0..max_steps {
-            let tr = self.step(env, rng)?;
-            stats.record(&tr);
-            let q = self.q[tr.state * self.n_actions + tr.action];
-            if q.abs() > self.config.divergence_threshold {
-                stop = StopReason::Diverged { what: "q", value: q };
-                break;
-            }
-            if let Some(window) = self.config.greedy_stable_steps
-                && self.since_greedy_change >= window
-            {
-                stop = StopReason::GreedyStable { steps: window };
-                break;
-            }
-        }
-        let t = self.t.saturating_sub(1);
-        Ok(SarsaReport {
-            stop,
-            stats,
-            step: self.config.step.value(t),
-            temperature: self.config.temperature.value(t),
-        })
+        let c = self.config;
+        let (core, mut rule) = self.parts();
+        let (stop, stats) = core.run(
+            &mut rule,
+            env,
+            max_steps,
+            rng,
+            c.restart_probability,
+            c.divergence_threshold,
+            c.greedy_stable_steps,
+        )?;
+        let t = self.core.last_t();
+        Ok(SarsaReport { stop, stats, step: c.step.value(t), temperature: c.temperature.value(t) })
     }
 }
 
