@@ -149,7 +149,9 @@ pub fn run_experiments(which: &[Experiment], opts: &Options) -> Result<Vec<(Expe
         };
         let secs = t.elapsed().as_secs_f64();
         for c in &out.claims {
-            eprintln!("{} {:<28} {}", if c.pass { "PASS" } else { "FAIL" }, c.id, c.measured);
+            let kind =
+                if c.kind == ClaimKind::Extension { " (extension: reported, not a paper claim)" } else { "" };
+            eprintln!("{} {:<28} {}{kind}", if c.pass { "PASS" } else { "FAIL" }, c.id, c.measured);
         }
         outs.push((out, secs));
     }
