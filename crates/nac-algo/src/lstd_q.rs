@@ -335,8 +335,9 @@ impl LstdQ {
         Ok(())
     }
 
-    /// Recomputes the recursive inverse from the accumulated `A` (removes drift); a no-op
-    /// returning `Ok(None)` for the dense solvers. Returns `A`'s condition number.
+    /// Recomputes the recursive inverse from the accumulated `A` (removes drift) without
+    /// allocating; a no-op returning `Ok(None)` for the dense solvers. Returns the LU's
+    /// pivot ratio `min|uᵢᵢ|/max|uᵢᵢ|`.
     pub fn rebuild(&mut self) -> Result<Option<f64>, AlgoError> {
         match &mut self.store {
             Store::Recursive(inv) => Ok(Some(inv.rebuild()?)),

@@ -52,23 +52,27 @@ pub struct NacConfig {
     pub critic: LstdQConfig,
     /// When the actor steps.
     pub convergence: ConvergenceTest,
-    /// Recursive critic only: recompute `A⁻¹` from `A` every this many samples (0 = never).
-    /// A rebuild allocates and costs O(d³).
+    /// Recursive critic only: recompute `A⁻¹` from the accumulated `A` every this many
+    /// samples since the last actor update (0 = never). A rebuild is an allocation-free
+    /// O(d³) LU inversion; it removes the rounding that Sherman–Morrison accumulates when `A`
+    /// is ill-conditioned (on the cart-pole, cond(A) ≈ 10¹¹). A rebuild that finds `A`
+    /// singular (too few samples yet) is skipped.
     pub rebuild_every: usize,
     /// A state whose Euclidean norm exceeds this ends the run as diverged.
     pub max_state_norm: f64,
 }
 
 impl Default for NacConfig {
-    /// `α = 0.1`, `β = 0`, `γ = 0.95`, `λ = 0`, recursive critic with `δ = 1e-6`, NC-2008's
-    /// one-step 1° test armed after 200 samples, no rebuilds, divergence at `‖x‖ > 10⁶`.
+    /// `α = 0.1`, `β = 0`, `γ = 0.95`, `λ = 0`, recursive critic with `δ = 1e-12` rebuilt
+    /// every 100 samples, NC-2008's one-step 1° test armed after 200 samples, divergence at
+    /// `‖x‖ > 10⁶`.
     fn default() -> Self {
         Self {
             alpha: 0.1,
             beta: 0.0,
-            critic: LstdQConfig { gamma: 0.95, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-6 } },
+            critic: LstdQConfig { gamma: 0.95, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-12 } },
             convergence: ConvergenceTest::nc2008(200),
-            rebuild_every: 0,
+            rebuild_every: 100,
             max_state_norm: 1e6,
         }
     }
@@ -348,7 +352,13 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         self.steps_since_update += 1;
 
         if self.config.rebuild_every > 0 && self.critic.samples().is_multiple_of(self.config.rebuild_every) {
-            self.critic.rebuild()?;
+            match self.critic.rebuild() {
+                Ok(_) | Err(AlgoError::Critic(LinalgError::Singular { .. } | LinalgError::IllConditioned { .. })) => {}
+                Err(AlgoError::Critic(LinalgError::NonFinite { .. })) => {
+                    return Err(AlgoError::NonFinite { what: "critic matrix A (states or features overflowed)" });
+                }
+                Err(e) => return Err(e),
+            }
         }
         if self.critic.samples() < self.solve_from {
             return Ok(StepEvent::Sample);

@@ -73,6 +73,85 @@ pub fn lu_solve_in_place(a: &mut [f64], x: &mut [f64], n: usize) -> Result<f64> 
     Ok(pmin / pmax)
 }
 
+/// Inverts `A` without allocating: `a` (row-major `n × n`) is overwritten by its LU
+/// factors, `inv` receives `A⁻¹`, `perm` (length `n`) is scratch for the row permutation.
+///
+/// Gaussian elimination with partial pivoting, then `n` triangular solves, O(n³). Returns
+/// the pivot ratio `min|uᵢᵢ| / max|uᵢᵢ|`; fails with [`LinalgError::Singular`] under the
+/// same pivot cut-off as [`lu_solve_in_place`] or when the inverse is not finite.
+pub fn lu_invert_in_place(a: &mut [f64], inv: &mut [f64], perm: &mut [usize], n: usize) -> Result<f64> {
+    if a.len() != n * n || inv.len() != n * n || perm.len() != n {
+        return Err(LinalgError::DimensionMismatch {
+            what: "in-place inverse",
+            expected: format!("{n}x{n} matrices and a length-{n} permutation"),
+            found: format!("{}, {} and {} elements", a.len(), inv.len(), perm.len()),
+        });
+    }
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(LinalgError::NonFinite { what: "in-place inverse matrix" });
+    }
+    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let tiny = scale * f64::EPSILON * n as f64;
+    for (i, p) in perm.iter_mut().enumerate() {
+        *p = i;
+    }
+    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
+    for k in 0..n {
+        let mut piv = k;
+        let mut best = a[k * n + k].abs();
+        for i in k + 1..n {
+            let v = a[i * n + k].abs();
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if best <= tiny || scale == 0.0 {
+            return Err(LinalgError::Singular { what: "in-place inverse", condition: f64::INFINITY });
+        }
+        if piv != k {
+            for j in 0..n {
+                a.swap(k * n + j, piv * n + j);
+            }
+            perm.swap(k, piv);
+        }
+        pmin = pmin.min(best);
+        pmax = pmax.max(best);
+        let ukk = 1.0 / a[k * n + k];
+        for i in k + 1..n {
+            let f = a[i * n + k] * ukk;
+            a[i * n + k] = f;
+            if f != 0.0 {
+                for j in k + 1..n {
+                    a[i * n + j] -= f * a[k * n + j];
+                }
+            }
+        }
+    }
+    // column c of A⁻¹ solves L U x = P e_c; write it into column c of `inv`
+    for c in 0..n {
+        for i in 0..n {
+            // forward substitution with the unit lower factor
+            let mut s = if perm[i] == c { 1.0 } else { 0.0 };
+            for j in 0..i {
+                s -= a[i * n + j] * inv[j * n + c];
+            }
+            inv[i * n + c] = s;
+        }
+        for i in (0..n).rev() {
+            let mut s = inv[i * n + c];
+            for j in i + 1..n {
+                s -= a[i * n + j] * inv[j * n + c];
+            }
+            inv[i * n + c] = s / a[i * n + i];
+        }
+    }
+    if inv.iter().any(|v| !v.is_finite()) {
+        return Err(LinalgError::Singular { what: "in-place inverse", condition: f64::INFINITY });
+    }
+    Ok(pmin / pmax)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -89,6 +168,26 @@ mod tests {
             let y = crate::solve(&a, &b).unwrap();
             prop_assert!(max_diff(&x, &y) <= 1e-11);
         }
+    }
+
+    proptest! {
+        #[test]
+        fn in_place_inverse_agrees_with_faer(a in (1usize..12).prop_flat_map(well_conditioned)) {
+            let n = a.rows();
+            let (mut m, mut inv, mut perm) = (a.as_slice().to_vec(), vec![0.0; n * n], vec![0; n]);
+            lu_invert_in_place(&mut m, &mut inv, &mut perm, n).unwrap();
+            let reference = crate::inverse(&a).unwrap();
+            prop_assert!(max_diff(&inv, reference.as_slice()) <= 1e-12);
+        }
+    }
+
+    #[test]
+    fn singular_inverse_is_an_error() {
+        let (mut a, mut inv, mut perm) = (vec![1.0, 2.0, 2.0, 4.0], vec![0.0; 4], vec![0; 2]);
+        assert!(matches!(lu_invert_in_place(&mut a, &mut inv, &mut perm, 2), Err(LinalgError::Singular { .. })));
+        let mut nan = vec![f64::NAN, 0.0, 0.0, 1.0];
+        assert!(matches!(lu_invert_in_place(&mut nan, &mut inv, &mut perm, 2), Err(LinalgError::NonFinite { .. })));
+        assert!(lu_invert_in_place(&mut [1.0; 3], &mut inv, &mut perm, 2).is_err());
     }
 
     #[test]

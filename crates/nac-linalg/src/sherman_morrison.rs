@@ -1,8 +1,6 @@
 //! A recursively updated inverse for rank-one updates with forgetting (Sherman–Morrison).
 
 use crate::error::{LinalgError, Result};
-use crate::matrix::Matrix;
-use crate::solve::{Lu, SolveOptions};
 
 /// Maintains `A` and `A⁻¹` under `A ← βA + u vᵀ` in O(d²) per update, without allocation.
 ///
@@ -30,6 +28,9 @@ pub struct RecursiveInverse {
     inv: Vec<f64>,
     inv_u: Vec<f64>,
     vt_inv: Vec<f64>,
+    lu: Vec<f64>,
+    inv_new: Vec<f64>,
+    perm: Vec<usize>,
 }
 
 /// Relative size below which `1 + vᵀA⁻¹u` counts as zero (the update would make `A`
@@ -55,6 +56,9 @@ impl RecursiveInverse {
             inv: vec![0.0; d * d],
             inv_u: vec![0.0; d],
             vt_inv: vec![0.0; d],
+            lu: vec![0.0; d * d],
+            inv_new: vec![0.0; d * d],
+            perm: vec![0; d],
         };
         r.reset();
         Ok(r)
@@ -152,13 +156,17 @@ impl RecursiveInverse {
         matvec(&self.inv, b, x);
     }
 
-    /// Recomputes `A⁻¹` from the accumulated `A` by a checked LU solve (stops drift), and
-    /// returns the condition number of `A`.
+    /// Recomputes `A⁻¹` from the accumulated `A` (stops drift) by an allocation-free
+    /// partial-pivoting LU in preallocated scratch, O(d³). Returns the pivot ratio
+    /// `min|uᵢᵢ|/max|uᵢᵢ|` (a cheap indicator of conditioning; small is bad).
+    ///
+    /// Fails with [`LinalgError::Singular`] when `A` is singular to working precision; the
+    /// maintained inverse is then left unchanged.
     pub fn rebuild(&mut self) -> Result<f64> {
-        let a = Matrix::from_row_major(self.d, self.d, self.a.clone())?;
-        let lu = Lu::new(&a, SolveOptions::default())?;
-        self.inv.copy_from_slice(lu.inverse().as_slice());
-        Ok(lu.condition())
+        self.lu.copy_from_slice(&self.a);
+        let ratio = crate::dense_lu::lu_invert_in_place(&mut self.lu, &mut self.inv_new, &mut self.perm, self.d)?;
+        std::mem::swap(&mut self.inv, &mut self.inv_new);
+        Ok(ratio)
     }
 
     /// The accumulated matrix `A` (row-major).
@@ -236,6 +244,8 @@ fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::matrix::Matrix;
+    use crate::solve::{Lu, SolveOptions};
     use crate::testing::*;
     use proptest::prelude::*;
 
