@@ -70,7 +70,11 @@ impl Default for NacConfig {
         Self {
             alpha: 0.1,
             beta: 0.0,
-            critic: LstdQConfig { gamma: 0.95, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-12 } },
+            critic: LstdQConfig {
+                gamma: 0.95,
+                lambda: 0.0,
+                solver: CriticSolver::Recursive { delta: 1e-12 },
+            },
             convergence: ConvergenceTest::nc2008(200),
             rebuild_every: 100,
             max_state_norm: 1e6,
@@ -353,9 +357,13 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
 
         if self.config.rebuild_every > 0 && self.critic.samples().is_multiple_of(self.config.rebuild_every) {
             match self.critic.rebuild() {
-                Ok(_) | Err(AlgoError::Critic(LinalgError::Singular { .. } | LinalgError::IllConditioned { .. })) => {}
+                Ok(_)
+                | Err(AlgoError::Critic(LinalgError::Singular { .. } | LinalgError::IllConditioned { .. })) =>
+                    {}
                 Err(AlgoError::Critic(LinalgError::NonFinite { .. })) => {
-                    return Err(AlgoError::NonFinite { what: "critic matrix A (states or features overflowed)" });
+                    return Err(AlgoError::NonFinite {
+                        what: "critic matrix A (states or features overflowed)",
+                    });
                 }
                 Err(e) => return Err(e),
             }

@@ -184,9 +184,15 @@ mod tests {
     #[test]
     fn singular_inverse_is_an_error() {
         let (mut a, mut inv, mut perm) = (vec![1.0, 2.0, 2.0, 4.0], vec![0.0; 4], vec![0; 2]);
-        assert!(matches!(lu_invert_in_place(&mut a, &mut inv, &mut perm, 2), Err(LinalgError::Singular { .. })));
+        assert!(matches!(
+            lu_invert_in_place(&mut a, &mut inv, &mut perm, 2),
+            Err(LinalgError::Singular { .. })
+        ));
         let mut nan = vec![f64::NAN, 0.0, 0.0, 1.0];
-        assert!(matches!(lu_invert_in_place(&mut nan, &mut inv, &mut perm, 2), Err(LinalgError::NonFinite { .. })));
+        assert!(matches!(
+            lu_invert_in_place(&mut nan, &mut inv, &mut perm, 2),
+            Err(LinalgError::NonFinite { .. })
+        ));
         assert!(lu_invert_in_place(&mut [1.0; 3], &mut inv, &mut perm, 2).is_err());
     }
 

@@ -164,7 +164,8 @@ impl RecursiveInverse {
     /// maintained inverse is then left unchanged.
     pub fn rebuild(&mut self) -> Result<f64> {
         self.lu.copy_from_slice(&self.a);
-        let ratio = crate::dense_lu::lu_invert_in_place(&mut self.lu, &mut self.inv_new, &mut self.perm, self.d)?;
+        let ratio =
+            crate::dense_lu::lu_invert_in_place(&mut self.lu, &mut self.inv_new, &mut self.perm, self.d)?;
         std::mem::swap(&mut self.inv, &mut self.inv_new);
         Ok(ratio)
     }
