@@ -2,6 +2,78 @@
 
 use crate::error::{LinalgError, Result};
 
+/// Factors `a` (row-major `n × n`, finite) in place as `PA = LU` by partial pivoting: the
+/// strict lower triangle receives `L` (unit diagonal implied), the rest `U`. `swap(k, p)`
+/// is called for every row interchange so the caller can permute its right-hand side or
+/// its permutation record. Returns the pivot ratio `min|uᵢᵢ| / max|uᵢᵢ|`; fails with
+/// [`LinalgError::Singular`] when a pivot is below `n·ε·max|aᵢⱼ|`.
+fn factor_in_place(
+    a: &mut [f64],
+    n: usize,
+    what: &'static str,
+    mut swap: impl FnMut(usize, usize),
+) -> Result<f64> {
+    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let tiny = scale * f64::EPSILON * n as f64;
+    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
+    for k in 0..n {
+        // partial pivoting: the largest entry of column k at or below the diagonal
+        let mut piv = k;
+        let mut best = a[k * n + k].abs();
+        for i in k + 1..n {
+            let v = a[i * n + k].abs();
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if best <= tiny || scale == 0.0 {
+            return Err(LinalgError::Singular { what, condition: f64::INFINITY });
+        }
+        if piv != k {
+            for j in 0..n {
+                a.swap(k * n + j, piv * n + j);
+            }
+            swap(k, piv);
+        }
+        pmin = pmin.min(best);
+        pmax = pmax.max(best);
+        let ukk = 1.0 / a[k * n + k];
+        for i in k + 1..n {
+            let f = a[i * n + k] * ukk;
+            a[i * n + k] = f;
+            if f != 0.0 {
+                for j in k + 1..n {
+                    a[i * n + j] -= f * a[k * n + j];
+                }
+            }
+        }
+    }
+    Ok(pmin / pmax)
+}
+
+/// Solves `L U x = y` for the factors left by [`factor_in_place`], in place (`x` holds the
+/// permuted right-hand side on entry). Zero multipliers are skipped, as in elimination.
+fn substitute_in_place(a: &[f64], x: &mut [f64], n: usize) {
+    for i in 1..n {
+        let mut s = x[i];
+        for k in 0..i {
+            let l = a[i * n + k];
+            if l != 0.0 {
+                s -= l * x[k];
+            }
+        }
+        x[i] = s;
+    }
+    for k in (0..n).rev() {
+        let mut s = x[k];
+        for j in k + 1..n {
+            s -= a[k * n + j] * x[j];
+        }
+        x[k] = s / a[k * n + k];
+    }
+}
+
 /// Solves `A x = b` in place by Gaussian elimination with partial pivoting.
 ///
 /// `a` is row-major `n × n` and is overwritten by its LU factors; `x` holds `b` on entry and
@@ -20,65 +92,23 @@ pub fn lu_solve_in_place(a: &mut [f64], x: &mut [f64], n: usize) -> Result<f64> 
             found: format!("{} and {} elements", a.len(), x.len()),
         });
     }
-    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     if a.iter().chain(x.iter()).any(|v| !v.is_finite()) {
         return Err(LinalgError::NonFinite { what: "in-place LU matrix" });
     }
-    let tiny = scale * f64::EPSILON * n as f64;
-    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
-    for k in 0..n {
-        // partial pivoting: the largest entry of column k at or below the diagonal
-        let mut piv = k;
-        let mut best = a[k * n + k].abs();
-        for i in k + 1..n {
-            let v = a[i * n + k].abs();
-            if v > best {
-                best = v;
-                piv = i;
-            }
-        }
-        if best <= tiny || scale == 0.0 {
-            return Err(LinalgError::Singular { what: "in-place LU", condition: f64::INFINITY });
-        }
-        if piv != k {
-            for j in 0..n {
-                a.swap(k * n + j, piv * n + j);
-            }
-            x.swap(k, piv);
-        }
-        pmin = pmin.min(best);
-        pmax = pmax.max(best);
-        let inv = 1.0 / a[k * n + k];
-        for i in k + 1..n {
-            let f = a[i * n + k] * inv;
-            if f != 0.0 {
-                a[i * n + k] = f;
-                for j in k + 1..n {
-                    a[i * n + j] -= f * a[k * n + j];
-                }
-                x[i] -= f * x[k];
-            }
-        }
-    }
-    for k in (0..n).rev() {
-        let mut s = x[k];
-        for j in k + 1..n {
-            s -= a[k * n + j] * x[j];
-        }
-        x[k] = s / a[k * n + k];
-    }
+    let ratio = factor_in_place(a, n, "in-place LU", |k, p| x.swap(k, p))?;
+    substitute_in_place(a, x, n);
     if x.iter().any(|v| !v.is_finite()) {
         return Err(LinalgError::Singular { what: "in-place LU", condition: f64::INFINITY });
     }
-    Ok(pmin / pmax)
+    Ok(ratio)
 }
 
 /// Inverts `A` without allocating: `a` (row-major `n × n`) is overwritten by its LU
 /// factors, `inv` receives `A⁻¹`, `perm` (length `n`) is scratch for the row permutation.
 ///
-/// Gaussian elimination with partial pivoting, then `n` triangular solves, O(n³). Returns
+/// The factorization of [`lu_solve_in_place`], then `n` triangular solves, O(n³). Returns
 /// the pivot ratio `min|uᵢᵢ| / max|uᵢᵢ|`; fails with [`LinalgError::Singular`] under the
-/// same pivot cut-off as [`lu_solve_in_place`] or when the inverse is not finite.
+/// same pivot cut-off or when the inverse is not finite.
 pub fn lu_invert_in_place(a: &mut [f64], inv: &mut [f64], perm: &mut [usize], n: usize) -> Result<f64> {
     if a.len() != n * n || inv.len() != n * n || perm.len() != n {
         return Err(LinalgError::DimensionMismatch {
@@ -90,48 +120,14 @@ pub fn lu_invert_in_place(a: &mut [f64], inv: &mut [f64], perm: &mut [usize], n:
     if a.iter().any(|v| !v.is_finite()) {
         return Err(LinalgError::NonFinite { what: "in-place inverse matrix" });
     }
-    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let tiny = scale * f64::EPSILON * n as f64;
     for (i, p) in perm.iter_mut().enumerate() {
         *p = i;
     }
-    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
-    for k in 0..n {
-        let mut piv = k;
-        let mut best = a[k * n + k].abs();
-        for i in k + 1..n {
-            let v = a[i * n + k].abs();
-            if v > best {
-                best = v;
-                piv = i;
-            }
-        }
-        if best <= tiny || scale == 0.0 {
-            return Err(LinalgError::Singular { what: "in-place inverse", condition: f64::INFINITY });
-        }
-        if piv != k {
-            for j in 0..n {
-                a.swap(k * n + j, piv * n + j);
-            }
-            perm.swap(k, piv);
-        }
-        pmin = pmin.min(best);
-        pmax = pmax.max(best);
-        let ukk = 1.0 / a[k * n + k];
-        for i in k + 1..n {
-            let f = a[i * n + k] * ukk;
-            a[i * n + k] = f;
-            if f != 0.0 {
-                for j in k + 1..n {
-                    a[i * n + j] -= f * a[k * n + j];
-                }
-            }
-        }
-    }
-    // column c of A⁻¹ solves L U x = P e_c; write it into column c of `inv`
+    let ratio = factor_in_place(a, n, "in-place inverse", |k, p| perm.swap(k, p))?;
+    // column c of A⁻¹ solves L U x = P e_c; `inv`'s rows serve as the work vector, column
+    // by column (row-major `inv`, so column c is strided)
     for c in 0..n {
         for i in 0..n {
-            // forward substitution with the unit lower factor
             let mut s = if perm[i] == c { 1.0 } else { 0.0 };
             for j in 0..i {
                 s -= a[i * n + j] * inv[j * n + c];
@@ -149,7 +145,7 @@ pub fn lu_invert_in_place(a: &mut [f64], inv: &mut [f64], perm: &mut [usize], n:
     if inv.iter().any(|v| !v.is_finite()) {
         return Err(LinalgError::Singular { what: "in-place inverse", condition: f64::INFINITY });
     }
-    Ok(pmin / pmax)
+    Ok(ratio)
 }
 
 #[cfg(test)]
