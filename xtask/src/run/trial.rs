@@ -301,15 +301,8 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
                     Ok(rep) => {
                         steps = ac.total_steps();
                         curve.push(steps as usize, steps, oracle.j(ac.policy()), None);
-                        match rep.stop {
-                            StopReason::Budget => {}
-                            StopReason::GreedyStable { .. } => break ("greedy_stable", None),
-                            StopReason::Diverged { what, value } => {
-                                break (
-                                    "diverged",
-                                    Some(format!("|{what}| = {value:e} above divergence_threshold")),
-                                );
-                            }
+                        if let Some(end) = tabular_end(rep.stop) {
+                            break end;
                         }
                     }
                     Err(e) => break ("error", Some(e.to_string())),
@@ -364,15 +357,8 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
                     Ok(rep) => {
                         steps = sa.total_steps();
                         curve.push(steps as usize, steps, oracle.j_tabular(sa.policy()), None);
-                        match rep.stop {
-                            StopReason::Budget => {}
-                            StopReason::GreedyStable { .. } => break ("greedy_stable", None),
-                            StopReason::Diverged { what, value } => {
-                                break (
-                                    "diverged",
-                                    Some(format!("|{what}| = {value:e} above divergence_threshold")),
-                                );
-                            }
+                        if let Some(end) = tabular_end(rep.stop) {
+                            break end;
                         }
                     }
                     Err(e) => break ("error", Some(e.to_string())),
@@ -476,5 +462,17 @@ fn gain_of(policy: &AnyPolicy) -> Vec<f64> {
     match policy {
         AnyPolicy::Gaussian(g) => g.gain().to_vec(),
         _ => Vec::new(),
+    }
+}
+
+/// How a chunk of a tabular learner's run ended: `None` to keep going (the chunk's budget),
+/// otherwise the trial's termination and its reason.
+fn tabular_end(stop: StopReason) -> Option<(&'static str, Option<String>)> {
+    match stop {
+        StopReason::Budget => None,
+        StopReason::GreedyStable { .. } => Some(("greedy_stable", None)),
+        StopReason::Diverged { what, value } => {
+            Some(("diverged", Some(format!("|{what}| = {value:e} above divergence_threshold"))))
+        }
     }
 }
