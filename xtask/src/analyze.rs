@@ -243,21 +243,22 @@ mod tests {
         assert!(err(&with("sigma", "[0.0]")).contains("sigma[0]"));
         assert!(err(&with("sigma", "[-1.0]")).contains("sigma[0]"));
         assert!(err(&with("sigma", "[0.1, 0.2]")).contains("sigma has length 2"));
-        assert!(err(&with("R", "[[0.0]]")).contains("R"));
+        assert!(err(&with("R", "[[0.0]]")).contains("parameter R: must be positive definite"));
         assert!(err(&with("R", "[[-1.0]]")).contains("positive definite"));
-        assert!(err(&with("B", "[[1.0], [2.0]]")).contains("B"));
-        assert!(err(&with("K", "[[1.0, 2.0]]")).contains("K"));
+        assert!(err(&with("B", "[[1.0], [2.0]]")).contains("dimension mismatch in B"));
+        assert!(err(&with("K", "[[1.0, 2.0]]")).contains("dimension mismatch in K"));
+        assert!(err(&with("Q", "[[-1.0]]")).contains("parameter Q: must be positive semidefinite"));
         assert!(err(&with("A", "[]")).contains("A must be a non-empty"));
         let ragged = r#"{"A": [[1, 0], [0]], "B": [[1], [1]], "Q": [[1, 0], [0, 1]], "R": [[1]],
             "gamma": 0.9, "K": [[0, 0]], "sigma": [0.5]}"#;
         assert!(err(ragged).contains("ragged"));
         assert!(err(&with("mu0", "[1.0, 2.0]")).contains("mu0"));
         assert!(err(&with("S0", "[[-1.0]]")).contains("S0"));
-        assert!(err(&with("W", "[[1.0, 0.0]]")).contains("W"));
+        assert!(err(&with("W", "[[1.0, 0.0]]")).contains("dimension mismatch in W"));
         assert!(err(&SCALAR.replace("0.95", "1e400")).contains("out of range"));
         assert!(err(&with("gamma", "\"high\"")).contains("invalid type"));
         // finite input whose answer overflows
         let e = err(&with("A", "[[1e200]]").replace("[[-0.5]]", "[[-1e200]]"));
-        assert!(!e.is_empty());
+        assert!(e.contains("non-finite value"), "{e}");
     }
 }

@@ -174,7 +174,8 @@ pub fn run(out: &Path, repeats: usize, only: Option<Only>, quick: bool) -> Resul
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let path = out.join("bench.json");
     let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-    std::fs::write(&path, json + "\n").map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    crate::reproduce::output::write_atomic(&path, (json + "\n").as_bytes())
+        .map_err(|e| format!("cannot write bench.json: {e}"))?;
     Ok(format!(
         "NAC (recursive critic, d = 16): {:.3e} steps/s   [noise 0.001: {:.3e}; exact critic: {:.3e}]\n\
          env (peters2003, noise 0.001): {:.3e} steps/s\n\

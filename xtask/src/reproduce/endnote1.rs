@@ -87,7 +87,8 @@ fn chunk_sum(case: &Case, policy: &LinearGaussian, count: usize, seed: u64, inde
 /// Runs the Endnote 1 check.
 pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     let n_traj = if opts.quick { 40_000 } else { 400_000 };
-    let mut claims_measured = Vec::new();
+    let mut case_lines =
+        String::from("| case | dim θ | trajectories | relative Frobenius error |\n|---|---|---|---|\n");
     let mut worst: f64 = 0.0;
     let mut entries = Csv::new(&["case", "row", "col", "oracle_F", "monte_carlo_G"]);
     let mut conv = Csv::new(&["case", "trajectories", "relative_frobenius_error"]);
@@ -143,8 +144,7 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         }
         series.push(Series { name: format!("{} (dim θ = {np})", case.name), points: pts, color: ci });
         worst = worst.max(err);
-        claims_measured
-            .push(json!({ "case": case.name, "trajectories": chunks * CHUNK, "rel_frobenius_error": err }));
+        case_lines.push_str(&format!("| {} | {np} | {} | {err:.4} |\n", case.name, chunks * CHUNK));
     }
     entries.write(&dir.join("fisher_entries.csv"))?;
     conv.write(&dir.join("convergence.csv"))?;
@@ -174,7 +174,7 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
             "The all-action matrix F (Eq. 6) equals the Fisher information of the trajectory distribution"
                 .into(),
         target: "relative Frobenius error <= 0.05 on every case".into(),
-        measured: json!({ "max_rel_diff": worst, "cases": claims_measured }),
+        measured: json!({ "max_rel_diff": worst, "trajectories_per_case": n_traj }),
         pass: worst <= 0.05,
         kind: ClaimKind::Paper,
     };
@@ -189,8 +189,8 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         settings: json!({ "trajectories": n_traj, "horizon": "geometric, stop with probability 1 - gamma after each step",
                           "estimator": "(1 - gamma) * mean of outer products of summed scores" }),
         report: format!(
-            "![convergence](convergence.svg)\n\nLargest relative Frobenius error over the cases: {worst:.4} \
-             with {n_traj} trajectories each; the error falls like 1/√N, as a Monte Carlo error should."
+            "![convergence](convergence.svg)\n\n{case_lines}\nLargest relative Frobenius error over the cases: \
+             {worst:.4} with {n_traj} trajectories each; the error falls like 1/√N, as a Monte Carlo error should."
         ),
     })
 }

@@ -199,7 +199,10 @@ pub fn write_summary(
         ));
     }
     for (o, _) in outs {
-        md.push_str(&format!("\n## {}\n\n{}\n\nSettings: `{}`\n", o.experiment.name(), o.report, o.settings));
+        // the experiment's report links its figures by bare file name; from `OUT/report.md`
+        // they live under the experiment's folder (`f` is relative to `OUT`)
+        let section = relink_figures(o, |f, _| f.to_string());
+        md.push_str(&format!("\n## {}\n\n{}\n\nSettings: `{}`\n", o.experiment.name(), section, o.settings));
     }
     write_atomic(&opts.out.join("report.md"), md.as_bytes())?;
 
@@ -253,18 +256,27 @@ pub fn publish_results(outs: &[(ExperimentOutput, f64)], opts: &Options, docs: &
     }
     for (o, _) in outs {
         md.push_str(&format!("\n## {}\n\n", o.experiment.name()));
-        let mut section = o.report.clone();
         for f in o.files.iter().filter(|f| f.ends_with(".svg")) {
             let name = Path::new(f).file_name().and_then(|n| n.to_str()).unwrap_or("");
             let svg = std::fs::read(opts.out.join(f)).map_err(|e| format!("{f}: {e}"))?;
             write_atomic(&docs.join("results").join(o.experiment.name()).join(name), &svg)?;
-            section =
-                section.replace(&format!("]({name})"), &format!("](results/{}/{name})", o.experiment.name()));
         }
+        let section = relink_figures(o, |_, name| format!("results/{}/{name}", o.experiment.name()));
         md.push_str(&section);
         md.push('\n');
     }
     write_atomic(&docs.join("results.md"), md.as_bytes())
+}
+
+/// The experiment's report text with each figure link `](name.svg)` rewritten to
+/// `](link(file, name))`, where `file` is the figure's path relative to `--out`.
+fn relink_figures(o: &ExperimentOutput, link: impl Fn(&str, &str) -> String) -> String {
+    let mut section = o.report.clone();
+    for f in o.files.iter().filter(|f| f.ends_with(".svg")) {
+        let name = Path::new(f).file_name().and_then(|n| n.to_str()).unwrap_or("");
+        section = section.replace(&format!("]({name})"), &format!("]({})", link(f, name)));
+    }
+    section
 }
 
 /// Serializes `value` as pretty JSON and writes it atomically.
@@ -346,6 +358,18 @@ mod tests {
             "sec4/tabular_learning.svg",
         ] {
             assert!(out.join(f).is_file(), "{f} missing");
+        }
+        // every figure linked from report.md exists at the linked path
+        let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+        let links: Vec<&str> = report
+            .split("](")
+            .skip(1)
+            .filter_map(|r| r.split(')').next())
+            .filter(|l| l.ends_with(".svg"))
+            .collect();
+        assert!(links.len() >= 5, "report.md links only {} figures", links.len());
+        for l in links {
+            assert!(out.join(l).is_file(), "report.md links {l}, which does not exist");
         }
         std::fs::remove_dir_all(&out).ok();
     }

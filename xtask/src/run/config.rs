@@ -85,7 +85,7 @@ pub enum EnvConfig {
     },
     /// The deterministic chain of `DiscreteMdp::chain`.
     Chain {
-        /// Number of states, `2 ≤ n ≤ 2000`.
+        /// Number of states, `2 ≤ n ≤ 1000`.
         n_states: usize,
         /// `γ ∈ [0, 1)`.
         gamma: f64,
@@ -97,7 +97,7 @@ pub enum EnvConfig {
     },
     /// A random GARNET MDP, generated once from its own seed (the same MDP in every trial).
     Garnet {
-        /// Number of states, `1 ≤ n ≤ 2000`.
+        /// Number of states, `1 ≤ n ≤ 1000`.
         n_states: usize,
         /// Number of actions, `1 ≤ m ≤ 100`.
         n_actions: usize,

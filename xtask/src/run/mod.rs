@@ -54,6 +54,14 @@ pub fn run_file(file: &Path, out: &Path) -> Result<String, String> {
     let stem = file.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
     let report = run_source(&src, &label, stem, out, Overrides::default())?;
     let failed = report.outcomes.iter().filter(|o| o.termination == "error").count();
+    if failed > 0 && failed == report.outcomes.len() {
+        // outputs are written (they say what went wrong), but the command failed
+        let first = report.outcomes.iter().find_map(|o| o.detail.as_deref()).unwrap_or("unknown error");
+        return Err(format!(
+            "{label}: every trial ({failed}) ended with an error, the first: {first} (outputs in {})",
+            out.display()
+        ));
+    }
     if failed > 0 {
         return Ok(format!(
             "{}

@@ -377,7 +377,34 @@ proptest! {
         let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
         out[i] = format!("{key}: {v}{comma}");
         let _ = crate::analyze::analyze_str(&out.join("\n"));
+        // a hostile value in place of one number inside a matrix or vector
+        let numbers: Vec<(usize, usize)> = number_spans(&base);
+        prop_assert!(numbers.len() >= 10, "found only {} numbers", numbers.len());
+        let (a, b) = numbers[which % numbers.len()];
+        let v = match value { "nan" | "inf" | "-inf" => "1e999", v => v };
+        let _ = crate::analyze::analyze_str(&format!("{}{v}{}", &base[..a], &base[b..]));
     }
+}
+
+/// Byte spans of the numeric literals in `text`.
+fn number_spans(text: &str) -> Vec<(usize, usize)> {
+    let bytes = text.as_bytes();
+    let mut spans = Vec::new();
+    let mut i = 0;
+    while i < bytes.len() {
+        let starts = bytes[i].is_ascii_digit()
+            || (bytes[i] == b'-' && bytes.get(i + 1).is_some_and(u8::is_ascii_digit));
+        if starts {
+            let j = (i + 1..bytes.len())
+                .find(|&j| !matches!(bytes[j], b'0'..=b'9' | b'.' | b'e' | b'E' | b'-' | b'+'))
+                .unwrap_or(bytes.len());
+            spans.push((i, j));
+            i = j;
+        } else {
+            i += 1;
+        }
+    }
+    spans
 }
 
 /// All files under `dir` except `manifest.json`, by relative path.
@@ -399,8 +426,10 @@ fn tree(dir: &Path) -> Vec<(String, Vec<u8>)> {
     out
 }
 
-/// `cargo xtask reproduce --quick` of two experiments (Fig. 1, and Endnote 1 with its
-/// parallel Monte Carlo trajectories), twice and with 1 and 2 threads: byte-identical.
+/// `cargo xtask reproduce --quick` of every experiment (including Fig. 2's parallel NAC
+/// runs and learning-rate search, and Endnote 1's parallel Monte Carlo trajectories), twice
+/// and with 1 and 2 threads: byte-identical outputs (the manifest, which holds the timings,
+/// excepted).
 #[test]
 fn reproduce_quick_is_byte_identical_across_repeats_and_thread_counts() {
     use crate::reproduce::{Experiment, Options, run_experiments, write_summary};
@@ -408,14 +437,23 @@ fn reproduce_quick_is_byte_identical_across_repeats_and_thread_counts() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let opts = Options { quick: true, out: dir.to_path_buf(), seed: 2003, publish_docs: None };
-            let outs = run_experiments(&[Experiment::Fig1, Experiment::Endnote1], &opts).unwrap();
+            let outs = run_experiments(&Experiment::ALL, &opts).unwrap();
             write_summary(&outs, &opts, 0.0).unwrap();
         });
         tree(dir)
     };
     let (a, b, c) = (tmp_dir("rq-a"), tmp_dir("rq-b"), tmp_dir("rq-c"));
     let (one, again, two) = (run(1, &a), run(1, &b), run(2, &c));
-    assert!(one.len() >= 4, "too few outputs: {:?}", one.iter().map(|f| &f.0).collect::<Vec<_>>());
+    let got = |p: &str| one.iter().any(|f| f.0.replace('\\', "/") == p);
+    for p in [
+        "summary.json",
+        "report.md",
+        "fig2/by_update.svg",
+        "fig2-noise/by_update.svg",
+        "sec4/tabular_learning.svg",
+    ] {
+        assert!(got(p), "{p} missing: {:?}", one.iter().map(|f| &f.0).collect::<Vec<_>>());
+    }
     let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
     assert_eq!(names(&one), names(&two));
     for ((name, x), ((_, y), (_, z))) in one.iter().zip(again.iter().zip(&two)) {

@@ -1,0 +1,79 @@
+//! The command line as a user meets it: exit status and the one-line error on stderr.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn xtask() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+}
+
+fn tmp(name: &str, contents: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nac-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, contents).unwrap();
+    p
+}
+
+/// Runs the command and returns (exit success, stdout, stderr).
+fn run(args: &[&str]) -> (bool, String, String) {
+    let out = xtask().args(args).output().expect("run xtask");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+fn assert_one_line_error(args: &[&str], needle: &str) {
+    let (ok, stdout, stderr) = run(args);
+    assert!(!ok, "{args:?} exited successfully");
+    assert!(stdout.is_empty(), "{args:?} wrote to stdout: {stdout}");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "{args:?}: expected one line on stderr, got {stderr:?}");
+    assert!(lines[0].contains(needle), "{args:?}: {:?} does not name {needle:?}", lines[0]);
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+}
+
+const SCALAR: &str = include_str!("../../docs/examples/analyze-scalar.json");
+
+#[test]
+fn analyze_answers_on_stdout_and_exits_zero() {
+    let f = tmp("ok.json", SCALAR);
+    let (ok, stdout, _) = run(&["analyze", f.to_str().unwrap()]);
+    assert!(ok);
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("stdout is one JSON object");
+    assert_eq!(v["stable"], true);
+    assert!(v["J"].as_f64().is_some_and(|j| j < 0.0));
+}
+
+#[test]
+fn analyze_bad_input_exits_nonzero_with_one_line() {
+    assert_one_line_error(&["analyze", "/nonexistent/in.json"], "cannot read");
+    let cases = [
+        ("syntax.json", "{ not json".to_string(), "invalid input"),
+        ("gamma.json", SCALAR.replace("0.95", "1.5"), "gamma"),
+        ("sigma.json", SCALAR.replace("[0.2]", "[-0.2]"), "sigma[0]"),
+        ("r.json", SCALAR.replace("[[0.05]]", "[[-1.0]]"), "positive definite"),
+        ("unknown.json", SCALAR.replace("\"gamma\"", "\"extra\": 1, \"gamma\""), "unknown field `extra`"),
+        ("overflow.json", SCALAR.replace("0.95", "1e400"), "out of range"),
+        ("dims.json", SCALAR.replace("\"K\": [[-0.5]]", "\"K\": [[-0.5, 1.0]]"), "dimension mismatch in K"),
+    ];
+    for (name, text, needle) in cases {
+        assert_ne!(text, SCALAR, "{name}: the edit did not apply");
+        let f = tmp(name, &text);
+        assert_one_line_error(&["analyze", f.to_str().unwrap()], needle);
+    }
+}
+
+#[test]
+fn run_bad_config_exits_nonzero_with_one_line() {
+    let shipped = include_str!("../../docs/configs/nac-cartpole.toml");
+    let bad = shipped.replace("noise_sd = 0.0", "noise_sd = -1.0");
+    assert_ne!(bad, shipped, "the edit did not apply");
+    let f = tmp("bad.toml", &bad);
+    let out = std::env::temp_dir().join(format!("nac-cli-run-{}", std::process::id()));
+    assert_one_line_error(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()], "noise_sd");
+    let f = tmp("unknown.toml", &shipped.replace("noise_sd = 0.0", "noise_sd = 0.0\nfriction = 1.0"));
+    assert_one_line_error(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()], "friction");
+}
