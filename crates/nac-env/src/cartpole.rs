@@ -11,7 +11,9 @@
 //!   whose Jacobian at the upright rest state is exactly the linear model.
 //!
 //! Both: reward `−(xᵀQx + Ru²)`, `Q = diag(1.25, 1, 12, 0.25)`, `R = 0.01`, `γ = 0.99`,
-//! start `N(0, 0.1² I)`, no transition noise unless asked for. Leaving the admissible region
+//! start `N(0, 0.1² I)`, no transition noise unless asked for. The time step is `τ = 1/60 s`
+//! by default; `with_dt(dt)` chooses another one in `[MIN_DT, MAX_DT]` (the Euler matrices
+//! follow `dt`; cost and `γ` stay per step). Leaving the admissible region
 //! `|θ| ≤ π/6`, `|x| ≤ 1.5 m` reports `truncated = true` (never `terminated`): the objective is
 //! the infinite-horizon return, the caller resets by drawing from the start distribution and
 //! learners bootstrap from the real next state.
@@ -23,8 +25,22 @@ use nac_linalg::Matrix;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// Time step `τ = 1/60 s` (60 Hz).
+/// Default time step `τ = 1/60 s` (60 Hz).
 pub const TAU: f64 = 1.0 / 60.0;
+/// Largest time step [`CartPoleLinear::with_dt`] and [`CartPoleNonlinear::with_dt`] accept,
+/// `0.1 s` (10 Hz).
+///
+/// Forward Euler is a discretization of the continuous model only while the step is well
+/// below the pole's time constant `1/√ν ≈ 0.275 s`. At `dt = 0.1`, `dt·√ν ≈ 0.36`: the
+/// one-step growth of the unstable mode is `1 + dt√ν = 1.36` against the exact `e^{dt√ν} ≈
+/// 1.44`, already a 5% error per step. Larger steps give a different system, not a coarser
+/// simulation of this one, so they are refused.
+pub const MAX_DT: f64 = 0.1;
+/// Smallest time step accepted, `1e-6 s` (1 MHz). A floor that keeps the step meaningful:
+/// for `dt` near `1e-16` the Euler update `x + dt·ẋ` rounds to `x` in `f64`, and `γ = 0.99` per
+/// step would make the horizon (`100` steps) a fraction of a microsecond; `1e-6` leaves ten
+/// orders of magnitude of margin and is far below any step a controller runs at.
+pub const MIN_DT: f64 = 1e-6;
 /// `ν = 13.2 s⁻²`, the pole's `g/l`-like constant of the model.
 pub const NU: f64 = 13.2;
 /// Gravity `g = 9.81 m/s²` (enters the input gain `ν/g`).
@@ -61,6 +77,19 @@ fn check_noise_sd(sd: f64) -> Result<(), EnvError> {
     Ok(())
 }
 
+fn check_dt(dt: f64) -> Result<(), EnvError> {
+    if !dt.is_finite() {
+        return Err(EnvError::NonFinite { what: "dt" });
+    }
+    if !(MIN_DT..=MAX_DT).contains(&dt) {
+        return Err(EnvError::InvalidParameter {
+            name: "dt",
+            reason: format!("time step must be in [{MIN_DT}, {MAX_DT}] s, got {dt}"),
+        });
+    }
+    Ok(())
+}
+
 /// The Peters 2003 linear cart-pole, 60 Hz, cart-acceleration input (Fig. 2 of the paper,
 /// model as in `reproduction-spec.md`).
 ///
@@ -79,38 +108,57 @@ fn check_noise_sd(sd: f64) -> Result<(), EnvError> {
 pub struct CartPoleLinear {
     lqr: Lqr,
     noise_sd: f64,
+    dt: f64,
 }
 
 impl CartPoleLinear {
-    /// The model of the spec: noise-free, `S0 = 0.01 I`, `γ = 0.99`.
+    /// The model of the spec: 60 Hz (`τ = 1/60 s`), noise-free, `S0 = 0.01 I`, `γ = 0.99`.
     pub fn peters2003() -> Self {
-        Self::build(0.0).expect("the Peters 2003 constants are valid")
+        Self::build(TAU, 0.0).expect("the Peters 2003 constants are valid")
     }
 
-    fn build(noise_sd: f64) -> Result<Self, EnvError> {
+    fn build(dt: f64, noise_sd: f64) -> Result<Self, EnvError> {
+        check_dt(dt)?;
         check_noise_sd(noise_sd)?;
         let mut a = Matrix::identity(4);
-        a[(0, 1)] = TAU;
-        a[(2, 3)] = TAU;
-        a[(3, 2)] = TAU * NU;
-        let b = Matrix::from_row_major(4, 1, vec![0.0, TAU, 0.0, TAU * NU / GRAVITY])?;
+        a[(0, 1)] = dt;
+        a[(2, 3)] = dt;
+        a[(3, 2)] = dt * NU;
+        let b = Matrix::from_row_major(4, 1, vec![0.0, dt, 0.0, dt * NU / GRAVITY])?;
         let mut p = LqrParams::new(a, b, Matrix::from_diag(&Q_DIAG), Matrix::from_diag(&[R_COST]), GAMMA);
         p.s0 = Some(Matrix::identity(4).scaled(START_SD * START_SD));
         if noise_sd > 0.0 {
             p.w = Some(Matrix::identity(4).scaled(noise_sd * noise_sd));
         }
-        Ok(Self { lqr: Lqr::new(p)?, noise_sd })
+        Ok(Self { lqr: Lqr::new(p)?, noise_sd, dt })
     }
 
     /// The same model with i.i.d. transition noise of standard deviation `sd` on every state
-    /// component (`W = sd² I`; PyBrain uses `0.001`). Errors: `sd` negative or non-finite.
+    /// component (`W = sd² I`; PyBrain uses `0.001`), keeping the time step. Errors: `sd`
+    /// negative or non-finite.
     pub fn with_noise_sd(self, sd: f64) -> Result<Self, EnvError> {
-        Self::build(sd)
+        Self::build(self.dt, sd)
+    }
+
+    /// The same model Euler-discretized with time step `dt` seconds instead of `1/60`
+    /// (`A = I + dt·A_c`, `b = dt·b_c`), keeping the noise setting. The cost, `γ = 0.99`, the
+    /// start distribution and the noise are per step and unchanged, so a different `dt` also
+    /// changes the horizon in seconds (`1/(1 − γ)` steps) and the optimal gains.
+    ///
+    /// Errors: `NonFinite { what: "dt" }` for NaN or ±inf, `InvalidParameter { name: "dt" }`
+    /// outside [`MIN_DT`]`..=`[`MAX_DT`] (so zero and negative steps are refused).
+    pub fn with_dt(self, dt: f64) -> Result<Self, EnvError> {
+        Self::build(dt, self.noise_sd)
     }
 
     /// The transition-noise standard deviation (0 by default).
     pub fn noise_sd(&self) -> f64 {
         self.noise_sd
+    }
+
+    /// The time step in seconds ([`TAU`] `= 1/60` by default).
+    pub fn dt(&self) -> f64 {
+        self.dt
     }
 
     /// The underlying LQR, whose oracle ([`Lqr::evaluate`], [`Lqr::optimal`]) is this
@@ -146,30 +194,48 @@ impl Environment for CartPoleLinear {
     }
 }
 
-/// A nonlinear cart-pole for the paper's "extension to nonlinear systems": forward Euler at
-/// 60 Hz of `ẍ = u`, `θ̈ = ν sin θ + (ν/g) u cos θ` (cart acceleration `u` as input):
+/// A nonlinear cart-pole for the paper's "extension to nonlinear systems": forward Euler, at
+/// 60 Hz by default, of `ẍ = u`, `θ̈ = ν sin θ + (ν/g) u cos θ` (cart acceleration `u` as
+/// input):
 ///
 /// `x' = x + τẋ`, `ẋ' = ẋ + τu`, `θ' = θ + τθ̇`, `θ̇' = θ̇ + τ(ν sin θ + (ν/g) u cos θ)`.
 ///
-/// Its Jacobian at the upright rest state (`x = 0`, `u = 0`) is exactly the
-/// [`CartPoleLinear`] model's `A`, `b`. Cost, discount, start distribution, optional noise
-/// and the admissible region (leaving it is a truncation) are those of [`CartPoleLinear`].
-/// There is no exact oracle.
+/// `τ` is [`TAU`] `= 1/60 s` unless chosen with [`with_dt`](Self::with_dt). Its Jacobian at
+/// the upright rest state (`x = 0`, `u = 0`) is exactly the `A`, `b` of the [`CartPoleLinear`]
+/// model with the same `τ` ([`linearization`](Self::linearization)). Cost, discount, start
+/// distribution, optional noise and the admissible region (leaving it is a truncation) are
+/// those of [`CartPoleLinear`]. There is no exact oracle.
+///
+/// ```
+/// use nac_env::CartPoleNonlinear;
+/// let cp = CartPoleNonlinear::peters2003().with_dt(0.01).unwrap(); // 100 Hz
+/// assert_eq!(cp.dt(), 0.01);
+/// assert_eq!(cp.linearization().lqr().a().get(0, 1), 0.01);
+/// assert!(CartPoleNonlinear::peters2003().with_dt(0.0).is_err());
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct CartPoleNonlinear {
     linear: CartPoleLinear,
 }
 
 impl CartPoleNonlinear {
-    /// The nonlinear counterpart of [`CartPoleLinear::peters2003`] (noise-free).
+    /// The nonlinear counterpart of [`CartPoleLinear::peters2003`] (60 Hz, noise-free).
     pub fn peters2003() -> Self {
         Self { linear: CartPoleLinear::peters2003() }
     }
 
     /// With i.i.d. transition noise of standard deviation `sd` added to every component after
-    /// the Euler step. Errors: `sd` negative or non-finite.
+    /// the Euler step, keeping the time step. Errors: `sd` negative or non-finite.
     pub fn with_noise_sd(self, sd: f64) -> Result<Self, EnvError> {
         Ok(Self { linear: self.linear.with_noise_sd(sd)? })
+    }
+
+    /// The same dynamics Euler-stepped with `dt` seconds instead of `1/60`, keeping the noise
+    /// setting; cost and `γ` stay per step (see [`CartPoleLinear::with_dt`]). Errors:
+    /// `NonFinite { what: "dt" }` for NaN or ±inf, `InvalidParameter { name: "dt" }` outside
+    /// [`MIN_DT`]`..=`[`MAX_DT`].
+    pub fn with_dt(self, dt: f64) -> Result<Self, EnvError> {
+        Ok(Self { linear: self.linear.with_dt(dt)? })
     }
 
     /// The transition-noise standard deviation (0 by default).
@@ -177,7 +243,12 @@ impl CartPoleNonlinear {
         self.linear.noise_sd()
     }
 
-    /// The linearization at the upright rest state (the same noise setting).
+    /// The time step in seconds ([`TAU`] `= 1/60` by default).
+    pub fn dt(&self) -> f64 {
+        self.linear.dt
+    }
+
+    /// The linearization at the upright rest state (the same time step and noise setting).
     pub fn linearization(&self) -> &CartPoleLinear {
         &self.linear
     }
@@ -206,10 +277,11 @@ impl Environment for CartPoleNonlinear {
     fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step {
         debug_assert!(x.len() == 4 && u.len() == 1 && x_next.len() == 4);
         let (pos, vel, th, om, a) = (x[0], x[1], x[2], x[3], u[0]);
-        x_next[0] = pos + TAU * vel;
-        x_next[1] = vel + TAU * a;
-        x_next[2] = th + TAU * om;
-        x_next[3] = om + TAU * (NU * th.sin() + NU / GRAVITY * a * th.cos());
+        let dt = self.linear.dt;
+        x_next[0] = pos + dt * vel;
+        x_next[1] = vel + dt * a;
+        x_next[2] = th + dt * om;
+        x_next[3] = om + dt * (NU * th.sin() + NU / GRAVITY * a * th.cos());
         let sd = self.linear.noise_sd;
         if sd > 0.0 {
             for xi in x_next.iter_mut() {
@@ -224,6 +296,7 @@ impl Environment for CartPoleNonlinear {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::RngExt;
     use rand_pcg::Pcg64;
 
     #[test]
@@ -282,10 +355,25 @@ mod tests {
         assert!((s1.reward - expected).abs() < 1e-15);
     }
 
-    #[test]
-    fn nonlinear_jacobian_at_upright_is_the_linear_model() {
-        let non = CartPoleNonlinear::peters2003();
-        let lqr = non.linearization().lqr().clone();
+    /// The Euler-discretized linear model at time step `dt`, written out independently of
+    /// `CartPoleLinear::build`: `[A | b] = [I + dt·A_c | dt·b_c]`, `A_c = [[0,1,0,0],
+    /// [0,0,0,0],[0,0,0,1],[0,0,ν,0]]`, `b_c = [0, 1, 0, ν/g]ᵀ`.
+    fn euler_linear_model(dt: f64) -> [[f64; 5]; 4] {
+        [
+            [1.0, dt, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0, dt],
+            [0.0, 0.0, 1.0, dt, 0.0],
+            [0.0, 0.0, dt * NU, 1.0, dt * NU / GRAVITY],
+        ]
+    }
+
+    /// Central differences of the nonlinear step at the upright rest state, checked against
+    /// the linearization's `A`, `b` and against [`euler_linear_model`]. With `h = 1e-6` the
+    /// truncation error is `O(h²)` times third derivatives of order `dt·ν` (≤ 1e-12) and the
+    /// rounding error is about `ε·|x'|/h ≈ 1e-10`, so `1e-9` is a safe bound.
+    fn check_jacobian_at_upright(non: &CartPoleNonlinear) {
+        let lqr = non.linearization().lqr();
+        let reference = euler_linear_model(non.dt());
         let mut rng = Pcg64::new(2, 2);
         let h = 1e-6;
         let (mut xp, mut xm) = ([0.0; 4], [0.0; 4]);
@@ -298,8 +386,81 @@ mod tests {
             for i in 0..4 {
                 let fd = (xp[i] - xm[i]) / (2.0 * h);
                 let exact = if j < 4 { lqr.a().get(i, j) } else { lqr.b().get(i, 0) };
-                assert!((fd - exact).abs() < 1e-9, "d x'[{i}] / d z[{j}]: {fd} vs {exact}");
+                assert!((fd - exact).abs() < 1e-9, "dt {}: d x'[{i}] / d z[{j}]: {fd} vs {exact}", non.dt());
+                assert!(
+                    (exact - reference[i][j]).abs() <= 1e-15,
+                    "dt {}: linearization [{i}][{j}] = {exact} vs Euler {}",
+                    non.dt(),
+                    reference[i][j]
+                );
             }
         }
+    }
+
+    #[test]
+    fn nonlinear_jacobian_at_upright_is_the_linear_model() {
+        check_jacobian_at_upright(&CartPoleNonlinear::peters2003());
+    }
+
+    #[test]
+    fn jacobian_matches_the_euler_linear_model_at_other_time_steps() {
+        for dt in [1.0 / 120.0, 0.01, 0.05, MAX_DT] {
+            let non = CartPoleNonlinear::peters2003().with_dt(dt).unwrap();
+            assert_eq!(non.dt(), dt);
+            assert_eq!(non.linearization().dt(), dt);
+            check_jacobian_at_upright(&non);
+        }
+        // the linear model at another step still has its optimum (controllable, stabilizable)
+        let lin = CartPoleLinear::peters2003().with_dt(0.01).unwrap();
+        let opt = lin.lqr().optimal().unwrap();
+        assert!(opt.scaled_radius < 1.0 && opt.j.is_finite());
+    }
+
+    #[test]
+    fn default_time_step_is_60_hz_bit_for_bit() {
+        let non = CartPoleNonlinear::peters2003();
+        assert_eq!(non.dt(), TAU);
+        assert_eq!(TAU, 1.0 / 60.0);
+        assert_eq!(non, CartPoleNonlinear::peters2003().with_dt(1.0 / 60.0).unwrap());
+        assert_eq!(CartPoleLinear::peters2003(), CartPoleLinear::peters2003().with_dt(TAU).unwrap());
+        // the step is the original expression with the constant τ, bit for bit
+        let mut rng = Pcg64::new(7, 3);
+        let mut xn = [0.0; 4];
+        for _ in 0..1000 {
+            let x: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let u = [rng.random_range(-5.0..5.0)];
+            non.step(&x, &u, &mut rng, &mut xn);
+            let expected = [
+                x[0] + TAU * x[1],
+                x[1] + TAU * u[0],
+                x[2] + TAU * x[3],
+                x[3] + TAU * (NU * x[2].sin() + NU / GRAVITY * u[0] * x[2].cos()),
+            ];
+            assert_eq!(xn, expected);
+        }
+        // and so is the linear model
+        let lqr = CartPoleLinear::peters2003().lqr().clone();
+        assert_eq!((lqr.a().get(0, 1), lqr.a().get(3, 2)), (TAU, TAU * NU));
+        assert_eq!(lqr.b().get(3, 0), TAU * NU / GRAVITY);
+    }
+
+    #[test]
+    fn time_step_is_validated_and_composes_with_noise() {
+        for dt in [0.0, -0.01, MIN_DT / 2.0, MAX_DT * 1.01, 1.0] {
+            let err = CartPoleNonlinear::peters2003().with_dt(dt).unwrap_err();
+            assert!(matches!(err, EnvError::InvalidParameter { name: "dt", .. }), "dt {dt}: {err:?}");
+            assert!(CartPoleLinear::peters2003().with_dt(dt).is_err());
+        }
+        for dt in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let err = CartPoleNonlinear::peters2003().with_dt(dt).unwrap_err();
+            assert!(matches!(err, EnvError::NonFinite { what: "dt" }), "dt {dt}: {err:?}");
+        }
+        assert!(CartPoleNonlinear::peters2003().with_dt(MIN_DT).is_ok());
+        // each option keeps the other
+        let a = CartPoleNonlinear::peters2003().with_dt(0.02).unwrap().with_noise_sd(0.001).unwrap();
+        let b = CartPoleNonlinear::peters2003().with_noise_sd(0.001).unwrap().with_dt(0.02).unwrap();
+        assert_eq!(a, b);
+        assert_eq!((a.dt(), a.noise_sd()), (0.02, 0.001));
+        assert!((a.linearization().lqr().w().get(1, 1) - 1e-6).abs() < 1e-18);
     }
 }

@@ -12,7 +12,7 @@ pub const PROBABILITY_TOLERANCE: f64 = 1e-9;
 /// distribution `μ0` and a discount `γ ∈ [0, 1)`.
 ///
 /// * State: `x = [s]`, the state index as an `f64`; action: `u = [a]` (as
-///   [`GibbsTabular`](nac_policy::GibbsTabular) expects). `state_dim() == action_dim() == 1`.
+///   `nac_policy::GibbsTabular` expects). `state_dim() == action_dim() == 1`.
 /// * Layout: transitions row-major `[s][a][s']` (`P[(s·|A| + a)·|S| + s']`), rewards
 ///   row-major `[s][a]`.
 /// * The reward is deterministic given `(s, a)`: `step` reports `R(s, a)` whatever `s'` is.

@@ -537,24 +537,76 @@ mod tests {
         .unwrap()
     }
 
-    /// A random system with noise, a random start distribution, and a stable gain near K*.
-    fn random_case(seed: u64, n: usize, mdim: usize) -> Option<(Lqr, Matrix, Vec<f64>)> {
-        let mut rng = Pcg64::new(seed as u128, 0xa02b);
+    /// Stability margin of the random cases: `√γ ρ(A + BK) < 0.9` keeps `P`, `M` and the
+    /// Lyapunov solves well conditioned, so the tests' fixed relative tolerances apply.
+    const CASE_RADIUS: f64 = 0.9;
+    /// Halvings of the gain perturbation before a system is given up (`0.5⁴⁰ ≈ 1e-12`).
+    const CASE_SHRINKS: usize = 40;
+    /// Systems drawn per seed before `random_case` gives up (never reached: see
+    /// `random_cases_are_valid_and_rarely_redrawn`, which measures the first draw's
+    /// acceptance rate).
+    const CASE_ATTEMPTS: usize = 32;
+
+    /// How a random case was obtained (for the generator's own test).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct CaseStats {
+        /// systems drawn and rejected before the accepted one
+        redraws: usize,
+        /// halvings of the gain perturbation for the accepted one
+        shrinks: usize,
+    }
+
+    /// One draw: a random system with noise and a random start distribution, its optimum
+    /// `K*`, and `K = K* + s·ΔK` with `ΔK` uniform in `[−0.2, 0.2]` per entry. `s = 1` first;
+    /// if that is not within [`CASE_RADIUS`], `s` is halved until it is. This terminates
+    /// whenever `√γ ρ(A + BK*) < CASE_RADIUS`, because the spectral radius is continuous in
+    /// `K` (`s → 0` gives `K*`). `None` only when the system itself is unusable: no
+    /// stabilizing DARE solution, or `K*` not within the margin.
+    fn draw_case(rng: &mut Pcg64, n: usize, mdim: usize) -> Option<(Lqr, Matrix, Vec<f64>, usize)> {
         let mut p = LqrParams::new(
-            rand_matrix(&mut rng, n, n, 1.0),
-            rand_matrix(&mut rng, n, mdim, 1.0),
-            rand_psd(&mut rng, n, 1.0, 0.0),
-            rand_psd(&mut rng, mdim, 0.5, 0.2),
+            rand_matrix(rng, n, n, 1.0),
+            rand_matrix(rng, n, mdim, 1.0),
+            rand_psd(rng, n, 1.0, 0.0),
+            rand_psd(rng, mdim, 0.5, 0.2),
             rng.random_range(0.5..0.95),
         );
-        p.w = Some(rand_psd(&mut rng, n, 0.05, 0.0));
-        p.s0 = Some(rand_psd(&mut rng, n, 0.2, 0.01));
+        p.w = Some(rand_psd(rng, n, 0.05, 0.0));
+        p.s0 = Some(rand_psd(rng, n, 0.2, 0.01));
         p.mu0 = Some((0..n).map(|_| rng.random_range(-1.0..1.0)).collect());
         let lqr = Lqr::new(p).unwrap();
         let opt = lqr.optimal().ok()?;
-        let k = opt.k.add(&rand_matrix(&mut rng, mdim, n, 0.2)).unwrap();
+        let dk = rand_matrix(rng, mdim, n, 0.2);
         let sigma: Vec<f64> = (0..mdim).map(|_| rng.random_range(0.1..1.0)).collect();
-        (lqr.scaled_radius(&k).ok()? < 0.9).then_some((lqr, k, sigma))
+        let mut scale = 1.0;
+        for shrinks in 0..=CASE_SHRINKS {
+            let k = opt.k.add(&dk.scaled(scale)).unwrap();
+            if lqr.scaled_radius(&k).ok()? < CASE_RADIUS {
+                return Some((lqr, k, sigma, shrinks));
+            }
+            if opt.scaled_radius >= CASE_RADIUS {
+                return None; // shrinking towards K* cannot reach the margin
+            }
+            scale *= 0.5;
+        }
+        None
+    }
+
+    /// A random system with noise, a random start distribution, a gain near `K*` with
+    /// `√γ ρ(A + BK) < 0.9`, and `σ ∈ [0.1, 1)`. Never fails: an unusable system is redrawn
+    /// from the same seed's stream. When the first draw is accepted unshrunk (most seeds) the
+    /// case is the one the generator has always produced for that seed.
+    fn random_case_with_stats(seed: u64, n: usize, mdim: usize) -> ((Lqr, Matrix, Vec<f64>), CaseStats) {
+        let mut rng = Pcg64::new(seed as u128, 0xa02b);
+        for redraws in 0..CASE_ATTEMPTS {
+            if let Some((lqr, k, sigma, shrinks)) = draw_case(&mut rng, n, mdim) {
+                return ((lqr, k, sigma), CaseStats { redraws, shrinks });
+            }
+        }
+        panic!("seed {seed}, n {n}, m {mdim}: no usable system in {CASE_ATTEMPTS} draws")
+    }
+
+    fn random_case(seed: u64, n: usize, mdim: usize) -> (Lqr, Matrix, Vec<f64>) {
+        random_case_with_stats(seed, n, mdim).0
     }
 
     /// Score ψ = ∇_θ log N(u; Kx, diag σ²) in the θ layout (σ itself).
@@ -611,7 +663,7 @@ mod tests {
 
         #[test]
         fn gradient_matches_central_differences(seed in any::<u64>(), n in 1usize..4, mdim in 1usize..3) {
-            let Some((lqr, k, sigma)) = random_case(seed, n, mdim) else { return Ok(()) };
+            let (lqr, k, sigma) = random_case(seed, n, mdim);
             let ev = lqr.evaluate(&k, &sigma).unwrap();
             let th = theta(&k, &sigma);
             let scale = ev.j().abs().max(1.0);
@@ -628,7 +680,7 @@ mod tests {
 
         #[test]
         fn natural_gradient_solve_matches_closed_form(seed in any::<u64>(), n in 1usize..4, mdim in 1usize..3) {
-            let Some((lqr, k, sigma)) = random_case(seed, n, mdim) else { return Ok(()) };
+            let (lqr, k, sigma) = random_case(seed, n, mdim);
             let ev = lqr.evaluate(&k, &sigma).unwrap();
             let w = ev.natural_gradient().unwrap();
             let wc = closed_form_w(&ev);
@@ -645,7 +697,7 @@ mod tests {
 
         #[test]
         fn bellman_identities(seed in any::<u64>(), n in 1usize..4, mdim in 1usize..3) {
-            let Some((lqr, k, sigma)) = random_case(seed, n, mdim) else { return Ok(()) };
+            let (lqr, k, sigma) = random_case(seed, n, mdim);
             let ev = lqr.evaluate(&k, &sigma).unwrap();
             let mut rng = Pcg64::new(seed as u128, 99);
             let x: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
@@ -669,7 +721,7 @@ mod tests {
 
         #[test]
         fn k_gradient_vanishes_at_the_optimum(seed in any::<u64>(), n in 1usize..4, mdim in 1usize..3, s in 0.0f64..1.0) {
-            let Some((lqr, _, _)) = random_case(seed, n, mdim) else { return Ok(()) };
+            let (lqr, _, _) = random_case(seed, n, mdim);
             let opt = lqr.optimal().unwrap();
             let sigma = vec![s; mdim];
             let ev = lqr.evaluate(&opt.k, &sigma).unwrap();
@@ -684,7 +736,7 @@ mod tests {
 
         #[test]
         fn advantage_is_compatible_for_single_input(seed in any::<u64>(), n in 1usize..4) {
-            let Some((lqr, k, sigma)) = random_case(seed, n, 1) else { return Ok(()) };
+            let (lqr, k, sigma) = random_case(seed, n, 1);
             let ev = lqr.evaluate(&k, &sigma).unwrap();
             let w = ev.natural_gradient().unwrap();
             let mut rng = Pcg64::new(seed as u128, 5);
@@ -697,6 +749,36 @@ mod tests {
                 let a = ev.advantage(&x, &u);
                 let scale = ev.q_value(&x, &u).abs() + ev.value(&x).abs() + 1.0;
                 prop_assert!((f - a).abs() <= 1e-9 * scale, "psi'w {} vs A {}", f, a);
+            }
+        }
+    }
+
+    /// The property tests above run every case they draw (no silent skips): `random_case`
+    /// always returns a usable case. This checks on 300 fixed seeds per shape (the proptest
+    /// shapes: `n ∈ 1..4`, `m ∈ 1..3`) that (a) every returned case satisfies what the
+    /// property tests rely on (stable within the margin, evaluable, non-singular Fisher), and
+    /// (b) the fallbacks are rare, so the cases are not dominated by a retry path: the first
+    /// system drawn is accepted with the unshrunk perturbation for > 90% of seeds (measured:
+    /// ≥ 97% for every shape on 500 seeds; 10 of 500 were redrawn at worst, once each).
+    #[test]
+    fn random_cases_are_valid_and_rarely_redrawn() {
+        let seeds = 300u64;
+        for n in 1..4 {
+            for mdim in 1..3 {
+                let (mut fresh, mut max_redraws) = (0u64, 0);
+                for i in 0..seeds {
+                    let seed = i.wrapping_mul(0x9e37_79b9_7f4a_7c15); // spread like any::<u64>()
+                    let ((lqr, k, sigma), st) = random_case_with_stats(seed, n, mdim);
+                    fresh += u64::from(st == CaseStats { redraws: 0, shrinks: 0 });
+                    max_redraws = max_redraws.max(st.redraws);
+                    assert!(lqr.scaled_radius(&k).unwrap() < CASE_RADIUS);
+                    assert!(sigma.iter().all(|s| (0.1..1.0).contains(s)));
+                    let ev = lqr.evaluate(&k, &sigma).unwrap();
+                    assert!(ev.j().is_finite() && ev.fisher().is_ok());
+                    assert!(ev.natural_gradient().is_ok(), "seed {seed}, n {n}, m {mdim}");
+                }
+                assert!(10 * fresh > 9 * seeds, "n {n}, m {mdim}: only {fresh}/{seeds} first draws usable");
+                assert!(max_redraws <= 3, "n {n}, m {mdim}: {max_redraws} redraws");
             }
         }
     }
@@ -725,7 +807,7 @@ mod tests {
 
     #[test]
     fn chain_rule_for_log_sigma() {
-        let Some((lqr, k, sigma)) = random_case(3, 2, 2) else { panic!("case 3 unstable") };
+        let (lqr, k, sigma) = random_case(3, 2, 2);
         let ev = lqr.evaluate(&k, &sigma).unwrap();
         let gl = ev.grad_in_param(&sigma).unwrap(); // dσ/d log σ = σ
         for i in 0..2 {
@@ -749,7 +831,7 @@ mod tests {
 
     #[test]
     fn deterministic_policy_has_j_and_gradient_but_no_fisher() {
-        let Some((lqr, k, _)) = random_case(11, 2, 1) else { panic!("case 11 unstable") };
+        let (lqr, k, _) = random_case(11, 2, 1);
         let ev = lqr.evaluate(&k, &[0.0]).unwrap();
         assert!(ev.j().is_finite());
         assert_eq!(ev.grad_j()[2], 0.0);
@@ -771,7 +853,7 @@ mod tests {
 
     #[test]
     fn errors_are_typed() {
-        let Some((lqr, k, sigma)) = random_case(11, 2, 1) else { panic!("case 11 unstable") };
+        let (lqr, k, sigma) = random_case(11, 2, 1);
         let big = Matrix::from_row_major(1, 2, vec![100.0, 100.0]).unwrap();
         assert!(
             matches!(lqr.evaluate(&big, &sigma), Err(EnvError::UnstablePolicy { scaled_radius }) if scaled_radius >= 1.0)
@@ -818,17 +900,48 @@ mod tests {
         assert!((opt.j + 2.0).abs() < 1e-14);
     }
 
-    /// Per-trajectory Monte Carlo statistics of one fixed multi-input system with noise.
+    /// Running mean and variance of i.i.d. per-trajectory samples (Welford), so the Monte Carlo
+    /// tests keep no per-trajectory storage.
+    #[derive(Debug, Clone, Copy, Default)]
+    struct Moments {
+        n: f64,
+        mean: f64,
+        m2: f64,
+    }
+
+    impl Moments {
+        fn push(&mut self, v: f64) {
+            self.n += 1.0;
+            let delta = v - self.mean;
+            self.mean += delta / self.n;
+            self.m2 += delta * (v - self.mean);
+        }
+
+        /// The sample mean and its standard error `√(s²/N)`.
+        fn mean_and_se(&self) -> (f64, f64) {
+            (self.mean, (self.m2 / (self.n - 1.0) / self.n).sqrt())
+        }
+    }
+
+    /// Number of Monte Carlo trajectories. Chosen so that every power check below holds with
+    /// some margin (the gradient's is the binding one; see
+    /// `monte_carlo_likelihood_ratio_gradient_matches`): with the 4 000 trajectories used
+    /// before, the σ entries of the gradient had standard errors of 3.1% and 5.8% of
+    /// `|∂J/∂σ_i|` and the check fails, as it should. The run takes about 0.5 s in release.
+    const MC_TRAJECTORIES: usize = 40_000;
+
+    /// Monte Carlo statistics of one fixed multi-input system with noise, accumulated over
+    /// [`MC_TRAJECTORIES`] independent trajectories.
     struct McStats {
         lqr: Lqr,
         k: Matrix,
         sigma: Vec<f64>,
         /// discounted returns
-        returns: Vec<f64>,
-        /// Σ_t (1−γ)γ^t ψ_tψ_tᵀ per trajectory (flattened d×d)
-        fisher: Vec<Vec<f64>>,
+        returns: Moments,
+        /// Σ_t (1−γ)γ^t ψ_tψ_tᵀ per trajectory (row-major d×d)
+        fisher: Vec<Moments>,
         /// likelihood-ratio gradient with baseline V: Σ_s ψ_s (Σ_{t≥s} γ^t r_t − γ^s V(x_s))
-        lr_grad: Vec<Vec<f64>>,
+        lr_grad: Vec<Moments>,
     }
 
     fn mc_case() -> &'static McStats {
@@ -849,8 +962,7 @@ mod tests {
             let sigma = vec![0.4, 0.3];
             let ev = lqr.evaluate(&k, &sigma).unwrap();
             let g = lqr.gamma();
-            let horizon = 130; // γ^T ≈ 2.6e-13
-            let trajectories = 4000;
+            let horizon = 130; // γ^T ≈ 2.6e-13: the truncation bias is far below any se
             let d = 6;
             let mut rng = Pcg64::new(2003, 17);
             let (mut xs, mut us, mut rs) =
@@ -860,16 +972,18 @@ mod tests {
                 lqr: lqr.clone(),
                 k: k.clone(),
                 sigma: sigma.clone(),
-                returns: vec![],
-                fisher: vec![],
-                lr_grad: vec![],
+                returns: Moments::default(),
+                fisher: vec![Moments::default(); d * d],
+                lr_grad: vec![Moments::default(); d],
             };
-            for _ in 0..trajectories {
+            let mut fis = vec![0.0; d * d];
+            let mut lr = vec![0.0; d];
+            for _ in 0..MC_TRAJECTORIES {
                 let mut x = [0.0; 2];
                 lqr.reset(&mut rng, &mut x);
                 let mut ret = 0.0;
                 let mut disc = 1.0;
-                let mut fis = vec![0.0; d * d];
+                fis.fill(0.0);
                 for t in 0..horizon {
                     let mut u = [0.0; 2];
                     sample_action(&k, &sigma, &x, &mut rng, &mut u);
@@ -878,7 +992,7 @@ mod tests {
                     ret += disc * st.reward;
                     score(&k, &sigma, &x, &u, &mut psi);
                     for a in 0..d {
-                        for b in 0..d {
+                        for b in a..d {
                             fis[a * d + b] += (1.0 - g) * disc * psi[a] * psi[b];
                         }
                     }
@@ -888,7 +1002,7 @@ mod tests {
                     disc *= g;
                     x = xn;
                 }
-                let mut lr = vec![0.0; d];
+                lr.fill(0.0);
                 let mut to_go = 0.0;
                 let mut disc_s = g.powi(horizon as i32);
                 for s in (0..horizon).rev() {
@@ -901,25 +1015,56 @@ mod tests {
                     }
                 }
                 out.returns.push(ret);
-                out.fisher.push(fis);
-                out.lr_grad.push(lr);
+                for a in 0..d {
+                    for b in a..d {
+                        out.fisher[a * d + b].push(fis[a * d + b]);
+                    }
+                }
+                for (acc, v) in out.lr_grad.iter_mut().zip(&lr) {
+                    acc.push(*v);
+                }
+            }
+            for a in 0..d {
+                for b in 0..a {
+                    out.fisher[a * d + b] = out.fisher[b * d + a];
+                }
             }
             out
         })
     }
 
-    fn mean_and_se(samples: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
-        let n = samples.clone().count() as f64;
-        let mean = samples.clone().sum::<f64>() / n;
-        let var = samples.map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-        (mean, (var / n).sqrt())
+    fn l2_norm(v: &[f64]) -> f64 {
+        v.iter().map(|x| x * x).sum::<f64>().sqrt()
+    }
+
+    /// The acceptance test and the power check shared by the Monte Carlo tests, for one
+    /// estimated entry of an exact quantity `v` (a vector, or a matrix read as one).
+    ///
+    /// - *Agreement:* `|mean − v_i| < 4·se_i`. The per-trajectory samples are i.i.d. with
+    ///   finite variance, so by the CLT a correct oracle fails an entry with probability
+    ///   ≈ 6e-5; over the ≤ 21 distinct entries of a test the family-wise false-alarm rate is
+    ///   ≈ 1e-3 for a fresh seed (the seed here is fixed, so the outcome is reproducible).
+    /// - *Power:* `se_i ≤ max(2.5% · |v_i|, 1% · ‖v‖)`. An error δ in an entry is then
+    ///   caught with probability ≥ 98% once δ ≥ 6·se_i, i.e. once it exceeds 15% of that
+    ///   entry or 6% of the whole quantity's norm, whichever is larger. The norm term covers
+    ///   the entries that are (structurally) zero or small, where a relative bound means
+    ///   nothing. Without this bound a noisy estimator (too few trajectories, a high-variance
+    ///   estimator) would pass any value within its wide error bars.
+    fn assert_mc_entry(what: &str, mean: f64, se: f64, exact: f64, norm: f64) {
+        assert!((mean - exact).abs() < 4.0 * se + 1e-12, "{what}: MC {mean} ± {se} vs {exact}");
+        let bound = (0.025 * exact.abs()).max(0.01 * norm);
+        assert!(
+            se <= bound,
+            "{what}: se {se} > {bound} (|v| {}, norm {norm}): too few samples to be a test",
+            exact.abs()
+        );
     }
 
     #[test]
     fn monte_carlo_return_matches_j() {
         let mc = mc_case();
         let ev = mc.lqr.evaluate(&mc.k, &mc.sigma).unwrap();
-        let (mean, se) = mean_and_se(mc.returns.iter().copied());
+        let (mean, se) = mc.returns.mean_and_se();
         assert!((mean - ev.j()).abs() < 4.0 * se, "MC {mean} ± {se} vs J {}", ev.j());
         assert!(se < 0.02 * ev.j().abs(), "too few samples to be a test: se {se}");
     }
@@ -929,14 +1074,15 @@ mod tests {
         let mc = mc_case();
         let f = mc.lqr.evaluate(&mc.k, &mc.sigma).unwrap().fisher().unwrap();
         let d = f.rows();
+        // ‖F‖_F = 25.7 here. Measured se: 0.5–2.2% of each non-zero entry (the largest
+        // relative ones are the small off-diagonal D entries, |F| ≈ 0.13–0.23; bound 2.5%
+        // or 1% of ‖F‖_F, whichever is larger), and at most 0.55% of ‖F‖_F on any entry,
+        // including the structural zeros (bound 1%).
+        let norm = l2_norm(f.as_slice());
         for a in 0..d {
             for b in 0..d {
-                let (mean, se) = mean_and_se(mc.fisher.iter().map(|v| v[a * d + b]));
-                assert!(
-                    (mean - f.get(a, b)).abs() < 4.0 * se + 1e-12,
-                    "F[{a},{b}]: MC {mean} ± {se} vs {}",
-                    f.get(a, b)
-                );
+                let (mean, se) = mc.fisher[a * d + b].mean_and_se();
+                assert_mc_entry(&format!("F[{a},{b}]"), mean, se, f.get(a, b), norm);
             }
         }
     }
@@ -945,13 +1091,14 @@ mod tests {
     fn monte_carlo_likelihood_ratio_gradient_matches() {
         let mc = mc_case();
         let ev = mc.lqr.evaluate(&mc.k, &mc.sigma).unwrap();
+        // ‖∇J‖ = 3.56 here. This is the binding power check: the σ entries (−3.08, −1.49)
+        // have se ≈ 1.0% and 1.7% of their value at 40 000 trajectories (bound 2.5%, so
+        // ∂J/∂σ₂ uses 69% of its allowance); the K entries (−0.86 … −0.23) have se of
+        // 1.3–4.5% of their value but at most 0.31% of ‖∇J‖ (bound 1%).
+        let norm = l2_norm(ev.grad_j());
         for i in 0..ev.num_params() {
-            let (mean, se) = mean_and_se(mc.lr_grad.iter().map(|v| v[i]));
-            assert!(
-                (mean - ev.grad_j()[i]).abs() < 4.0 * se,
-                "dJ/dθ[{i}]: MC {mean} ± {se} vs {}",
-                ev.grad_j()[i]
-            );
+            let (mean, se) = mc.lr_grad[i].mean_and_se();
+            assert_mc_entry(&format!("dJ/dθ[{i}]"), mean, se, ev.grad_j()[i], norm);
         }
     }
 }
