@@ -102,10 +102,16 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
             case.lqr.evaluate(&kmat, &case.sigma).and_then(|ev| ev.fisher()).map_err(|e| e.to_string())?;
         let np = policy.num_params();
         let chunks = n_traj / CHUNK;
+        let pb = super::progress(chunks, &format!("endnote1 {}", case.name));
         let sums: Vec<Vec<f64>> = (0..chunks)
             .into_par_iter()
-            .map(|c| chunk_sum(&case, &policy, CHUNK, opts.seed, c as u64))
+            .map(|c| {
+                let s = chunk_sum(&case, &policy, CHUNK, opts.seed, c as u64);
+                pb.inc(1);
+                s
+            })
             .collect();
+        pb.finish_and_clear();
         // running estimate after each chunk, accumulated in chunk order (deterministic)
         let gamma = case.lqr.gamma();
         let mut acc = vec![0.0; np * np];

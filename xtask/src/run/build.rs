@@ -4,8 +4,8 @@
 use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, Step};
 use nac_linalg::Matrix;
 use nac_policy::{
-    Basis, ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsTabular, LinearGaussian,
-    OneHotBasis, Policy, PolicyError, PolynomialBasis, QuadraticBasis,
+    Basis, ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear, GibbsTabular,
+    LinearGaussian, OneHotActionFeatures, OneHotBasis, Policy, PolicyError, PolynomialBasis, QuadraticBasis,
 };
 use rand::Rng;
 
@@ -77,6 +77,8 @@ pub enum AnyPolicy {
     Gaussian(LinearGaussian),
     /// Softmax table.
     Gibbs(GibbsTabular),
+    /// Softmax over linear state–action features (boxed: it carries its basis).
+    GibbsLinear(Box<GibbsLinear<OneHotActionFeatures<AnyBasis>>>),
     /// Boltzmann over a Q-table.
     Soft(EpsilonSoft),
 }
@@ -86,6 +88,7 @@ macro_rules! each_policy {
         match $self {
             AnyPolicy::Gaussian($p) => $body,
             AnyPolicy::Gibbs($p) => $body,
+            AnyPolicy::GibbsLinear($p) => $body,
             AnyPolicy::Soft($p) => $body,
         }
     };
@@ -196,7 +199,9 @@ impl Oracle {
                 p.sigmas(&mut sigma);
                 self.j_gain(p.gain(), &sigma)
             }
-            (Oracle::Discrete(_), AnyPolicy::Gibbs(_) | AnyPolicy::Soft(_)) => self.j_tabular(policy),
+            (Oracle::Discrete(_), AnyPolicy::Gibbs(_) | AnyPolicy::GibbsLinear(_) | AnyPolicy::Soft(_)) => {
+                self.j_tabular(policy)
+            }
             _ => None,
         }
     }

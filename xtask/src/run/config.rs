@@ -158,6 +158,20 @@ pub enum PolicyConfig {
         #[serde(default)]
         theta: Option<Vec<f64>>,
     },
+    /// Softmax over linear state–action features `φ(s, a) = e_a ⊗ φ_B(s)` (one copy of a
+    /// state basis per action; `GibbsLinear` over `OneHotActionFeatures`), for the discrete
+    /// environments. θ is action-major: block `a` holds the weights of action `a`. With
+    /// `features = { kind = "one_hot" }` it is the tabular softmax, reparameterized.
+    /// Fits the generic learners (`nac`, `policy_gradient`, `episodic_nac`); the tabular
+    /// learners (`actor_critic`, `tabular_natural`, `sarsa`) need their own table policies.
+    GibbsLinear {
+        /// The state basis `φ_B` (any `[basis]` kind that fits a discrete environment:
+        /// `constant`, `one_hot`, `polynomial`, `rbf_grid`, `fourier` over the state index).
+        features: BasisConfig,
+        /// Initial θ (length `|A|·dim φ_B`; default zeros: the uniform policy).
+        #[serde(default)]
+        theta: Option<Vec<f64>>,
+    },
     /// Boltzmann over a Q-table with temperature ε (for SARSA).
     EpsilonSoft {
         /// Temperature `ε > 0`.

@@ -18,8 +18,9 @@ use nac_algo::true_gradient::{AscentKind, ExactAscentConfig};
 use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;
 use nac_policy::{
-    ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsTabular, LinearGaussian, OneHotBasis,
-    PolicyError, PolynomialBasis, QuadraticBasis, SigmaParam,
+    Basis, ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear, GibbsTabular,
+    LinearGaussian, OneHotActionFeatures, OneHotBasis, PolicyError, PolynomialBasis, QuadraticBasis,
+    SigmaParam,
 };
 use rand::RngExt;
 use std::ops::Range;
@@ -135,6 +136,13 @@ pub enum PolicyPlan {
         /// Actions.
         n_actions: usize,
         /// Initial table.
+        theta: Vec<f64>,
+    },
+    /// A softmax over linear state–action features.
+    GibbsLinear {
+        /// `φ(s, a) = e_a ⊗ φ_B(s)`.
+        features: OneHotActionFeatures<AnyBasis>,
+        /// Initial θ.
         theta: Vec<f64>,
     },
     /// An ε-soft policy.
@@ -565,6 +573,41 @@ fn plan_policy(c: &PolicyConfig, env: &AnyEnv, oracle: &Oracle) -> CResult<Polic
             GibbsTabular::new(ns, na, &theta).map_err(policy_error)?;
             Ok(PolicyPlan::Gibbs { n_states: ns, n_actions: na, theta })
         }
+        PolicyConfig::GibbsLinear { features, theta } => {
+            let (_, na) = discrete_sizes(env, "policy.kind")?;
+            let basis = basis_from(features, env, "policy.features")?;
+            let d = basis
+                .dim()
+                .checked_mul(na)
+                .filter(|&d| d <= GibbsLinear::<OneHotActionFeatures<AnyBasis>>::MAX_FEATURES);
+            let Some(d) = d else {
+                return err(
+                    p("features"),
+                    format!(
+                        "|A|·dim φ_B = {}·{} exceeds the {} features a gibbs_linear policy may have",
+                        na,
+                        basis.dim(),
+                        GibbsLinear::<OneHotActionFeatures<AnyBasis>>::MAX_FEATURES
+                    ),
+                );
+            };
+            let theta = match theta {
+                Some(t) => {
+                    if t.len() != d {
+                        return err(
+                            p("theta"),
+                            format!("must have |A|·dim φ_B = {d} entries, found {}", t.len()),
+                        );
+                    }
+                    finite_vec(&p("theta"), t)?;
+                    t.clone()
+                }
+                None => vec![0.0; d],
+            };
+            let features = OneHotActionFeatures::new(basis, na).map_err(policy_error)?;
+            GibbsLinear::new(features.clone(), &theta).map_err(policy_error)?;
+            Ok(PolicyPlan::GibbsLinear { features, theta })
+        }
         PolicyConfig::EpsilonSoft { epsilon, q } => {
             let (ns, na) = discrete_sizes(env, "policy.kind")?;
             let epsilon = positive(&p("epsilon"), *epsilon)?;
@@ -592,7 +635,7 @@ impl PolicyPlan {
     pub fn num_params(&self) -> usize {
         match self {
             PolicyPlan::Gaussian { n, m, .. } => m * n + m,
-            PolicyPlan::Gibbs { theta, .. } => theta.len(),
+            PolicyPlan::Gibbs { theta, .. } | PolicyPlan::GibbsLinear { theta, .. } => theta.len(),
             PolicyPlan::Soft { q, .. } => q.len(),
         }
     }
@@ -637,6 +680,9 @@ impl PolicyPlan {
                     .map(AnyPolicy::Gibbs)
                     .map_err(|e| e.to_string())
             }
+            PolicyPlan::GibbsLinear { features, theta } => GibbsLinear::new(features.clone(), theta)
+                .map(|p| AnyPolicy::GibbsLinear(Box::new(p)))
+                .map_err(|e| e.to_string()),
             PolicyPlan::Soft { n_states, n_actions, q, epsilon } => {
                 EpsilonSoft::new(*n_states, *n_actions, q, *epsilon)
                     .map(AnyPolicy::Soft)
@@ -670,22 +716,28 @@ fn plan_basis(c: Option<&BasisConfig>, algo: &AlgoConfig, env: &AnyEnv) -> CResu
     if !needs {
         return err("basis", format!("only the nac algorithm uses a basis, not {}", algo.kind()));
     }
+    basis_from(c, env, "basis").map(Some)
+}
+
+/// The basis `c` over `env`'s state; error paths start with `prefix` (`basis`, or
+/// `policy.features` for a `gibbs_linear` policy).
+fn basis_from(c: &BasisConfig, env: &AnyEnv, prefix: &str) -> CResult<AnyBasis> {
     let n = env.state_dim();
-    let p = |f: &str| format!("basis.{f}");
+    let p = |f: &str| format!("{prefix}.{f}");
     let perr = |e: PolicyError| {
         let mut ce = policy_error(e);
-        ce.path = ce.path.replacen("policy", "basis", 1);
+        ce.path = ce.path.replacen("policy", prefix, 1);
         ce
     };
     let basis = match c {
         BasisConfig::Constant {} => AnyBasis::Constant(ConstantBasis::new(n)),
         BasisConfig::OneHot {} => {
-            let (ns, _) = discrete_sizes(env, "basis.kind")?;
+            let (ns, _) = discrete_sizes(env, &p("kind"))?;
             AnyBasis::OneHot(OneHotBasis::new(ns).map_err(perr)?)
         }
         BasisConfig::Quadratic { scale, scales } => {
             if env.mdp().is_some() {
-                return err("basis.kind", "a quadratic basis needs a continuous environment; use one_hot");
+                return err(p("kind"), "a quadratic basis needs a continuous environment; use one_hot");
             }
             match (scale, scales) {
                 (Some(_), Some(_)) => return err(p("scales"), "give either scale or scales, not both"),
@@ -736,7 +788,7 @@ fn plan_basis(c: Option<&BasisConfig>, algo: &AlgoConfig, env: &AnyEnv) -> CResu
             AnyBasis::Fourier(FourierBasis::new(lo, hi, *order).map_err(perr)?)
         }
     };
-    Ok(Some(basis))
+    Ok(basis)
 }
 
 fn box_dims(prefix: &str, lo: &[f64], hi: &[f64], n: usize) -> CResult<()> {
@@ -781,6 +833,11 @@ fn need_tabular(policy: &PolicyPlan, env: &AnyEnv, algo: &str) -> CResult<()> {
     }
     match policy {
         PolicyPlan::Gaussian { .. } => err("policy.kind", format!("{algo} needs a tabular policy")),
+        // the tabular learners read θ as the table θ[s·|A| + a]
+        PolicyPlan::GibbsLinear { .. } => err(
+            "policy.kind",
+            format!("{algo} needs a table policy (gibbs_tabular or epsilon_soft), not gibbs_linear"),
+        ),
         _ => Ok(()),
     }
 }

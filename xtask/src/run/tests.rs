@@ -86,6 +86,32 @@ fn the_fig1_config_reproduces_the_spec() {
     assert!((o.final_params[0] + 0.903).abs() < 5e-4, "k = {}", o.final_params[0]);
 }
 
+/// NAC with a `gibbs_linear` policy learns the 2-state MDP: every trial ends within 1% of
+/// `J*` (0.1–0.2% measured), and the tabular learners refuse that policy by name.
+#[test]
+fn the_gibbs_linear_config_learns_and_tabular_learners_refuse_it() {
+    let src = std::fs::read_to_string(configs_dir().join("nac-gibbs-linear-two-state.toml")).unwrap();
+    let p = prepare(&src, "gl", Overrides::default()).unwrap();
+    let j_star = p.j_star.expect("the discrete oracle has J*");
+    let outcomes = execute(&p);
+    assert_eq!(outcomes.len(), 4);
+    for o in &outcomes {
+        let j = o.final_j().expect("oracle J");
+        assert!((j_star - j) <= 0.01 * j_star.abs(), "trial {}: J = {j}, J* = {j_star}", o.trial);
+        let j0 = o.curve[0].j.unwrap();
+        assert!(j > j0, "trial {}: no improvement from {j0}", o.trial);
+    }
+    let ac = src
+        .split("[algorithm]")
+        .next()
+        .unwrap()
+        .replace("[basis]\nkind = \"one_hot\"\n", "")
+        .to_string()
+        + "[algorithm]\nkind = \"actor_critic\"\nactor_step = { kind = \"constant\", value = 0.1 }\ncritic_step = { kind = \"constant\", value = 0.1 }\n[budget]\nmax_steps = 100\n";
+    let e = prepare(&ac, "gl", Overrides::default()).map(|_| ()).unwrap_err().render("gl.toml", &ac);
+    assert!(e.contains("policy.kind") && e.contains("gibbs_linear"), "{e}");
+}
+
 const GOOD: &str = r#"
 seed = 1
 [environment]
