@@ -5,13 +5,25 @@
 //! disturb the count. Every learner, environment and policy is built first (building
 //! allocates), then its per-step work is run for many steps with the counter armed and the
 //! count must be zero. `the_counter_sees_an_allocation` shows that the check can fail.
+//!
+//! The NAC loops are counted from their very first step: nothing in [`Nac`] is sized lazily,
+//! so no warm-up is excluded, and each test also asserts that several actor updates (with
+//! their condition estimate, projection, `set_params` and forgetting) fell inside the counted
+//! window, so it cannot pass by never reaching the update code. The batch learners
+//! (REINFORCE, GPOMDP, episodic NAC, Bradtke) return fresh vectors once per update; for them
+//! the count of one update must not depend on the number of steps in it.
 
 use nac::algo::convergence::{ConvergenceMonitor, ConvergenceTest};
 use nac::algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
 use nac::algo::nac::{Nac, NacConfig, StepEvent};
-use nac::env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, LqrParams};
-use nac::linalg::{Matrix, RecursiveInverse, lu_solve_in_place};
-use nac::policy::{Basis, EpsilonSoft, GibbsTabular, LinearGaussian, Policy, QuadraticBasis, SigmaParam};
+use nac::env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, LqrParams, Restarting};
+use nac::linalg::lstsq::MinNormWorkspace;
+use nac::linalg::{Matrix, RecursiveInverse, lu_invert_in_place, lu_solve_in_place};
+use nac::policy::{
+    Basis, ConcatBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear, GibbsTabular,
+    LinearGaussian, OneHotActionFeatures, OneHotBasis, Policy, PolynomialBasis, QuadraticBasis, SelectBasis,
+    SigmaParam,
+};
 use rand_pcg::Pcg64;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -111,56 +123,174 @@ fn cartpole_nac(solver: CriticSolver, noise_sd: f64) -> Nac<CartPoleLinear, Line
     Nac::new(env, policy, QuadraticBasis::new(4, 0.1).unwrap(), config).unwrap()
 }
 
+/// Steps `nac` `steps` times from its current state with the counter armed; asserts that
+/// nothing was allocated and that at least `min_updates` actor updates happened in the
+/// counted window. Returns the number of updates.
+fn assert_nac_allocation_free<E: Environment, P: Policy, B: Basis>(
+    what: &str,
+    nac: &mut Nac<E, P, B>,
+    seed: u128,
+    steps: usize,
+    min_updates: usize,
+) -> usize {
+    let mut rng = Pcg64::new(seed, 1);
+    let before = nac.updates();
+    let (n, events) = allocations_in(|| {
+        let mut updates = 0;
+        for _ in 0..steps {
+            match nac.step(&mut rng) {
+                Ok(StepEvent::Update(_)) => updates += 1,
+                Ok(StepEvent::Sample) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(updates)
+    });
+    let updates = events.unwrap_or_else(|e| panic!("{what}: the learner failed: {e}"));
+    assert_eq!(n, 0, "{what}: {n} heap allocation(s) in {steps} steps with {updates} actor updates");
+    assert_eq!(nac.updates() - before, updates);
+    assert!(
+        updates >= min_updates,
+        "{what}: only {updates} actor update(s) in the counted window (need {min_updates}): vacuous"
+    );
+    eprintln!("{what}: 0 allocations in {steps} steps, {updates} actor updates");
+    updates
+}
+
 #[test]
 fn nac_with_the_recursive_critic_never_allocates() {
     for noise in [0.0, 0.001] {
         let mut nac = cartpole_nac(CriticSolver::Recursive { delta: 1e-12 }, noise);
-        let mut rng = Pcg64::new(42, 1);
-        // every step, actor updates, forgetting and truncation resets included
-        let updates = assert_no_allocation("NAC (recursive critic)", || {
-            let mut updates = 0;
-            for _ in 0..20_000 {
-                if let StepEvent::Update(_) = nac.step(&mut rng).unwrap() {
-                    updates += 1;
-                }
-            }
-            updates
-        });
-        assert!(updates > 0, "the loop must include actor updates");
+        // every step, actor updates (with their rebuilds), forgetting and truncation resets
+        let min = if noise > 0.0 { 3 } else { 10 };
+        assert_nac_allocation_free("NAC (recursive critic)", &mut nac, 42, 20_000, min);
     }
 }
 
 #[test]
-fn nac_with_the_exact_critic_never_allocates_between_updates() {
-    // The exact critic solves by the allocation-free in-place LU at every armed step. At an
-    // actor update its diagnostic condition number (`LstdQ::condition_estimate`, an O(d³)
-    // faer LU, documented as allocating) is computed once: those steps are counted apart.
-    let mut nac = cartpole_nac(CriticSolver::Exact { ridge: 1e-9 }, 0.0);
-    let mut rng = Pcg64::new(42, 1);
-    let (mut samples, mut updates) = (0, 0);
-    for _ in 0..20_000 {
-        let (n, event) = allocations_in(|| nac.step(&mut rng).unwrap());
-        match event {
-            StepEvent::Sample => {
-                assert_eq!(n, 0, "NAC (exact critic): a sample step allocated");
-                samples += 1;
-            }
-            StepEvent::Update(_) => updates += 1,
-        }
+fn nac_with_the_exact_critic_never_allocates() {
+    // the allocation-free LU at every armed step and, at each actor update, the condition
+    // estimate by the in-place LU inverse
+    for noise in [0.0, 0.001] {
+        let mut nac = cartpole_nac(CriticSolver::Exact { ridge: 1e-9 }, noise);
+        let min = if noise > 0.0 { 3 } else { 10 };
+        assert_nac_allocation_free("NAC (exact critic)", &mut nac, 42, 20_000, min);
     }
-    assert!(samples > 10_000 && updates > 0);
+}
+
+#[test]
+fn nac_with_the_window_convergence_test_never_allocates() {
+    let deg = std::f64::consts::PI / 180.0;
+    for solver in [CriticSolver::Recursive { delta: 1e-12 }, CriticSolver::Exact { ridge: 1e-9 }] {
+        let base = cartpole_nac(solver, 0.0);
+        let mut config = *base.config();
+        config.convergence = ConvergenceTest::Window { epsilon: deg, h: 10, min_samples: 200 };
+        let basis = QuadraticBasis::new(4, 0.1).unwrap();
+        let mut nac = Nac::new(base.env().clone(), base.policy().clone(), basis, config).unwrap();
+        assert_nac_allocation_free("NAC (window test, h = 10)", &mut nac, 42, 20_000, 5);
+    }
+}
+
+/// A GARNET MDP and a NAC config with the minimum-norm critic: Section 4's tabular setup.
+fn min_norm_config(gamma: f64, convergence: ConvergenceTest) -> NacConfig {
+    NacConfig {
+        alpha: 0.5,
+        beta: 0.0,
+        critic: LstdQConfig { gamma, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+        convergence,
+        rebuild_every: 0,
+        max_state_norm: 1e9,
+    }
+}
+
+#[test]
+fn nac_with_the_min_norm_critic_never_allocates_on_discrete_mdps() {
+    // Section 4 (xtask reproduce sec4): GARNET(8, 3, 3), tabular Gibbs, one-hot values, the
+    // minimum-norm critic solving by SVD at every step, an actor update every 2 000 samples
+    let mdp = DiscreteMdp::garnet(8, 3, 3, 0.9, &mut Pcg64::new(4, 4)).unwrap();
+    let (n, m) = (mdp.n_states(), mdp.n_actions());
+    let uniform = || GibbsTabular::uniform(n, m).unwrap();
+    let one_hot = || OneHotBasis::new(n).unwrap();
+    let every = |n| ConvergenceTest::Every { n };
+    let mut nac = Nac::new(mdp.clone(), uniform(), one_hot(), min_norm_config(0.9, every(2_000))).unwrap();
+    assert_nac_allocation_free("NAC (min-norm critic), GARNET as in sec4", &mut nac, 8, 20_000, 10);
+    // the same on the `Restarting` wrapper (restart with probability 1 − γ, truncations)
+    let restarting = Restarting::discounted(mdp.clone()).unwrap();
+    let mut nac =
+        Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(0.9, every(500))).unwrap();
+    assert_nac_allocation_free("NAC (min-norm critic), Restarting GARNET", &mut nac, 9, 10_000, 20);
+    // the window test instead of the fixed batch: the critic then solves (an SVD) at every
+    // step from 21 samples before the test is armed
+    let window = ConvergenceTest::Window { epsilon: std::f64::consts::PI / 180.0, h: 20, min_samples: 300 };
+    let mut nac = Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(0.9, window)).unwrap();
+    assert_nac_allocation_free(
+        "NAC (min-norm critic, solving every step), Restarting GARNET",
+        &mut nac,
+        9,
+        10_000,
+        5,
+    );
+    // the linear Gibbs policy over one-hot action features of the one-hot basis (the tabular
+    // softmax, action-major) and of a polynomial basis of the state index
+    let tabular = GibbsLinear::zeros(OneHotActionFeatures::new(one_hot(), m).unwrap()).unwrap();
+    let mut nac = Nac::new(restarting.clone(), tabular, one_hot(), min_norm_config(0.9, every(500))).unwrap();
+    assert_nac_allocation_free("NAC (min-norm critic), GibbsLinear/one-hot", &mut nac, 10, 10_000, 20);
+    let poly = || PolynomialBasis::new(1, 2, n as f64).unwrap();
+    let linear = GibbsLinear::zeros(OneHotActionFeatures::new(poly(), m).unwrap()).unwrap();
+    let mut nac = Nac::new(restarting, linear, poly(), min_norm_config(0.9, every(500))).unwrap();
+    assert_nac_allocation_free("NAC (min-norm critic), GibbsLinear/polynomial", &mut nac, 11, 10_000, 20);
+}
+
+/// The cart-pole's quadratic basis (11 features).
+fn quad() -> QuadraticBasis {
+    QuadraticBasis::new(4, 0.1).unwrap()
+}
+
+/// `inner` over the pole's angle and angular velocity `(θ, θ̇)` of a cart-pole state.
+fn angle<B: Basis>(inner: B) -> SelectBasis<B> {
+    SelectBasis::new(inner, 4, &[2, 3]).unwrap()
+}
+
+#[path = "../crates/nac-algo/examples/nonlinear_cartpole/setup.rs"]
+mod setup;
+
+#[test]
+fn nac_on_the_nonlinear_cartpole_never_allocates_with_any_basis() {
+    // the setup of tests/nonlinear_cartpole.rs (exact critic with no ridge, so the first
+    // solves after each update fail as singular, counted apart; `Restarting` wrapper)
+    let env = Restarting::discounted(CartPoleNonlinear::peters2003()).unwrap();
+    let k0 = setup::initial_gain(env.inner());
+    let policy = || LinearGaussian::new(4, 1, &k0, &[0.7], SigmaParam::nc2008()).unwrap();
+    let run = |what: &str, basis: &dyn Basis, ridge: f64| {
+        let mut config = setup::nac_config();
+        config.critic.solver = CriticSolver::Exact { ridge };
+        let mut nac = Nac::new(env.clone(), policy(), basis, config).unwrap();
+        assert_nac_allocation_free(what, &mut nac, 1, 6_000, 5);
+    };
+    // the quadratic basis plus 3 × 3 RBFs over (θ, θ̇): Concat + Select + RBF, boxed
+    let rbf = setup::value_basis(setup::ValueBasis::QuadraticPlusRbf);
+    run("nonlinear cart-pole, quadratic + RBF (setup.rs)", &*rbf, 0.0);
+    // the Fourier basis has its own constant feature, collinear with the quadratic one: a
+    // small ridge keeps the exact critic solvable
+    let fourier = FourierBasis::new(&[-0.3, -1.0], &[0.3, 1.0], 3).unwrap();
+    run("nonlinear cart-pole, quadratic + Fourier", &ConcatBasis::new(quad(), angle(fourier)).unwrap(), 1e-6);
+    run("nonlinear cart-pole, polynomial of degree 2", &PolynomialBasis::new(4, 2, 0.1).unwrap(), 0.0);
 }
 
 #[test]
 fn critics_never_allocate() {
-    for solver in [CriticSolver::Recursive { delta: 1e-3 }, CriticSolver::Exact { ridge: 1e-9 }] {
+    for solver in [
+        CriticSolver::Recursive { delta: 1e-3 },
+        CriticSolver::Exact { ridge: 1e-9 },
+        CriticSolver::MinNorm { rcond: 1e-10 },
+    ] {
         let (nv, nw) = (11, 5);
         let mut critic = LstdQ::new(nv, nw, LstdQConfig { gamma: 0.95, lambda: 0.7, solver }).unwrap();
         let phi: Vec<Vec<f64>> =
             (0..8).map(|k| (0..nv).map(|i| ((i * 7 + k) as f64).sin()).collect()).collect();
         let psi: Vec<Vec<f64>> =
             (0..8).map(|k| (0..nw).map(|i| ((i * 3 + k) as f64).cos()).collect()).collect();
-        assert_no_allocation("LSTD-Q observe + solve + forget", || {
+        assert_no_allocation("LSTD-Q observe + solve + condition estimate + forget", || {
             for t in 0..2_000 {
                 let next = match t % 50 {
                     0 => Next::Terminated,
@@ -173,6 +303,7 @@ fn critics_never_allocate() {
                     black_box(critic.natural_gradient());
                 }
                 if t % 500 == 499 {
+                    black_box(critic.condition_estimate());
                     critic.forget(0.5).unwrap();
                 }
             }
@@ -190,11 +321,31 @@ fn critics_never_allocate() {
     });
     let a0: Vec<f64> = (0..256).map(|i| if i % 17 == 0 { 16.0 } else { (i as f64).sin() }).collect();
     let (mut a, mut b) = (a0.clone(), vec![1.0; 16]);
-    assert_no_allocation("in-place LU", || {
+    let (mut inv, mut perm) = (vec![0.0; 256], vec![0; 16]);
+    assert_no_allocation("in-place LU solve and inverse", || {
         for _ in 0..100 {
             a.copy_from_slice(&a0);
             b.fill(1.0);
             lu_solve_in_place(&mut a, &mut b, 16).unwrap();
+            a.copy_from_slice(&a0);
+            lu_invert_in_place(&mut a, &mut inv, &mut perm, 16).unwrap();
+        }
+    });
+    // the minimum-norm SVD solve, square (full rank and rank deficient) and rectangular
+    let mut ws = MinNormWorkspace::new(16).unwrap();
+    let mut deficient = a0.clone();
+    for i in 0..16 {
+        deficient[i * 16 + 15] = deficient[i * 16];
+    }
+    let mut x = vec![0.0; 16];
+    let mut tall = MinNormWorkspace::with_shape(20, 6).unwrap();
+    let (t, tb, mut tx) =
+        ((0..120).map(|i| (i as f64 * 0.7).cos()).collect::<Vec<_>>(), vec![1.0; 20], [0.0; 6]);
+    assert_no_allocation("minimum-norm least squares (SVD workspace)", || {
+        for _ in 0..50 {
+            assert_eq!(ws.solve(&a0, &b, 1e-10, &mut x).unwrap().rank, 16);
+            assert_eq!(ws.solve(&deficient, &b, 1e-10, &mut x).unwrap().rank, 15);
+            black_box(tall.solve(&t, &tb, 1e-10, &mut tx).unwrap());
         }
     });
 }
@@ -320,11 +471,40 @@ fn policies_and_bases_never_allocate() {
         &EpsilonSoft::new(10, 3, &theta, 0.2).unwrap(),
         &tabular,
     );
-    let basis = QuadraticBasis::new(4, 0.1).unwrap();
-    let mut phi = vec![0.0; basis.dim()];
-    assert_no_allocation("quadratic basis", || {
-        for x in states.iter().cycle().take(1_000) {
-            basis.eval(x, &mut phi);
+    let one_hot = OneHotBasis::new(10).unwrap();
+    let features = OneHotActionFeatures::new(one_hot, 3).unwrap();
+    let gibbs_linear = GibbsLinear::new(features, &theta).unwrap();
+    assert_policy_allocation_free("linear Gibbs policy (one-hot)", &gibbs_linear, &tabular);
+    let poly_features = OneHotActionFeatures::new(PolynomialBasis::new(4, 2, 0.1).unwrap(), 3).unwrap();
+    let mut gibbs_poly = GibbsLinear::zeros(poly_features).unwrap();
+    assert_policy_allocation_free("linear Gibbs policy (polynomial)", &gibbs_poly, &states);
+    let theta_poly = vec![0.1; gibbs_poly.num_params()];
+    assert_no_allocation("linear Gibbs set_params", || {
+        for _ in 0..100 {
+            gibbs_poly.set_params(&theta_poly).unwrap();
+        }
+    });
+    let rbf = GaussianRbfBasis::grid(&[-0.3, -1.0], &[0.3, 1.0], &[3, 3], true).unwrap();
+    let fourier = FourierBasis::new(&[-0.3, -1.0], &[0.3, 1.0], 3).unwrap();
+    let bases: [(&str, Box<dyn Basis>); 5] = [
+        ("quadratic basis", Box::new(quad())),
+        ("polynomial basis", Box::new(PolynomialBasis::new(4, 3, 0.1).unwrap())),
+        ("Fourier basis", Box::new(FourierBasis::new(&[-1.0; 4], &[1.0; 4], 2).unwrap())),
+        ("quadratic + selected RBF", Box::new(ConcatBasis::new(quad(), angle(rbf)).unwrap())),
+        ("quadratic + selected Fourier", Box::new(ConcatBasis::new(quad(), angle(fourier)).unwrap())),
+    ];
+    for (what, basis) in &bases {
+        let mut phi = vec![0.0; basis.dim()];
+        assert_no_allocation(what, || {
+            for x in states.iter().cycle().take(1_000) {
+                basis.eval(x, &mut phi);
+            }
+        });
+    }
+    let mut phi = vec![0.0; 10];
+    assert_no_allocation("one-hot basis", || {
+        for x in tabular.iter().cycle().take(1_000) {
+            one_hot.eval(x, &mut phi);
         }
     });
 }
@@ -350,9 +530,11 @@ fn tabular_learners_never_allocate_per_step() {
     });
 }
 
-/// The batch learners (REINFORCE/GPOMDP ascent, episodic NAC) return their estimate in a
-/// fresh `Vec` once per update; their rollout loops must not allocate per step. So the
-/// allocations of one update must not grow with the rollout length.
+/// The batch learners (REINFORCE/GPOMDP ascent, episodic NAC) return their estimate in
+/// fresh vectors once per update; their rollout loops must not allocate per step (nor per
+/// rollout). So after a warm-up update (which may size buffers kept across calls) every
+/// update must allocate the same number of times, whatever the number and length of its
+/// rollouts.
 #[test]
 fn batch_learners_allocate_per_update_not_per_step() {
     use nac::algo::episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacLearnerConfig};
@@ -362,42 +544,74 @@ fn batch_learners_allocate_per_update_not_per_step() {
     let cp = CartPoleLinear::peters2003();
     let k = cp.lqr().optimal().unwrap().k.into_vec();
     let policy = || LinearGaussian::new(4, 1, &k, &[0.3], SigmaParam::nc2008()).unwrap();
-    let per_update = |steps: usize| {
-        let horizon = Horizon::Fixed(steps);
+    // allocations of each of 5 updates after the warm-up (all equal), and the steps they took
+    let vanilla = |estimator, baseline, horizon, rollouts| {
+        let config = PolicyGradientAscentConfig {
+            estimator: PolicyGradientConfig { estimator, baseline, horizon },
+            learning_rate: 1e-6,
+            normalized: false,
+            rollouts_per_update: rollouts,
+        };
+        let mut learner = PolicyGradientAscent::new(config, &cp, policy()).unwrap();
         let mut rng = Pcg64::new(10, 10);
-        let mut vanilla = PolicyGradientAscent::new(
-            PolicyGradientAscentConfig {
-                estimator: PolicyGradientConfig {
-                    estimator: Estimator::Gpomdp,
-                    baseline: Baseline::VarianceOptimal,
-                    horizon,
-                },
-                learning_rate: 1e-6,
-                normalized: false,
-                rollouts_per_update: 10,
-            },
-            &cp,
-            policy(),
-        )
-        .unwrap();
-        vanilla.step(&cp, &mut rng).unwrap(); // first update: lazily sized buffers, if any
-        let (a, _) = allocations_in(|| vanilla.step(&cp, &mut rng).unwrap());
-        let mut episodic = EpisodicNac::new(
-            EpisodicNacLearnerConfig {
-                critic: EpisodicNacConfig { horizon, baseline: true },
-                learning_rate: 1e-6,
-                rollouts_per_update: 20,
-            },
-            &cp,
-            policy(),
-        )
-        .unwrap();
-        episodic.step(&cp, &mut rng).unwrap();
-        let (b, _) = allocations_in(|| episodic.step(&cp, &mut rng).unwrap());
-        (a, b)
+        learner.step(&cp, &mut rng).unwrap(); // warm-up: buffers kept across calls, if any
+        let (mut counts, mut steps) = (Vec::new(), 0);
+        for _ in 0..5 {
+            let (n, update) = allocations_in(|| learner.step(&cp, &mut rng).unwrap());
+            counts.push(n);
+            steps += update.estimate.steps;
+        }
+        assert_eq!(learner.updates(), 6);
+        assert!(counts.iter().all(|&c| c == counts[0]), "{estimator:?}/{baseline:?}/{horizon:?}: {counts:?}");
+        (counts[0], steps)
     };
-    let (short, long) = (per_update(20), per_update(400));
-    assert_eq!(short, long, "allocations per update grow with the rollout length (short, long)");
+    let geometric = |max_steps| Horizon::Geometric { max_steps };
+    for (estimator, baseline) in [
+        (Estimator::Reinforce, Baseline::None),
+        (Estimator::Reinforce, Baseline::VarianceOptimal),
+        (Estimator::Gpomdp, Baseline::None),
+        (Estimator::Gpomdp, Baseline::VarianceOptimal),
+    ] {
+        let mut horizons = vec![(Horizon::Fixed(20), Horizon::Fixed(400))];
+        // GPOMDP with the baseline keeps the batch's cumulative scores in buffers that grow
+        // (between rollouts) whenever a batch is longer than every batch before it: with
+        // random lengths that is per update, not per step, but not a constant count
+        if (estimator, baseline) != (Estimator::Gpomdp, Baseline::VarianceOptimal) {
+            // γ = 0.99: a geometric rollout lasts 100 steps on average; the short one is cut at 20
+            horizons.push((geometric(20), geometric(5_000)));
+        }
+        for (short_h, long_h) in horizons {
+            let (short, short_steps) = vanilla(estimator, baseline, short_h, 10);
+            let (long, long_steps) = vanilla(estimator, baseline, long_h, 40);
+            assert!(long_steps > 10 * short_steps, "{short_steps} vs {long_steps} steps: vacuous");
+            eprintln!(
+                "{estimator:?}/{baseline:?}: {short} allocations per update with {short_h:?} x 10 rollouts \
+                 ({short_steps} steps in 5 updates), {long} with {long_h:?} x 40 ({long_steps} steps)"
+            );
+            assert_eq!(short, long, "{estimator:?}/{baseline:?}: allocations per update grow with the steps");
+        }
+    }
+    let episodic = |steps: usize, rollouts| {
+        let mut rng = Pcg64::new(10, 10);
+        let mut learner = EpisodicNac::new(
+            EpisodicNacLearnerConfig {
+                critic: EpisodicNacConfig { horizon: Horizon::Fixed(steps), baseline: true },
+                learning_rate: 1e-6,
+                rollouts_per_update: rollouts,
+            },
+            &cp,
+            policy(),
+        )
+        .unwrap();
+        learner.step(&cp, &mut rng).unwrap();
+        let counts: Vec<usize> =
+            (0..3).map(|_| allocations_in(|| learner.step(&cp, &mut rng).unwrap()).0).collect();
+        assert!(counts.iter().all(|&c| c == counts[0]), "episodic NAC: {counts:?}");
+        counts[0]
+    };
+    let (short, long) = (episodic(20, 20), episodic(400, 40));
+    eprintln!("episodic NAC: {short} allocations per update (20 x 20 steps), {long} (40 x 400)");
+    assert_eq!(short, long, "episodic NAC: allocations per update grow with the steps");
 }
 
 /// Bradtke's Q-learning solves its least-squares system once per policy-iteration step; its

@@ -1,14 +1,20 @@
 //! Benchmarks of the learners' per-step work (`cargo bench -p nac-algo`).
 //!
 //! - `lstd_q_*`: one critic `observe` + `solve` at d = 16, 64, 256 with random features (the
-//!   recursive critic must scale as O(d²): ratio ≈ 16 per quadrupling of d);
+//!   recursive critic must scale as O(d²): ratio ≈ 16 per quadrupling of d; the exact LU and
+//!   the minimum-norm SVD are O(d³));
 //! - `nac_step_*`: one [`Nac::step`] on the Peters 2003 cart-pole (d = 16), the issue's
-//!   end-to-end target (≥ 2·10⁶ steps/s, i.e. ≤ 500 ns);
+//!   end-to-end target (≥ 2·10⁶ steps/s, i.e. ≤ 500 ns), and on a GARNET(20, 3) with the
+//!   tabular Gibbs policy and the minimum-norm critic solving at every step (d = 80);
 //! - `convergence_*`: the actor's angle test;
 //! - one step (or update, or iteration) of each other learner: Sutton's actor-critic and
 //!   ε-soft SARSA on a GARNET(20, 3), exact vanilla ascent on the cart-pole oracle,
-//!   GPOMDP with the optimal baseline and episodic NAC (10 and 20 rollouts of 100 steps),
-//!   and one policy-iteration step of Bradtke's Q-learning (200 samples).
+//!   REINFORCE (with and without the optimal baseline) and GPOMDP (with the optimal
+//!   baseline, without, and without over a geometric horizon) from 10 rollouts of 100 steps
+//!   (on average, for the geometric horizon), episodic NAC (20 rollouts of 100 steps), one
+//!   update of the exact tabular natural-gradient ascent on a GARNET(20, 3) (oracle
+//!   evaluation, `F`, `∇J` and the solve), and one policy-iteration step of Bradtke's
+//!   Q-learning (200 samples).
 
 use divan::{Bencher, black_box};
 use nac_algo::convergence::{ConvergenceMonitor, ConvergenceTest};
@@ -57,6 +63,12 @@ fn lstd_q_recursive(bencher: Bencher, d: usize) {
 #[divan::bench(args = [16, 64])]
 fn lstd_q_exact(bencher: Bencher, d: usize) {
     bench_critic(bencher, d, CriticSolver::Exact { ridge: 1e-9 });
+}
+
+/// Minimum-norm critic: observe (O(d²)) + SVD solve into the preallocated workspace (O(d³)).
+#[divan::bench(args = [16, 64])]
+fn lstd_q_min_norm(bencher: Bencher, d: usize) {
+    bench_critic(bencher, d, CriticSolver::MinNorm { rcond: 1e-10 });
 }
 
 /// The Fig. 2 learner: peters2003 (noise-free), 11 + 5 features, α = 30, NC-2008's test
@@ -174,6 +186,91 @@ fn gpomdp_update_10_rollouts(bencher: Bencher) {
     let mut learner = PolicyGradientAscent::new(config, &cp, policy).unwrap();
     let mut rng = Pcg64::new(10, 10);
     bencher.bench_local(|| black_box(learner.step(&cp, &mut rng).unwrap()));
+}
+
+/// One REINFORCE update from 10 rollouts of 100 steps, without (`none`) and with
+/// (`optimal`) the variance-optimal baseline.
+#[divan::bench(args = ["none", "optimal"])]
+fn reinforce_update_10_rollouts(bencher: Bencher, baseline: &str) {
+    use nac_algo::reinforce::{Baseline, Estimator, Horizon};
+    let baseline = if baseline == "none" { Baseline::None } else { Baseline::VarianceOptimal };
+    bench_vanilla(bencher, Estimator::Reinforce, baseline, Horizon::Fixed(100));
+}
+
+/// One GPOMDP update without a baseline from 10 rollouts: 100 steps (`fixed`), or stopped
+/// with probability `1 − γ = 0.01` after each step (`geometric`, 100 steps on average).
+#[divan::bench(args = ["fixed", "geometric"])]
+fn gpomdp_no_baseline_update_10_rollouts(bencher: Bencher, horizon: &str) {
+    use nac_algo::reinforce::{Baseline, Estimator, Horizon};
+    let horizon =
+        if horizon == "fixed" { Horizon::Fixed(100) } else { Horizon::Geometric { max_steps: 10_000 } };
+    bench_vanilla(bencher, Estimator::Gpomdp, Baseline::None, horizon);
+}
+
+fn bench_vanilla(
+    bencher: Bencher,
+    estimator: nac_algo::reinforce::Estimator,
+    baseline: nac_algo::reinforce::Baseline,
+    horizon: nac_algo::reinforce::Horizon,
+) {
+    use nac_algo::reinforce::{PolicyGradientAscent, PolicyGradientAscentConfig, PolicyGradientConfig};
+    let (cp, policy, _) = cartpole_policy();
+    let config = PolicyGradientAscentConfig {
+        estimator: PolicyGradientConfig { estimator, baseline, horizon },
+        learning_rate: 1e-9,
+        normalized: false,
+        rollouts_per_update: 10,
+    };
+    let mut learner = PolicyGradientAscent::new(config, &cp, policy).unwrap();
+    let mut rng = Pcg64::new(10, 10);
+    bencher.bench_local(|| black_box(learner.step(&cp, &mut rng).unwrap()));
+}
+
+/// One update of the exact natural-gradient ascent of the tabular Gibbs policy on a
+/// GARNET(20, 3): oracle evaluation, `∇J_norm`, `F` and the solve (reference action or
+/// minimum-norm SVD), then `θ ← θ + αw`.
+#[divan::bench(args = ["reference_action", "minimum_norm"])]
+fn tabular_natural_gradient_update(bencher: Bencher, solve: &str) {
+    use nac_algo::tabular_natural::{DEFAULT_RCOND, TabularSolve, natural_gradient};
+    use nac_policy::Policy;
+    let solve = match solve {
+        "reference_action" => TabularSolve::ReferenceAction(0),
+        _ => TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND },
+    };
+    let mdp = garnet();
+    let mut policy = nac_policy::GibbsTabular::uniform(20, 3).unwrap();
+    let mut theta = policy.params().to_vec();
+    bencher.bench_local(|| {
+        let ng = natural_gradient(&mdp, &policy, solve).unwrap();
+        theta.copy_from_slice(policy.params());
+        for (t, w) in theta.iter_mut().zip(&ng.w) {
+            *t += 0.1 * w;
+        }
+        policy.set_params(&theta).unwrap();
+        black_box(ng.rank)
+    });
+}
+
+/// One NAC step on a GARNET(20, 3) (restarting with probability `1 − γ`) with the tabular
+/// Gibbs policy, one-hot values and the minimum-norm critic (d = 80), in the regime where the
+/// critic solves (by SVD) at every step: the one-step test armed from the first sample with
+/// a tolerance (1e-9 rad) it never meets, so the actor does not step and every measured step
+/// is an observe + solve + angle test.
+#[divan::bench]
+fn nac_step_min_norm_tabular(bencher: Bencher) {
+    let mdp = nac_env::Restarting::discounted(garnet()).unwrap();
+    let config = NacConfig {
+        alpha: 0.5,
+        beta: 0.0,
+        critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+        convergence: ConvergenceTest::OneStep { epsilon: 1e-9, min_samples: 0 },
+        rebuild_every: 0,
+        max_state_norm: 1e9,
+    };
+    let policy = nac_policy::GibbsTabular::uniform(20, 3).unwrap();
+    let mut nac = Nac::new(mdp, policy, nac_policy::OneHotBasis::new(20).unwrap(), config).unwrap();
+    let mut rng = Pcg64::new(8, 2);
+    bencher.bench_local(move || black_box(nac.step(&mut rng).is_ok()));
 }
 
 #[divan::bench]

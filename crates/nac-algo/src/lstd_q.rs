@@ -20,7 +20,8 @@
 //! enters with `φ̃ = 0` and clears the trace.
 
 use crate::error::{AlgoError, check_discount, check_positive, check_unit_interval};
-use nac_linalg::{Matrix, RecursiveInverse, lstsq_min_norm, lu_solve_in_place};
+use nac_linalg::lstsq::MinNormWorkspace;
+use nac_linalg::{RecursiveInverse, lu_invert_in_place, lu_solve_in_place};
 
 /// How the critic solves its linear system.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -37,7 +38,9 @@ pub enum CriticSolver {
     /// Accumulate `A` and `b` and take the minimum-norm least-squares solution, dropping
     /// singular values below `rcond·σ_max`: the documented choice for problems that are
     /// singular by construction (the tabular softmax, whose scores sum to zero per state).
-    /// Allocates (SVD); not for hot loops.
+    /// An O(d³) SVD per solve into buffers sized at construction
+    /// ([`MinNormWorkspace`]): allocation-free, but an order of magnitude slower than the
+    /// exact critic's LU (divan `lstd_q_min_norm` against `lstd_q_exact`).
     MinNorm {
         /// Relative singular-value cut-off in `(0, 1)`.
         rcond: f64,
@@ -75,10 +78,33 @@ pub enum Next<'a> {
     Terminated,
 }
 
+/// The accumulated statistics and every buffer a solve or a condition estimate needs, all
+/// sized at construction.
 #[derive(Debug, Clone)]
 enum Store {
-    Dense { a: Vec<f64>, scratch: Vec<f64> },
+    /// `Exact` and `MinNorm`: `A` itself, a `d × d` scratch copy (the LU's factors), the
+    /// inverse and the permutation of the condition estimate, and for `MinNorm` the SVD's
+    /// workspace.
+    Dense {
+        a: Vec<f64>,
+        scratch: Vec<f64>,
+        inv: Vec<f64>,
+        perm: Vec<usize>,
+        svd: Option<MinNormWorkspace>,
+    },
     Recursive(RecursiveInverse),
+}
+
+impl Store {
+    fn dense(d: usize, svd: Option<MinNormWorkspace>) -> Self {
+        Store::Dense {
+            a: vec![0.0; d * d],
+            scratch: vec![0.0; d * d],
+            inv: vec![0.0; d * d],
+            perm: vec![0; d],
+            svd,
+        }
+    }
 }
 
 /// The LSTD-Q(λ) critic: estimates the value weights `v` and the natural gradient `w`.
@@ -118,7 +144,7 @@ impl LstdQ {
                         reason: format!("must be finite and >= 0, got {ridge}"),
                     });
                 }
-                Store::Dense { a: vec![0.0; d * d], scratch: vec![0.0; d * d] }
+                Store::dense(d, None)
             }
             CriticSolver::MinNorm { rcond } => {
                 if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
@@ -127,7 +153,7 @@ impl LstdQ {
                         reason: format!("must lie in (0, 1), got {rcond}"),
                     });
                 }
-                Store::Dense { a: vec![0.0; d * d], scratch: Vec::new() }
+                Store::dense(d, Some(MinNormWorkspace::new(d)?))
             }
             CriticSolver::Recursive { delta } => {
                 check_positive("delta", delta)?;
@@ -251,7 +277,8 @@ impl LstdQ {
     }
 
     /// Table 1, step 3: solves for `[v; w]`. Recursive mode: O(d²) from the kept inverse;
-    /// exact mode: an allocation-free O(d³) LU; min-norm mode: an SVD.
+    /// exact mode: an O(d³) LU; min-norm mode: an O(d³) SVD. Allocation-free in every mode
+    /// (the buffers are sized at construction).
     ///
     /// A singular system (e.g. fewer than `d` samples with no regularization) is
     /// [`AlgoError::Critic`] with `LinalgError::Singular`; the previous solution is kept
@@ -260,7 +287,7 @@ impl LstdQ {
         let d = self.dim();
         match &mut self.store {
             Store::Recursive(inv) => inv.solve_into(&self.b, &mut self.solution),
-            Store::Dense { a, scratch } => match self.config.solver {
+            Store::Dense { a, scratch, svd, .. } => match self.config.solver {
                 CriticSolver::Exact { ridge } => {
                     scratch.copy_from_slice(a);
                     for i in 0..d {
@@ -271,9 +298,10 @@ impl LstdQ {
                     self.solution.copy_from_slice(&self.diff);
                 }
                 CriticSolver::MinNorm { rcond } => {
-                    let m = Matrix::from_row_major(d, d, a.clone())?;
-                    let sol = lstsq_min_norm(&m, &self.b, rcond)?;
-                    self.solution.copy_from_slice(&sol.x);
+                    let ws = svd.as_mut().expect("the min-norm store has its SVD workspace");
+                    // into `diff` first: a failed solve keeps the previous solution
+                    ws.solve(a, &self.b, rcond, &mut self.diff)?;
+                    self.solution.copy_from_slice(&self.diff);
                 }
                 CriticSolver::Recursive { .. } => unreachable!("dense store is never recursive"),
             },
@@ -345,18 +373,36 @@ impl LstdQ {
         }
     }
 
-    /// The critic's condition estimate: recursive mode `‖A‖₁‖A⁻¹‖₁` from the kept
-    /// matrices (O(d²)); dense modes the exact 1-norm condition number (O(d³), allocates;
-    /// `inf` when singular). Meant for per-update diagnostics, not per step.
-    pub fn condition_estimate(&self) -> f64 {
-        match &self.store {
+    /// The critic's condition estimate `‖A‖₁‖A⁻¹‖₁`. Recursive mode: from the kept matrices
+    /// (O(d²)). Dense modes: the exact 1-norm condition number of the accumulated `A` (the
+    /// ridge is not included), with `A⁻¹` from the in-place LU
+    /// ([`lu_invert_in_place`]) on the preallocated scratch, O(d³); `inf` when `A` is
+    /// singular to working precision (a pivot below `d·ε·max|aᵢⱼ|`, a non-finite inverse,
+    /// or `κ·ε ≥ 1`). Allocation-free in every mode; meant for per-update diagnostics
+    /// rather than per step. Takes `&mut self` only for the scratch: the statistics and the
+    /// solution are unchanged.
+    pub fn condition_estimate(&mut self) -> f64 {
+        let d = self.dim();
+        match &mut self.store {
             Store::Recursive(inv) => inv.condition_estimate(),
-            Store::Dense { a, .. } => {
-                let d = self.dim();
-                Matrix::from_row_major(d, d, a.clone())
-                    .ok()
-                    .and_then(|m| nac_linalg::condition_number(&m).ok())
-                    .unwrap_or(f64::INFINITY)
+            Store::Dense { a, scratch, inv, perm, .. } => {
+                let norm_1 = |m: &[f64]| {
+                    (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max)
+                };
+                let norm_a = norm_1(a);
+                if norm_a == 0.0 {
+                    return f64::INFINITY;
+                }
+                scratch.copy_from_slice(a);
+                if lu_invert_in_place(scratch, inv, perm, d).is_err() {
+                    return f64::INFINITY;
+                }
+                let condition = norm_a * norm_1(inv);
+                if condition.is_finite() && condition * f64::EPSILON < 1.0 {
+                    condition
+                } else {
+                    f64::INFINITY
+                }
             }
         }
     }
@@ -431,6 +477,34 @@ mod tests {
         let bound = 2.0 * cond * delta / a_norm * scale;
         assert!(diff <= bound, "ridge-free and regularized differ by {diff} > {bound}");
         assert!(diff > 0.0, "the regularization must have some effect");
+    }
+
+    #[test]
+    fn dense_condition_estimate_is_the_exact_1_norm_condition_number() {
+        let mut s: u64 = 99;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for solver in [CriticSolver::Exact { ridge: 0.0 }, CriticSolver::MinNorm { rcond: 1e-10 }] {
+            let mut c = LstdQ::new(3, 2, cfg(solver)).unwrap();
+            assert_eq!(c.condition_estimate(), f64::INFINITY, "A = 0");
+            c.observe(&[1.0, 0.5, 0.2], &[0.3, -0.1], 1.0, Next::Terminated).unwrap();
+            assert_eq!(c.condition_estimate(), f64::INFINITY, "rank one");
+            for _ in 0..50 {
+                let (phi, psi, next) = ([1.0, rnd(), rnd()], [rnd(), rnd()], [1.0, rnd(), rnd()]);
+                c.observe(&phi, &psi, rnd(), Next::Continue(&next)).unwrap();
+            }
+            let d = c.dim();
+            let reference = nac_linalg::condition_number(
+                &nac_linalg::Matrix::from_row_major(d, d, c.matrix().to_vec()).unwrap(),
+            )
+            .unwrap();
+            let before = c.matrix().to_vec();
+            let estimate = c.condition_estimate();
+            assert!((estimate - reference).abs() <= 1e-10 * reference, "{estimate} vs {reference}");
+            assert_eq!(c.matrix(), &before[..], "the estimate must not touch A");
+        }
     }
 
     #[test]

@@ -301,7 +301,11 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
     }
 
     /// One environment step of Table 1, and an actor update if the critic has converged.
-    /// Allocation-free unless the actor steps with a rebuild due.
+    /// Allocation-free with every critic solver, actor updates included, as long as the
+    /// environment, policy and basis do not allocate (none of the workspace's do): the
+    /// critic's solves, periodic rebuilds and condition estimate work in buffers sized by
+    /// [`Nac::new`] (proved by `tests/no_alloc.rs`). Only the error values of a failing step
+    /// allocate (e.g. the message of [`AlgoError::Diverged`]).
     pub fn step<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Result<StepEvent, AlgoError> {
         if self.needs_reset {
             self.env.reset(rng, &mut self.x);
@@ -388,12 +392,13 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
 
     /// Table 1, step 4: `θ ← θ + αw`, projection, forgetting.
     fn actor_update(&mut self) -> Result<UpdateDiagnostics, AlgoError> {
+        // before `w` borrows the critic: the estimate needs the critic's scratch
+        let critic_condition = self.critic.condition_estimate();
         let w = self.critic.natural_gradient();
         let w_norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
         let angle_to_previous = if self.has_last_w { angle_between(w, &self.last_w) } else { f64::NAN };
         let estimated_j: f64 =
             self.critic.value_weights().iter().zip(&self.phi0_mean).map(|(a, b)| a * b).sum();
-        let critic_condition = self.critic.condition_estimate();
         self.theta.copy_from_slice(self.policy.params());
         for (t, &wi) in self.theta.iter_mut().zip(w) {
             *t += self.config.alpha * wi;
