@@ -37,18 +37,48 @@ pub fn symmetric_part(a: &Matrix) -> Result<Matrix> {
 }
 
 /// The spectral radius `max |λᵢ(A)|` of a square matrix (eigenvalues by faer).
+///
+/// The result is always finite: a NaN radius would read as "stable" in a `ρ ≥ 1` check.
+/// Fails with [`LinalgError::NonFinite`] naming `"spectral radius"` when `A` has a NaN or
+/// infinite entry, and naming `"spectral radius (eigenvalues)"` when an eigenvalue or the
+/// radius is not finite (the radius of a finite matrix can exceed `f64::MAX`); with
+/// [`LinalgError::NoConvergence`] if the eigenvalue iteration fails.
+///
+/// The eigenvalues are computed for `A` scaled by a power of two to `max|aᵢⱼ| ∈ [½, 1)`
+/// (exact, bar entries that become subnormal, below `2⁻¹⁰²²·max|aᵢⱼ|`): faer's eigensolver
+/// overflows internally for entries near `f64::MAX` and then returns wrong but finite
+/// eigenvalues (`1e308·(1 ± i)` came back as `1e308`).
 pub fn spectral_radius(a: &Matrix) -> Result<f64> {
     crate::solve::check_square(a, "spectral radius")?;
     a.check_finite("spectral radius")?;
-    if a.rows() == 0 {
+    let amax = a.max_abs();
+    if a.rows() == 0 || amax == 0.0 {
         return Ok(0.0);
     }
-    let ev = a.view().eigenvalues().map_err(|_| LinalgError::NoConvergence {
+    // amax = f·2^e with f ∈ [½, 1); scaled in two halves since 2^±1024 is not representable
+    let e = amax.log2().floor() as i32 + 1;
+    let (e1, e2) = (e / 2, e - e / 2);
+    let mut scaled = a.clone();
+    scaled.as_mut_slice().iter_mut().for_each(|x| *x = *x * 2f64.powi(-e1) * 2f64.powi(-e2));
+    let ev = scaled.view().eigenvalues().map_err(|_| LinalgError::NoConvergence {
         what: "eigenvalue decomposition",
         iterations: 0,
         residual: f64::NAN,
     })?;
-    Ok(ev.iter().map(|c| c.re.hypot(c.im)).fold(0.0, f64::max))
+    // every modulus is checked: `f64::max` would silently drop a NaN
+    let mut rho = 0.0f64;
+    for c in &ev {
+        let m = c.re.hypot(c.im);
+        if !m.is_finite() {
+            return Err(LinalgError::NonFinite { what: "spectral radius (eigenvalues)" });
+        }
+        rho = rho.max(m);
+    }
+    let rho = rho * 2f64.powi(e1) * 2f64.powi(e2);
+    if !rho.is_finite() {
+        return Err(LinalgError::NonFinite { what: "spectral radius (eigenvalues)" });
+    }
+    Ok(rho)
 }
 
 /// The eigenvalues of a symmetric matrix, in non-decreasing order.
@@ -93,6 +123,8 @@ pub fn block_into_params(m: &Matrix, theta: &mut [f64], offset: usize) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::*;
+    use proptest::prelude::*;
 
     #[test]
     fn kron_and_symmetric_part() {
@@ -113,6 +145,35 @@ mod tests {
         assert!((spectral_radius(&rot).unwrap() - 0.5).abs() < 1e-14);
         let tri = Matrix::from_rows(&[vec![0.3, 100.0], vec![0.0, -0.7]]).unwrap();
         assert!((spectral_radius(&tri).unwrap() - 0.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn spectral_radius_near_overflow() {
+        // eigenvalues b(1 ± i), radius √2·b: correct up to f64::MAX, a typed error beyond
+        let rot = |b: f64| Matrix::from_rows(&[vec![b, b], vec![-b, b]]).unwrap();
+        for b in [1e-300, 1.0, 1e300, 1e308] {
+            let rho = spectral_radius(&rot(b)).unwrap();
+            assert!((rho / (2f64.sqrt() * b) - 1.0).abs() < 1e-14, "b = {b:e}: {rho:e}");
+        }
+        assert_eq!(
+            spectral_radius(&rot(1.5e308)),
+            Err(LinalgError::NonFinite { what: "spectral radius (eigenvalues)" })
+        );
+        assert_eq!(spectral_radius(&Matrix::from_diag(&[f64::MAX, -0.5])), Ok(f64::MAX));
+        assert_eq!(spectral_radius(&Matrix::zeros(3, 3)), Ok(0.0));
+        assert_eq!(spectral_radius(&Matrix::zeros(0, 0)), Ok(0.0));
+    }
+
+    proptest! {
+        #[test]
+        fn spectral_radius_rejects_non_finite_entries(
+            (m, idx, bad) in (1usize..8).prop_flat_map(|n| (matrix(n, n), any::<prop::sample::Index>(), non_finite()))
+        ) {
+            let mut m = m;
+            let k = idx.index(m.rows() * m.cols());
+            m.as_mut_slice()[k] = bad;
+            prop_assert_eq!(spectral_radius(&m), Err(LinalgError::NonFinite { what: "spectral radius" }));
+        }
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! |---|---|---|
 //! | square solve (LU, partial pivoting) with condition check | [`solve`], [`Lu`] | `solve.rs` |
 //! | allocation-free in-place LU solve for hot loops | [`lu_solve_in_place`] | `dense_lu.rs` |
-//! | SPD solve (Cholesky) | [`solve_spd`] | `solve.rs` |
+//! | SPD solve (Cholesky) with condition check | [`solve_spd`], [`solve_spd_with`] | `solve.rs` |
 //! | ridge solve `(A + δI)x = b`, δ explicit | [`solve_ridge`] | `solve.rs` |
 //! | least squares, minimum-norm least squares | [`lstsq`], [`lstsq_min_norm`] | `lstsq.rs` |
 //! | recursive inverse under `A ← βA + uvᵀ` | [`RecursiveInverse`] | `sherman_morrison.rs` |
@@ -42,7 +42,7 @@ pub use riccati::{RiccatiSolution, discounted_dare, optimal_gain, riccati_residu
 pub use sherman_morrison::RecursiveInverse;
 pub use solve::{
     DEFAULT_MAX_CONDITION, Lu, SolveOptions, condition_number, inverse, is_positive_definite, solve,
-    solve_ridge, solve_spd, solve_with,
+    solve_ridge, solve_spd, solve_spd_with, solve_with,
 };
 
 #[cfg(test)]

@@ -39,7 +39,8 @@ pub fn discounted_lyapunov(f: &Matrix, q: &Matrix, gamma: f64) -> Result<Matrix>
     f.check_finite("Lyapunov F")?;
     q.check_finite("Lyapunov Q")?;
     let scaled_radius = discounted_spectral_radius(f, gamma)?;
-    if scaled_radius >= 1.0 {
+    // a NaN (which `spectral_radius` never returns) would count as unstable too
+    if scaled_radius.is_nan() || scaled_radius >= 1.0 {
         return Err(LinalgError::Unstable { scaled_radius });
     }
     let mut ahat = f.scaled(gamma.sqrt());
@@ -100,6 +101,37 @@ mod tests {
             let direct = solve(&sys, q.as_slice()).unwrap();
             let x = discounted_lyapunov(&f, &q, gamma).unwrap();
             prop_assert!(max_diff(x.as_slice(), &direct) <= 1e-9 * (1.0 + x.max_abs()));
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn non_finite_input_is_named(
+            ((f, gamma, _), q, in_f, idx, bad) in (1usize..6).prop_flat_map(|n| (stable(n), spd(n), any::<bool>(), any::<prop::sample::Index>(), non_finite()))
+        ) {
+            let (mut f, mut q) = (f, q);
+            let k = idx.index(f.rows() * f.cols());
+            let what = if in_f {
+                f.as_mut_slice()[k] = bad;
+                "Lyapunov F"
+            } else {
+                q.as_mut_slice()[k] = bad;
+                "Lyapunov Q"
+            };
+            prop_assert_eq!(discounted_lyapunov(&f, &q, gamma), Err(LinalgError::NonFinite { what }));
+            if in_f {
+                prop_assert_eq!(discounted_spectral_radius(&f, gamma), Err(LinalgError::NonFinite { what: "spectral radius" }));
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_gamma_is_invalid() {
+        for g in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(matches!(
+                discounted_lyapunov(&Matrix::identity(2), &Matrix::identity(2), g),
+                Err(LinalgError::InvalidArgument { name: "gamma", .. })
+            ));
         }
     }
 

@@ -136,7 +136,8 @@ pub fn discounted_dare(
     }
     let closed = a.add(&b.matmul(&k)?)?;
     let scaled_radius = sg * spectral_radius(&closed)?;
-    if scaled_radius >= 1.0 {
+    // a NaN (which `spectral_radius` never returns) would be rejected too
+    if scaled_radius.is_nan() || scaled_radius >= 1.0 {
         return Err(LinalgError::NotStabilizable {
             reason: format!("the solution's closed loop has sqrt(gamma)*rho = {scaled_radius}"),
         });
@@ -201,14 +202,59 @@ mod tests {
             prop_assert!((s.k.get(0, 0) - k).abs() <= 1e-9 * k.abs().max(1.0));
         }
 
+        /// The solution satisfies the discounted DARE, recomputed here from `P` alone (not by
+        /// the solver's own residual), and its gain is discount-stabilizing.
         #[test]
-        fn residual_is_small_on_random_systems((a, b, q) in (1usize..6, 1usize..4).prop_flat_map(|(n, m)| (matrix(n, n).prop_map(|a| { let rho = spectral_radius(&a).unwrap().max(1e-9); a.scaled(1.3 / rho) }), matrix(n, m), spd(n)))) {
+        fn random_systems_satisfy_the_equation_and_are_stabilized((a, b, q) in (1usize..6, 1usize..4).prop_flat_map(|(n, m)| (matrix(n, n).prop_map(|a| { let rho = spectral_radius(&a).unwrap().max(1e-9); a.scaled(1.3 / rho) }), matrix(n, m), spd(n)))) {
             let r = Matrix::identity(b.cols());
+            let gamma = 0.95;
             // random B is full rank, so (A, B) is controllable with probability one
-            let s = discounted_dare(&a, &b, &q, &r, 0.95).unwrap();
-            prop_assert!(s.residual <= 1e-10);
-            prop_assert!(s.scaled_radius < 1.0);
-            prop_assert!(symmetric_eigenvalues(&s.p).unwrap()[0] > 0.0);
+            let s = discounted_dare(&a, &b, &q, &r, gamma).unwrap();
+            let p = &s.p;
+            // P = Q + γAᵀPA − γ²AᵀPB (R + γBᵀPB)⁻¹ BᵀPA, written out
+            let (at, bt) = (a.transpose(), b.transpose());
+            let atpa = at.matmul(p).unwrap().matmul(&a).unwrap();
+            let atpb = at.matmul(p).unwrap().matmul(&b).unwrap();
+            let huu = r.add(&bt.matmul(p).unwrap().matmul(&b).unwrap().scaled(gamma)).unwrap();
+            let huu_inv = crate::solve::inverse(&huu).unwrap();
+            let correction = atpb.matmul(&huu_inv).unwrap().matmul(&atpb.transpose()).unwrap().scaled(gamma * gamma);
+            let rhs = q.add(&atpa.scaled(gamma)).unwrap().sub(&correction).unwrap();
+            // backward error: relative to the size of the equation's terms
+            let scale = p.max_abs() + q.max_abs() + gamma * atpa.max_abs();
+            let residual = p.sub(&rhs).unwrap().max_abs() / scale;
+            // attainable accuracy: P ⪰ Q, and ‖P‖/λ_min(Q) grows as (A, B) nears
+            // uncontrollability (up to about 1e8 in these cases); the backward error is about
+            // ε‖P‖/λ_min(Q) (at most 1.5× that over 1.6·10⁴ cases), so 16× that is asserted
+            let qmin = symmetric_eigenvalues(&q).unwrap()[0];
+            let tol = 16.0 * f64::EPSILON * p.max_abs() / qmin;
+            prop_assert!(residual <= tol, "recomputed residual {residual:e} > {tol:e} (solver says {:e})", s.residual);
+            prop_assert!(s.residual <= tol, "reported residual {:e} > {tol:e}", s.residual);
+            prop_assert!(symmetric_eigenvalues(p).unwrap()[0] > 0.0);
+            // the returned gain is the greedy gain of P: K = −γ(R + γBᵀPB)⁻¹BᵀPA
+            let k = huu_inv.matmul(&atpb.transpose()).unwrap().scaled(-gamma);
+            prop_assert!(max_diff(s.k.as_slice(), k.as_slice()) <= 1e-9 * (1.0 + k.max_abs()));
+            // the closed loop of the returned gain is discount-stable, by its eigenvalues ...
+            let closed = a.add(&b.matmul(&s.k).unwrap()).unwrap();
+            let scaled_radius = gamma.sqrt() * spectral_radius(&closed).unwrap();
+            prop_assert!(scaled_radius < 1.0, "sqrt(gamma) rho(A + BK) = {scaled_radius}");
+            prop_assert!((scaled_radius - s.scaled_radius).abs() <= 1e-12);
+            // ... and by a Lyapunov certificate that needs no non-symmetric eigenvalues:
+            // P ≻ 0 and P − γFᵀPF ≻ 0 give γ|λ|² < 1 for every eigenvalue λ of F = A + BK
+            let decrease = p.sub(&closed.transpose().matmul(p).unwrap().matmul(&closed).unwrap().scaled(gamma)).unwrap();
+            prop_assert!(symmetric_eigenvalues(&decrease).unwrap()[0] > 0.0);
+        }
+
+        #[test]
+        fn non_finite_input_is_named(
+            (a, b, q, r, which, idx, bad) in (1usize..5, 1usize..3).prop_flat_map(|(n, m)| (matrix(n, n), matrix(n, m), spd(n), spd(m), 0usize..4, any::<prop::sample::Index>(), non_finite()))
+        ) {
+            let mut mats = [a, b, q, r];
+            let names = ["Riccati A", "Riccati B", "Riccati Q", "Riccati R"];
+            let target = &mut mats[which];
+            let k = idx.index(target.rows() * target.cols());
+            target.as_mut_slice()[k] = bad;
+            let [a, b, q, r] = &mats;
+            prop_assert_eq!(discounted_dare(a, b, q, r, 0.9), Err(LinalgError::NonFinite { what: names[which] }));
         }
     }
 
@@ -241,5 +287,11 @@ mod tests {
         let mut nan = i.clone();
         nan[(0, 0)] = f64::NAN;
         assert!(matches!(discounted_dare(&nan, &b, &i, &r, 0.9), Err(LinalgError::NonFinite { .. })));
+        for g in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(matches!(
+                discounted_dare(&i, &b, &i, &r, g),
+                Err(LinalgError::InvalidArgument { name: "gamma", .. })
+            ));
+        }
     }
 }

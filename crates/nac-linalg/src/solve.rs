@@ -200,28 +200,73 @@ pub(crate) fn asymmetry(a: &Matrix) -> f64 {
     m / a.max_abs().max(f64::MIN_POSITIVE)
 }
 
-/// Solves `A x = b` for a symmetric positive-definite `A` by Cholesky (`A = LLᵀ`).
+/// How far below zero (relative to `n·ε·‖A‖₁`) the smallest computed eigenvalue of a
+/// matrix on which Cholesky broke down may lie for the matrix still to count as positive
+/// semidefinite and singular to working precision, rather than indefinite. A symmetric
+/// eigensolver is backward stable (eigenvalues exact for `A + E`, `‖E‖₂ ≲ p(n)·ε·‖A‖₂`),
+/// so a singular positive-semidefinite matrix shows `|λ_min| ≲ n·ε·‖A‖`.
+const PSD_EIGENVALUE_SLACK: f64 = 16.0;
+
+/// The LU path's rule, shared by the Cholesky path: `κ₁ε ≥ 1` (or a non-finite `κ₁`) is
+/// [`LinalgError::Singular`], `κ₁ > max_condition` is [`LinalgError::IllConditioned`].
+fn check_condition(what: &'static str, condition: f64, opts: SolveOptions) -> Result<()> {
+    if !condition.is_finite() || condition * f64::EPSILON >= 1.0 {
+        return Err(LinalgError::Singular { what, condition });
+    }
+    if condition > opts.max_condition {
+        return Err(LinalgError::IllConditioned { what, condition, limit: opts.max_condition });
+    }
+    Ok(())
+}
+
+/// Solves `A x = b` for a symmetric positive-definite `A` by Cholesky (`A = LLᵀ`), with the
+/// default condition limit ([`DEFAULT_MAX_CONDITION`]); see [`solve_spd_with`] for the
+/// errors.
 ///
-/// Fails with [`LinalgError::NotPositiveDefinite`] when `A` is not symmetric (relative
-/// asymmetry above `1e-10`) or a pivot is not positive, and with
-/// [`LinalgError::IllConditioned`] above the default condition limit.
+/// ```
+/// use nac_linalg::{LinalgError, Matrix, solve_spd};
+/// let a = Matrix::from_rows(&[vec![4.0, 2.0], vec![2.0, 3.0]]).unwrap();
+/// let x = solve_spd(&a, &[2.0, 1.0]).unwrap();
+/// assert!((x[0] - 0.5).abs() < 1e-12 && x[1].abs() < 1e-12);
+/// // positive semidefinite but singular: a typed error carrying its condition estimate
+/// let s = Matrix::from_rows(&[vec![1.0, 1.0], vec![1.0, 1.0]]).unwrap();
+/// assert!(matches!(solve_spd(&s, &[1.0, 1.0]), Err(LinalgError::Singular { condition, .. }) if condition >= 1.0 / f64::EPSILON));
+/// ```
 pub fn solve_spd(a: &Matrix, b: &[f64]) -> Result<Vec<f64>> {
+    solve_spd_with(a, b, SolveOptions::default())
+}
+
+/// [`solve_spd`] with explicit options.
+///
+/// Errors (`what` is `"Cholesky solve"` unless stated):
+/// - [`LinalgError::NonFinite`] naming `"Cholesky matrix"` or `"Cholesky right-hand side"`;
+///   [`LinalgError::DimensionMismatch`] for a non-square `A` or a wrong length of `b`.
+/// - [`LinalgError::NotPositiveDefinite`] when `A` is not symmetric (relative asymmetry above
+///   `1e-10`), is empty, or is indefinite: Cholesky breaks down and the smallest eigenvalue
+///   lies below `−16·n·ε·‖A‖₁`, more than rounding can explain.
+/// - [`LinalgError::Singular`] when `A` is positive semidefinite but singular to working
+///   precision, and [`LinalgError::IllConditioned`] when its condition exceeds
+///   `opts.max_condition` — the same rule as the LU path (`κε ≥ 1` or not finite is
+///   singular). Both carry a condition estimate: the exact `κ₁ = ‖A‖₁‖A⁻¹‖₁` from the
+///   Cholesky factors when the factorization exists, otherwise (Cholesky broke down on a
+///   pivot that is zero to rounding) the 2-norm condition `λ_max/λ_min` from the
+///   eigenvalues (`inf` when `λ_min ≤ 0`), which is within a factor `n` of `κ₁`.
+pub fn solve_spd_with(a: &Matrix, b: &[f64], opts: SolveOptions) -> Result<Vec<f64>> {
     let what = "Cholesky solve";
     let n = check_square(a, what)?;
-    a.check_finite(what)?;
-    check_vec(b, n, what)?;
+    a.check_finite("Cholesky matrix")?;
+    check_vec(b, n, "Cholesky right-hand side")?;
     if n == 0 || asymmetry(a) > 1e-10 {
         return Err(LinalgError::NotPositiveDefinite { what: "A" });
     }
-    let llt = a.view().llt(Side::Lower).map_err(|_| LinalgError::NotPositiveDefinite { what: "A" })?;
+    let llt = match a.view().llt(Side::Lower) {
+        Ok(llt) => llt,
+        Err(_) => return Err(cholesky_breakdown(a, what, opts)),
+    };
     let inv = llt.inverse();
-    let condition = a.norm_1() * norm_1_faer(inv.as_ref());
-    if !condition.is_finite() {
-        return Err(LinalgError::Singular { what, condition });
-    }
-    if condition > DEFAULT_MAX_CONDITION {
-        return Err(LinalgError::IllConditioned { what, condition, limit: DEFAULT_MAX_CONDITION });
-    }
+    let condition =
+        if is_finite_faer(inv.as_ref()) { a.norm_1() * norm_1_faer(inv.as_ref()) } else { f64::INFINITY };
+    check_condition(what, condition, opts)?;
     let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
     llt.solve_in_place(rhs.as_mut());
     let x: Vec<f64> = (0..n).map(|i| rhs[(i, 0)]).collect();
@@ -229,6 +274,26 @@ pub fn solve_spd(a: &Matrix, b: &[f64]) -> Result<Vec<f64>> {
         return Err(LinalgError::NonFinite { what: "Cholesky solution" });
     }
     Ok(x)
+}
+
+/// The error for a symmetric matrix on which Cholesky broke down (a pivot `≤ 0`): indefinite
+/// ([`LinalgError::NotPositiveDefinite`]) or positive semidefinite and singular to working
+/// precision ([`LinalgError::Singular`], or [`LinalgError::IllConditioned`] by the shared
+/// rule, with the eigenvalue condition `λ_max/λ_min`).
+fn cholesky_breakdown(a: &Matrix, what: &'static str, opts: SolveOptions) -> LinalgError {
+    let Ok(ev) = crate::helpers::symmetric_eigenvalues(a) else {
+        return LinalgError::NotPositiveDefinite { what: "A" };
+    };
+    let (lmin, lmax) = (ev[0], ev[ev.len() - 1]);
+    let slack = PSD_EIGENVALUE_SLACK * a.rows() as f64 * f64::EPSILON * a.norm_1();
+    if lmin < -slack {
+        return LinalgError::NotPositiveDefinite { what: "A" };
+    }
+    let condition = if lmin > 0.0 { lmax / lmin } else { f64::INFINITY };
+    // the shared rule. Cholesky completes whenever 20·n^{3/2}·κ₂·ε < 1 for the diagonally
+    // scaled matrix (Demmel), so it breaks down only on a nearly singular one; a breakdown
+    // at a condition within the limit (possible only with a raised limit) is `Singular` too
+    check_condition(what, condition, opts).err().unwrap_or(LinalgError::Singular { what, condition })
 }
 
 /// `true` when the symmetric matrix `a` admits a Cholesky factorization (is positive
@@ -306,6 +371,111 @@ mod tests {
             let is_singular_error = matches!(r, Err(LinalgError::Singular { .. } | LinalgError::IllConditioned { .. }));
             prop_assert!(is_singular_error, "{:?}", r);
         }
+    }
+
+    proptest! {
+        #[test]
+        fn cholesky_rejects_non_finite_input(
+            (a, b, in_matrix, idx, bad) in (1usize..10).prop_flat_map(|n| (spd(n), vector(n), any::<bool>(), any::<prop::sample::Index>(), non_finite()))
+        ) {
+            let (mut a, mut b) = (a, b);
+            let what = if in_matrix {
+                let k = idx.index(a.rows() * a.cols());
+                a.as_mut_slice()[k] = bad;
+                "Cholesky matrix"
+            } else {
+                let k = idx.index(b.len());
+                b[k] = bad;
+                "Cholesky right-hand side"
+            };
+            prop_assert_eq!(solve_spd(&a, &b), Err(LinalgError::NonFinite { what }));
+        }
+
+        #[test]
+        fn singular_psd_is_singular_with_a_condition_estimate(
+            (m, rank) in (2usize..10).prop_flat_map(|n| (matrix(n, n), 1..n))
+        ) {
+            // A = M_r M_rᵀ with M_r the first `rank` columns of M: PSD of rank < n
+            let n = m.rows();
+            let mut mr = Matrix::zeros(n, rank);
+            for i in 0..n { for j in 0..rank { mr[(i, j)] = m.get(i, j); } }
+            let a = mr.matmul(&mr.transpose()).unwrap();
+            match solve_spd(&a, &vec![1.0; n]) {
+                Err(LinalgError::Singular { what: "Cholesky solve", condition }) => {
+                    prop_assert!(condition * f64::EPSILON >= 1.0, "condition {condition:e}");
+                }
+                Err(LinalgError::IllConditioned { what: "Cholesky solve", condition, limit }) => {
+                    prop_assert!(condition > limit && limit == DEFAULT_MAX_CONDITION, "condition {condition:e}");
+                }
+                other => prop_assert!(false, "expected Singular or IllConditioned, got {:?}", other),
+            }
+        }
+
+        #[test]
+        fn indefinite_is_not_positive_definite((s, k) in (1usize..10).prop_flat_map(|n| (spd(n), 0..n))) {
+            // eₖᵀAeₖ = −Sₖₖ ≤ −1: an eigenvalue ≤ −1, far beyond rounding
+            let mut a = s.clone();
+            a[(k, k)] -= 2.0 * s.get(k, k);
+            let n = a.rows();
+            prop_assert_eq!(solve_spd(&a, &vec![1.0; n]), Err(LinalgError::NotPositiveDefinite { what: "A" }));
+        }
+
+        #[test]
+        fn cholesky_condition_agrees_with_lu((a, b) in (1usize..10).prop_flat_map(|n| (spd(n), vector(n)))) {
+            // the same exact κ₁ and the same limit as the LU path
+            let kappa = condition_number(&a).unwrap();
+            let tight = SolveOptions { max_condition: kappa * 0.5 };
+            match solve_spd_with(&a, &b, tight) {
+                Err(LinalgError::IllConditioned { condition, limit, .. }) => {
+                    prop_assert!((condition - kappa).abs() <= 1e-8 * kappa && limit == tight.max_condition);
+                }
+                other => prop_assert!(false, "expected IllConditioned, got {:?}", other),
+            }
+            let loose = SolveOptions { max_condition: kappa * 2.0 };
+            prop_assert!(solve_spd_with(&a, &b, loose).is_ok());
+        }
+    }
+
+    #[test]
+    fn cholesky_singular_and_ill_conditioned_carry_the_condition() {
+        // rank one: Cholesky breaks down, or leaves a rounding-sized pivot
+        let ones = Matrix::from_rows(&[vec![1.0, 1.0], vec![1.0, 1.0]]).unwrap();
+        match solve_spd(&ones, &[1.0, 1.0]) {
+            Err(LinalgError::Singular { condition, .. }) => {
+                assert!(condition * f64::EPSILON >= 1.0, "{condition}")
+            }
+            other => panic!("expected Singular, got {other:?}"),
+        }
+        assert_eq!(
+            solve_spd(&Matrix::zeros(3, 3), &[1.0; 3]),
+            Err(LinalgError::Singular { what: "Cholesky solve", condition: f64::INFINITY })
+        );
+        // an eigenvalue −1e-20 is rounding, not indefiniteness
+        assert_eq!(
+            solve_spd(&Matrix::from_diag(&[1.0, -1e-20]), &[1.0; 2]),
+            Err(LinalgError::Singular { what: "Cholesky solve", condition: f64::INFINITY })
+        );
+        // factorizable but κ₁ε ≥ 1: singular with the exact κ₁
+        match solve_spd(&Matrix::from_diag(&[1.0, 1e-17]), &[1.0; 2]) {
+            Err(LinalgError::Singular { condition, .. }) => {
+                assert!((condition - 1e17).abs() <= 1e3, "{condition}")
+            }
+            other => panic!("expected Singular, got {other:?}"),
+        }
+        // above the limit: IllConditioned, accepted with a higher explicit limit
+        let a = Matrix::from_diag(&[1.0, 1e-13]);
+        match solve_spd(&a, &[1.0, 1.0]) {
+            Err(LinalgError::IllConditioned { condition, limit, .. }) => {
+                assert!((condition - 1e13).abs() < 1e3, "{condition}");
+                assert_eq!(limit, DEFAULT_MAX_CONDITION);
+            }
+            other => panic!("expected IllConditioned, got {other:?}"),
+        }
+        let x = solve_spd_with(&a, &[1.0, 1.0], SolveOptions { max_condition: 1e14 }).unwrap();
+        assert!((x[1] - 1e13).abs() < 1.0);
+        // indefinite with a zero leading pivot is still indefinite
+        let swap = Matrix::from_rows(&[vec![0.0, 1.0], vec![1.0, 0.0]]).unwrap();
+        assert_eq!(solve_spd(&swap, &[1.0, 1.0]), Err(LinalgError::NotPositiveDefinite { what: "A" }));
     }
 
     #[test]

@@ -32,3 +32,8 @@ pub fn vector(n: usize) -> impl Strategy<Value = Vec<f64>> {
 pub fn max_diff(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
+
+/// NaN, `+inf` or `-inf`.
+pub fn non_finite() -> impl Strategy<Value = f64> {
+    prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)]
+}
