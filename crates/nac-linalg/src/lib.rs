@@ -35,7 +35,7 @@ pub use error::{LinalgError, Result};
 pub use helpers::{
     block_from_params, block_into_params, kron, spectral_radius, symmetric_eigenvalues, symmetric_part,
 };
-pub use lstsq::{LstsqSolution, lstsq, lstsq_min_norm};
+pub use lstsq::{LstsqSolution, MinNormWorkspace, lstsq, lstsq_min_norm};
 pub use lyapunov::{discounted_lyapunov, discounted_spectral_radius, lyapunov_residual};
 pub use matrix::{Matrix, dot, norm2};
 pub use riccati::{RiccatiSolution, discounted_dare, optimal_gain, riccati_residual};
