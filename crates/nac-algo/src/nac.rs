@@ -506,6 +506,18 @@ mod tests {
         samples: usize,
         solver: CriticSolver,
     ) -> (Vec<f64>, Vec<f64>) {
+        critic_estimate_seeded(lqr, k, sigma, samples, solver, 7)
+    }
+
+    /// [`critic_estimate`] with the sampling stream `Pcg64::new(seed, 11)`.
+    fn critic_estimate_seeded(
+        lqr: Lqr,
+        k: &[f64],
+        sigma: &[f64],
+        samples: usize,
+        solver: CriticSolver,
+        seed: u128,
+    ) -> (Vec<f64>, Vec<f64>) {
         let (n, m) = (lqr.n(), lqr.m());
         let policy = LinearGaussian::new(n, m, k, sigma, SigmaParam::Direct).unwrap();
         let oracle = lqr
@@ -519,7 +531,7 @@ mod tests {
             ..NacConfig::default()
         };
         let mut nac = Nac::new(lqr, policy, QuadraticBasis::new(n, 1.0).unwrap(), config).unwrap();
-        let mut rng = Pcg64::new(7, 11);
+        let mut rng = Pcg64::new(seed, 11);
         for _ in 0..samples {
             assert_eq!(nac.step(&mut rng).unwrap(), StepEvent::Sample);
         }
@@ -544,35 +556,64 @@ mod tests {
         }
     }
 
-    #[test]
-    fn critic_with_noise_and_multiple_inputs_is_close() {
-        // process noise: LSTD-Q is consistent, not exact, so the error must shrink with data
-        let noisy = |n| {
-            let (w, truth) = critic_estimate(
-                two_state_lqr(1, 0.02),
-                &[-0.5, -0.8],
-                &[0.3],
-                n,
-                CriticSolver::Exact { ridge: 0.0 },
+    /// Per-component check that LSTD-Q's `w` is centred on the oracle's natural gradient:
+    /// over independent sampling streams, `|mean wᵢ − w*ᵢ| ≤ 4·SEᵢ` with `SEᵢ = sdᵢ/√K` the
+    /// standard error of the mean over the K streams (LSTD's O(1/n) bias is far below SE at
+    /// these n). Returns the RMS relative error over the streams.
+    fn assert_centred_on_the_oracle(what: &str, runs: &[(Vec<f64>, Vec<f64>)]) -> f64 {
+        let truth = &runs[0].1;
+        let k = runs.len() as f64;
+        for i in 0..truth.len() {
+            let mean = runs.iter().map(|(w, _)| w[i]).sum::<f64>() / k;
+            let sd = (runs.iter().map(|(w, _)| (w[i] - mean).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+            let se = sd / k.sqrt();
+            assert!(
+                (mean - truth[i]).abs() <= 4.0 * se,
+                "{what}: component {i}: mean {mean} vs oracle {} (SE {se})",
+                truth[i]
             );
-            rel_err(&w, &truth)
+        }
+        (runs.iter().map(|(w, t)| rel_err(w, t).powi(2)).sum::<f64>() / k).sqrt()
+    }
+
+    #[test]
+    fn critic_with_noise_and_multiple_inputs_is_consistent() {
+        // process noise: LSTD-Q is consistent, not exact. Over 12 independent streams the
+        // estimates are centred on the oracle within 4 standard errors, and the RMS error
+        // falls with the sample size at the Monte Carlo rate (1/√n: 4× per 16× samples,
+        // measured 4.1; asserted > 2, half the rate).
+        let runs = |lqr: fn() -> Lqr, k: &[f64], sigma: &[f64], n: usize| -> Vec<(Vec<f64>, Vec<f64>)> {
+            (0..12u128)
+                .map(|seed| {
+                    critic_estimate_seeded(lqr(), k, sigma, n, CriticSolver::Exact { ridge: 0.0 }, seed)
+                })
+                .collect()
         };
-        let (few, many) = (noisy(2_000), noisy(64_000));
-        eprintln!("noisy critic relative error: {few:.4} at 2 000 samples, {many:.4} at 64 000");
-        assert!(many < 0.5 * few && many < 0.05, "noisy critic: {few} -> {many}");
-        // two inputs with coupled H_uu: the compatible features cannot represent the
-        // cross term of the advantage, so a small residual remains even without noise
-        let (w, truth) = critic_estimate(
-            two_state_lqr(2, 0.0),
-            &[-0.5, -0.3, -0.2, -0.6],
-            &[0.3, 0.4],
-            5_000,
-            CriticSolver::Exact { ridge: 0.0 },
+        let noisy = || two_state_lqr(1, 0.02);
+        let few =
+            assert_centred_on_the_oracle("noise, 1 000 samples", &runs(noisy, &[-0.5, -0.8], &[0.3], 1_000));
+        let many = assert_centred_on_the_oracle(
+            "noise, 16 000 samples",
+            &runs(noisy, &[-0.5, -0.8], &[0.3], 16_000),
         );
-        let e = rel_err(&w, &truth);
-        eprintln!("multi-input critic relative error {e:.2e}");
-        // measured 6.1e-2 with this seed: a genuine projection residual, not rounding
-        assert!(e > 1e-4 && e < 0.1, "multi-input: w {w:?} vs {truth:?} (rel err {e})");
+        eprintln!("noisy critic RMS relative error: {few:.4} at 1 000 samples, {many:.4} at 16 000");
+        assert!(few / many > 2.0, "noisy critic: RMS error {few} -> {many} does not shrink like 1/√n");
+        // two inputs with coupled H_uu, no noise: the advantage's cross term
+        // 2·H_uu[0][1]·(u₀ − K₀x)(u₁ − K₁x) is not in the span of the compatible features, but
+        // it has mean zero and is uncorrelated with them under π (odd Gaussian moments), so
+        // it acts as noise: no longer exact sample by sample as with one input, but
+        // consistent, centred on the oracle, and shrinking like 1/√n (measured RMS 0.045 at
+        // 5 000 samples, 0.021 at 20 000, 0.005 at 320 000).
+        let coupled = || two_state_lqr(2, 0.0);
+        let (k2, s2) = ([-0.5, -0.3, -0.2, -0.6], [0.3, 0.4]);
+        let few = assert_centred_on_the_oracle("two inputs, 5 000 samples", &runs(coupled, &k2, &s2, 5_000));
+        let many =
+            assert_centred_on_the_oracle("two inputs, 20 000 samples", &runs(coupled, &k2, &s2, 20_000));
+        eprintln!("multi-input critic RMS relative error: {few:.4} at 5 000 samples, {many:.4} at 20 000");
+        // far from rounding (the single-input case is exact to 1e-8) and shrinking: 2× per 4×
+        // samples expected, asserted > 1.4
+        assert!(few > 1e-3, "two inputs: an error of {few} means the cross term vanished");
+        assert!(few / many > 1.4, "two inputs: RMS error {few} -> {many} does not shrink like 1/√n");
         // with decoupled inputs (diagonal H_uu) the compatible features are exact again
         let mut p = LqrParams::new(
             Matrix::from_diag(&[1.0, 0.9]),
