@@ -52,6 +52,7 @@
 //! zero) but with the whole return as residual, hence far noisier.
 
 use crate::error::{AlgoError, check_positive};
+use crate::nac::{Budget, RunSummary};
 use crate::reinforce::{Horizon, RolloutBatch, ascend, check_rollouts_per_update};
 use nac_env::Environment;
 use nac_linalg::{Matrix, inverse, lstsq, norm2};
@@ -256,7 +257,14 @@ pub struct EpisodicNac<P: Policy> {
     critic: EpisodicNacCritic,
     config: EpisodicNacLearnerConfig,
     updates: usize,
+    steps: usize,
     theta: Vec<f64>,
+}
+
+impl crate::batch_loop::BatchUpdate for (EpisodicNacUpdate, f64) {
+    fn step_norm(&self) -> f64 {
+        self.1 * self.0.w_norm
+    }
 }
 
 impl<P: Policy> EpisodicNac<P> {
@@ -271,7 +279,7 @@ impl<P: Policy> EpisodicNac<P> {
         let critic = EpisodicNacCritic::new(config.critic, env, &policy)?;
         check_rollouts_per_update(config.rollouts_per_update, critic.min_rollouts())?;
         let theta = vec![0.0; policy.num_params()];
-        Ok(Self { policy, critic, config, updates: 0, theta })
+        Ok(Self { policy, critic, config, updates: 0, steps: 0, theta })
     }
 
     /// The current policy.
@@ -282,6 +290,33 @@ impl<P: Policy> EpisodicNac<P> {
     /// Updates so far.
     pub fn updates(&self) -> usize {
         self.updates
+    }
+
+    /// Environment steps so far (over every rollout of every update).
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Updates until the budget is used up (`max_steps` environment steps, `max_updates`
+    /// updates, both counted over the learner's life), a step `α‖w‖` below `min_step_norm`
+    /// (converged), the observer returns `false` (it sees the learner after every update), a
+    /// rollout diverges, or an error occurs (e.g. a singular regression); the reason is in
+    /// the summary. A budget is checked before each update, so the last batch may overrun
+    /// `max_steps` by up to one batch.
+    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, mut observer: F) -> RunSummary
+    where
+        E: Environment + ?Sized,
+        R: Rng + ?Sized,
+        F: FnMut(&Self, &EpisodicNacUpdate) -> bool,
+    {
+        let alpha = self.config.learning_rate;
+        crate::batch_loop::run_batches(
+            self,
+            budget,
+            |l| (l.steps, l.updates),
+            |l| l.step(env, rng).map(|u| (u, alpha)),
+            |l, u| observer(l, &u.0),
+        )
     }
 
     /// One update from `rollouts_per_update` fresh rollouts.
@@ -297,6 +332,7 @@ impl<P: Policy> EpisodicNac<P> {
         let alpha = self.config.learning_rate;
         let projected = ascend(&mut self.policy, &mut self.theta, alpha, &estimate.w)?;
         self.updates += 1;
+        self.steps += estimate.steps;
         let w_norm = norm2(&estimate.w);
         Ok(EpisodicNacUpdate { update: self.updates, estimate, w_norm, projected })
     }

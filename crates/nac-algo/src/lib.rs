@@ -18,6 +18,7 @@
 //! | Bradtke's LQR Q-learning (Section 4.2) | `bradtke.rs` |
 
 pub mod actor_critic;
+mod batch_loop;
 pub mod bradtke;
 pub mod convergence;
 pub mod episodic_nac;

@@ -45,6 +45,7 @@
 //! per-step loop does not allocate: every buffer is sized at construction.
 
 use crate::error::{AlgoError, check_dim, check_positive};
+use crate::nac::{Budget, RunSummary};
 use nac_env::Environment;
 use nac_linalg::norm2;
 use nac_policy::Policy;
@@ -676,7 +677,14 @@ pub struct PolicyGradientAscent<P: Policy> {
     estimator: PolicyGradientEstimator,
     config: PolicyGradientAscentConfig,
     updates: usize,
+    steps: usize,
     theta: Vec<f64>,
+}
+
+impl crate::batch_loop::BatchUpdate for (PolicyGradientUpdate, f64) {
+    fn step_norm(&self) -> f64 {
+        self.1 * self.0.direction_norm
+    }
 }
 
 impl<P: Policy> PolicyGradientAscent<P> {
@@ -691,7 +699,7 @@ impl<P: Policy> PolicyGradientAscent<P> {
         check_rollouts_per_update(config.rollouts_per_update, 2)?;
         let estimator = PolicyGradientEstimator::new(config.estimator, env, &policy)?;
         let theta = vec![0.0; policy.num_params()];
-        Ok(Self { policy, estimator, config, updates: 0, theta })
+        Ok(Self { policy, estimator, config, updates: 0, steps: 0, theta })
     }
 
     /// The current policy.
@@ -702,6 +710,33 @@ impl<P: Policy> PolicyGradientAscent<P> {
     /// Updates so far.
     pub fn updates(&self) -> usize {
         self.updates
+    }
+
+    /// Environment steps so far (over every rollout of every update).
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Updates until the budget is used up (`max_steps` environment steps, `max_updates`
+    /// updates, both counted over the learner's life), a step `α‖(1 − γ)ĝ‖` (or `α‖ĝ‖`)
+    /// below `min_step_norm` (converged), the observer returns `false` (it sees the learner
+    /// after every update), a rollout diverges, or an error occurs; the reason is in the
+    /// summary. A budget is checked before each update, so the last batch may overrun
+    /// `max_steps` by up to one batch.
+    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, mut observer: F) -> RunSummary
+    where
+        E: Environment + ?Sized,
+        R: Rng + ?Sized,
+        F: FnMut(&Self, &PolicyGradientUpdate) -> bool,
+    {
+        let alpha = self.config.learning_rate;
+        crate::batch_loop::run_batches(
+            self,
+            budget,
+            |l| (l.steps, l.updates),
+            |l| l.step(env, rng).map(|u| (u, alpha)),
+            |l, u| observer(l, &u.0),
+        )
     }
 
     /// One update from `rollouts_per_update` fresh rollouts.
@@ -719,6 +754,7 @@ impl<P: Policy> PolicyGradientAscent<P> {
         let alpha = self.config.learning_rate;
         let projected = ascend(&mut self.policy, &mut self.theta, alpha * c, &estimate.grad)?;
         self.updates += 1;
+        self.steps += estimate.steps;
         let direction_norm = c * norm2(&estimate.grad);
         Ok(PolicyGradientUpdate { update: self.updates, estimate, direction_norm, projected })
     }

@@ -2,7 +2,7 @@
 //! learning curve with the oracle's `J` after every recorded update.
 
 use super::build::{AnyEnv, AnyPolicy, Oracle};
-use super::prepare::{AlgoPlan, ConfigError, Prepared, algo_error};
+use super::prepare::{AlgoPlan, ConfigError, Limits, Prepared, algo_error};
 use crate::reproduce::rng_for;
 use nac_algo::AlgoError;
 use nac_algo::actor_critic::{ActorCritic, StopReason};
@@ -192,6 +192,23 @@ fn nac_reason(t: Termination) -> (&'static str, Option<String>) {
     }
 }
 
+/// The batch learners' budget: steps and updates, no convergence threshold (`min_step_norm`
+/// is NAC's).
+fn batch_budget(lim: &Limits) -> Budget {
+    Budget { max_steps: lim.max_steps, max_updates: lim.max_updates, min_step_norm: 0.0 }
+}
+
+/// A batch learner's end; an observer stop means the oracle saw the gain leave the
+/// discounted-stable set.
+fn batch_reason(t: Termination, left_stable_set: bool) -> (&'static str, Option<String>) {
+    match t {
+        Termination::Stopped if left_stable_set => {
+            ("diverged", Some("the gain left the discounted-stable set".into()))
+        }
+        t => nac_reason(t),
+    }
+}
+
 /// Runs trial `trial` of the prepared experiment. Never panics on a numerical failure: it
 /// ends the trial with `termination = "error"` or `"diverged"` and the reason.
 pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
@@ -260,34 +277,21 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
             (t, d, 0, out.updates, out.theta)
         }
         Learner::Pg(mut pg) => {
-            let mut steps = 0u64;
             let mut projected = 0usize;
-            let (t, d) = loop {
-                if pg.updates() >= lim.max_updates {
-                    break ("update_budget", None);
+            let mut left_stable_set = false;
+            let summary = pg.run(&p.env, &mut rng, batch_budget(&lim), |l, u| {
+                projected += usize::from(u.projected);
+                let j = oracle.j(l.policy());
+                if curve.due(u.update) {
+                    curve.push(u.update, l.steps() as u64, j, Some(u.estimate.mean_return));
                 }
-                if steps >= lim.max_steps as u64 {
-                    break ("step_budget", None);
-                }
-                match pg.step(&p.env, &mut rng) {
-                    Ok(u) => {
-                        steps += u.estimate.steps as u64;
-                        projected += usize::from(u.projected);
-                        let j = oracle.j(pg.policy());
-                        if curve.due(u.update) {
-                            curve.push(u.update, steps, j, Some(u.estimate.mean_return));
-                        }
-                        if j == Some(f64::NEG_INFINITY) {
-                            break ("diverged", Some("the gain left the discounted-stable set".into()));
-                        }
-                    }
-                    Err(AlgoError::Diverged { reason }) => break ("diverged", Some(reason)),
-                    Err(e) => break ("error", Some(e.to_string())),
-                }
-            };
-            curve.finish(pg.updates(), steps, oracle.j(pg.policy()));
+                left_stable_set = j == Some(f64::NEG_INFINITY);
+                !left_stable_set
+            });
+            let (t, d) = batch_reason(summary.reason, left_stable_set);
+            curve.finish(pg.updates(), pg.steps() as u64, oracle.j(pg.policy()));
             diag.insert("projected_updates".into(), projected.into());
-            (t, d, steps, pg.updates(), pg.policy().params().to_vec())
+            (t, d, pg.steps() as u64, pg.updates(), pg.policy().params().to_vec())
         }
         Learner::Ac(mut ac) => {
             let mut steps = 0u64;
@@ -316,34 +320,21 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
             (t, d, steps, steps as usize, ac.policy().params().to_vec())
         }
         Learner::Enac(mut en) => {
-            let mut steps = 0u64;
             let mut projected = 0usize;
-            let (t, d) = loop {
-                if en.updates() >= lim.max_updates {
-                    break ("update_budget", None);
+            let mut left_stable_set = false;
+            let summary = en.run(&p.env, &mut rng, batch_budget(&lim), |l, u| {
+                projected += usize::from(u.projected);
+                let j = oracle.j(l.policy());
+                if curve.due(u.update) {
+                    curve.push(u.update, l.steps() as u64, j, u.estimate.j.or(Some(u.estimate.mean_return)));
                 }
-                if steps >= lim.max_steps as u64 {
-                    break ("step_budget", None);
-                }
-                match en.step(&p.env, &mut rng) {
-                    Ok(u) => {
-                        steps += u.estimate.steps as u64;
-                        projected += usize::from(u.projected);
-                        let j = oracle.j(en.policy());
-                        if curve.due(u.update) {
-                            curve.push(u.update, steps, j, u.estimate.j.or(Some(u.estimate.mean_return)));
-                        }
-                        if j == Some(f64::NEG_INFINITY) {
-                            break ("diverged", Some("the gain left the discounted-stable set".into()));
-                        }
-                    }
-                    Err(AlgoError::Diverged { reason }) => break ("diverged", Some(reason)),
-                    Err(e) => break ("error", Some(e.to_string())),
-                }
-            };
-            curve.finish(en.updates(), steps, oracle.j(en.policy()));
+                left_stable_set = j == Some(f64::NEG_INFINITY);
+                !left_stable_set
+            });
+            let (t, d) = batch_reason(summary.reason, left_stable_set);
+            curve.finish(en.updates(), en.steps() as u64, oracle.j(en.policy()));
             diag.insert("projected_updates".into(), projected.into());
-            (t, d, steps, en.updates(), en.policy().params().to_vec())
+            (t, d, en.steps() as u64, en.updates(), en.policy().params().to_vec())
         }
         Learner::Sarsa(mut sa) => {
             let mut steps = 0u64;
