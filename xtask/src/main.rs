@@ -1,7 +1,9 @@
 //! `cargo xtask`: the command-line entry points of nac.
 //!
-//! Subcommands: `analyze FILE` (an LQR question answered by the exact oracle). Further
-//! subcommands (`reproduce`, `bench`, `run`) are added by their issues.
+//! Subcommands: `reproduce [NAME…]` (the paper's figures and claims, `docs/reproduction.md`),
+//! `analyze FILE` (an LQR question answered by the exact oracle, `docs/environments-lqr.md`),
+//! `run FILE.toml` (an experiment from a config, `docs/configs.md`) and `bench` (the
+//! headline performance figures, `docs/performance.md`).
 
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -31,7 +33,7 @@ enum Command {
         /// Experiments to run (default: all).
         #[arg(value_enum)]
         experiments: Vec<reproduce::Experiment>,
-        /// Reduced sizes for CI (about a minute in all).
+        /// Reduced sizes for CI (seconds in all).
         #[arg(long)]
         quick: bool,
         /// Output folder (default: target/reproduce, or target/reproduce-quick with --quick).

@@ -24,7 +24,7 @@ pub struct RunConfig {
     pub environment: EnvConfig,
     /// The policy and its initial parameters.
     pub policy: PolicyConfig,
-    /// The critic's value basis (NAC and episodic NAC only).
+    /// The critic's value basis (NAC only).
     #[serde(default)]
     pub basis: Option<BasisConfig>,
     /// The algorithm and its hyperparameters.
@@ -354,6 +354,10 @@ impl Default for QCriticConfig {
     }
 }
 
+fn default_rebuild_every() -> usize {
+    nac_algo::nac::NacConfig::default().rebuild_every
+}
+
 fn default_max_state_norm() -> f64 {
     1e6
 }
@@ -388,8 +392,9 @@ pub enum AlgoConfig {
         solver: CriticSolver,
         /// When the actor steps (`one_step`, `window`, `every`).
         convergence: ConvergenceTest,
-        /// Recursive solver: rebuild `A⁻¹` every this many samples (0 = never).
-        #[serde(default)]
+        /// Recursive solver: rebuild `A⁻¹` every this many samples (0 = never; default 100,
+        /// the library's `NacConfig::default()`).
+        #[serde(default = "default_rebuild_every")]
         rebuild_every: usize,
         /// A state norm above this ends the trial as diverged.
         #[serde(default = "default_max_state_norm")]
