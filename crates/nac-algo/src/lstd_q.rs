@@ -286,7 +286,7 @@ impl LstdQ {
     pub fn solve(&mut self) -> Result<(), AlgoError> {
         let d = self.dim();
         match &mut self.store {
-            Store::Recursive(inv) => inv.solve_into(&self.b, &mut self.solution),
+            Store::Recursive(inv) => inv.try_solve_into(&self.b, &mut self.solution)?,
             Store::Dense { a, scratch, svd, .. } => match self.config.solver {
                 CriticSolver::Exact { ridge } => {
                     scratch.copy_from_slice(a);

@@ -58,9 +58,19 @@ pub const THETA_LIMIT: f64 = std::f64::consts::FRAC_PI_6;
 /// Admissible cart position `|x| ≤ 1.5 m`.
 pub const X_LIMIT: f64 = 1.5;
 
-/// `true` while `|θ| ≤ π/6` and `|x| ≤ 1.5` (state `[x, ẋ, θ, θ̇]`).
+/// `true` while `|θ| ≤ π/6` and `|x| ≤ 1.5` (state `[x, ẋ, θ, θ̇]`); `false` when either
+/// coordinate is NaN.
+///
+/// # Panics
+///
+/// When `state.len() != 4` (a cart-pole state has four coordinates).
 #[inline]
 pub fn is_admissible(state: &[f64]) -> bool {
+    assert!(
+        state.len() == 4,
+        "cartpole::is_admissible: a cart-pole state [x, x_dot, theta, theta_dot] has 4 coordinates, got {}",
+        state.len()
+    );
     state[0].abs() <= X_LIMIT && state[2].abs() <= THETA_LIMIT
 }
 
@@ -462,5 +472,21 @@ mod tests {
         assert_eq!(a, b);
         assert_eq!((a.dt(), a.noise_sd()), (0.02, 0.001));
         assert!((a.linearization().lqr().w().get(1, 1) - 1e-6).abs() < 1e-18);
+    }
+
+    #[test]
+    fn admissible_region() {
+        assert!(is_admissible(&[1.5, 100.0, -THETA_LIMIT, 100.0]));
+        assert!(!is_admissible(&[1.6, 0.0, 0.0, 0.0]));
+        assert!(!is_admissible(&[0.0, 0.0, 0.6, 0.0]));
+        assert!(!is_admissible(&[f64::NAN, 0.0, 0.0, 0.0]));
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "cartpole::is_admissible: a cart-pole state [x, x_dot, theta, theta_dot] has 4 coordinates, got 2"
+    )]
+    fn is_admissible_refuses_a_short_state() {
+        is_admissible(&[0.0, 0.0]);
     }
 }

@@ -371,10 +371,21 @@ impl Lqr {
     }
 
     /// The noiseless part of a transition: `x_next = Ax + Bu` (allocation-free).
+    ///
+    /// # Panics
+    ///
+    /// Unless `x.len() == n`, `u.len() == m` and `x_next.len() == n` (checked in every build
+    /// profile: a wrong length would otherwise read a wrong part of `A` or `B`).
     #[inline]
     pub fn mean_next(&self, x: &[f64], u: &[f64], x_next: &mut [f64]) {
         let (n, m) = (self.n(), self.m());
-        debug_assert!(x.len() == n && u.len() == m && x_next.len() == n);
+        assert!(
+            x.len() == n && u.len() == m && x_next.len() == n,
+            "Lqr::mean_next: expected x, u, x_next of lengths {n}, {m}, {n}, got {}, {}, {}",
+            x.len(),
+            u.len(),
+            x_next.len()
+        );
         // flat row slices instead of `Matrix::row` per entry (same sums, same order)
         let rows = self.a.as_slice().chunks_exact(n).zip(self.b.as_slice().chunks_exact(m));
         for (xn, (arow, brow)) in x_next[..n].iter_mut().zip(rows) {
@@ -390,8 +401,20 @@ impl Lqr {
     }
 
     /// The reward `r(x, u) = −(xᵀQx + uᵀRu)` (allocation-free).
+    ///
+    /// # Panics
+    ///
+    /// Unless `x.len() == n` and `u.len() == m` (checked in every build profile: a shorter
+    /// `x` would otherwise silently use the leading block of `Q` as a wrong quadratic form).
     #[inline]
     pub fn reward(&self, x: &[f64], u: &[f64]) -> f64 {
+        let (n, m) = (self.n(), self.m());
+        assert!(
+            x.len() == n && u.len() == m,
+            "Lqr::reward: expected x and u of lengths {n} and {m}, got {} and {}",
+            x.len(),
+            u.len()
+        );
         -(quad_form(&self.q, x) + quad_form(&self.r, u))
     }
 }
@@ -618,5 +641,59 @@ mod tests {
         assert!((c12 / s22 - 0.01).abs() < 4.0 * (0.0036f64 + 1e-4).sqrt() / (n as f64).sqrt());
         assert!((v2 / s22 - 0.09).abs() < 4.0 * 0.09 * 2f64.sqrt() / (n as f64).sqrt());
         assert!((mean[0] - 0.45).abs() < 1e-15 && (mean[1] - (-0.5 + 0.03)).abs() < 1e-15);
+    }
+
+    fn two_by_one() -> Lqr {
+        let a = Matrix::from_rows(&[vec![1.0, 0.1], vec![0.0, 1.0]]).unwrap();
+        let b = Matrix::from_rows(&[vec![0.0], vec![0.1]]).unwrap();
+        let q = Matrix::from_rows(&[vec![1.0, 0.5], vec![0.5, 2.0]]).unwrap();
+        Lqr::new(LqrParams::new(a, b, q, Matrix::from_diag(&[0.1]), 0.9)).unwrap()
+    }
+
+    #[test]
+    fn reward_and_mean_next_on_valid_lengths() {
+        let lqr = two_by_one();
+        // xᵀQx = 1 + 2·0.5·(1·2) + 2·4 = 11, uᵀRu = 0.1·9
+        assert_eq!(lqr.reward(&[1.0, 2.0], &[3.0]), -(11.0 + 0.1 * 9.0));
+        let mut y = [0.0; 2];
+        lqr.mean_next(&[1.0, 2.0], &[3.0], &mut y);
+        assert_eq!(y, [1.0 + 0.1 * 2.0, 2.0 + 0.1 * 3.0]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Lqr::reward: expected x and u of lengths 2 and 1, got 1 and 1")]
+    fn reward_refuses_a_short_state() {
+        // would silently be Q₀₀x₀² without the check
+        let _ = two_by_one().reward(&[1.0], &[0.0]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Lqr::reward: expected x and u of lengths 2 and 1, got 3 and 1")]
+    fn reward_refuses_a_long_state() {
+        let _ = two_by_one().reward(&[1.0, 2.0, 3.0], &[0.0]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Lqr::reward: expected x and u of lengths 2 and 1, got 2 and 0")]
+    fn reward_refuses_an_empty_action() {
+        let _ = two_by_one().reward(&[1.0, 2.0], &[]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Lqr::mean_next: expected x, u, x_next of lengths 2, 1, 2, got 1, 1, 2")]
+    fn mean_next_refuses_a_short_state() {
+        two_by_one().mean_next(&[1.0], &[0.0], &mut [0.0; 2]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Lqr::mean_next: expected x, u, x_next of lengths 2, 1, 2, got 2, 2, 2")]
+    fn mean_next_refuses_a_long_action() {
+        two_by_one().mean_next(&[1.0, 2.0], &[0.0, 1.0], &mut [0.0; 2]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Lqr::mean_next: expected x, u, x_next of lengths 2, 1, 2, got 2, 1, 3")]
+    fn mean_next_refuses_a_long_output() {
+        two_by_one().mean_next(&[1.0, 2.0], &[0.0], &mut [0.0; 3]);
     }
 }

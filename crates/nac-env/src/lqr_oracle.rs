@@ -464,12 +464,20 @@ impl LqrEvaluation {
     /// `∇J` (unnormalized) for another σ-parameterization `σ_i = σ_i(p_i)`, by the chain rule
     /// `∂J/∂p_i = (dσ_i/dp_i) ∂J/∂σ_i` (the K entries are unchanged). For `p = log σ` pass
     /// `dσ/dp = σ`; for NC-2008's `σ = 0.1 + 1/(1 + e^η)` pass `−s(1 − s)`, `s = σ − 0.1`.
+    ///
+    /// Errors: [`EnvError::DimensionMismatch`] / [`EnvError::NonFinite`] naming
+    /// `dsigma_dparam` for a wrong length or a non-finite entry, and
+    /// [`EnvError::NonFinite`] naming `"gradient in the policy's parameterization"` when the
+    /// product overflows (e.g. `dσ/dp = 1e200`).
     pub fn grad_in_param(&self, dsigma_dparam: &[f64]) -> Result<Vec<f64>, EnvError> {
         self.check_chain(dsigma_dparam)?;
         let mn = self.m() * self.n();
         let mut g = self.grad_j.clone();
         for (gi, d) in g[mn..].iter_mut().zip(dsigma_dparam) {
             *gi *= d;
+        }
+        if g[mn..].iter().any(|v| !v.is_finite()) {
+            return Err(EnvError::NonFinite { what: "gradient in the policy's parameterization" });
         }
         Ok(g)
     }
@@ -479,7 +487,9 @@ impl LqrEvaluation {
     ///
     /// Errors as [`natural_gradient`](Self::natural_gradient), and
     /// [`EnvError::InvalidParameter`] if some `dσ_i/dp_i = 0` (the Fisher matrix in `p` is
-    /// singular).
+    /// singular), [`EnvError::NonFinite`] naming
+    /// `"natural gradient in the policy's parameterization"` when the quotient overflows
+    /// (e.g. `dσ/dp = 1e-310`).
     pub fn natural_gradient_in_param(&self, dsigma_dparam: &[f64]) -> Result<Vec<f64>, EnvError> {
         self.check_chain(dsigma_dparam)?;
         if dsigma_dparam.contains(&0.0) {
@@ -493,17 +503,28 @@ impl LqrEvaluation {
         for (wi, d) in w[mn..].iter_mut().zip(dsigma_dparam) {
             *wi /= d;
         }
+        if w[mn..].iter().any(|v| !v.is_finite()) {
+            return Err(EnvError::NonFinite { what: "natural gradient in the policy's parameterization" });
+        }
         Ok(w)
     }
 
     /// The Fisher matrix for another σ-parameterization: `F_p = JᵀF_σJ`, i.e. the σ_i entry
     /// multiplied by `(dσ_i/dp_i)²`.
+    ///
+    /// Errors as [`fisher`](Self::fisher) and for `dsigma_dparam` as
+    /// [`grad_in_param`](Self::grad_in_param), and [`EnvError::NonFinite`] naming
+    /// `"Fisher matrix in the policy's parameterization"` when an entry overflows (e.g.
+    /// `dσ/dp = 1e200`).
     pub fn fisher_in_param(&self, dsigma_dparam: &[f64]) -> Result<Matrix, EnvError> {
         self.check_chain(dsigma_dparam)?;
         let mn = self.m() * self.n();
         let mut f = self.fisher()?;
         for (i, d) in dsigma_dparam.iter().enumerate() {
             f[(mn + i, mn + i)] *= d * d;
+        }
+        if (0..dsigma_dparam.len()).any(|i| !f[(mn + i, mn + i)].is_finite()) {
+            return Err(EnvError::NonFinite { what: "Fisher matrix in the policy's parameterization" });
         }
         Ok(f)
     }
@@ -827,6 +848,30 @@ mod tests {
         assert!(max_abs_diff(&wl, &w2) < 1e-9 * w2.iter().fold(0.0f64, |a, v| a.max(v.abs())));
         assert!(matches!(ev.natural_gradient_in_param(&[1.0, 0.0]), Err(EnvError::InvalidParameter { .. })));
         assert!(matches!(ev.grad_in_param(&[1.0]), Err(EnvError::DimensionMismatch { .. })));
+    }
+
+    #[test]
+    fn chain_rule_overflow_is_named() {
+        let (lqr, k, sigma) = random_case(3, 2, 2);
+        let ev = lqr.evaluate(&k, &sigma).unwrap();
+        // dσ/dp = f64::MAX: ∂J/∂p overflows; 1e200: (dσ/dp)²·F overflows; 5e-324: w_σ/(dσ/dp)
+        assert_eq!(
+            ev.grad_in_param(&[1.0, f64::MAX]),
+            Err(EnvError::NonFinite { what: "gradient in the policy's parameterization" })
+        );
+        assert_eq!(
+            ev.fisher_in_param(&[1e200, 1.0]),
+            Err(EnvError::NonFinite { what: "Fisher matrix in the policy's parameterization" })
+        );
+        assert_eq!(
+            ev.natural_gradient_in_param(&[1.0, 5e-324]),
+            Err(EnvError::NonFinite { what: "natural gradient in the policy's parameterization" })
+        );
+        // large but representable chain factors still work
+        assert!(ev.grad_in_param(&[1e10, 1e-10]).unwrap().iter().all(|v| v.is_finite()));
+        assert!(ev.natural_gradient_in_param(&[1e10, 1e-10]).unwrap().iter().all(|v| v.is_finite()));
+        assert!(ev.fisher_in_param(&[1e10, 1e-10]).unwrap().is_finite());
+        assert_eq!(ev.grad_in_param(&[f64::NAN, 1.0]), Err(EnvError::NonFinite { what: "dsigma_dparam" }));
     }
 
     #[test]

@@ -92,30 +92,41 @@ pub fn symmetric_eigenvalues(a: &Matrix) -> Result<Vec<f64>> {
     Ok(ev)
 }
 
-/// The `rows × cols` block starting at `offset` of a flat parameter vector, read row-major
-/// (the project's `vec(K)` layout).
-pub fn block_from_params(theta: &[f64], offset: usize, rows: usize, cols: usize) -> Result<Matrix> {
-    let end = offset + rows * cols;
-    if end > theta.len() {
-        return Err(LinalgError::DimensionMismatch {
+/// The end `offset + rows·cols` of a parameter block inside `len` parameters, or
+/// [`LinalgError::DimensionMismatch`] when the block does not fit (or its end overflows
+/// `usize`).
+fn block_end(len: usize, offset: usize, rows: usize, cols: usize) -> Result<usize> {
+    match rows.checked_mul(cols).and_then(|size| offset.checked_add(size)) {
+        Some(end) if end <= len => Ok(end),
+        Some(end) => Err(LinalgError::DimensionMismatch {
             what: "parameter block",
             expected: format!("at least {end} parameters"),
-            found: format!("{}", theta.len()),
-        });
+            found: format!("{len}"),
+        }),
+        None => Err(LinalgError::DimensionMismatch {
+            what: "parameter block",
+            expected: format!("a {rows}x{cols} block at offset {offset} (its end overflows usize)"),
+            found: format!("{len} parameters"),
+        }),
     }
+}
+
+/// The `rows × cols` block starting at `offset` of a flat parameter vector, read row-major
+/// (the project's `vec(K)` layout).
+///
+/// Fails with [`LinalgError::DimensionMismatch`] when the block does not fit in `theta`,
+/// including when `offset + rows·cols` overflows `usize`.
+pub fn block_from_params(theta: &[f64], offset: usize, rows: usize, cols: usize) -> Result<Matrix> {
+    let end = block_end(theta.len(), offset, rows, cols)?;
     Matrix::from_row_major(rows, cols, theta[offset..end].to_vec())
 }
 
 /// Writes a matrix row-major into a flat parameter vector at `offset`.
+///
+/// Fails with [`LinalgError::DimensionMismatch`], leaving `theta` unchanged, when the block
+/// does not fit, including when `offset + rows·cols` overflows `usize`.
 pub fn block_into_params(m: &Matrix, theta: &mut [f64], offset: usize) -> Result<()> {
-    let end = offset + m.rows() * m.cols();
-    if end > theta.len() {
-        return Err(LinalgError::DimensionMismatch {
-            what: "parameter block",
-            expected: format!("at least {end} parameters"),
-            found: format!("{}", theta.len()),
-        });
-    }
+    let end = block_end(theta.len(), offset, m.rows(), m.cols())?;
     theta[offset..end].copy_from_slice(m.as_slice());
     Ok(())
 }
@@ -185,5 +196,24 @@ mod tests {
         block_into_params(&k, &mut out, 0).unwrap();
         assert_eq!(&out[..6], &theta[..6]);
         assert!(block_from_params(&theta, 2, 2, 3).is_err());
+    }
+
+    #[test]
+    fn parameter_block_overflow_is_a_dimension_mismatch() {
+        let theta = [1.0; 4];
+        let mismatch =
+            |r: Result<()>| matches!(r, Err(LinalgError::DimensionMismatch { what: "parameter block", .. }));
+        // offset + rows·cols wraps to 1 without the check
+        assert!(mismatch(block_from_params(&theta, usize::MAX, 1, 2).map(|_| ())));
+        assert!(mismatch(block_from_params(&theta, 0, usize::MAX, 2).map(|_| ())));
+        assert!(mismatch(block_from_params(&theta, 1, 2, 2).map(|_| ())));
+        let mut out = [0.0; 4];
+        let k = Matrix::zeros(1, 2);
+        assert!(mismatch(block_into_params(&k, &mut out, usize::MAX)));
+        assert!(mismatch(block_into_params(&k, &mut out, usize::MAX - 1)));
+        assert!(mismatch(block_into_params(&k, &mut out, 3)));
+        block_into_params(&Matrix::identity(2), &mut out, 0).unwrap();
+        assert_eq!(out, [1.0, 0.0, 0.0, 1.0]);
+        assert_eq!(block_from_params(&out, 2, 1, 2).unwrap().as_slice(), &[0.0, 1.0]);
     }
 }

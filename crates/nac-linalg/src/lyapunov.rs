@@ -11,7 +11,9 @@ const TOLERANCE: f64 = 1e-14;
 /// distinguishable from 1 in double precision.
 const MAX_DOUBLINGS: usize = 200;
 
-fn validate_gamma(gamma: f64) -> Result<()> {
+/// Refuses `γ ∉ [0, 1]` (including NaN and ±inf) as [`LinalgError::InvalidArgument`] naming
+/// `gamma`.
+pub(crate) fn validate_gamma(gamma: f64) -> Result<()> {
     if !(gamma.is_finite() && (0.0..=1.0).contains(&gamma)) {
         return Err(LinalgError::InvalidArgument {
             name: "gamma",
@@ -64,9 +66,25 @@ pub fn discounted_lyapunov(f: &Matrix, q: &Matrix, gamma: f64) -> Result<Matrix>
 }
 
 /// Relative residual `‖X − Q − γFᵀXF‖_max / max(‖X‖_max, ‖Q‖_max)` of a Lyapunov solution.
+///
+/// Errors: [`LinalgError::InvalidArgument`] naming `gamma` for `γ ∉ [0, 1]`;
+/// [`LinalgError::DimensionMismatch`] unless `F`, `Q`, `X` are all `n × n`;
+/// [`LinalgError::NonFinite`] naming `"Lyapunov residual F"`, `"... Q"` or `"... X"` for a
+/// non-finite input, and `"Lyapunov residual"` when the residual itself overflows.
 pub fn lyapunov_residual(f: &Matrix, q: &Matrix, gamma: f64, x: &Matrix) -> Result<f64> {
+    validate_gamma(gamma)?;
+    let n = check_square(f, "Lyapunov residual F")?;
+    q.check_shape("Lyapunov residual Q", n, n)?;
+    x.check_shape("Lyapunov residual X", n, n)?;
+    f.check_finite("Lyapunov residual F")?;
+    q.check_finite("Lyapunov residual Q")?;
+    x.check_finite("Lyapunov residual X")?;
     let rhs = q.add(&f.transpose().matmul(x)?.matmul(f)?.scaled(gamma))?;
-    Ok(x.sub(&rhs)?.max_abs() / x.max_abs().max(q.max_abs()).max(f64::MIN_POSITIVE))
+    let residual = x.sub(&rhs)?.max_abs() / x.max_abs().max(q.max_abs()).max(f64::MIN_POSITIVE);
+    if !residual.is_finite() {
+        return Err(LinalgError::NonFinite { what: "Lyapunov residual" });
+    }
+    Ok(residual)
 }
 
 #[cfg(test)]
@@ -154,6 +172,42 @@ mod tests {
             discounted_lyapunov(&f, &Matrix::identity(3), 0.5),
             Err(LinalgError::DimensionMismatch { .. })
         ));
+    }
+
+    #[test]
+    fn residual_validates_its_inputs() {
+        let (f, q) = (Matrix::from_diag(&[0.8]), Matrix::from_diag(&[2.0]));
+        let x = discounted_lyapunov(&f, &q, 0.9).unwrap();
+        assert!(lyapunov_residual(&f, &q, 0.9, &x).unwrap() <= 1e-15);
+        for g in [f64::NAN, f64::INFINITY, -0.1, 1.5] {
+            assert!(matches!(
+                lyapunov_residual(&f, &q, g, &x),
+                Err(LinalgError::InvalidArgument { name: "gamma", .. })
+            ));
+        }
+        let nan = Matrix::from_diag(&[f64::NAN]);
+        assert_eq!(
+            lyapunov_residual(&nan, &q, 0.9, &x),
+            Err(LinalgError::NonFinite { what: "Lyapunov residual F" })
+        );
+        assert_eq!(
+            lyapunov_residual(&f, &nan, 0.9, &x),
+            Err(LinalgError::NonFinite { what: "Lyapunov residual Q" })
+        );
+        assert_eq!(
+            lyapunov_residual(&f, &q, 0.9, &nan),
+            Err(LinalgError::NonFinite { what: "Lyapunov residual X" })
+        );
+        assert!(matches!(
+            lyapunov_residual(&f, &q, 0.9, &Matrix::identity(2)),
+            Err(LinalgError::DimensionMismatch { what: "Lyapunov residual X", .. })
+        ));
+        // finite inputs whose residual overflows: a typed error, not inf or NaN
+        let huge = Matrix::from_diag(&[1e200]);
+        assert_eq!(
+            lyapunov_residual(&huge, &q, 0.9, &huge),
+            Err(LinalgError::NonFinite { what: "Lyapunov residual" })
+        );
     }
 
     #[test]

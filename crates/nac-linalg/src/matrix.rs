@@ -7,6 +7,10 @@ use faer::{MatMut, MatRef};
 ///
 /// Row-major matches the project's parameter layout (`vec(K)` row-major). faer types never
 /// appear in public signatures; the kernel views this storage as faer matrices internally.
+///
+/// Element access by `(i, j)` ([`get`](Self::get), [`set`](Self::set), indexing) checks
+/// both indices against the shape and panics, like slice indexing, when either is out of
+/// range; [`try_get`](Self::try_get) is the non-panicking form.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Matrix {
     rows: usize,
@@ -16,8 +20,23 @@ pub struct Matrix {
 
 impl Matrix {
     /// A `rows × cols` matrix of zeros.
+    ///
+    /// # Panics
+    ///
+    /// When `rows · cols` overflows `usize` (as `Vec` panics on a capacity overflow); see
+    /// [`try_zeros`](Self::try_zeros) for the checked form.
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        Self { rows, cols, data: vec![0.0; rows * cols] }
+        match Self::try_zeros(rows, cols) {
+            Ok(m) => m,
+            Err(_) => panic!("Matrix::zeros: {rows} x {cols} elements overflow usize"),
+        }
+    }
+
+    /// A `rows × cols` matrix of zeros; fails with [`LinalgError::DimensionMismatch`] when
+    /// `rows · cols` overflows `usize`.
+    pub fn try_zeros(rows: usize, cols: usize) -> Result<Self> {
+        let len = element_count(rows, cols, "Matrix::zeros")?;
+        Ok(Self { rows, cols, data: vec![0.0; len] })
     }
 
     /// The `n × n` identity.
@@ -39,12 +58,14 @@ impl Matrix {
         m
     }
 
-    /// Wraps row-major data; fails when `data.len() != rows * cols`.
+    /// Wraps row-major data; fails with [`LinalgError::DimensionMismatch`] when
+    /// `data.len() != rows * cols` or `rows * cols` overflows `usize`.
     pub fn from_row_major(rows: usize, cols: usize, data: Vec<f64>) -> Result<Self> {
-        if data.len() != rows * cols {
+        let len = element_count(rows, cols, "Matrix::from_row_major")?;
+        if data.len() != len {
             return Err(LinalgError::DimensionMismatch {
                 what: "Matrix::from_row_major",
-                expected: format!("{} elements", rows * cols),
+                expected: format!("{len} elements"),
                 found: format!("{} elements", data.len()),
             });
         }
@@ -55,15 +76,17 @@ impl Matrix {
     pub fn from_rows(rows: &[Vec<f64>]) -> Result<Self> {
         let r = rows.len();
         let c = rows.first().map_or(0, Vec::len);
+        // ragged input is refused before anything is allocated
+        if let Some((i, row)) = rows.iter().enumerate().find(|(_, row)| row.len() != c) {
+            return Err(LinalgError::DimensionMismatch {
+                what: "Matrix::from_rows",
+                expected: format!("{c} columns"),
+                found: format!("{} columns in row {i}", row.len()),
+            });
+        }
+        // every row holds `c` elements, so `r · c` fits in memory and cannot overflow
         let mut data = Vec::with_capacity(r * c);
-        for (i, row) in rows.iter().enumerate() {
-            if row.len() != c {
-                return Err(LinalgError::DimensionMismatch {
-                    what: "Matrix::from_rows",
-                    expected: format!("{c} columns"),
-                    found: format!("{} columns in row {i}", row.len()),
-                });
-            }
+        for row in rows {
             data.extend_from_slice(row);
         }
         Ok(Self { rows: r, cols: c, data })
@@ -105,20 +128,54 @@ impl Matrix {
     }
 
     /// Element `(i, j)`.
+    ///
+    /// # Panics
+    ///
+    /// When `i ≥ rows` or `j ≥ cols` (a column past the end never wraps into the next row);
+    /// [`try_get`](Self::try_get) returns `None` instead.
     #[inline]
     pub fn get(&self, i: usize, j: usize) -> f64 {
-        self.data[i * self.cols + j]
+        self.data[self.flat_index(i, j)]
+    }
+
+    /// Element `(i, j)`, or `None` when `i ≥ rows` or `j ≥ cols`.
+    #[inline]
+    pub fn try_get(&self, i: usize, j: usize) -> Option<f64> {
+        (i < self.rows && j < self.cols).then(|| self.data[i * self.cols + j])
     }
 
     /// Sets element `(i, j)`.
+    ///
+    /// # Panics
+    ///
+    /// When `i ≥ rows` or `j ≥ cols`.
     #[inline]
     pub fn set(&mut self, i: usize, j: usize, v: f64) {
-        self.data[i * self.cols + j] = v;
+        let k = self.flat_index(i, j);
+        self.data[k] = v;
     }
 
     /// Row `i` as a slice.
+    ///
+    /// # Panics
+    ///
+    /// When `i ≥ rows`.
     pub fn row(&self, i: usize) -> &[f64] {
+        assert!(i < self.rows, "Matrix::row: row {i} out of range for a {}x{} matrix", self.rows, self.cols);
         &self.data[i * self.cols..(i + 1) * self.cols]
+    }
+
+    /// The position of `(i, j)` in the row-major storage, after checking both indices.
+    #[inline]
+    #[track_caller]
+    fn flat_index(&self, i: usize, j: usize) -> usize {
+        assert!(
+            i < self.rows && j < self.cols,
+            "Matrix index ({i}, {j}) out of range for a {}x{} matrix",
+            self.rows,
+            self.cols
+        );
+        i * self.cols + j
     }
 
     /// The transpose.
@@ -265,17 +322,35 @@ impl Matrix {
 
 impl std::ops::Index<(usize, usize)> for Matrix {
     type Output = f64;
+    /// # Panics
+    ///
+    /// When `i ≥ rows` or `j ≥ cols`.
     #[inline]
+    #[track_caller]
     fn index(&self, (i, j): (usize, usize)) -> &f64 {
-        &self.data[i * self.cols + j]
+        &self.data[self.flat_index(i, j)]
     }
 }
 
 impl std::ops::IndexMut<(usize, usize)> for Matrix {
+    /// # Panics
+    ///
+    /// When `i ≥ rows` or `j ≥ cols`.
     #[inline]
+    #[track_caller]
     fn index_mut(&mut self, (i, j): (usize, usize)) -> &mut f64 {
-        &mut self.data[i * self.cols + j]
+        let k = self.flat_index(i, j);
+        &mut self.data[k]
     }
+}
+
+/// `rows · cols`, or [`LinalgError::DimensionMismatch`] naming `what` when it overflows.
+fn element_count(rows: usize, cols: usize, what: &'static str) -> Result<usize> {
+    rows.checked_mul(cols).ok_or_else(|| LinalgError::DimensionMismatch {
+        what,
+        expected: format!("at most {} elements", usize::MAX),
+        found: format!("{rows} x {cols} elements (overflows usize)"),
+    })
 }
 
 /// Dot product of two equally long slices (extra entries of the longer are ignored).
@@ -288,4 +363,82 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[inline]
 pub fn norm2(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_by_three() -> Matrix {
+        Matrix::from_row_major(2, 3, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap()
+    }
+
+    #[test]
+    fn element_access_checks_the_column() {
+        let mut m = two_by_three();
+        assert_eq!((m.get(1, 2), m[(0, 1)]), (6.0, 2.0));
+        assert_eq!(m.try_get(1, 2), Some(6.0));
+        // (0, 3) is storage position 3 = element (1, 0): refused, not wrapped
+        assert_eq!(m.try_get(0, 3), None);
+        assert_eq!(m.try_get(2, 0), None);
+        assert_eq!(m.try_get(usize::MAX, usize::MAX), None);
+        m.set(1, 0, -4.0);
+        m[(0, 2)] = -3.0;
+        assert_eq!(m.as_slice(), &[1.0, 2.0, -3.0, -4.0, 5.0, 6.0]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Matrix index (0, 3) out of range for a 2x3 matrix")]
+    fn get_past_the_last_column_panics() {
+        two_by_three().get(0, 3);
+    }
+
+    #[test]
+    #[should_panic(expected = "Matrix index (0, 3) out of range for a 2x3 matrix")]
+    fn set_past_the_last_column_panics() {
+        two_by_three().set(0, 3, 1.0);
+    }
+
+    #[test]
+    #[should_panic(expected = "Matrix index (1, 3) out of range for a 2x3 matrix")]
+    fn index_past_the_last_column_panics() {
+        let _ = two_by_three()[(1, 3)];
+    }
+
+    #[test]
+    #[should_panic(expected = "Matrix index (0, 3) out of range for a 2x3 matrix")]
+    fn index_mut_past_the_last_column_panics() {
+        two_by_three()[(0, 3)] = 0.0;
+    }
+
+    #[test]
+    #[should_panic(expected = "Matrix::row: row 2 out of range for a 2x3 matrix")]
+    fn row_past_the_end_panics() {
+        let m = two_by_three();
+        let _ = m.row(2);
+    }
+
+    #[test]
+    fn element_count_overflow_is_a_dimension_mismatch() {
+        let big = usize::MAX / 2 + 1;
+        assert!(matches!(
+            Matrix::from_row_major(big, 2, vec![]),
+            Err(LinalgError::DimensionMismatch { what: "Matrix::from_row_major", .. })
+        ));
+        assert!(matches!(
+            Matrix::try_zeros(big, 4),
+            Err(LinalgError::DimensionMismatch { what: "Matrix::zeros", .. })
+        ));
+        assert_eq!(Matrix::try_zeros(2, 3).unwrap(), Matrix::zeros(2, 3));
+        assert!(matches!(
+            Matrix::from_rows(&[vec![1.0, 2.0], vec![3.0]]),
+            Err(LinalgError::DimensionMismatch { what: "Matrix::from_rows", .. })
+        ));
+    }
+
+    #[test]
+    #[should_panic(expected = "Matrix::zeros")]
+    fn zeros_panics_on_overflow() {
+        let _ = Matrix::zeros(usize::MAX, 2);
+    }
 }

@@ -2,7 +2,7 @@
 
 use crate::error::{LinalgError, Result};
 use crate::helpers::{spectral_radius, symmetric_eigenvalues, symmetric_part};
-use crate::lyapunov::discounted_lyapunov;
+use crate::lyapunov::{discounted_lyapunov, validate_gamma};
 use crate::matrix::Matrix;
 use crate::solve::{Lu, SolveOptions, check_square, is_positive_definite};
 
@@ -148,17 +148,67 @@ pub fn discounted_dare(
     Ok(RiccatiSolution { p, k, scaled_radius, iterations, residual })
 }
 
+/// Validates the operands of [`optimal_gain`] and [`riccati_residual`]: `γ ∈ [0, 1]`, shapes
+/// `A: n×n`, `B: n×m`, `R: m×m`, `P: n×n` (and `Q: n×n` when given), every entry finite.
+/// Names are `"<what> A"`, `"<what> B"`, … for the given prefix.
+fn check_operands(
+    names: [&'static str; 5],
+    a: &Matrix,
+    b: &Matrix,
+    q: Option<&Matrix>,
+    r: &Matrix,
+    gamma: f64,
+    p: &Matrix,
+) -> Result<()> {
+    let [na, nb, nq, nr, np] = names;
+    validate_gamma(gamma)?;
+    let n = check_square(a, na)?;
+    let m = b.cols();
+    b.check_shape(nb, n, m)?;
+    r.check_shape(nr, m, m)?;
+    p.check_shape(np, n, n)?;
+    if let Some(q) = q {
+        q.check_shape(nq, n, n)?;
+        q.check_finite(nq)?;
+    }
+    for (mat, what) in [(a, na), (b, nb), (r, nr), (p, np)] {
+        mat.check_finite(what)?;
+    }
+    Ok(())
+}
+
 /// The greedy gain of a value matrix: `K = −(R + γBᵀPB)⁻¹ γBᵀPA` (for `u = Kx`).
+///
+/// Errors: [`LinalgError::InvalidArgument`] naming `gamma` for `γ ∉ [0, 1]`;
+/// [`LinalgError::DimensionMismatch`] unless `A: n×n`, `B: n×m`, `R: m×m`, `P: n×n`;
+/// [`LinalgError::NonFinite`] naming `"optimal gain A"` (`B`, `R`, `P`) for a non-finite
+/// input, `"optimal gain (R + γBᵀPB)"` or `"optimal gain (γBᵀPA)"` when a term overflows
+/// and `"optimal gain"` for a gain that overflows; the LU errors of the solve with
+/// `R + γBᵀPB`.
 pub fn optimal_gain(a: &Matrix, b: &Matrix, r: &Matrix, p: &Matrix, gamma: f64) -> Result<Matrix> {
+    let names = ["optimal gain A", "optimal gain B", "optimal gain Q", "optimal gain R", "optimal gain P"];
+    check_operands(names, a, b, None, r, gamma, p)?;
     let bt_p = b.transpose().matmul(p)?;
     let huu = r.add(&bt_p.matmul(b)?.scaled(gamma))?;
     let hux = bt_p.matmul(a)?.scaled(gamma);
-    Ok(Lu::new(&huu, SolveOptions::default())?.solve_matrix(&hux)?.scaled(-1.0))
+    huu.check_finite("optimal gain (R + γBᵀPB)")?;
+    hux.check_finite("optimal gain (γBᵀPA)")?;
+    let k = match Lu::new(&huu, SolveOptions::default())?.solve_matrix(&hux) {
+        Err(LinalgError::NonFinite { .. }) => return Err(LinalgError::NonFinite { what: "optimal gain" }),
+        k => k?.scaled(-1.0),
+    };
+    Ok(k)
 }
 
 /// Backward-error residual of the discounted DARE at `P`: `‖P − Q − γAᵀPA + γ²AᵀPB H⁻¹BᵀPA‖`
 /// divided by the size of the terms, `‖P‖ + ‖Q‖ + γ‖AᵀPA‖` (max-abs norms), so that a badly
 /// conditioned but correctly solved equation is not mistaken for a wrong one.
+///
+/// Errors: [`LinalgError::InvalidArgument`] naming `gamma` for `γ ∉ [0, 1]`;
+/// [`LinalgError::DimensionMismatch`] unless `A: n×n`, `B: n×m`, `Q: n×n`, `R: m×m`,
+/// `P: n×n`; [`LinalgError::NonFinite`] naming `"Riccati residual A"` (`B`, `Q`, `R`, `P`)
+/// for a non-finite input and `"Riccati residual"` when the residual (or one of its terms)
+/// overflows; the LU errors of the solve with `R + γBᵀPB`.
 pub fn riccati_residual(
     a: &Matrix,
     b: &Matrix,
@@ -167,14 +217,34 @@ pub fn riccati_residual(
     gamma: f64,
     p: &Matrix,
 ) -> Result<f64> {
+    let names = [
+        "Riccati residual A",
+        "Riccati residual B",
+        "Riccati residual Q",
+        "Riccati residual R",
+        "Riccati residual P",
+    ];
+    check_operands(names, a, b, Some(q), r, gamma, p)?;
     let at_p = a.transpose().matmul(p)?;
     let at_p_a = at_p.matmul(a)?;
     let at_p_b = at_p.matmul(b)?;
     let huu = r.add(&b.transpose().matmul(p)?.matmul(b)?.scaled(gamma))?;
-    let x = Lu::new(&huu, SolveOptions::default())?.solve_matrix(&at_p_b.transpose())?;
+    if !(at_p_a.is_finite() && at_p_b.is_finite() && huu.is_finite()) {
+        return Err(LinalgError::NonFinite { what: "Riccati residual" });
+    }
+    let x = match Lu::new(&huu, SolveOptions::default())?.solve_matrix(&at_p_b.transpose()) {
+        Err(LinalgError::NonFinite { .. }) => {
+            return Err(LinalgError::NonFinite { what: "Riccati residual" });
+        }
+        x => x?,
+    };
     let rhs = q.add(&at_p_a.scaled(gamma))?.sub(&at_p_b.matmul(&x)?.scaled(gamma * gamma))?;
     let scale = p.max_abs() + q.max_abs() + gamma * at_p_a.max_abs();
-    Ok(p.sub(&rhs)?.max_abs() / scale.max(f64::MIN_POSITIVE))
+    let residual = p.sub(&rhs)?.max_abs() / scale.max(f64::MIN_POSITIVE);
+    if !residual.is_finite() {
+        return Err(LinalgError::NonFinite { what: "Riccati residual" });
+    }
+    Ok(residual)
 }
 
 #[cfg(test)]
@@ -293,5 +363,74 @@ mod tests {
                 Err(LinalgError::InvalidArgument { name: "gamma", .. })
             ));
         }
+    }
+
+    #[test]
+    fn gain_and_residual_validate_their_inputs() {
+        let (a, b, q, r) =
+            (Matrix::from_diag(&[0.9]), Matrix::from_diag(&[1.0]), Matrix::identity(1), Matrix::identity(1));
+        let s = discounted_dare(&a, &b, &q, &r, 0.9).unwrap();
+        assert_eq!(optimal_gain(&a, &b, &r, &s.p, 0.9).unwrap(), s.k);
+        assert!(riccati_residual(&a, &b, &q, &r, 0.9, &s.p).unwrap() <= 1e-14);
+        for g in [f64::NAN, f64::INFINITY, -0.5, 1.5] {
+            assert!(matches!(
+                optimal_gain(&a, &b, &r, &s.p, g),
+                Err(LinalgError::InvalidArgument { name: "gamma", .. })
+            ));
+            assert!(matches!(
+                riccati_residual(&a, &b, &q, &r, g, &s.p),
+                Err(LinalgError::InvalidArgument { name: "gamma", .. })
+            ));
+        }
+        let nan = Matrix::from_diag(&[f64::NAN]);
+        let gain_inputs = [
+            ("optimal gain A", [&nan, &b, &r, &s.p]),
+            ("optimal gain B", [&a, &nan, &r, &s.p]),
+            ("optimal gain R", [&a, &b, &nan, &s.p]),
+            ("optimal gain P", [&a, &b, &r, &nan]),
+        ];
+        for (what, [a, b, r, p]) in gain_inputs {
+            assert_eq!(optimal_gain(a, b, r, p, 0.9), Err(LinalgError::NonFinite { what }));
+        }
+        let residual_inputs = [
+            ("Riccati residual A", [&nan, &b, &q, &r, &s.p]),
+            ("Riccati residual B", [&a, &nan, &q, &r, &s.p]),
+            ("Riccati residual Q", [&a, &b, &nan, &r, &s.p]),
+            ("Riccati residual R", [&a, &b, &q, &nan, &s.p]),
+            ("Riccati residual P", [&a, &b, &q, &r, &nan]),
+        ];
+        for (what, [a, b, q, r, p]) in residual_inputs {
+            assert_eq!(riccati_residual(a, b, q, r, 0.9, p), Err(LinalgError::NonFinite { what }));
+        }
+        let two = Matrix::identity(2);
+        assert!(matches!(
+            optimal_gain(&a, &b, &r, &two, 0.9),
+            Err(LinalgError::DimensionMismatch { what: "optimal gain P", .. })
+        ));
+        assert!(matches!(
+            riccati_residual(&a, &b, &two, &r, 0.9, &s.p),
+            Err(LinalgError::DimensionMismatch { what: "Riccati residual Q", .. })
+        ));
+        // finite inputs whose results overflow: typed errors, not inf or NaN
+        let huge = Matrix::from_diag(&[1e300]);
+        assert_eq!(
+            optimal_gain(&huge, &b, &r, &huge, 0.9),
+            Err(LinalgError::NonFinite { what: "optimal gain (γBᵀPA)" })
+        );
+        // K = −γBPA/(R + γB²P) = −0.9·1e-160·1e200/1e-300 overflows
+        let (tiny_r, tiny_b, big_a) =
+            (Matrix::from_diag(&[1e-300]), Matrix::from_diag(&[1e-160]), Matrix::from_diag(&[1e200]));
+        assert_eq!(
+            optimal_gain(&big_a, &tiny_b, &tiny_r, &q, 0.9),
+            Err(LinalgError::NonFinite { what: "optimal gain" })
+        );
+        assert_eq!(
+            riccati_residual(&huge, &b, &q, &r, 0.9, &huge),
+            Err(LinalgError::NonFinite { what: "Riccati residual" })
+        );
+        assert_eq!(
+            riccati_residual(&big_a, &tiny_b, &q, &tiny_r, 0.9, &q),
+            Err(LinalgError::NonFinite { what: "Riccati residual" })
+        );
     }
 }

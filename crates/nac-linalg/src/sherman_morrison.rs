@@ -17,7 +17,7 @@ use crate::error::{LinalgError, Result};
 /// let mut r = RecursiveInverse::new(2, 1.0).unwrap();
 /// r.rank_one_update(&[1.0, 0.0], &[0.0, 1.0]).unwrap(); // A = [[1, 1], [0, 1]]
 /// let mut x = [0.0; 2];
-/// r.solve_into(&[2.0, 1.0], &mut x);
+/// r.try_solve_into(&[2.0, 1.0], &mut x).unwrap();
 /// assert!((x[0] - 1.0).abs() < 1e-12 && (x[1] - 1.0).abs() < 1e-12);
 /// ```
 #[derive(Debug, Clone)]
@@ -149,10 +149,37 @@ impl RecursiveInverse {
         self.rank_one_update(u, v)
     }
 
-    /// `x = A⁻¹ b` from the maintained inverse, O(d²). Lengths must equal `d` (checked in
-    /// debug builds).
+    /// `x = A⁻¹ b` from the maintained inverse, O(d²), allocation-free.
+    ///
+    /// Fails with [`LinalgError::DimensionMismatch`] (an O(1) check, before anything is
+    /// written) unless `b.len() == d` and `x.len() == d`.
+    pub fn try_solve_into(&self, b: &[f64], x: &mut [f64]) -> Result<()> {
+        let d = self.d;
+        if b.len() != d || x.len() != d {
+            return Err(LinalgError::DimensionMismatch {
+                what: "recursive-inverse solve",
+                expected: format!("right-hand side and solution of length {d}"),
+                found: format!("lengths {} and {}", b.len(), x.len()),
+            });
+        }
+        matvec(&self.inv, b, x);
+        Ok(())
+    }
+
+    /// `x = A⁻¹ b` from the maintained inverse, O(d²), allocation-free; the panicking form of
+    /// [`try_solve_into`](Self::try_solve_into).
+    ///
+    /// # Panics
+    ///
+    /// When `b.len() != d` or `x.len() != d` (in every build profile).
     pub fn solve_into(&self, b: &[f64], x: &mut [f64]) {
-        debug_assert!(b.len() == self.d && x.len() == self.d);
+        let d = self.d;
+        assert!(
+            b.len() == d && x.len() == d,
+            "RecursiveInverse::solve_into: right-hand side and solution must have length {d}, got {} and {}",
+            b.len(),
+            x.len()
+        );
         matvec(&self.inv, b, x);
     }
 
@@ -384,5 +411,37 @@ mod tests {
             r.rank_one_update(&[f64::NAN, 0.0], &[1.0, 0.0]),
             Err(LinalgError::NonFinite { .. })
         ));
+    }
+
+    #[test]
+    fn solve_checks_lengths() {
+        let r = RecursiveInverse::new(3, 2.0).unwrap();
+        let mut x = [7.0; 3];
+        for b in [&[][..], &[1.0, 2.0][..], &[1.0, 2.0, 3.0, 4.0][..]] {
+            assert!(matches!(
+                r.try_solve_into(b, &mut x),
+                Err(LinalgError::DimensionMismatch { what: "recursive-inverse solve", .. })
+            ));
+            assert_eq!(x, [7.0; 3], "nothing written on error");
+        }
+        let mut short = [0.0; 2];
+        assert!(matches!(
+            r.try_solve_into(&[1.0; 3], &mut short),
+            Err(LinalgError::DimensionMismatch { .. })
+        ));
+        r.try_solve_into(&[1.0, 2.0, 3.0], &mut x).unwrap();
+        assert_eq!(x, [0.5, 1.0, 1.5]);
+        let mut y = [0.0; 3];
+        r.solve_into(&[1.0, 2.0, 3.0], &mut y);
+        assert_eq!(x, y);
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "RecursiveInverse::solve_into: right-hand side and solution must have length 3"
+    )]
+    fn solve_into_panics_on_an_empty_right_hand_side() {
+        let r = RecursiveInverse::new(3, 2.0).unwrap();
+        r.solve_into(&[], &mut [0.0; 3]);
     }
 }

@@ -20,16 +20,45 @@ use faer::{Mat, MatRef};
 pub const DEFAULT_MAX_CONDITION: f64 = 1e12;
 
 /// Options of the checked solves.
+///
+/// Every solve that takes options validates them first ([`SolveOptions::validate`]): an
+/// invalid `max_condition` is [`LinalgError::InvalidArgument`], never a silently disabled
+/// (NaN) or always-failing (below 1) check.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveOptions {
     /// Largest accepted 1-norm condition number; larger gives
-    /// [`LinalgError::IllConditioned`].
+    /// [`LinalgError::IllConditioned`]. Must be `≥ 1` (every condition number is) or `+inf`
+    /// (no limit beyond the singularity test `κ₁ε < 1`).
     pub max_condition: f64,
 }
 
 impl Default for SolveOptions {
     fn default() -> Self {
         Self { max_condition: DEFAULT_MAX_CONDITION }
+    }
+}
+
+impl SolveOptions {
+    /// Options with the given condition limit, validated as in [`validate`](Self::validate).
+    pub fn new(max_condition: f64) -> Result<Self> {
+        let opts = Self { max_condition };
+        opts.validate()?;
+        Ok(opts)
+    }
+
+    /// Fails with [`LinalgError::InvalidArgument`] naming `max_condition` unless it is
+    /// `≥ 1` or `+inf` (NaN would disable the check; a value below 1 would reject every
+    /// matrix, since `κ₁ ≥ 1`).
+    pub fn validate(&self) -> Result<()> {
+        // `>= 1.0` is false for NaN and admits +inf
+        if self.max_condition >= 1.0 {
+            Ok(())
+        } else {
+            Err(LinalgError::InvalidArgument {
+                name: "max_condition",
+                reason: format!("condition limit must be >= 1 or +inf, got {}", self.max_condition),
+            })
+        }
     }
 }
 
@@ -77,13 +106,15 @@ pub struct Lu {
 }
 
 impl Lu {
-    /// Factors `a`; fails when `a` is not square, has non-finite entries, is singular, or
-    /// its condition number exceeds `opts.max_condition`.
+    /// Factors `a`; fails when `opts` is invalid ([`SolveOptions::validate`]), `a` is not
+    /// square, has non-finite entries, is singular, or its condition number exceeds
+    /// `opts.max_condition`.
     pub fn new(a: &Matrix, opts: SolveOptions) -> Result<Self> {
         Self::new_named(a, opts, "LU solve")
     }
 
     pub(crate) fn new_named(a: &Matrix, opts: SolveOptions, what: &'static str) -> Result<Self> {
+        opts.validate()?;
         let n = check_square(a, what)?;
         a.check_finite(what)?;
         if n == 0 {
@@ -169,7 +200,8 @@ pub fn solve(a: &Matrix, b: &[f64]) -> Result<Vec<f64>> {
     solve_with(a, b, SolveOptions::default())
 }
 
-/// [`solve`] with explicit options.
+/// [`solve`] with explicit options; an invalid `opts` is [`LinalgError::InvalidArgument`]
+/// ([`SolveOptions::validate`]).
 pub fn solve_with(a: &Matrix, b: &[f64], opts: SolveOptions) -> Result<Vec<f64>> {
     Lu::new(a, opts)?.solve(b)
 }
@@ -239,6 +271,8 @@ pub fn solve_spd(a: &Matrix, b: &[f64]) -> Result<Vec<f64>> {
 /// [`solve_spd`] with explicit options.
 ///
 /// Errors (`what` is `"Cholesky solve"` unless stated):
+/// - [`LinalgError::InvalidArgument`] naming `max_condition` for invalid options
+///   ([`SolveOptions::validate`]).
 /// - [`LinalgError::NonFinite`] naming `"Cholesky matrix"` or `"Cholesky right-hand side"`;
 ///   [`LinalgError::DimensionMismatch`] for a non-square `A` or a wrong length of `b`.
 /// - [`LinalgError::NotPositiveDefinite`] when `A` is not symmetric (relative asymmetry above
@@ -252,6 +286,7 @@ pub fn solve_spd(a: &Matrix, b: &[f64]) -> Result<Vec<f64>> {
 ///   pivot that is zero to rounding) the 2-norm condition `λ_max/λ_min` from the
 ///   eigenvalues (`inf` when `λ_min ≤ 0`), which is within a factor `n` of `κ₁`.
 pub fn solve_spd_with(a: &Matrix, b: &[f64], opts: SolveOptions) -> Result<Vec<f64>> {
+    opts.validate()?;
     let what = "Cholesky solve";
     let n = check_square(a, what)?;
     a.check_finite("Cholesky matrix")?;
@@ -429,6 +464,8 @@ mod tests {
                 Err(LinalgError::IllConditioned { condition, limit, .. }) => {
                     prop_assert!((condition - kappa).abs() <= 1e-8 * kappa && limit == tight.max_condition);
                 }
+                // κ₁ < 2: a limit below 1 is refused (no matrix could meet it)
+                Err(LinalgError::InvalidArgument { name: "max_condition", .. }) if kappa < 2.0 => {}
                 other => prop_assert!(false, "expected IllConditioned, got {:?}", other),
             }
             let loose = SolveOptions { max_condition: kappa * 2.0 };
@@ -532,5 +569,37 @@ mod tests {
         let a = Matrix::from_diag(&[4.0, 0.5, 2.0]);
         assert!((condition_number(&a).unwrap() - 8.0).abs() < 1e-12);
         assert_eq!(condition_number(&Matrix::zeros(2, 2)).unwrap(), f64::INFINITY);
+    }
+
+    #[test]
+    fn invalid_condition_limits_are_refused() {
+        let a = Matrix::from_diag(&[4.0, 0.5]);
+        let b = [1.0, 1.0];
+        for bad in [f64::NAN, -1.0, 0.0, 0.5, f64::NEG_INFINITY] {
+            let opts = SolveOptions { max_condition: bad };
+            let is_refused =
+                |r: &Result<()>| matches!(r, Err(LinalgError::InvalidArgument { name: "max_condition", .. }));
+            assert!(is_refused(&opts.validate()), "{bad}");
+            assert!(is_refused(&SolveOptions::new(bad).map(|_| ())), "{bad}");
+            assert!(is_refused(&Lu::new(&a, opts).map(|_| ())), "{bad}");
+            assert!(is_refused(&solve_with(&a, &b, opts).map(|_| ())), "{bad}");
+            assert!(is_refused(&solve_spd_with(&a, &b, opts).map(|_| ())), "{bad}");
+        }
+        // κ₁(I) = 1: the smallest admissible limit accepts it
+        assert_eq!(
+            solve_with(&Matrix::identity(2), &b, SolveOptions::new(1.0).unwrap()).unwrap(),
+            b.to_vec()
+        );
+        for good in [8.5, 1e12, f64::INFINITY] {
+            let opts = SolveOptions::new(good).unwrap();
+            for x in [solve_with(&a, &b, opts).unwrap(), solve_spd_with(&a, &b, opts).unwrap()] {
+                assert!((x[0] - 0.25).abs() < 1e-15 && (x[1] - 2.0).abs() < 1e-15, "{x:?}");
+            }
+        }
+        // the limit still works: κ₁ = 8 exceeds 7.9
+        assert!(matches!(
+            solve_with(&a, &b, SolveOptions::new(7.9).unwrap()),
+            Err(LinalgError::IllConditioned { .. })
+        ));
     }
 }

@@ -77,10 +77,14 @@ impl<B: Basis + ?Sized> Basis for Box<B> {
     }
 }
 
-/// Validates per-coordinate scales (finite, positive) and returns their inverses.
+/// Validates per-coordinate scales (finite, at least `f64::MIN_POSITIVE`) and returns their
+/// inverses. A subnormal scale is refused: its inverse can overflow to `inf` (below
+/// `1/f64::MAX ≈ 5.6e-309`), and any scale below `MIN_POSITIVE` has an inverse above
+/// `2^1022`, so every feature built from it overflows for states of order one.
 pub(crate) fn inverse_scales(scales: &[f64]) -> Result<Vec<f64>, crate::PolicyError> {
     crate::error::check_finite("scales", scales)?;
-    if let Some((index, &value)) = scales.iter().enumerate().find(|(_, s)| **s <= 0.0) {
+    // finite here, so `<` also catches zero and negative scales
+    if let Some((index, &value)) = scales.iter().enumerate().find(|(_, s)| **s < f64::MIN_POSITIVE) {
         return Err(crate::PolicyError::OutOfBounds {
             what: "scales",
             index,
@@ -145,6 +149,19 @@ mod tests {
             Err(crate::PolicyError::NonFinite { what: "scales", index: 0 })
         );
         assert_eq!(inverse_scales(&[0.5, 4.0]).unwrap(), vec![2.0, 0.25]);
+        // subnormal scales (1/5e-324 = inf) and negative ones are refused, the smallest normal
+        // one and the largest finite one accepted with finite inverses
+        for bad in [5e-324, 1e-309, f64::MIN_POSITIVE / 2.0, -1.0, -0.0] {
+            assert!(
+                matches!(
+                    inverse_scales(&[1.0, bad]),
+                    Err(crate::PolicyError::OutOfBounds { what: "scales", index: 1, .. })
+                ),
+                "{bad:e}"
+            );
+        }
+        let inv = inverse_scales(&[f64::MIN_POSITIVE, f64::MAX]).unwrap();
+        assert!(inv.iter().all(|v| v.is_finite() && *v > 0.0), "{inv:?}");
         assert!(check_dim(None).is_err());
         assert!(check_dim(Some(MAX_BASIS_DIM + 1)).is_err());
         assert_eq!(check_dim(Some(MAX_BASIS_DIM)), Ok(MAX_BASIS_DIM));

@@ -274,18 +274,38 @@ impl LinearGaussian {
     }
 
     /// `σ_i`, the standard deviation of action `i`.
+    ///
+    /// # Panics
+    ///
+    /// When `i ≥ m` (an accessor, indexed like a slice).
     pub fn sigma(&self, i: usize) -> f64 {
+        assert!(i < self.m, "LinearGaussian::sigma: action {i} out of range for m = {}", self.m);
         self.sigma[i]
     }
 
     /// Writes `σ_1, …, σ_m` into `out` (length `m`).
+    ///
+    /// # Panics
+    ///
+    /// When `out.len() != m`.
     pub fn sigmas(&self, out: &mut [f64]) {
+        assert!(
+            out.len() == self.m,
+            "LinearGaussian::sigmas: output buffer must have length m = {}, got {}",
+            self.m,
+            out.len()
+        );
         out.copy_from_slice(&self.sigma);
     }
 
     /// `dσ_i/dp_i` at the current θ, for the chain rule `w_p = w_σ / (dσ/dp)` and
     /// `∂J/∂p = (dσ/dp) ∂J/∂σ`.
+    ///
+    /// # Panics
+    ///
+    /// When `i ≥ m` (an accessor, indexed like a slice).
     pub fn dsigma_dparam(&self, i: usize) -> f64 {
+        assert!(i < self.m, "LinearGaussian::dsigma_dparam: action {i} out of range for m = {}", self.m);
         self.dsigma[i]
     }
 
@@ -841,5 +861,36 @@ mod tests {
         assert_eq!(row(3), &[0.0, 0.0, 0.75, 2.25, 0.0, 0.0]);
         assert_eq!(row(4), &[0.0, 0.0, 0.0, 0.0, 8.0, 0.0]);
         assert_eq!(row(5), &[0.0, 0.0, 0.0, 0.0, 0.0, 0.5]);
+    }
+
+    fn two_actions() -> LinearGaussian {
+        LinearGaussian::new(1, 2, &[1.0, -1.0], &[0.3, 1.2], SigmaParam::Direct).unwrap()
+    }
+
+    #[test]
+    fn sigma_accessors_in_range() {
+        let pi = two_actions();
+        assert_eq!((pi.sigma(1), pi.dsigma_dparam(1)), (1.2, 1.0));
+        let mut out = [0.0; 2];
+        pi.sigmas(&mut out);
+        assert_eq!(out, [0.3, 1.2]);
+    }
+
+    #[test]
+    #[should_panic(expected = "LinearGaussian::sigma: action 2 out of range for m = 2")]
+    fn sigma_out_of_range_panics_with_a_message() {
+        two_actions().sigma(2);
+    }
+
+    #[test]
+    #[should_panic(expected = "LinearGaussian::dsigma_dparam: action 5 out of range for m = 2")]
+    fn dsigma_dparam_out_of_range_panics_with_a_message() {
+        two_actions().dsigma_dparam(5);
+    }
+
+    #[test]
+    #[should_panic(expected = "LinearGaussian::sigmas: output buffer must have length m = 2, got 3")]
+    fn sigmas_with_a_wrong_buffer_panics_with_a_message() {
+        two_actions().sigmas(&mut [0.0; 3]);
     }
 }

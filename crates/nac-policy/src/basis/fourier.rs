@@ -20,8 +20,9 @@ pub struct FourierBasis {
 impl FourierBasis {
     /// The order-`order` basis over the box `[lo, hi]`.
     ///
-    /// Errors: empty or mismatched bounds, non-finite bounds, `hi_j ≤ lo_j`, or more than
-    /// [`MAX_BASIS_DIM`](crate::basis::MAX_BASIS_DIM) features.
+    /// Errors: empty or mismatched bounds, non-finite bounds, `hi_j ≤ lo_j`, a range
+    /// `hi_j − lo_j` that overflows or is below `f64::MIN_POSITIVE` (subnormal: its inverse
+    /// may overflow), or more than [`MAX_BASIS_DIM`](crate::basis::MAX_BASIS_DIM) features.
     pub fn new(lo: &[f64], hi: &[f64], order: usize) -> Result<Self, PolicyError> {
         let n = lo.len();
         super::check_input_dim(n)?;
@@ -31,6 +32,16 @@ impl FourierBasis {
             return Err(crate::error::invalid(
                 "hi",
                 format!("hi[{j}] = {} must exceed lo[{j}] = {}", hi[j], lo[j]),
+            ));
+        }
+        // hi − lo is finite and positive here
+        if let Some(j) = (0..n).find(|&j| hi[j] - lo[j] < f64::MIN_POSITIVE) {
+            return Err(crate::error::invalid(
+                "hi",
+                format!(
+                    "the range hi[{j}] - lo[{j}] = {:e} is subnormal (below f64::MIN_POSITIVE); its inverse is not usable",
+                    hi[j] - lo[j]
+                ),
             ));
         }
         let dim = super::check_dim(u32::try_from(n).ok().and_then(|n| (order + 1).checked_pow(n)))?;
@@ -110,6 +121,20 @@ mod tests {
             FourierBasis::new(&[f64::NAN], &[1.0], 1),
             Err(PolicyError::NonFinite { what: "lo", index: 0 })
         );
+        // a subnormal range: 1/(hi − lo) would be inf
+        for hi in [5e-324, 1e-309, 1e-308] {
+            assert!(
+                matches!(
+                    FourierBasis::new(&[0.0], &[hi], 1),
+                    Err(PolicyError::InvalidArgument { name: "hi", .. })
+                ),
+                "{hi:e}"
+            );
+        }
+        let b = FourierBasis::new(&[0.0], &[f64::MIN_POSITIVE], 1).unwrap();
+        let mut out = [0.0; 2];
+        b.eval(&[0.0], &mut out);
+        assert_eq!(out, [1.0, 1.0]);
         assert!(matches!(
             FourierBasis::new(&[0.0; 8], &[1.0; 8], 9),
             Err(PolicyError::InvalidArgument { name: "dim", .. })
