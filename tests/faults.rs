@@ -246,6 +246,79 @@ impl<E: Environment> Environment for Faulty<E> {
         }
         s
     }
+    fn discrete_sizes(&self) -> Option<(usize, usize)> {
+        self.inner.discrete_sizes()
+    }
+}
+
+/// A policy over more actions (or fewer states) than a discrete MDP is refused by every
+/// learner's constructor, also through the wrappers, instead of stepping a wrong row of the
+/// transition table or panicking.
+#[test]
+fn a_policy_that_does_not_fit_a_discrete_mdp_is_refused_by_every_learner() {
+    use nac::env::Restarting;
+    use nac::policy::OneHotBasis;
+    let mdp = DiscreteMdp::two_state(0.9).unwrap();
+    let wrapped = Restarting::discounted(Faulty::new(mdp.clone(), Fault::Reward, usize::MAX)).unwrap();
+    let is_mismatch = |e: &AlgoError| matches!(e, AlgoError::DimensionMismatch { .. });
+    for (policy, what) in [
+        (GibbsTabular::uniform(2, 3).unwrap(), "policy actions vs environment actions |A|"),
+        (GibbsTabular::uniform(1, 2).unwrap(), "policy states vs environment states |S|"),
+    ] {
+        let config = nac_config(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
+        let e =
+            Nac::new(wrapped.clone(), policy.clone(), OneHotBasis::new(2).unwrap(), config).err().unwrap();
+        assert!(matches!(e, AlgoError::DimensionMismatch { what: w, .. } if w == what), "nac: {e}");
+        let cfg = PolicyGradientAscentConfig {
+            estimator: PolicyGradientConfig {
+                estimator: Estimator::Reinforce,
+                baseline: Baseline::None,
+                horizon: Horizon::Fixed(10),
+            },
+            learning_rate: 0.1,
+            normalized: true,
+            rollouts_per_update: 2,
+        };
+        let e = PolicyGradientAscent::new(cfg, &wrapped, policy.clone()).err().unwrap();
+        assert!(is_mismatch(&e), "policy gradient: {e}");
+        let cfg = EpisodicNacLearnerConfig {
+            critic: EpisodicNacConfig { horizon: Horizon::Fixed(10), baseline: true },
+            learning_rate: 0.1,
+            rollouts_per_update: 10,
+        };
+        let e = EpisodicNac::new(cfg, &wrapped, policy.clone()).err().unwrap();
+        assert!(is_mismatch(&e), "episodic NAC: {e}");
+    }
+    // a continuous policy on a discrete MDP
+    let config = nac_config(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
+    let e =
+        Nac::new(mdp.clone(), gaussian(0.0, 1.0, SigmaParam::Direct), OneHotBasis::new(2).unwrap(), config)
+            .err()
+            .unwrap();
+    assert!(matches!(e, AlgoError::DimensionMismatch { found: 0, .. }), "{e}");
+    // the tabular learners: at the first step
+    let mut ac =
+        ActorCritic::new(ActorCriticConfig::default(), GibbsTabular::uniform(2, 3).unwrap(), 2, 3).unwrap();
+    assert!(is_mismatch(&ac.step(&wrapped, &mut Pcg64::new(1, 1)).unwrap_err()));
+    let mut sarsa = Sarsa::new(SarsaConfig::default(), 3, 2).unwrap();
+    assert!(is_mismatch(&sarsa.step(&wrapped, &mut Pcg64::new(1, 1)).unwrap_err()));
+    // what fits runs
+    let config = nac_config(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
+    assert!(
+        Nac::new(mdp, GibbsTabular::uniform(2, 2).unwrap(), OneHotBasis::new(2).unwrap(), config).is_ok()
+    );
+}
+
+impl<E: Clone> Faulty<E> {
+    fn clone_env(&self) -> Self {
+        Self { inner: self.inner.clone(), fault: self.fault, after: self.after, steps: Cell::new(0) }
+    }
+}
+
+impl<E: Environment + Clone> Clone for Faulty<E> {
+    fn clone(&self) -> Self {
+        self.clone_env()
+    }
 }
 
 fn non_finite_name(e: &AlgoError) -> &'static str {

@@ -41,7 +41,7 @@
 //! assert_eq!(ac.greedy_actions(), vec![1, 0]); // switch to state 1, then stay
 //! ```
 
-use crate::error::{AlgoError, check_dim, check_unit_interval};
+use crate::error::{Against, AlgoError, check_dim, check_policy_sizes, check_unit_interval};
 use crate::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes};
 use nac_env::Environment;
 use nac_policy::Policy;
@@ -338,9 +338,12 @@ impl<P: Policy> TabularRule for ActorCriticRule<'_, P> {
 impl<P: Policy> ActorCritic<P> {
     /// A learner with critic `V = 0` and the given actor.
     ///
-    /// Errors: an invalid configuration ([`AlgoError::InvalidHyperparameter`]); a policy that
-    /// is not over one state index and one action index, or whose θ is not `n_states ×
-    /// n_actions` ([`AlgoError::DimensionMismatch`]).
+    /// Errors: an invalid configuration or sizes that are zero or overflow
+    /// ([`AlgoError::InvalidHyperparameter`]); a policy that is not over one state index and
+    /// one action index, whose own sizes ([`Policy::discrete_sizes`]) are not `n_states` and
+    /// `n_actions`, or whose θ is not `n_states × n_actions`
+    /// ([`AlgoError::DimensionMismatch`]). The environment's sizes are compared with the
+    /// tables' at every [`step`](Self::step), in `O(1)`.
     pub fn new(
         config: ActorCriticConfig,
         policy: P,
@@ -460,21 +463,23 @@ impl<P: Policy> ActorCritic<P> {
     }
 }
 
-/// Checks that a policy is over one state index and one action index with a
-/// `n_states × n_actions` parameter table.
+/// Checks that a policy is over one state index and one action index, reports exactly
+/// `n_states` states and `n_actions` actions ([`Policy::discrete_sizes`]; swapped sizes with
+/// the right product are caught here), and has a `n_states × n_actions` parameter table.
 pub(crate) fn check_tabular<P: Policy>(
     policy: &P,
     n_states: usize,
     n_actions: usize,
 ) -> Result<(), AlgoError> {
-    check_sizes(n_states, n_actions)?;
+    let len = check_sizes(n_states, n_actions)?;
     check_dim("policy state_dim (one state index)", 1, policy.state_dim())?;
     check_dim("policy action_dim (one action index)", 1, policy.action_dim())?;
-    check_dim("policy parameters (table |X|·|U|)", n_states * n_actions, policy.num_params())
+    check_policy_sizes(policy, n_states, n_actions, Against::Table)?;
+    check_dim("policy parameters (table |X|·|U|)", len, policy.num_params())
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::tabular_natural::{
         Centering, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient, policy_table,
@@ -667,12 +672,80 @@ mod tests {
         }
         let e = ActorCritic::new(ActorCriticConfig::default(), pi.clone(), 3, 2).unwrap_err();
         assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
-        // An environment with more states than the tables: an index error, not a panic.
+        // An environment with more states than the tables: a size error at the first step
+        // (the environment reports its sizes), not a panic.
         let big = DiscreteMdp::chain(5, 0.9).unwrap();
         let mut ac = ActorCritic::new(ActorCriticConfig::default(), pi, 2, 2).unwrap();
         let mut rng = Pcg64::new(1, 1);
-        let e = (0..100).find_map(|_| ac.step(&big, &mut rng).err()).expect("state 2 is reached");
+        let e = ac.step(&big, &mut rng).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch {
+                what: "environment states vs table states |S|",
+                expected: 2,
+                found: 5
+            }
+        );
+        // One that hides its sizes: an index error when state 2 is reached, not a panic.
+        let hidden = HiddenSizes(big);
+        let e = (0..100).find_map(|_| ac.step(&hidden, &mut rng).err()).expect("state 2 is reached");
         assert!(matches!(e, AlgoError::DimensionMismatch { what: "next state index", .. }), "{e}");
+    }
+
+    /// A user's wrapper that does not forward `discrete_sizes`.
+    pub(crate) struct HiddenSizes<E>(pub(crate) E);
+
+    impl<E: Environment> Environment for HiddenSizes<E> {
+        fn state_dim(&self) -> usize {
+            self.0.state_dim()
+        }
+        fn action_dim(&self) -> usize {
+            self.0.action_dim()
+        }
+        fn discount(&self) -> f64 {
+            self.0.discount()
+        }
+        fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
+            self.0.reset(rng, x)
+        }
+        fn step<R: Rng + ?Sized>(
+            &self,
+            x: &[f64],
+            u: &[f64],
+            rng: &mut R,
+            x_next: &mut [f64],
+        ) -> nac_env::Step {
+            self.0.step(x, u, rng, x_next)
+        }
+    }
+
+    /// Swapped sizes with the right product, a policy of another shape, an overflowing
+    /// product: typed errors naming both sides.
+    #[test]
+    fn policy_sizes_are_checked_against_the_tables() {
+        let pi = GibbsTabular::uniform(2, 3).unwrap();
+        let e = ActorCritic::new(ActorCriticConfig::default(), pi.clone(), 3, 2).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch {
+                what: "policy actions vs table actions |A|",
+                expected: 2,
+                found: 3
+            }
+        );
+        assert!(ActorCritic::new(ActorCriticConfig::default(), pi, 2, 3).is_ok());
+        let e = ActorCritic::new(
+            ActorCriticConfig::default(),
+            GibbsTabular::uniform(2, 2).unwrap(),
+            1 << 40,
+            1 << 40,
+        )
+        .unwrap_err();
+        assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "n_states/n_actions", .. }), "{e}");
+        let gaussian =
+            nac_policy::LinearGaussian::new(1, 1, &[0.0], &[1.0], nac_policy::SigmaParam::Direct).unwrap();
+        let e = ActorCritic::new(ActorCriticConfig::default(), gaussian, 1, 2).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { found: 0, .. }), "{e}");
     }
 
     #[test]

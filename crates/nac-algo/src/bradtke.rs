@@ -15,7 +15,7 @@
 //!   Bradtke's greedy gain `−h⁻¹γbᵀPA` (single input; Eq. 14 with the errata of
 //!   `paper-in-brief.md`: with our un-halved cost `w_k = −2σ²(γAᵀPb + hk)`).
 
-use crate::error::{AlgoError, check_dim, check_discount, check_positive};
+use crate::error::{AlgoError, check_dim, check_discount, check_discrete_fit, check_positive};
 use nac_env::{Environment, Lqr, LqrEvaluation};
 use nac_linalg::{Lu, Matrix, RecursiveInverse, SolveOptions, optimal_gain};
 use nac_policy::{Basis, LinearGaussian, Policy, QuadraticBasis, SigmaParam};
@@ -233,6 +233,10 @@ fn frobenius(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// The most entries [`BradtkeLearner::run`] reserves for its history up front (it grows
+/// past this as iterations happen); bounds the allocation for a huge `max_iterations`.
+pub const MAX_RESERVED_HISTORY: usize = 1024;
+
 impl BradtkeLearner {
     /// Validates `config` against the environment and the initial gain `k0` (row-major
     /// `m × n`) and allocates every buffer.
@@ -244,7 +248,8 @@ impl BradtkeLearner {
     /// `[0, 1)` (name `"gamma"`); `feature_scales` of the wrong length
     /// ([`AlgoError::DimensionMismatch`]) or not finite and positive; `δ` of a recursive
     /// critic not finite and positive; `k0` of the wrong length
-    /// ([`AlgoError::DimensionMismatch`]) or not finite ([`AlgoError::Policy`]).
+    /// ([`AlgoError::DimensionMismatch`]) or not finite ([`AlgoError::Policy`]); a discrete
+    /// environment ([`AlgoError::DimensionMismatch`]: it cannot take Gaussian actions).
     pub fn new<E: Environment>(config: BradtkeConfig, env: &E, k0: &[f64]) -> Result<Self, AlgoError> {
         let (n, m) = (env.state_dim(), env.action_dim());
         if n == 0 || m == 0 {
@@ -290,6 +295,8 @@ impl BradtkeLearner {
         }
         check_dim("initial gain (m*n entries)", m * n, k0.len())?;
         let policy = LinearGaussian::new(n, m, k0, &vec![config.sigma_explore; m], SigmaParam::Direct)?;
+        // A discrete environment cannot take Gaussian actions.
+        check_discrete_fit(env, &policy)?;
         let theta = policy.params().to_vec();
         let recursive = match config.critic {
             QCritic::Exact => None,
@@ -360,6 +367,7 @@ impl BradtkeLearner {
     fn check_env<E: Environment>(&self, env: &E) -> Result<(), AlgoError> {
         check_dim("environment state_dim", self.n, env.state_dim())?;
         check_dim("environment action_dim", self.m, env.action_dim())?;
+        check_discrete_fit(env, &self.policy)?;
         if env.discount() != self.gamma {
             return Err(invalid("gamma", "the environment's discount changed since construction".into()));
         }
@@ -538,7 +546,9 @@ impl BradtkeLearner {
     /// Policy iteration until the gain settles (relative change below `gain_tolerance`), the
     /// iteration budget is spent, or the run diverges or fails; never panics on a bad start.
     pub fn run<E: Environment, R: Rng + ?Sized>(&mut self, env: &E, rng: &mut R) -> BradtkeRun {
-        let mut history = Vec::with_capacity(self.config.max_iterations);
+        // The history grows as iterations happen; a huge `max_iterations` only reserves a
+        // bounded start (no capacity overflow or up-front allocation of the whole budget).
+        let mut history = Vec::with_capacity(self.config.max_iterations.min(MAX_RESERVED_HISTORY));
         let reason = loop {
             if history.len() >= self.config.max_iterations {
                 break BradtkeTermination::IterationBudget;
@@ -624,14 +634,20 @@ pub fn greedy_gain(lqr: &Lqr, evaluation: &LqrEvaluation) -> Result<Matrix, Algo
 ///
 /// Errors: [`AlgoError::DimensionMismatch`] for more than one input (with `m > 1` a scalar
 /// step reproduces the greedy gain only if `H_uu Σ_σ` is a multiple of the identity);
-/// [`AlgoError::InvalidHyperparameter`] for `σ = 0` (no natural gradient) or `h ≤ 0`.
+/// [`AlgoError::InvalidHyperparameter`] for `σ = 0` (no natural gradient) or `h ≤ 0`;
+/// [`AlgoError::NonFinite`] when `2σ²h` underflows so that `α` would be infinite.
 pub fn bradtke_step_size(evaluation: &LqrEvaluation) -> Result<f64, AlgoError> {
     check_dim("action dimension (Bradtke equivalence is single-input)", 1, evaluation.sigma().len())?;
     let sigma = evaluation.sigma()[0];
     check_positive("sigma", sigma)?;
     let h = evaluation.h_uu().get(0, 0);
     check_positive("h = R + gamma b'Pb", h)?;
-    Ok(1.0 / (2.0 * sigma * sigma * h))
+    let alpha = 1.0 / (2.0 * sigma * sigma * h);
+    if !alpha.is_finite() {
+        // σ²h underflows to 0 (a tiny σ): the step would be infinite.
+        return Err(AlgoError::NonFinite { what: "Bradtke step size 1/(2 sigma^2 h)" });
+    }
+    Ok(alpha)
 }
 
 /// One NAC actor step along the oracle's exact natural gradient (Eq. 7,
@@ -930,6 +946,22 @@ mod tests {
                 .is_ok()
         );
         assert_eq!(name_of(BradtkeConfig { max_iterations: 0, ..ok.clone() }), "max_iterations");
+        // A huge iteration budget reserves a bounded history (no capacity overflow).
+        let mut huge = BradtkeLearner::new(
+            BradtkeConfig { max_iterations: usize::MAX, gain_tolerance: 1e300, ..ok.clone() },
+            &lqr,
+            &[-1.0, -1.0],
+        )
+        .unwrap();
+        let run = huge.run(&lqr, &mut rand_pcg::Pcg64::new(1, 2));
+        assert_eq!(run.reason, BradtkeTermination::GainSettled);
+        assert_eq!(run.history.len(), 1);
+        // A discrete environment cannot take Gaussian actions.
+        let mdp = nac_env::DiscreteMdp::two_state(0.9).unwrap();
+        assert!(matches!(
+            BradtkeLearner::new(ok.clone(), &mdp, &[0.0]),
+            Err(AlgoError::DimensionMismatch { found: 0, .. })
+        ));
         assert_eq!(name_of(BradtkeConfig { rollout_length: 0, ..ok.clone() }), "rollout_length");
         assert_eq!(name_of(BradtkeConfig { gain_tolerance: 0.0, ..ok.clone() }), "gain_tolerance");
         assert_eq!(
@@ -1062,6 +1094,13 @@ mod tests {
             bradtke_step_from_natural_gradient(&ev),
             Err(AlgoError::InvalidHyperparameter { name: "sigma", .. })
         ));
+        // a σ so small that 2σ²h underflows: the step would be infinite
+        if let Ok(ev) = cp.lqr().evaluate(&mat(&[&perturbed(cp.lqr(), &[0.0; 4])]), &[1e-200]) {
+            assert_eq!(
+                bradtke_step_size(&ev),
+                Err(AlgoError::NonFinite { what: "Bradtke step size 1/(2 sigma^2 h)" })
+            );
+        }
         let lqr2 = Lqr::new(LqrParams::new(
             Matrix::identity(2).scaled(0.5),
             Matrix::identity(2),

@@ -143,11 +143,48 @@ impl ConvergenceMonitor {
         self.last_cosine
     }
 
+    /// The length of the vectors this monitor compares.
+    pub fn dim(&self) -> usize {
+        self.d
+    }
+
     /// Feeds the newest `w` (after `samples` samples since the last actor update) and
     /// returns `true` when the actor should step. Allocation-free.
+    ///
+    /// A zero or non-finite `w` is not stored and never counts as converged; a finite `w`
+    /// whose squared norm over- or underflows is normalized with scaling, so the test stays
+    /// armed for any finite `w ≠ 0`.
+    ///
+    /// **Panics** if `w.len()` differs from the length the monitor was built for (an `O(1)`
+    /// check in every build: a wrong length would compare against stale entries); use
+    /// [`try_observe`](Self::try_observe) for a typed error instead.
     pub fn observe(&mut self, w: &[f64], samples: usize) -> bool {
-        debug_assert_eq!(w.len(), self.d);
-        let norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert_eq!(
+            w.len(),
+            self.d,
+            "ConvergenceMonitor::observe: w has length {}, the monitor compares vectors of length {}",
+            w.len(),
+            self.d
+        );
+        self.observe_unchecked(w, samples)
+    }
+
+    /// [`observe`](Self::observe) with a typed error for a wrong length.
+    ///
+    /// Errors: [`AlgoError::DimensionMismatch`] (`expected` the monitor's length); the
+    /// monitor is then unchanged.
+    pub fn try_observe(&mut self, w: &[f64], samples: usize) -> Result<bool, AlgoError> {
+        crate::error::check_dim("ConvergenceMonitor: length of w", self.d, w.len())?;
+        Ok(self.observe_unchecked(w, samples))
+    }
+
+    fn observe_unchecked(&mut self, w: &[f64], samples: usize) -> bool {
+        let mut norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(norm.is_finite() && norm > 0.0) {
+            // The plain sum of squares over- or underflowed (or `w` is zero or not finite):
+            // only then the scaled norm, so every result on ordinary input is unchanged.
+            norm = scaled_norm(w);
+        }
         let valid = norm.is_finite() && norm > 0.0;
         if valid {
             for (u, &v) in self.unit.iter_mut().zip(w) {
@@ -192,14 +229,47 @@ fn cosine(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// The angle in radians between two non-zero vectors (NaN if either is zero).
-pub fn angle_between(a: &[f64], b: &[f64]) -> f64 {
+/// `‖v‖₂` computed as `m·‖v/m‖₂` with `m = max |v_i|`, which neither overflows nor
+/// underflows for finite `v`; `0` for `v = 0`, NaN if an entry is not finite.
+fn scaled_norm(v: &[f64]) -> f64 {
+    let m = v.iter().fold(0.0f64, |m, x| if x.abs() > m || x.is_nan() { x.abs() } else { m });
+    if m == 0.0 || !m.is_finite() {
+        return if v.iter().all(|x| x.is_finite()) { 0.0 } else { f64::NAN };
+    }
+    m * v.iter().map(|x| (x / m) * (x / m)).sum::<f64>().sqrt()
+}
+
+/// The angle in radians between two vectors of the same length (NaN if either is zero or
+/// has a non-finite entry). Vectors whose norms or dot product over- or underflow are
+/// compared after scaling each by its largest entry.
+///
+/// Errors: [`AlgoError::DimensionMismatch`] for vectors of different lengths.
+pub fn angle_between(a: &[f64], b: &[f64]) -> Result<f64, AlgoError> {
+    crate::error::check_dim("angle_between: length of the second vector", a.len(), b.len())?;
     let na = a.iter().map(|v| v * v).sum::<f64>().sqrt();
     let nb = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let dot = cosine(a, b);
+    let (dot, na, nb) = if na.is_finite()
+        && nb.is_finite()
+        && na > 0.0
+        && nb > 0.0
+        && (na * nb).is_finite()
+        && (na * nb) > 0.0
+        && dot.is_finite()
+    {
+        (dot, na, nb)
+    } else {
+        // Unit-scale copies, without allocating: a/ma and b/mb.
+        let (ma, mb) = (scaled_norm(a), scaled_norm(b));
+        if !(ma.is_finite() && mb.is_finite()) || ma == 0.0 || mb == 0.0 {
+            return Ok(f64::NAN);
+        }
+        (a.iter().zip(b).map(|(x, y)| (x / ma) * (y / mb)).sum::<f64>(), 1.0, 1.0)
+    };
     if na == 0.0 || nb == 0.0 {
-        return f64::NAN;
+        return Ok(f64::NAN);
     }
-    (cosine(a, b) / (na * nb)).clamp(-1.0, 1.0).acos()
+    Ok((dot / (na * nb)).clamp(-1.0, 1.0).acos())
 }
 
 #[cfg(test)]
@@ -281,6 +351,46 @@ mod tests {
             .is_err()
         );
         assert!(ConvergenceMonitor::new(ConvergenceTest::Every { n: 0 }, 2).is_err());
-        assert!((angle_between(&[1.0, 0.0], &[0.0, 2.0]) - 90.0 * DEG).abs() < 1e-12);
+        assert!((angle_between(&[1.0, 0.0], &[0.0, 2.0]).unwrap() - 90.0 * DEG).abs() < 1e-12);
+    }
+
+    /// A finite ‖w‖ beyond 1e154 (‖w‖² = inf) or below 1e-154 (‖w‖² = 0) keeps the test
+    /// armed, with the verdicts of the same directions at unit scale.
+    #[test]
+    fn huge_and_tiny_finite_vectors_are_compared_by_direction() {
+        for scale in [1e200, 1e-200, f64::MAX / 2.0] {
+            let mut m = ConvergenceMonitor::new(ConvergenceTest::OneStep { epsilon: DEG, min_samples: 0 }, 2)
+                .unwrap();
+            let d0 = dir(0.0).map(|v| v * scale);
+            let d1 = dir(0.5 * DEG).map(|v| v * scale);
+            let d2 = dir(90.0 * DEG).map(|v| v * scale);
+            assert!(!m.observe(&d0, 1));
+            assert!(m.observe(&d1, 2), "scale {scale:e}: 0.5 degrees apart must converge");
+            assert!((m.last_cosine() - (0.5 * DEG).cos()).abs() < 1e-12, "scale {scale:e}");
+            assert!(!m.observe(&d2, 3), "scale {scale:e}");
+            let angle = angle_between(&d0, &d1).unwrap();
+            assert!((angle - 0.5 * DEG).abs() < 1e-9, "scale {scale:e}: {angle}");
+        }
+        assert!(angle_between(&[0.0, 0.0], &[1.0, 0.0]).unwrap().is_nan());
+        assert!(angle_between(&[f64::INFINITY, 0.0], &[1.0, 0.0]).unwrap().is_nan());
+    }
+
+    #[test]
+    fn wrong_lengths_are_refused() {
+        let mut m =
+            ConvergenceMonitor::new(ConvergenceTest::OneStep { epsilon: DEG, min_samples: 0 }, 2).unwrap();
+        assert_eq!(m.dim(), 2);
+        let e = m.try_observe(&[1.0, 0.0, 0.0], 1).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch { what: "ConvergenceMonitor: length of w", expected: 2, found: 3 }
+        );
+        assert!(!m.try_observe(&[1.0, 0.0], 1).unwrap());
+        assert!(m.try_observe(&[1.0, 1e-3], 2).unwrap());
+        let caught = std::panic::catch_unwind(move || m.observe(&[1.0], 3));
+        let msg = caught.unwrap_err().downcast_ref::<String>().cloned().unwrap_or_default();
+        assert!(msg.contains("w has length 1, the monitor compares vectors of length 2"), "{msg}");
+        let e = angle_between(&[1.0, 0.0], &[1.0, 0.0, 5.0]).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { expected: 2, found: 3, .. }), "{e}");
     }
 }

@@ -392,6 +392,44 @@ mod tests {
     /// factor 1 − γ) on a noisy LQR, for both horizons: each component within 4 regression
     /// standard errors, the relative error below a bound `4‖SE‖/‖w‖` that shrinks like
     /// `1/√N`, and below 5% for the largest N.
+    /// A policy with θ of the construction's length but other state/action dimensions is
+    /// refused by `estimate` (as by the REINFORCE/GPOMDP estimator), not rolled out.
+    #[test]
+    fn estimate_checks_the_policy_dimensions() {
+        let lqr = noisy_lqr();
+        let pi = LinearGaussian::new(2, 1, &[-0.5, -0.5], &[0.3], SigmaParam::Direct).unwrap();
+        let cfg = EpisodicNacConfig { horizon: Horizon::Fixed(20), baseline: true };
+        let mut critic = EpisodicNacCritic::new(cfg, &lqr, &pi).unwrap();
+        let other = nac_policy::GibbsTabular::uniform(1, 3).unwrap(); // also 3 parameters
+        assert_eq!(other.num_params(), pi.num_params());
+        let e = critic.estimate(&lqr, &other, 10, &mut Pcg64::new(1, 1)).unwrap_err();
+        assert_eq!(e, AlgoError::DimensionMismatch { what: "policy state dimension", expected: 2, found: 1 });
+        // on a discrete environment: the policy's actions and states must be the MDP's
+        let mdp = nac_env::DiscreteMdp::two_state(0.9).unwrap();
+        let wide = nac_policy::GibbsTabular::uniform(2, 3).unwrap();
+        let e = EpisodicNacCritic::new(cfg, &mdp, &wide).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch {
+                what: "policy actions vs environment actions |A|",
+                expected: 2,
+                found: 3
+            }
+        );
+        let fits = nac_policy::GibbsTabular::uniform(2, 2).unwrap();
+        let mut critic = EpisodicNacCritic::new(cfg, &mdp, &fits).unwrap();
+        let small = nac_policy::GibbsTabular::uniform(1, 4).unwrap(); // 4 parameters as well
+        let e = critic.estimate(&mdp, &small, 10, &mut Pcg64::new(1, 1)).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch {
+                what: "policy actions vs environment actions |A|",
+                expected: 2,
+                found: 4
+            }
+        );
+    }
+
     #[test]
     fn w_converges_to_the_natural_gradient() {
         let lqr = noisy_lqr();

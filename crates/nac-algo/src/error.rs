@@ -1,8 +1,8 @@
 //! The algorithms' error type.
 
-use nac_env::EnvError;
+use nac_env::{EnvError, Environment};
 use nac_linalg::LinalgError;
-use nac_policy::PolicyError;
+use nac_policy::{Policy, PolicyError};
 
 /// Everything that can stop an algorithm, by name.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -76,4 +76,65 @@ pub(crate) fn check_discount(name: &'static str, v: f64) -> Result<(), AlgoError
 
 pub(crate) fn check_dim(what: &'static str, expected: usize, found: usize) -> Result<(), AlgoError> {
     if expected == found { Ok(()) } else { Err(AlgoError::DimensionMismatch { what, expected, found }) }
+}
+
+/// Compares the discrete sizes of an environment ([`Environment::discrete_sizes`]) with a
+/// policy's ([`Policy::discrete_sizes`]): on a discrete environment the policy must be over
+/// exactly its actions (and, if its table covers a known number of states, exactly its
+/// states). Continuous environments pass. `O(1)`, allocation-free.
+///
+/// Errors: [`AlgoError::DimensionMismatch`] with `expected` the environment's size and
+/// `found` the policy's (`0` for a policy that reports no discrete actions).
+pub(crate) fn check_discrete_fit<E, P>(env: &E, policy: &P) -> Result<(), AlgoError>
+where
+    E: Environment + ?Sized,
+    P: Policy + ?Sized,
+{
+    match env.discrete_sizes() {
+        None => Ok(()),
+        Some((n_states, n_actions)) => check_policy_sizes(policy, n_states, n_actions, Against::Environment),
+    }
+}
+
+/// What a policy's discrete sizes are compared with (it names the other side in errors).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Against {
+    /// A discrete environment's `|S|`, `|A|` (`expected` in the error).
+    Environment,
+    /// A learner's or an oracle's `|S| × |A|` table (`expected` in the error).
+    Table,
+}
+
+/// Checks that `policy` is over exactly `n_actions` discrete actions and, if its table covers
+/// a known number of states, exactly `n_states` of them.
+///
+/// Errors: [`AlgoError::DimensionMismatch`] naming both sides (`expected` the environment's
+/// or table's size, `found` the policy's; `found = 0` for a policy without discrete actions).
+pub(crate) fn check_policy_sizes<P: Policy + ?Sized>(
+    policy: &P,
+    n_states: usize,
+    n_actions: usize,
+    against: Against,
+) -> Result<(), AlgoError> {
+    let (what_none, what_actions, what_states) = match against {
+        Against::Environment => (
+            "policy actions vs environment actions |A| (the environment is discrete; the policy \
+             reports no discrete actions)",
+            "policy actions vs environment actions |A|",
+            "policy states vs environment states |S|",
+        ),
+        Against::Table => (
+            "policy actions vs table actions |A| (the policy reports no discrete actions)",
+            "policy actions vs table actions |A|",
+            "policy states vs table states |S|",
+        ),
+    };
+    let Some((states, actions)) = policy.discrete_sizes() else {
+        return Err(AlgoError::DimensionMismatch { what: what_none, expected: n_actions, found: 0 });
+    };
+    check_dim(what_actions, n_actions, actions)?;
+    if let Some(states) = states {
+        check_dim(what_states, n_states, states)?;
+    }
+    Ok(())
 }

@@ -33,7 +33,7 @@
 //! ```
 
 use crate::convergence::{ConvergenceMonitor, ConvergenceTest, angle_between};
-use crate::error::{AlgoError, check_dim, check_positive, check_unit_interval};
+use crate::error::{AlgoError, check_dim, check_discrete_fit, check_positive, check_unit_interval};
 use crate::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
 use nac_env::Environment;
 use nac_linalg::LinalgError;
@@ -203,6 +203,10 @@ pub struct Nac<E, P, B> {
 impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
     /// Checks that environment, policy and basis fit together and that the
     /// hyperparameters are admissible, and allocates every buffer the loop needs.
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`]; [`AlgoError::DimensionMismatch`] for
+    /// dimensions that differ, or, on a discrete environment, a policy over another number of
+    /// actions or states (`Environment::discrete_sizes` vs `Policy::discrete_sizes`).
     pub fn new(env: E, policy: P, basis: B, config: NacConfig) -> Result<Self, AlgoError> {
         check_positive("alpha", config.alpha)?;
         check_unit_interval("beta", config.beta)?;
@@ -210,6 +214,7 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         check_dim("policy state dimension", env.state_dim(), policy.state_dim())?;
         check_dim("policy action dimension", env.action_dim(), policy.action_dim())?;
         check_dim("basis input dimension", env.state_dim(), basis.input_dim())?;
+        check_discrete_fit(&env, &policy)?;
         if (config.critic.gamma - env.discount()).abs() > 1e-12 {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "critic.gamma",
@@ -396,7 +401,8 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         let critic_condition = self.critic.condition_estimate();
         let w = self.critic.natural_gradient();
         let w_norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let angle_to_previous = if self.has_last_w { angle_between(w, &self.last_w) } else { f64::NAN };
+        let angle_to_previous =
+            if self.has_last_w { angle_between(w, &self.last_w).unwrap_or(f64::NAN) } else { f64::NAN };
         let estimated_j: f64 =
             self.critic.value_weights().iter().zip(&self.phi0_mean).map(|(a, b)| a * b).sum();
         self.theta.copy_from_slice(self.policy.params());

@@ -44,7 +44,7 @@
 //! `env.reset` and the rollout goes on, matching the objective of the continuing task. The
 //! per-step loop does not allocate: every buffer is sized at construction.
 
-use crate::error::{AlgoError, check_dim, check_positive};
+use crate::error::{AlgoError, check_dim, check_discrete_fit, check_positive};
 use crate::nac::{Budget, RunSummary};
 use nac_env::Environment;
 use nac_linalg::norm2;
@@ -86,6 +86,12 @@ impl Horizon {
         Ok(())
     }
 }
+
+/// The largest `max_len · dim θ` that GPOMDP with the variance-optimal baseline may
+/// preallocate for its per-step scores (`2^24` entries: 512 MiB for the per-time sums, 128
+/// MiB for the trajectory; e.g. `max_steps = 10⁶` with `dim θ = 16`). Larger horizons are
+/// refused at construction instead of overflowing or exhausting memory.
+pub const MAX_PER_STEP_SCORES: usize = 1 << 24;
 
 /// What a finished rollout reports.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -214,6 +220,7 @@ impl RolloutBatch {
         horizon.validate()?;
         check_dim("policy state dimension", env.state_dim(), policy.state_dim())?;
         check_dim("policy action dimension", env.action_dim(), policy.action_dim())?;
+        check_discrete_fit(env, policy)?;
         let d = policy.num_params();
         Ok(Self {
             horizon,
@@ -231,8 +238,9 @@ impl RolloutBatch {
         self.d
     }
 
-    /// Starts a batch: checks that `env` and the policy's θ have the dimensions of
-    /// construction, and zeroes the step counts.
+    /// Starts a batch: checks that `env` and the policy have the dimensions of construction
+    /// (state, action, θ, and on a discrete environment the same actions and states), and
+    /// zeroes the step counts. `O(1)`.
     pub(crate) fn begin<E, P>(&mut self, env: &E, policy: &P) -> Result<(), AlgoError>
     where
         E: Environment + ?Sized,
@@ -241,6 +249,8 @@ impl RolloutBatch {
         check_dim("environment state dimension", self.state_dim, env.state_dim())?;
         check_dim("environment action dimension", self.action_dim, env.action_dim())?;
         check_dim("policy parameters", self.d, policy.num_params())?;
+        self.check_policy_dims(policy)?;
+        check_discrete_fit(env, policy)?;
         (self.steps, self.capped) = (0, 0);
         Ok(())
     }
@@ -415,6 +425,11 @@ pub struct PolicyGradientEstimator {
 impl PolicyGradientEstimator {
     /// An estimator for `policy` on `env`. Validates the horizon and the dimensions and sizes
     /// every buffer (for GPOMDP with the baseline, `O(max_len · dim θ)`).
+    ///
+    /// Errors: a zero horizon, or for GPOMDP with the variance-optimal baseline
+    /// `max_len · dim θ` above [`MAX_PER_STEP_SCORES`] or overflowing
+    /// ([`AlgoError::InvalidHyperparameter`]); dimensions that differ, or on a discrete
+    /// environment a policy over other actions or states ([`AlgoError::DimensionMismatch`]).
     pub fn new<E, P>(config: PolicyGradientConfig, env: &E, policy: &P) -> Result<Self, AlgoError>
     where
         E: Environment + ?Sized,
@@ -425,17 +440,26 @@ impl PolicyGradientEstimator {
         let per_step =
             matches!((config.estimator, config.baseline), (Estimator::Gpomdp, Baseline::VarianceOptimal));
         let len = if per_step { config.horizon.max_len() } else { 0 };
+        let per_time_len = len.checked_mul(d).filter(|&n| n <= MAX_PER_STEP_SCORES).ok_or_else(|| {
+            AlgoError::InvalidHyperparameter {
+                name: "horizon",
+                reason: format!(
+                    "GPOMDP with the variance-optimal baseline stores max_len x dim theta = {len} x {d} \
+                     per-step scores; at most {MAX_PER_STEP_SCORES} are allowed (lower max_steps)"
+                ),
+            }
+        })?;
         Ok(Self {
             config,
             batch,
             score_sum: vec![0.0; d],
             gp_sum: vec![0.0; d],
             acc: vec![[0.0; 5]; d],
-            per_time: vec![[0.0; 3]; len * d],
+            per_time: vec![[0.0; 3]; per_time_len],
             batch_c: Vec::new(),
             batch_len: Vec::new(),
             batch_a: Vec::new(),
-            traj_c: vec![0.0; len * d],
+            traj_c: vec![0.0; per_time_len],
         })
     }
 
@@ -468,7 +492,6 @@ impl PolicyGradientEstimator {
             });
         }
         self.batch.begin(env, policy)?;
-        self.batch.check_policy_dims(policy)?;
         let d = self.batch.num_params();
         self.acc.iter_mut().for_each(|a| *a = [0.0; 5]);
         self.per_time.iter_mut().for_each(|a| *a = [0.0; 3]);
@@ -805,6 +828,49 @@ mod tests {
 
     /// All four variants with a geometric horizon are unbiased for the oracle's `∇J`: every
     /// component within 4 standard errors, on two systems and two σ parameterizations.
+    /// A per-step buffer of `max_len · dim θ` scores beyond [`MAX_PER_STEP_SCORES`] (or
+    /// overflowing) is refused at construction instead of panicking or exhausting memory;
+    /// other variants keep no per-step buffer and accept any horizon.
+    #[test]
+    fn huge_horizons_are_refused_for_the_per_step_baseline() {
+        let mut p = LqrParams::new(
+            Matrix::from_diag(&[1.0]),
+            Matrix::from_diag(&[1.0]),
+            Matrix::from_diag(&[0.5]),
+            Matrix::from_diag(&[0.05]),
+            0.95,
+        );
+        p.mu0 = Some(vec![0.3]);
+        let lqr = Lqr::new(p).unwrap();
+        let pi = LinearGaussian::new(1, 1, &[-0.5], &[0.3], SigmaParam::Direct).unwrap();
+        for max_steps in [usize::MAX, 100_000_000, MAX_PER_STEP_SCORES / 2 + 1] {
+            let cfg = PolicyGradientConfig {
+                estimator: Estimator::Gpomdp,
+                baseline: Baseline::VarianceOptimal,
+                horizon: Horizon::Geometric { max_steps },
+            };
+            let e = PolicyGradientEstimator::new(cfg, &lqr, &pi).unwrap_err();
+            assert!(
+                matches!(e, AlgoError::InvalidHyperparameter { name: "horizon", .. }),
+                "{max_steps}: {e}"
+            );
+            let cfg = PolicyGradientConfig { baseline: Baseline::None, ..cfg };
+            assert!(PolicyGradientEstimator::new(cfg, &lqr, &pi).is_ok());
+        }
+        let cfg = PolicyGradientConfig {
+            estimator: Estimator::Gpomdp,
+            baseline: Baseline::VarianceOptimal,
+            horizon: Horizon::Geometric { max_steps: 1000 },
+        };
+        assert!(PolicyGradientEstimator::new(cfg, &lqr, &pi).is_ok());
+        // a policy over more actions than a discrete environment has
+        let mdp = nac_env::DiscreteMdp::two_state(0.9).unwrap();
+        let wide = nac_policy::GibbsTabular::uniform(2, 3).unwrap();
+        let cfg = PolicyGradientConfig { horizon: Horizon::Fixed(10), ..cfg };
+        let e = PolicyGradientEstimator::new(cfg, &mdp, &wide).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { expected: 2, found: 3, .. }), "{e}");
+    }
+
     #[test]
     fn geometric_estimates_are_unbiased() {
         let cases: [(Lqr, LinearGaussian); 2] = [

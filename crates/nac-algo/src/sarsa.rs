@@ -88,6 +88,18 @@ impl SarsaConfig {
     pub fn validate(&self) -> Result<(), AlgoError> {
         self.step.validate("step", false)?;
         self.temperature.validate("temperature", true)?;
+        // The smallest temperature the schedule reaches: its inverse must be finite, or the
+        // ε-soft probabilities would be NaN (a subnormal ε).
+        let coldest = match self.temperature {
+            Schedule::Constant(c) => c,
+            Schedule::Decaying { floor, .. } => floor,
+        };
+        if !(1.0 / coldest).is_finite() {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "temperature",
+                reason: format!("the inverse of the smallest temperature {coldest:e} overflows"),
+            });
+        }
         check_restart(self.restart_probability)?;
         check_threshold(self.divergence_threshold)?;
         check_stable(self.greedy_stable_steps)
@@ -174,10 +186,13 @@ impl TabularRule for SarsaRule<'_> {
 impl Sarsa {
     /// A learner with `Q = 0` (the uniform policy).
     ///
-    /// Errors: an invalid configuration or zero sizes
-    /// ([`AlgoError::InvalidHyperparameter`]).
+    /// Errors: an invalid configuration, or sizes that are zero or whose product overflows
+    /// ([`AlgoError::InvalidHyperparameter`]). The environment's sizes are compared with the
+    /// table's at every [`step`](Self::step), in `O(1)`.
     pub fn new(config: SarsaConfig, n_states: usize, n_actions: usize) -> Result<Self, AlgoError> {
-        Self::with_q(config, n_states, n_actions, &vec![0.0; n_states.saturating_mul(n_actions)])
+        config.validate()?;
+        let len = check_sizes(n_states, n_actions)?;
+        Self::with_q(config, n_states, n_actions, &vec![0.0; len])
     }
 
     /// A learner starting from the Q-table `q` (row-major `[x][u]`).
@@ -191,8 +206,8 @@ impl Sarsa {
         q: &[f64],
     ) -> Result<Self, AlgoError> {
         config.validate()?;
-        check_sizes(n_states, n_actions)?;
-        check_dim("initial Q-table", n_states * n_actions, q.len())?;
+        let len = check_sizes(n_states, n_actions)?;
+        check_dim("initial Q-table", len, q.len())?;
         let policy = EpsilonSoft::new(n_states, n_actions, q, config.temperature.value(0))?;
         Ok(Self {
             config,
@@ -443,6 +458,56 @@ mod tests {
         assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
         let e = Sarsa::with_q(SarsaConfig::default(), 1, 2, &[0.0, f64::NAN]).unwrap_err();
         assert!(matches!(e, AlgoError::Policy(_)), "{e}");
+        // A subnormal temperature (1/ε = inf) and an overflowing table size.
+        let tiny = f64::MIN_POSITIVE / 4.0;
+        for temperature in [
+            Schedule::Constant(tiny),
+            Schedule::Decaying { initial: 1.0, tau: 10.0, power: 1.0, floor: tiny },
+        ] {
+            let e = Sarsa::new(SarsaConfig { temperature, ..Default::default() }, 2, 2).unwrap_err();
+            assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "temperature", .. }), "{e}");
+        }
+        let e = Sarsa::new(SarsaConfig::default(), usize::MAX, 2).unwrap_err();
+        assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "n_states/n_actions", .. }), "{e}");
+    }
+
+    /// An environment with more states than the table, whose start state is out of range:
+    /// a typed error before the first action is drawn (not a panic in the policy), whether
+    /// or not the environment reports its sizes.
+    #[test]
+    fn environments_larger_than_the_table_are_refused() {
+        let mut p = vec![0.0; 5 * 2 * 5];
+        for s in 0..5 {
+            p[(s * 2) * 5 + s] = 1.0;
+            p[(s * 2 + 1) * 5 + s] = 1.0;
+        }
+        let mdp = DiscreteMdp::new(5, 2, &p, &[0.0; 10], &[0.0, 0.0, 0.0, 0.0, 1.0], 0.9).unwrap();
+        let mut sarsa = Sarsa::new(SarsaConfig::default(), 2, 2).unwrap();
+        let e = sarsa.step(&mdp, &mut Pcg64::new(1, 1)).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch {
+                what: "environment states vs table states |S|",
+                expected: 2,
+                found: 5
+            }
+        );
+        let hidden = crate::actor_critic::tests::HiddenSizes(mdp);
+        let e = sarsa.step(&hidden, &mut Pcg64::new(1, 1)).unwrap_err();
+        assert_eq!(e, AlgoError::DimensionMismatch { what: "state index", expected: 2, found: 4 });
+        // The same sizes are accepted; a table with more actions than the environment is not.
+        let e = sarsa.step(&DiscreteMdp::chain(2, 0.9).unwrap(), &mut Pcg64::new(1, 1));
+        assert!(e.is_ok(), "{e:?}");
+        let mut wide = Sarsa::new(SarsaConfig::default(), 2, 3).unwrap();
+        let e = wide.step(&DiscreteMdp::chain(2, 0.9).unwrap(), &mut Pcg64::new(1, 1)).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch {
+                what: "environment actions vs table actions |A|",
+                expected: 3,
+                found: 2
+            }
+        );
     }
 
     #[test]

@@ -120,6 +120,11 @@ impl TabularCore {
     /// One transition: reset if needed, act, step the environment, let `rule` compute the TD
     /// error and update, track the greedy action of `x_t`, then move on or reset (after a
     /// termination, a truncation or a restart drawn with `restart_probability`).
+    ///
+    /// A discrete environment must have exactly the tables' states and actions
+    /// ([`Environment::discrete_sizes`], checked in `O(1)` first); every index read from
+    /// a buffer is checked too, so an environment that reports no sizes is caught at its
+    /// first index out of range ([`AlgoError::DimensionMismatch`] either way).
     pub(crate) fn step<T, E, R>(
         &mut self,
         rule: &mut T,
@@ -133,9 +138,16 @@ impl TabularCore {
         R: Rng + ?Sized,
     {
         check_env(env)?;
+        if let Some((n_states, n_actions)) = env.discrete_sizes() {
+            check_dim("environment states vs table states |S|", self.n_states, n_states)?;
+            check_dim("environment actions vs table actions |A|", self.n_actions, n_actions)?;
+        }
         rule.begin_step(self)?;
         if self.needs_reset {
             env.reset(rng, &mut self.x);
+            // Checked before `on_reset`, which may already use the state (SARSA samples
+            // its first action there).
+            index("state index", self.x[0], self.n_states)?;
             rule.on_reset(&self.x, rng, &mut self.u);
             self.needs_reset = false;
         }
@@ -228,15 +240,18 @@ impl TabularCore {
     }
 }
 
-/// Refuses empty tables.
-pub(crate) fn check_sizes(n_states: usize, n_actions: usize) -> Result<(), AlgoError> {
+/// Refuses empty tables and tables whose size `|S|·|A|` overflows; returns `|S|·|A|`.
+pub(crate) fn check_sizes(n_states: usize, n_actions: usize) -> Result<usize, AlgoError> {
     if n_states == 0 || n_actions == 0 {
         return Err(AlgoError::InvalidHyperparameter {
             name: "n_states/n_actions",
             reason: format!("must be at least 1, got {n_states} x {n_actions}"),
         });
     }
-    Ok(())
+    n_states.checked_mul(n_actions).ok_or_else(|| AlgoError::InvalidHyperparameter {
+        name: "n_states/n_actions",
+        reason: format!("the table size {n_states} x {n_actions} overflows usize"),
+    })
 }
 
 /// Checks that an environment carries one state index and one action index.

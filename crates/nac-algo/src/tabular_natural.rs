@@ -32,7 +32,7 @@
 //! assert!(diff < 1e-10);
 //! ```
 
-use crate::error::{AlgoError, check_dim};
+use crate::error::{Against, AlgoError, check_dim, check_policy_sizes};
 use nac_env::{DiscreteEvaluation, DiscreteMdp};
 use nac_linalg::{LinalgError, Lu, Matrix, SolveOptions, lstsq_min_norm};
 use nac_policy::Policy;
@@ -103,11 +103,15 @@ pub struct TabularNaturalGradient {
 /// The policy table `π(a|s) = exp(log π(a|s))`, row-major `[s][a]`, of a policy over
 /// discrete states and actions (`x = [s]`, `u = [a]`).
 ///
-/// Errors: [`AlgoError::DimensionMismatch`] unless `state_dim() == action_dim() == 1`.
+/// Errors: [`AlgoError::DimensionMismatch`] unless `state_dim() == action_dim() == 1` and
+/// the policy is over exactly `n_actions` actions (and `n_states` states, if it reports
+/// them: [`Policy::discrete_sizes`]); [`AlgoError::InvalidHyperparameter`] for zero sizes or
+/// an overflowing `n_states · n_actions`.
 pub fn policy_table<P: Policy>(policy: &P, n_states: usize, n_actions: usize) -> Result<Vec<f64>, AlgoError> {
-    check_dim("policy state_dim (discrete states carry one index)", 1, policy.state_dim())?;
-    check_dim("policy action_dim (discrete actions carry one index)", 1, policy.action_dim())?;
-    let mut pi = vec![0.0; n_states * n_actions];
+    let len = crate::tabular_loop::check_sizes(n_states, n_actions)?;
+    check_policy(policy)?;
+    check_policy_sizes(policy, n_states, n_actions, Against::Table)?;
+    let mut pi = vec![0.0; len];
     for s in 0..n_states {
         for a in 0..n_actions {
             pi[s * n_actions + a] = policy.log_prob(&[s as f64], &[a as f64]).exp();
@@ -122,11 +126,14 @@ pub fn policy_table<P: Policy>(policy: &P, n_states: usize, n_actions: usize) ->
 /// For [`GibbsTabular`](nac_policy::GibbsTabular) this is `d^π(s) π(a|s) A^π(s,a)` in
 /// component `(s,a)`. Any parameter layout works (the score supplies it).
 ///
-/// Errors: [`AlgoError::DimensionMismatch`] if the evaluation's sizes or the policy's
-/// dimensions do not fit.
+/// Errors: an evaluation whose fields do not fit together ([`AlgoError::Env`], from
+/// [`DiscreteEvaluation::validate`]); [`AlgoError::DimensionMismatch`] if the policy's
+/// dimensions or discrete sizes differ from the evaluation's.
 pub fn exact_gradient<P: Policy>(policy: &P, evaluation: &DiscreteEvaluation) -> Result<Vec<f64>, AlgoError> {
+    evaluation.validate()?;
     let (n, m) = (evaluation.n_states, evaluation.n_actions);
     check_policy(policy)?;
+    check_policy_sizes(policy, n, m, Against::Table)?;
     let mut grad = vec![0.0; policy.num_params()];
     let mut psi = vec![0.0; policy.num_params()];
     for s in 0..n {
@@ -152,9 +159,34 @@ pub fn exact_gradient<P: Policy>(policy: &P, evaluation: &DiscreteEvaluation) ->
 /// from the policy's closed-form point Fisher and a state distribution (normally the
 /// oracle's `d^π`), row-major `num_params × num_params`.
 ///
-/// Errors: [`AlgoError::DimensionMismatch`] if the policy is not over discrete states.
+/// Errors: [`AlgoError::DimensionMismatch`] if the policy is not over discrete states and
+/// actions, or covers another number of states than `state_distribution` has entries (when
+/// it reports them, [`Policy::discrete_sizes`]); [`AlgoError::NonFinite`] or
+/// [`AlgoError::InvalidHyperparameter`] for a non-finite or negative entry.
 pub fn all_action_matrix<P: Policy>(policy: &P, state_distribution: &[f64]) -> Result<Matrix, AlgoError> {
     check_policy(policy)?;
+    match policy.discrete_sizes() {
+        None => {
+            return Err(AlgoError::DimensionMismatch {
+                what: "policy over discrete actions (the policy reports no discrete sizes)",
+                expected: 1,
+                found: 0,
+            });
+        }
+        Some((Some(states), _)) => {
+            check_dim("state distribution length vs policy states |S|", states, state_distribution.len())?
+        }
+        Some((None, _)) => {}
+    }
+    if state_distribution.iter().any(|d| !d.is_finite()) {
+        return Err(AlgoError::NonFinite { what: "state distribution" });
+    }
+    if let Some(d) = state_distribution.iter().find(|d| **d < 0.0) {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "state distribution",
+            reason: format!("entries must be nonnegative, found {d}"),
+        });
+    }
     let p = policy.num_params();
     let mut f = Matrix::zeros(p, p);
     let mut point = vec![0.0; p * p];
@@ -177,7 +209,9 @@ pub fn all_action_matrix<P: Policy>(policy: &P, state_distribution: &[f64]) -> R
 /// [`all_action_matrix`], and solves. For the tabular Gibbs policy the result equals the
 /// advantage table modulo a per-state constant (see the module documentation).
 ///
-/// Errors: dimension mismatches; an oracle failure ([`AlgoError::Env`]); a singular or
+/// Errors: dimension mismatches, including a policy over other actions or states than `mdp`
+/// ([`AlgoError::DimensionMismatch`], checked before the policy is evaluated anywhere); an
+/// oracle failure ([`AlgoError::Env`]); a singular or
 /// ill-conditioned system, or a minimum-norm solve that dropped more than one direction per
 /// state ([`AlgoError::Critic`]); an invalid reference action or `rcond`
 /// ([`AlgoError::InvalidHyperparameter`]).
@@ -187,6 +221,8 @@ pub fn natural_gradient<P: Policy>(
     solve_with: TabularSolve,
 ) -> Result<TabularNaturalGradient, AlgoError> {
     let (n, m) = (mdp.n_states(), mdp.n_actions());
+    check_policy(policy)?;
+    check_policy_sizes(policy, n, m, Against::Environment)?;
     let pi = policy_table(policy, n, m)?;
     let evaluation = mdp.evaluate(&pi)?;
     let gradient = exact_gradient(policy, &evaluation)?;
@@ -213,6 +249,7 @@ pub fn natural_gradient<P: Policy>(
                     reason: format!("must lie in (0, 1), got {rcond}"),
                 });
             }
+            check_dim("policy parameters (tabular layout |S|·|A|)", n * m, p)?;
             let expected = n * (m - 1);
             if expected == 0 {
                 (vec![0.0; p], 0, 1.0)
@@ -254,21 +291,35 @@ pub enum Centering<'a> {
 /// per-state constant", whichever centering is chosen.
 ///
 /// Errors: [`AlgoError::DimensionMismatch`] if the length is not a multiple of
-/// `n_actions`, or the policy table's length differs.
+/// `n_actions` (or `n_actions = 0`), or the policy table's length differs;
+/// [`AlgoError::NonFinite`] for a non-finite entry of either table or a centred value that
+/// overflows; [`AlgoError::InvalidHyperparameter`] for a policy row with a negative entry or
+/// without positive mass (its weighted mean would be `0/0`).
 pub fn center_per_state(
     table: &[f64],
     n_actions: usize,
     centering: Centering<'_>,
 ) -> Result<Vec<f64>, AlgoError> {
-    if n_actions == 0 || !table.len().is_multiple_of(n_actions) {
-        return Err(AlgoError::DimensionMismatch {
-            what: "table length (a multiple of n_actions)",
-            expected: n_actions * table.len().div_ceil(n_actions.max(1)),
-            found: table.len(),
-        });
+    check_table_shape(table, n_actions)?;
+    if table.iter().any(|t| !t.is_finite()) {
+        return Err(AlgoError::NonFinite { what: "centred table" });
     }
     if let Centering::Policy(pi) = centering {
         check_dim("centering policy table", table.len(), pi.len())?;
+        if pi.iter().any(|p| !p.is_finite()) {
+            return Err(AlgoError::NonFinite { what: "centering policy table" });
+        }
+        for (s, row) in pi.chunks_exact(n_actions).enumerate() {
+            let sum: f64 = row.iter().sum();
+            if row.iter().any(|p| *p < 0.0) || !(sum > 0.0 && sum.is_finite()) {
+                return Err(AlgoError::InvalidHyperparameter {
+                    name: "centering policy table",
+                    reason: format!(
+                        "row {s} must be nonnegative with positive finite mass, got {row:?} (sum {sum})"
+                    ),
+                });
+            }
+        }
     }
     let mut out = table.to_vec();
     for (s, row) in out.chunks_exact_mut(n_actions).enumerate() {
@@ -281,7 +332,22 @@ pub fn center_per_state(
         };
         row.iter_mut().for_each(|t| *t -= mean);
     }
+    if out.iter().any(|t| !t.is_finite()) {
+        return Err(AlgoError::NonFinite { what: "centred table (overflow)" });
+    }
     Ok(out)
+}
+
+/// Refuses `n_actions = 0` and a table length that is not a multiple of it.
+fn check_table_shape(table: &[f64], n_actions: usize) -> Result<(), AlgoError> {
+    if n_actions == 0 || !table.len().is_multiple_of(n_actions) {
+        return Err(AlgoError::DimensionMismatch {
+            what: "table length (a multiple of n_actions >= 1)",
+            expected: n_actions.max(1) * table.len().div_ceil(n_actions.max(1)),
+            found: table.len(),
+        });
+    }
+    Ok(())
 }
 
 /// `max_{s,a} |ā(s,a) − b̄(s,a)|` for the tables centred per state ([`center_per_state`]):
@@ -297,13 +363,25 @@ pub fn max_abs_diff_modulo_state_constant(
     check_dim("compared tables", a.len(), b.len())?;
     let ca = center_per_state(a, n_actions, centering)?;
     let cb = center_per_state(b, n_actions, centering)?;
-    Ok(ca.iter().zip(&cb).fold(0.0, |acc, (x, y)| f64::max(acc, (x - y).abs())))
+    let diff = ca.iter().zip(&cb).fold(0.0, |acc, (x, y)| f64::max(acc, (x - y).abs()));
+    if !diff.is_finite() {
+        return Err(AlgoError::NonFinite { what: "difference of the centred tables (overflow)" });
+    }
+    Ok(diff)
 }
 
 /// The greedy action of each state of a table (first maximum), e.g. of Gibbs preferences or
 /// a Q-table, row-major `[s][a]`.
-pub fn greedy_actions(table: &[f64], n_actions: usize) -> Vec<usize> {
-    table.chunks_exact(n_actions).map(argmax).collect()
+///
+/// Errors: `n_actions = 0` or a length that is not a multiple of it
+/// ([`AlgoError::DimensionMismatch`]); a NaN entry, which has no order
+/// ([`AlgoError::NonFinite`]).
+pub fn greedy_actions(table: &[f64], n_actions: usize) -> Result<Vec<usize>, AlgoError> {
+    check_table_shape(table, n_actions)?;
+    if table.iter().any(|t| t.is_nan()) {
+        return Err(AlgoError::NonFinite { what: "table of greedy_actions (NaN)" });
+    }
+    Ok(table.chunks_exact(n_actions).map(argmax).collect())
 }
 
 /// Index of the first maximum of a non-empty row.
@@ -547,6 +625,77 @@ mod tests {
         }
     }
 
+    /// Undersized or swapped policies, a policy of another layout, bad state distributions
+    /// and bad tables: typed errors, never an out-of-bounds panic, a `0/0` or a swallowed NaN.
+    #[test]
+    fn misfits_and_bad_tables_are_typed_errors() {
+        let mdp = DiscreteMdp::garnet(3, 2, 2, 0.9, &mut Pcg64::new(1, 1)).unwrap();
+        let small = GibbsTabular::uniform(2, 2).unwrap(); // fewer states than the MDP
+        let swapped = GibbsTabular::uniform(2, 3).unwrap(); // |S|·|A| = 6 as well
+        for pi in [&small, &swapped] {
+            for solve in [
+                TabularSolve::ReferenceAction(0),
+                TabularSolve::MostProbableReference,
+                TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND },
+            ] {
+                let e = natural_gradient(&mdp, pi, solve).unwrap_err();
+                assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{solve:?}: {e}");
+            }
+            assert!(matches!(policy_table(pi, 3, 2), Err(AlgoError::DimensionMismatch { .. })));
+        }
+        assert!(matches!(policy_table(&small, 0, 2), Err(AlgoError::InvalidHyperparameter { .. })));
+        let e = all_action_matrix(&small, &[0.5, 0.3, 0.2]).unwrap_err();
+        assert_eq!(
+            e,
+            AlgoError::DimensionMismatch {
+                what: "state distribution length vs policy states |S|",
+                expected: 2,
+                found: 3
+            }
+        );
+        assert!(matches!(all_action_matrix(&small, &[f64::NAN, 1.0]), Err(AlgoError::NonFinite { .. })));
+        assert!(matches!(
+            all_action_matrix(&small, &[-0.5, 1.5]),
+            Err(AlgoError::InvalidHyperparameter { .. })
+        ));
+        let pi3 = GibbsTabular::uniform(3, 2).unwrap();
+        let mut eval = mdp.evaluate(&policy_table(&pi3, 3, 2).unwrap()).unwrap();
+        assert!(exact_gradient(&small, &eval).is_err());
+        eval.state_distribution.pop();
+        assert!(matches!(exact_gradient(&pi3, &eval), Err(AlgoError::Env(_))));
+        // A policy whose θ is not the |S|·|A| table (one shared weight per action): the
+        // minimum-norm branch refuses it as the reference branches do.
+        let features = nac_policy::OneHotActionFeatures::new(nac_policy::ConstantBasis::new(1), 2).unwrap();
+        let shared = nac_policy::GibbsLinear::zeros(features).unwrap();
+        let e =
+            natural_gradient(&mdp, &shared, TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                AlgoError::DimensionMismatch { what: "policy parameters (tabular layout |S|·|A|)", .. }
+            ),
+            "{e}"
+        );
+        // Tables: NaN is not swallowed, an all-zero policy row is not divided by, n_actions
+        // = 0 is refused.
+        let t = [1.0, 2.0, 3.0, 4.0];
+        let e = max_abs_diff_modulo_state_constant(&t, &[1.0, f64::NAN, 3.0, 4.0], 2, Centering::Uniform);
+        assert!(matches!(e, Err(AlgoError::NonFinite { .. })), "{e:?}");
+        let e = center_per_state(&t, 2, Centering::Policy(&[0.5, 0.5, 0.0, 0.0])).unwrap_err();
+        assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "centering policy table", .. }), "{e}");
+        let e = center_per_state(&t, 2, Centering::Policy(&[0.5, 0.5, f64::NAN, 1.0])).unwrap_err();
+        assert!(matches!(e, AlgoError::NonFinite { .. }), "{e}");
+        let e =
+            max_abs_diff_modulo_state_constant(&[f64::MAX, -f64::MAX], &[0.0, 0.0], 2, Centering::Uniform);
+        assert!(e.is_ok(), "{e:?}"); // the mean is 0: finite
+        let e = center_per_state(&[f64::MAX, f64::MAX], 2, Centering::Uniform).unwrap_err();
+        assert!(matches!(e, AlgoError::NonFinite { .. }), "{e}");
+        assert!(matches!(greedy_actions(&t, 0), Err(AlgoError::DimensionMismatch { .. })));
+        assert!(matches!(greedy_actions(&t, 3), Err(AlgoError::DimensionMismatch { .. })));
+        assert!(matches!(greedy_actions(&[f64::NAN, 1.0], 2), Err(AlgoError::NonFinite { .. })));
+        assert_eq!(greedy_actions(&[], 2).unwrap(), Vec::<usize>::new());
+    }
+
     #[test]
     fn centering_removes_exactly_a_per_state_constant() {
         let t = [1.0, 2.0, 4.0, -1.0, 0.0, 1.0];
@@ -559,7 +708,7 @@ mod tests {
         assert!(max_abs_diff_modulo_state_constant(&t, &not_shifted, 3, Centering::Uniform).unwrap() > 0.3);
         let cp = center_per_state(&t, 3, Centering::Policy(&pi)).unwrap();
         assert!((0.2 * cp[0] + 0.3 * cp[1] + 0.5 * cp[2]).abs() < 1e-15);
-        assert_eq!(greedy_actions(&t, 3), vec![2, 2]);
+        assert_eq!(greedy_actions(&t, 3).unwrap(), vec![2, 2]);
     }
 
     /// Relative gap to `J*` at which the natural-policy-iteration test stops. Tighter targets
@@ -602,7 +751,7 @@ mod tests {
             }
             let gap = (opt.j_norm - last) / opt.j_norm.abs();
             assert!(gap <= NPI_TARGET, "{name}: relative gap {gap:e} after {iterations} iterations");
-            assert_eq!(greedy_actions(pi.params(), m), opt.actions, "{name}");
+            assert_eq!(greedy_actions(pi.params(), m).unwrap(), opt.actions, "{name}");
             eprintln!(
                 "natural policy iteration on {name}: relative gap {gap:.2e} after {iterations} iterations"
             );

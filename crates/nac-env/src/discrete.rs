@@ -384,10 +384,18 @@ impl Environment for DiscreteMdp {
         x[0] = sample_cumulative(&self.start_cumulative, rng) as f64;
     }
 
+    /// Steps from state `x[0]` with action `u[0]`.
+    ///
+    /// **Panics** (in every build, with a message naming the value and the range) if `x[0]`
+    /// is not a whole number in `0..|S|` or `u[0]` not one in `0..|A|` (NaN, negative,
+    /// fractional or too large): the trait's `step` returns no `Result`, and reading the
+    /// row of another `(s, a)` instead would be a silent wrong answer. The learners of
+    /// `nac-algo` compare [`discrete_sizes`](Environment::discrete_sizes) with their policy's
+    /// at construction and check every index they read, so they never reach this panic.
     fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step {
         debug_assert!(x.len() == 1 && u.len() == 1 && x_next.len() == 1, "step: buffers have length 1");
-        let s = index_of(x[0], self.n_states);
-        let a = index_of(u[0], self.n_actions);
+        let s = index_of("state", x[0], self.n_states);
+        let a = index_of("action", u[0], self.n_actions);
         // A terminal state's row is a self-loop with zero reward: stepping from it (a caller
         // error) stays there, pays 0 and reports `terminated` again, with no special case.
         let off = (s * self.n_actions + a) * self.n_states;
@@ -399,14 +407,22 @@ impl Environment for DiscreteMdp {
             truncated: false,
         }
     }
+
+    fn discrete_sizes(&self) -> Option<(usize, usize)> {
+        Some((self.n_states, self.n_actions))
+    }
 }
 
-/// Reads a discrete index stored as an `f64` (`x[0]` or `u[0]`).
+/// Reads a discrete index stored as an `f64` (`x[0]` or `u[0]`); panics with a clear message
+/// unless it is a whole number in `0..n` (see [`DiscreteMdp`]'s `step`).
 #[inline]
-fn index_of(v: f64, n: usize) -> usize {
-    debug_assert!(
-        v >= 0.0 && v.fract() == 0.0 && (v as usize) < n,
-        "index {v} is not a whole number in 0..{n}"
+fn index_of(what: &str, v: f64, n: usize) -> usize {
+    // `v < n as f64` is false for NaN; `n as f64` rounds only for n > 2^53, where every
+    // f64 at or above 2^53 is a whole number that `as usize` keeps exactly.
+    assert!(
+        v >= 0.0 && v.fract() == 0.0 && v < n as f64,
+        "DiscreteMdp::step: {what} index {v} is not a whole number in 0..{n} (the policy or the \
+         state does not fit this MDP)"
     );
     v as usize
 }
@@ -615,6 +631,25 @@ mod tests {
         assert_eq!(counts[1], 0);
         let se = (0.2f64 * 0.8 / n as f64).sqrt();
         assert!((counts[0] as f64 / n as f64 - 0.2).abs() <= 4.0 * se, "{counts:?}");
+    }
+
+    #[test]
+    fn invalid_indices_panic_by_name_in_every_build() {
+        let mdp = DiscreteMdp::two_state(0.9).unwrap();
+        assert_eq!(mdp.discrete_sizes(), Some((2, 2)));
+        // An action index |A| would otherwise read row (s + 1, 0); NaN, negative and
+        // fractional indices would otherwise become 0.
+        for (x, u) in [(0.0, 2.0), (0.0, f64::NAN), (0.0, -1.0), (0.0, 0.5), (2.0, 0.0), (f64::NAN, 0.0)] {
+            let result = std::panic::catch_unwind(|| {
+                let mut x1 = [0.0];
+                mdp.step(&[x], &[u], &mut rng(1), &mut x1)
+            });
+            let message = match result {
+                Ok(step) => panic!("(x={x}, u={u}) was accepted: {step:?}"),
+                Err(e) => e.downcast_ref::<String>().cloned().unwrap_or_default(),
+            };
+            assert!(message.contains("is not a whole number in 0..2"), "(x={x}, u={u}): {message}");
+        }
     }
 
     #[test]

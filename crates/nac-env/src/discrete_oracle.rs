@@ -44,11 +44,52 @@ pub struct DiscreteEvaluation {
 }
 
 impl DiscreteEvaluation {
+    /// Checks that the (public) fields fit together: `|S|, |A| ≥ 1`, `|S|·|A|` without
+    /// overflow, `v` and `state_distribution` of length `|S|`, `policy`, `q` and `advantage`
+    /// of length `|S|·|A|`. An evaluation from [`DiscreteMdp::evaluate`] always passes; the
+    /// users of an evaluation call this first, since the fields may have been edited.
+    ///
+    /// Errors: [`EnvError::InvalidParameter`] (zero or overflowing sizes),
+    /// [`EnvError::DimensionMismatch`] naming the field.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let (n, m) = (self.n_states, self.n_actions);
+        if n == 0 || m == 0 {
+            return Err(EnvError::InvalidParameter {
+                name: "evaluation sizes",
+                reason: format!("|S| and |A| must be at least 1, got {n} x {m}"),
+            });
+        }
+        let nm = n.checked_mul(m).ok_or_else(|| EnvError::InvalidParameter {
+            name: "evaluation sizes",
+            reason: format!("|S|·|A| = {n}·{m} overflows usize"),
+        })?;
+        let fields: [(&'static str, usize, usize); 5] = [
+            ("evaluation policy", self.policy.len(), nm),
+            ("evaluation q", self.q.len(), nm),
+            ("evaluation advantage", self.advantage.len(), nm),
+            ("evaluation v", self.v.len(), n),
+            ("evaluation state_distribution", self.state_distribution.len(), n),
+        ];
+        for (what, found, expected) in fields {
+            if found != expected {
+                return Err(EnvError::DimensionMismatch {
+                    what,
+                    expected: format!("{expected} entries (|S| = {n}, |A| = {m})"),
+                    found: format!("{found} entries"),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// `d^π(s) π(a|s)`, row-major `[s][a]`: the distribution of `(s, a)` under which the
     /// all-action matrix `F` and Eq. 2 average (sums to 1).
-    pub fn state_action_distribution(&self) -> Vec<f64> {
+    ///
+    /// Errors: those of [`validate`](Self::validate).
+    pub fn state_action_distribution(&self) -> Result<Vec<f64>, EnvError> {
+        self.validate()?;
         let m = self.n_actions;
-        self.policy.iter().enumerate().map(|(i, p)| self.state_distribution[i / m] * p).collect()
+        Ok(self.policy.iter().enumerate().map(|(i, p)| self.state_distribution[i / m] * p).collect())
     }
 }
 
@@ -223,7 +264,7 @@ impl DiscreteMdp {
     /// `d^π(s) π(a|s)`, row-major `[s][a]` (see
     /// [`DiscreteEvaluation::state_action_distribution`]).
     pub fn state_action_distribution(&self, pi: &[f64]) -> Result<Vec<f64>, EnvError> {
-        Ok(self.evaluate(pi)?.state_action_distribution())
+        self.evaluate(pi)?.state_action_distribution()
     }
 
     /// The optimal deterministic policy and its values by policy iteration, with
@@ -384,7 +425,8 @@ mod tests {
             assert!((d[s2] - rhs).abs() <= 1e-10, "d fixed point at s={s2}");
         }
         // Eq. 2: J_norm = Σ d π R; and J = μ0ᵀV.
-        let sad = e.state_action_distribution();
+        e.validate().unwrap();
+        let sad = e.state_action_distribution().unwrap();
         assert!((sad.iter().sum::<f64>() - 1.0).abs() <= 1e-10);
         let j_norm: f64 = sad.iter().zip(mdp.rewards()).map(|(w, r)| w * r).sum();
         assert!((e.j_norm - j_norm).abs() <= 1e-10 * scale, "{} vs {j_norm}", e.j_norm);
@@ -600,5 +642,31 @@ mod tests {
         assert!(matches!(e, EnvError::DimensionMismatch { what: "value vector", .. }), "{e}");
         let e = mdp.one_step_lookahead(&[0.0, f64::NAN]).unwrap_err();
         assert_eq!(e, EnvError::NonFinite { what: "value vector" });
+    }
+
+    #[test]
+    fn edited_evaluations_are_refused_by_name() {
+        let mdp = DiscreteMdp::two_state(0.9).unwrap();
+        let good = mdp.evaluate(&mdp.uniform_policy()).unwrap();
+        assert!(good.validate().is_ok());
+        let mut e = good.clone();
+        e.n_actions = 0; // would divide by zero
+        assert!(matches!(e.state_action_distribution(), Err(EnvError::InvalidParameter { .. })));
+        let mut e = good.clone();
+        e.state_distribution.pop(); // would index out of bounds
+        let err = e.state_action_distribution().unwrap_err();
+        assert!(
+            matches!(err, EnvError::DimensionMismatch { what: "evaluation state_distribution", .. }),
+            "{err}"
+        );
+        let mut e = good.clone();
+        e.n_states = usize::MAX;
+        assert!(matches!(e.validate(), Err(EnvError::InvalidParameter { .. })));
+        let mut e = good;
+        e.advantage.push(0.0);
+        assert!(matches!(
+            e.validate(),
+            Err(EnvError::DimensionMismatch { what: "evaluation advantage", .. })
+        ));
     }
 }

@@ -42,4 +42,14 @@ pub trait Environment {
     fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]);
     /// Draws `x' ~ p(·|x, u)` into `x_next` and reports the reward and the end flags.
     fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step;
+
+    /// `Some((|S|, |A|))` for an environment over discrete state and action indices (carried
+    /// in `x[0]` and `u[0]`), `None` (the default) for a continuous one.
+    ///
+    /// Learners compare it at construction with the sizes a policy or table reports, so that
+    /// a policy with more actions (or a table with fewer states) than the environment is a
+    /// typed error instead of a wrong transition or a panic. Wrappers forward it.
+    fn discrete_sizes(&self) -> Option<(usize, usize)> {
+        None
+    }
 }

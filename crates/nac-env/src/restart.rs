@@ -71,6 +71,10 @@ impl<E: Environment> Environment for Restarting<E> {
         }
         s
     }
+
+    fn discrete_sizes(&self) -> Option<(usize, usize)> {
+        self.inner.discrete_sizes()
+    }
 }
 
 #[cfg(test)]
@@ -103,6 +107,12 @@ mod tests {
             Restarting::discounted(DiscreteMdp::chain(5, 0.9).unwrap()).unwrap().probability(),
             1.0 - 0.9
         );
+    }
+
+    #[test]
+    fn discrete_sizes_are_forwarded() {
+        let env = Restarting::discounted(DiscreteMdp::chain(4, 0.9).unwrap()).unwrap();
+        assert_eq!(env.discrete_sizes(), Some((4, 2)));
     }
 
     #[test]

@@ -28,10 +28,29 @@ pub struct EpsilonSoft {
 }
 
 fn check_epsilon(epsilon: f64) -> Result<(), PolicyError> {
-    if epsilon.is_finite() && epsilon > 0.0 {
-        Ok(())
-    } else {
-        Err(PolicyError::NonPositiveTemperature { value: epsilon })
+    if !(epsilon.is_finite() && epsilon > 0.0) {
+        return Err(PolicyError::NonPositiveTemperature { value: epsilon });
+    }
+    if !(1.0 / epsilon).is_finite() {
+        // A subnormal ε: β = 1/ε = inf would make every probability NaN.
+        return Err(crate::error::invalid(
+            "epsilon",
+            format!("the inverse temperature 1/epsilon overflows for epsilon = {epsilon:e}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that `β·Q(s,a)` (`β = 1/ε`) is finite for every entry of the table, so that the
+/// softmax never computes `inf − inf`.
+fn check_scaled(what: &'static str, q: &[f64], epsilon: f64) -> Result<(), PolicyError> {
+    let beta = 1.0 / epsilon;
+    match q.iter().position(|v| !(beta * v).is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(crate::error::invalid(
+            what,
+            format!("entry {index}: Q/epsilon = {:e}/{epsilon:e} overflows", q[index]),
+        )),
     }
 }
 
@@ -40,10 +59,13 @@ impl EpsilonSoft {
     ///
     /// Errors: zero sizes, wrong length or non-finite `q`
     /// ([`PolicyError::WrongLength`], [`PolicyError::NonFinite`] with `what = "q"`),
-    /// `ε` not finite and positive ([`PolicyError::NonPositiveTemperature`]).
+    /// `ε` not finite and positive ([`PolicyError::NonPositiveTemperature`]), `1/ε` or some
+    /// `Q(s,a)/ε` overflowing ([`PolicyError::InvalidArgument`] naming `epsilon` or `q`).
     pub fn new(n_states: usize, n_actions: usize, q: &[f64], epsilon: f64) -> Result<Self, PolicyError> {
         check_epsilon(epsilon)?;
-        Ok(Self { table: SoftmaxTable::new(n_states, n_actions, q, "q")?, epsilon })
+        let table = SoftmaxTable::new(n_states, n_actions, q, "q")?;
+        check_scaled("q", q, epsilon)?;
+        Ok(Self { table, epsilon })
     }
 
     /// Number of states `|S|`.
@@ -61,9 +83,11 @@ impl EpsilonSoft {
         self.epsilon
     }
 
-    /// Changes the temperature; `ε` must be finite and positive (unchanged on error).
+    /// Changes the temperature; `ε` must be finite and positive with `1/ε` and every
+    /// `Q(s,a)/ε` finite (unchanged on error).
     pub fn set_epsilon(&mut self, epsilon: f64) -> Result<(), PolicyError> {
         check_epsilon(epsilon)?;
+        check_scaled("epsilon", &self.table.table, epsilon)?;
         self.epsilon = epsilon;
         Ok(())
     }
@@ -99,7 +123,12 @@ impl Policy for EpsilonSoft {
     fn params(&self) -> &[f64] {
         &self.table.table
     }
+    /// Errors: wrong length or non-finite entries, and [`PolicyError::InvalidArgument`]
+    /// (`theta`) when some `Q(s,a)/ε` overflows.
     fn set_params(&mut self, theta: &[f64]) -> Result<(), PolicyError> {
+        if theta.len() == self.table.table.len() && theta.iter().all(|v| v.is_finite()) {
+            check_scaled("theta", theta, self.epsilon)?;
+        }
         self.table.set(theta)
     }
     fn sample<R: rand::Rng + ?Sized>(&self, x: &[f64], rng: &mut R, u: &mut [f64]) {
@@ -113,6 +142,9 @@ impl Policy for EpsilonSoft {
     }
     fn all_action_fisher(&self, x: &[f64], out: &mut [f64]) {
         self.table.all_action_fisher(self.beta(), x, out);
+    }
+    fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
+        Some((Some(self.table.n_states), self.table.n_actions))
     }
 }
 
@@ -200,6 +232,28 @@ mod tests {
         assert_eq!(pi.params(), &[0.0, 0.0]);
         pi.set_epsilon(2.0).unwrap();
         assert_eq!(pi.epsilon(), 2.0);
+    }
+
+    #[test]
+    fn subnormal_temperatures_and_overflowing_scaled_tables_are_refused() {
+        let tiny = f64::MIN_POSITIVE / 4.0; // subnormal: 1/ε = inf
+        assert!(tiny > 0.0 && (1.0 / tiny).is_infinite());
+        let e = EpsilonSoft::new(1, 2, &[0.0, 0.0], tiny).unwrap_err();
+        assert!(matches!(e, PolicyError::InvalidArgument { name: "epsilon", .. }), "{e}");
+        let e = EpsilonSoft::new(1, 2, &[0.0, 1e300], 1e-10).unwrap_err();
+        assert!(matches!(e, PolicyError::InvalidArgument { name: "q", .. }), "{e}");
+        let mut pi = EpsilonSoft::new(1, 2, &[0.0, 1e300], 0.5).unwrap();
+        let e = pi.set_epsilon(1e-10).unwrap_err();
+        assert!(matches!(e, PolicyError::InvalidArgument { name: "epsilon", .. }), "{e}");
+        assert_eq!(pi.epsilon(), 0.5);
+        let e = pi.set_params(&[0.0, f64::MAX]).unwrap_err();
+        assert!(matches!(e, PolicyError::InvalidArgument { name: "theta", .. }), "{e}");
+        assert_eq!(pi.params(), &[0.0, 1e300]);
+        // What is accepted gives finite probabilities.
+        let mut p = [0.0; 2];
+        pi.probs(0, &mut p);
+        assert!(p.iter().all(|v| v.is_finite()) && p[1] == 1.0);
+        assert_eq!(pi.discrete_sizes(), Some((Some(1), 2)));
     }
 
     #[test]

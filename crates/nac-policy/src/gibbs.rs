@@ -91,6 +91,9 @@ impl Policy for GibbsTabular {
     fn all_action_fisher(&self, x: &[f64], out: &mut [f64]) {
         self.table.all_action_fisher(1.0, x, out);
     }
+    fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
+        Some((Some(self.table.n_states), self.table.n_actions))
+    }
 }
 
 #[cfg(test)]
@@ -182,6 +185,7 @@ mod tests {
         );
         // State unchanged on error.
         assert_eq!(pi.params(), &[0.0; 4]);
+        assert_eq!(GibbsTabular::uniform(3, 2).unwrap().discrete_sizes(), Some((Some(3), 2)));
         pi.set_params(&[1.0, 2.0, 3.0, 4.0]).unwrap();
         assert_eq!(pi.params(), &[1.0, 2.0, 3.0, 4.0]);
     }

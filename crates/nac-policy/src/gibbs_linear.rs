@@ -119,6 +119,11 @@ impl<F: StateActionFeatures> Policy for GibbsLinear<F> {
         Ok(())
     }
 
+    /// `(None, n_actions)`: the actions of the features; the state is a general vector.
+    fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
+        Some((None, self.features.n_actions()))
+    }
+
     fn sample<R: rand::Rng + ?Sized>(&self, x: &[f64], rng: &mut R, u: &mut [f64]) {
         debug_assert_eq!(u.len(), 1);
         let mut buf = [0.0; SCRATCH];

@@ -62,6 +62,18 @@ pub trait Policy {
     fn project_params(&self, _theta: &mut [f64]) -> bool {
         false
     }
+
+    /// For a policy over discrete actions (the index in `u[0]`): `Some((states, actions))`,
+    /// `states` the number of state indices its table covers if it has one (`None` for
+    /// a policy over features of a general state), `actions` its number of actions. `None`
+    /// (the default) for a policy over continuous actions.
+    ///
+    /// Learners compare it at construction with the environment's sizes
+    /// (`nac_env::Environment::discrete_sizes`) and with their own tables, so a misfit is a typed error instead of a wrong transition or an
+    /// out-of-bounds panic on the hot path.
+    fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
+        None
+    }
 }
 
 /// Reads a discrete index stored as an `f64` (state `x[0]` or action `u[0]`).

@@ -180,8 +180,10 @@ pub(crate) fn check_discrete_sampling<P: Policy>(pi: &P, x: &[f64], probs: &[f64
     for (a, (&c, &p)) in counts.iter().zip(probs).enumerate() {
         let freq = c as f64 / n as f64;
         let se = (p * (1.0 - p) / n as f64).sqrt();
+        // Plus 3 counts: for p ≪ 1/n the normal approximation fails (a probability of 1e-5
+        // drawn twice in 4000 samples is not a bug), and proptest draws fresh seeds per run.
         assert!(
-            (freq - p).abs() <= 5.0 * se + 1e-12,
+            (freq - p).abs() <= 5.0 * se + 3.0 / n as f64,
             "action {a}: frequency {freq} vs probability {p} (se {se})"
         );
     }

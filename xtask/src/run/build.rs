@@ -49,6 +49,9 @@ impl Environment for AnyEnv {
     fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, x_next: &mut [f64]) -> Step {
         each_env!(self, e => e.step(x, u, rng, x_next))
     }
+    fn discrete_sizes(&self) -> Option<(usize, usize)> {
+        each_env!(self, e => e.discrete_sizes())
+    }
 }
 
 impl AnyEnv {
@@ -124,6 +127,9 @@ impl Policy for AnyPolicy {
     }
     fn project_params(&self, theta: &mut [f64]) -> bool {
         each_policy!(self, p => p.project_params(theta))
+    }
+    fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
+        each_policy!(self, p => p.discrete_sizes())
     }
 }
 
