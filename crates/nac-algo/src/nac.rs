@@ -44,7 +44,8 @@ use rand::Rng;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NacConfig {
-    /// Actor learning rate `α > 0`: `θ ← θ + αw`.
+    /// Actor learning rate `α > 0` of the natural-gradient step `θ ← θ + αw` (Eq. 7; Table 1,
+    /// step 4).
     pub alpha: f64,
     /// Forgetting `β ∈ [0, 1]` of the critic's statistics after each actor update.
     pub beta: f64,

@@ -385,7 +385,8 @@ impl LqrEvaluation {
         self.q_value(x, u) - self.value(x)
     }
 
-    /// `∇_θ J` of the unnormalized return, `θ = [vec(K) row-major, σ₁ … σ_m]` (σ itself):
+    /// `∇_θ J` of the unnormalized return (the policy-gradient theorem, Eq. 4, times `1/(1 − γ)`),
+    /// `θ = [vec(K) row-major, σ₁ … σ_m]` (σ itself):
     /// `∂J/∂K = −2(H_uu K + H_ux)M`, `∂J/∂σ_i = −2σ_i(H_uu)_ii/(1 − γ)`. Defined at σ = 0.
     pub fn grad_j(&self) -> &[f64] {
         &self.grad_j
