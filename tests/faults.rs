@@ -100,6 +100,27 @@ fn a_singular_critic_is_reported_by_name() {
     });
     assert!(condition > 1e8, "condition estimate {condition:e}");
     assert_finite(nac.policy().params());
+
+    // with the opt-in limit the same system is refused by name at every solve: the actor
+    // never moves and the refusals are counted as failed solves
+    let policy = gaussian(-0.3, 1e-4, SigmaParam::Direct);
+    let mut p = LqrParams::new(one(1.0), one(1.0), one(1.0), one(0.1), 0.9);
+    p.s0 = Some(one(1e-8));
+    let mut nac =
+        Nac::new(Lqr::new(p).unwrap(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+    nac.set_critic_max_condition(1e6).unwrap();
+    let s = nac.run(&mut Pcg64::new(2, 1), Budget::steps(300), |_, _| true);
+    assert_eq!((s.reason, s.updates), (Termination::StepBudget, 0));
+    assert!(nac.failed_solves() >= 2, "failed solves {}", nac.failed_solves());
+    assert_eq!(nac.policy().params(), &[-0.3, 1e-4]);
+    let mut critic = nac.critic().clone();
+    match critic.solve() {
+        Err(AlgoError::Critic(LinalgError::IllConditioned { what, condition, limit })) => {
+            assert_eq!((what, limit), ("LSTD-Q critic", 1e6));
+            assert!(condition > 1e6);
+        }
+        other => panic!("expected IllConditioned, got {other:?}"),
+    }
 }
 
 #[test]

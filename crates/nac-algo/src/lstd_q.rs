@@ -21,7 +21,7 @@
 
 use crate::error::{AlgoError, check_discount, check_positive, check_unit_interval};
 use nac_linalg::lstsq::MinNormWorkspace;
-use nac_linalg::{RecursiveInverse, lu_invert_in_place, lu_solve_in_place};
+use nac_linalg::{LinalgError, RecursiveInverse, lu_invert_in_place, lu_solve_in_place};
 
 /// How the critic solves its linear system.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -121,6 +121,7 @@ pub struct LstdQ {
     solution: Vec<f64>,
     samples: usize,
     solved: bool,
+    max_condition: f64,
 }
 
 impl LstdQ {
@@ -172,7 +173,32 @@ impl LstdQ {
             solution: vec![0.0; d],
             samples: 0,
             solved: false,
+            max_condition: f64::INFINITY,
         })
+    }
+
+    /// Opt-in limit on the conditioning of the critic's system (default `+∞`: off, so only a
+    /// system singular to working precision fails). With a finite `limit`, [`solve`](Self::solve)
+    /// fails with [`AlgoError::Critic`]`(LinalgError::IllConditioned { what: "LSTD-Q critic", .. })`
+    /// when the mode's own estimate exceeds it, and keeps the previous solution: exact mode
+    /// the exact `κ₁` of `A + ridge·I` (an extra allocation-free O(d³) inversion per solve);
+    /// recursive mode `‖A‖₁‖A⁻¹‖₁` from the kept matrices (O(d²) per solve); min-norm mode
+    /// the ratio of the largest to the smallest kept singular value. The learners treat
+    /// this like a singular system: keep collecting samples. `limit` must be `≥ 1` or `+∞`.
+    pub fn set_max_condition(&mut self, limit: f64) -> Result<(), AlgoError> {
+        if limit.is_nan() || limit < 1.0 {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "max_condition",
+                reason: format!("must be >= 1 or +inf, got {limit}"),
+            });
+        }
+        self.max_condition = limit;
+        Ok(())
+    }
+
+    /// The conditioning limit of [`set_max_condition`](Self::set_max_condition).
+    pub fn max_condition(&self) -> f64 {
+        self.max_condition
     }
 
     /// The hyperparameters.
@@ -285,9 +311,21 @@ impl LstdQ {
     /// but [`LstdQ::is_solved`] turns false.
     pub fn solve(&mut self) -> Result<(), AlgoError> {
         let d = self.dim();
+        let limit = self.max_condition;
+        let ill = |condition: f64| {
+            AlgoError::Critic(LinalgError::IllConditioned { what: "LSTD-Q critic", condition, limit })
+        };
         match &mut self.store {
-            Store::Recursive(inv) => inv.try_solve_into(&self.b, &mut self.solution)?,
-            Store::Dense { a, scratch, svd, .. } => match self.config.solver {
+            Store::Recursive(inv) => {
+                if limit.is_finite() {
+                    let condition = inv.condition_estimate();
+                    if !(condition <= limit) {
+                        return Err(ill(condition));
+                    }
+                }
+                inv.try_solve_into(&self.b, &mut self.solution)?
+            }
+            Store::Dense { a, scratch, inv, perm, svd } => match self.config.solver {
                 CriticSolver::Exact { ridge } => {
                     scratch.copy_from_slice(a);
                     for i in 0..d {
@@ -295,12 +333,21 @@ impl LstdQ {
                     }
                     self.diff.copy_from_slice(&self.b);
                     lu_solve_in_place(scratch, &mut self.diff, d)?;
+                    if limit.is_finite() {
+                        let condition = dense_condition(a, ridge, scratch, inv, perm, d);
+                        if !(condition <= limit) {
+                            return Err(ill(condition));
+                        }
+                    }
                     self.solution.copy_from_slice(&self.diff);
                 }
                 CriticSolver::MinNorm { rcond } => {
                     let ws = svd.as_mut().expect("the min-norm store has its SVD workspace");
                     // into `diff` first: a failed solve keeps the previous solution
-                    ws.solve(a, &self.b, rcond, &mut self.diff)?;
+                    let info = ws.solve(a, &self.b, rcond, &mut self.diff)?;
+                    if limit.is_finite() && !(info.condition <= limit) {
+                        return Err(ill(info.condition));
+                    }
                     self.solution.copy_from_slice(&self.diff);
                 }
                 CriticSolver::Recursive { .. } => unreachable!("dense store is never recursive"),
@@ -385,27 +432,36 @@ impl LstdQ {
         let d = self.dim();
         match &mut self.store {
             Store::Recursive(inv) => inv.condition_estimate(),
-            Store::Dense { a, scratch, inv, perm, .. } => {
-                let norm_1 = |m: &[f64]| {
-                    (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max)
-                };
-                let norm_a = norm_1(a);
-                if norm_a == 0.0 {
-                    return f64::INFINITY;
-                }
-                scratch.copy_from_slice(a);
-                if lu_invert_in_place(scratch, inv, perm, d).is_err() {
-                    return f64::INFINITY;
-                }
-                let condition = norm_a * norm_1(inv);
-                if condition.is_finite() && condition * f64::EPSILON < 1.0 {
-                    condition
-                } else {
-                    f64::INFINITY
-                }
-            }
+            Store::Dense { a, scratch, inv, perm, .. } => dense_condition(a, 0.0, scratch, inv, perm, d),
         }
     }
+}
+
+/// `‖A + ridge·I‖₁ ‖(A + ridge·I)⁻¹‖₁` by an in-place LU inversion into the given buffers
+/// (no allocation); `inf` when singular to working precision.
+fn dense_condition(
+    a: &[f64],
+    ridge: f64,
+    scratch: &mut [f64],
+    inv: &mut [f64],
+    perm: &mut [usize],
+    d: usize,
+) -> f64 {
+    scratch.copy_from_slice(a);
+    for i in 0..d {
+        scratch[i * d + i] += ridge;
+    }
+    let norm_1 =
+        |m: &[f64]| (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max);
+    let norm_a = norm_1(scratch);
+    if norm_a == 0.0 {
+        return f64::INFINITY;
+    }
+    if lu_invert_in_place(scratch, inv, perm, d).is_err() {
+        return f64::INFINITY;
+    }
+    let condition = norm_a * norm_1(inv);
+    if condition.is_finite() && condition * f64::EPSILON < 1.0 { condition } else { f64::INFINITY }
 }
 
 #[cfg(test)]
@@ -414,6 +470,51 @@ mod tests {
 
     fn cfg(solver: CriticSolver) -> LstdQConfig {
         LstdQConfig { gamma: 0.5, lambda: 0.0, solver }
+    }
+
+    /// A nearly singular system: two samples whose features are almost parallel.
+    fn nearly_singular(solver: CriticSolver) -> LstdQ {
+        let mut t = LstdQ::new(1, 1, cfg(solver)).unwrap();
+        t.observe(&[1.0], &[1.0], 1.0, Next::Terminated).unwrap();
+        t.observe(&[1.0], &[1.0 + 1e-4], 2.0, Next::Terminated).unwrap();
+        t
+    }
+
+    #[test]
+    fn the_opt_in_condition_limit_reports_an_ill_conditioned_critic_in_every_mode() {
+        for solver in [
+            CriticSolver::Exact { ridge: 0.0 },
+            CriticSolver::MinNorm { rcond: 1e-15 },
+            CriticSolver::Recursive { delta: 1e-12 },
+        ] {
+            // off by default: the system solves
+            let mut t = nearly_singular(solver);
+            assert_eq!(t.max_condition(), f64::INFINITY);
+            t.solve().unwrap_or_else(|e| panic!("{solver:?}: {e}"));
+            let solved = t.natural_gradient().to_vec();
+            // a limit far below the system's conditioning (≈ 1e8): a typed error
+            // naming the critic, carrying the estimate, and the previous solution is kept
+            t.set_max_condition(100.0).unwrap();
+            match t.solve() {
+                Err(AlgoError::Critic(LinalgError::IllConditioned { what, condition, limit })) => {
+                    assert_eq!(what, "LSTD-Q critic");
+                    assert!(condition > 1e4, "{solver:?}: estimate {condition}");
+                    assert_eq!(limit, 100.0);
+                }
+                other => panic!("{solver:?}: expected IllConditioned, got {other:?}"),
+            }
+            assert_eq!(t.natural_gradient(), &solved[..], "{solver:?}: solution changed");
+            // a well-conditioned system passes the same limit
+            let mut w = LstdQ::new(1, 1, cfg(solver)).unwrap();
+            w.set_max_condition(100.0).unwrap();
+            w.observe(&[1.0], &[0.0], 1.0, Next::Terminated).unwrap();
+            w.observe(&[0.0], &[1.0], 2.0, Next::Terminated).unwrap();
+            w.solve().unwrap_or_else(|e| panic!("{solver:?}: {e}"));
+            // invalid limits are refused
+            for bad in [f64::NAN, 0.5, -1.0] {
+                assert!(matches!(t.set_max_condition(bad), Err(AlgoError::InvalidHyperparameter { .. })));
+            }
+        }
     }
 
     #[test]

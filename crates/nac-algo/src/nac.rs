@@ -279,6 +279,14 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         &self.critic
     }
 
+    /// Opt-in limit on the critic's conditioning ([`LstdQ::set_max_condition`]; default
+    /// `+∞`). A solve above it counts as a failed solve
+    /// ([`UpdateDiagnostics::failed_solves`]) and the learner keeps collecting samples, as
+    /// for a singular system.
+    pub fn set_critic_max_condition(&mut self, limit: f64) -> Result<(), AlgoError> {
+        self.critic.set_max_condition(limit)
+    }
+
     /// The hyperparameters.
     pub fn config(&self) -> &NacConfig {
         &self.config
