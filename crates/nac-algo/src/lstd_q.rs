@@ -319,7 +319,7 @@ impl LstdQ {
             Store::Recursive(inv) => {
                 if limit.is_finite() {
                     let condition = inv.condition_estimate();
-                    if !(condition <= limit) {
+                    if condition.is_nan() || condition > limit {
                         return Err(ill(condition));
                     }
                 }
@@ -335,7 +335,7 @@ impl LstdQ {
                     lu_solve_in_place(scratch, &mut self.diff, d)?;
                     if limit.is_finite() {
                         let condition = dense_condition(a, ridge, scratch, inv, perm, d);
-                        if !(condition <= limit) {
+                        if condition.is_nan() || condition > limit {
                             return Err(ill(condition));
                         }
                     }
@@ -345,7 +345,7 @@ impl LstdQ {
                     let ws = svd.as_mut().expect("the min-norm store has its SVD workspace");
                     // into `diff` first: a failed solve keeps the previous solution
                     let info = ws.solve(a, &self.b, rcond, &mut self.diff)?;
-                    if limit.is_finite() && !(info.condition <= limit) {
+                    if limit.is_finite() && (info.condition.is_nan() || info.condition > limit) {
                         return Err(ill(info.condition));
                     }
                     self.solution.copy_from_slice(&self.diff);
