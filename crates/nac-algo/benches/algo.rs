@@ -167,25 +167,11 @@ fn exact_vanilla_ascent_update(bencher: Bencher) {
     bencher.bench_local(|| black_box(asc.step().unwrap()));
 }
 
+/// One GPOMDP update with the variance-optimal baseline from 10 rollouts of 100 steps.
 #[divan::bench]
 fn gpomdp_update_10_rollouts(bencher: Bencher) {
-    use nac_algo::reinforce::{
-        Baseline, Estimator, Horizon, PolicyGradientAscent, PolicyGradientAscentConfig, PolicyGradientConfig,
-    };
-    let (cp, policy, _) = cartpole_policy();
-    let config = PolicyGradientAscentConfig {
-        estimator: PolicyGradientConfig {
-            estimator: Estimator::Gpomdp,
-            baseline: Baseline::VarianceOptimal,
-            horizon: Horizon::Fixed(100),
-        },
-        learning_rate: 1e-9,
-        normalized: false,
-        rollouts_per_update: 10,
-    };
-    let mut learner = PolicyGradientAscent::new(config, &cp, policy).unwrap();
-    let mut rng = Pcg64::new(10, 10);
-    bencher.bench_local(|| black_box(learner.step(&cp, &mut rng).unwrap()));
+    use nac_algo::reinforce::{Baseline, Estimator, Horizon};
+    bench_vanilla(bencher, Estimator::Gpomdp, Baseline::VarianceOptimal, Horizon::Fixed(100));
 }
 
 /// One REINFORCE update from 10 rollouts of 100 steps, without (`none`) and with
