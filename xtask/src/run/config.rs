@@ -399,6 +399,10 @@ pub enum AlgoConfig {
         /// A state norm above this ends the trial as diverged.
         #[serde(default = "default_max_state_norm")]
         max_state_norm: f64,
+        /// Opt-in limit on the critic's condition estimate (`Nac::set_critic_max_condition`;
+        /// default: off). A solve above it counts as failed and the learner keeps sampling.
+        #[serde(default)]
+        max_condition: Option<f64>,
     },
     /// Exact vanilla or natural gradient ascent on the LQR oracle.
     TrueGradient {

@@ -162,7 +162,8 @@ pub enum PolicyPlan {
 #[derive(Debug, Clone)]
 pub enum AlgoPlan {
     /// NAC.
-    Nac(NacConfig),
+    /// The learner's config and its critic's conditioning limit (`+∞` = off).
+    Nac(NacConfig, f64),
     /// Exact ascent.
     TrueGradient(ExactAscentConfig),
     /// REINFORCE / GPOMDP ascent.
@@ -845,7 +846,21 @@ fn need_tabular(policy: &PolicyPlan, env: &AnyEnv, algo: &str) -> CResult<()> {
 fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoPlan> {
     let p = |f: &str| format!("algorithm.{f}");
     Ok(match c {
-        AlgoConfig::Nac { alpha, beta, lambda, solver, convergence, rebuild_every, max_state_norm } => {
+        AlgoConfig::Nac {
+            alpha,
+            beta,
+            lambda,
+            solver,
+            convergence,
+            rebuild_every,
+            max_state_norm,
+            max_condition,
+        } => {
+            if let Some(c) = max_condition
+                && (c.is_nan() || *c < 1.0)
+            {
+                return err(p("max_condition"), format!("must be >= 1 (or left out for no limit), got {c}"));
+            }
             positive(&p("alpha"), *alpha)?;
             unit(&p("beta"), *beta)?;
             unit(&p("lambda"), *lambda)?;
@@ -883,14 +898,17 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                     }
                 }
             }
-            AlgoPlan::Nac(NacConfig {
-                alpha: *alpha,
-                beta: *beta,
-                critic: LstdQConfig { gamma: env.discount(), lambda: *lambda, solver: *solver },
-                convergence: *convergence,
-                rebuild_every: *rebuild_every,
-                max_state_norm: *max_state_norm,
-            })
+            AlgoPlan::Nac(
+                NacConfig {
+                    alpha: *alpha,
+                    beta: *beta,
+                    critic: LstdQConfig { gamma: env.discount(), lambda: *lambda, solver: *solver },
+                    convergence: *convergence,
+                    rebuild_every: *rebuild_every,
+                    max_state_norm: *max_state_norm,
+                },
+                max_condition.unwrap_or(f64::INFINITY),
+            )
         }
         AlgoConfig::TrueGradient { direction, learning_rate, normalized, gradient_tol, sigma_stop } => {
             if env.lqr().is_none() {

@@ -112,6 +112,22 @@ fn the_gibbs_linear_config_learns_and_tabular_learners_refuse_it() {
     assert!(e.contains("policy.kind") && e.contains("gibbs_linear"), "{e}");
 }
 
+/// `algorithm.max_condition` reaches the critic: a limit of 1 refuses every solve (the actor
+/// never moves, the refusals are counted), a value below 1 is a located config error.
+#[test]
+fn the_critic_conditioning_limit_is_applied_and_validated() {
+    let limited = good_with("min_samples = 50 }", "min_samples = 50 }\nmax_condition = 1.0");
+    let p = prepare(&limited, "t", Overrides::default()).unwrap();
+    let o = &execute(&p)[0];
+    assert_eq!((o.termination, o.updates), ("step_budget", 0));
+    assert!(o.diagnostics["failed_critic_solves"].as_u64().unwrap() > 1000, "{:?}", o.diagnostics);
+    assert_eq!(o.final_params, o.initial_params);
+    let free = prepare(GOOD, "t", Overrides::default()).unwrap();
+    assert!(execute(&free)[0].updates > 0);
+    let e = error_of(&good_with("min_samples = 50 }", "min_samples = 50 }\nmax_condition = 0.5"));
+    assert!(e.contains("algorithm.max_condition") && e.contains(">= 1"), "{e}");
+}
+
 const GOOD: &str = r#"
 seed = 1
 [environment]

@@ -138,9 +138,11 @@ fn build<'a>(p: &'a Prepared, policy: AnyPolicy) -> Result<Learner<'a>, AlgoErro
     let missing =
         |what: &'static str| AlgoError::InvalidHyperparameter { name: what, reason: "missing".into() };
     Ok(match &p.algo {
-        AlgoPlan::Nac(c) => {
+        AlgoPlan::Nac(c, max_condition) => {
             let basis = p.basis.clone().ok_or_else(|| missing("basis"))?;
-            Learner::Nac(Box::new(Nac::new(p.env.clone(), policy, basis, *c)?))
+            let mut nac = Nac::new(p.env.clone(), policy, basis, *c)?;
+            nac.set_critic_max_condition(*max_condition)?;
+            Learner::Nac(Box::new(nac))
         }
         AlgoPlan::TrueGradient(c) => {
             let lqr = p.env.lqr().ok_or_else(|| missing("LQR oracle"))?;
