@@ -6,20 +6,16 @@
 use crate::error::AlgoError;
 use crate::nac::{Budget, RunSummary, Termination};
 
-/// What the loop needs to know about one update.
-pub(crate) trait BatchUpdate {
-    /// Norm of the parameter step actually taken (`α` included), for `min_step_norm`.
-    fn step_norm(&self) -> f64;
-}
-
-/// Runs `step` until the budget (`steps_so_far` and `updates_so_far` are the learner's
-/// totals, so a second call continues the count), convergence (`‖Δθ‖ < min_step_norm`), the
-/// observer returning `false`, a divergence or an error.
-pub(crate) fn run_batches<L, U: BatchUpdate>(
+/// Runs `step` until the budget (`totals` gives the learner's environment steps and updates
+/// so far, so a second call continues the count), convergence (`step_norm`, the norm of the
+/// parameter step actually taken, below `min_step_norm`), the observer returning `false`, a
+/// divergence or an error.
+pub(crate) fn run_batches<L, U>(
     learner: &mut L,
     budget: Budget,
     totals: impl Fn(&L) -> (usize, usize),
     mut step: impl FnMut(&mut L) -> Result<U, AlgoError>,
+    step_norm: impl Fn(&U) -> f64,
     mut observer: impl FnMut(&L, &U) -> bool,
 ) -> RunSummary {
     let reason = loop {
@@ -35,7 +31,7 @@ pub(crate) fn run_batches<L, U: BatchUpdate>(
                 if !observer(learner, &u) {
                     break Termination::Stopped;
                 }
-                if u.step_norm() < budget.min_step_norm {
+                if step_norm(&u) < budget.min_step_norm {
                     break Termination::Converged;
                 }
             }

@@ -249,27 +249,18 @@ pub fn angle_between(a: &[f64], b: &[f64]) -> Result<f64, AlgoError> {
     let na = a.iter().map(|v| v * v).sum::<f64>().sqrt();
     let nb = b.iter().map(|v| v * v).sum::<f64>().sqrt();
     let dot = cosine(a, b);
-    let (dot, na, nb) = if na.is_finite()
-        && nb.is_finite()
-        && na > 0.0
-        && nb > 0.0
-        && (na * nb).is_finite()
-        && (na * nb) > 0.0
-        && dot.is_finite()
-    {
-        (dot, na, nb)
+    // `na·nb` finite and positive implies both norms are; otherwise compare unit-scale
+    // copies `a/‖a‖`, `b/‖b‖` (without allocating)
+    let (dot, scale) = if (na * nb).is_finite() && na * nb > 0.0 && dot.is_finite() {
+        (dot, na * nb)
     } else {
-        // Unit-scale copies, without allocating: a/ma and b/mb.
         let (ma, mb) = (scaled_norm(a), scaled_norm(b));
         if !(ma.is_finite() && mb.is_finite()) || ma == 0.0 || mb == 0.0 {
             return Ok(f64::NAN);
         }
-        (a.iter().zip(b).map(|(x, y)| (x / ma) * (y / mb)).sum::<f64>(), 1.0, 1.0)
+        (a.iter().zip(b).map(|(x, y)| (x / ma) * (y / mb)).sum::<f64>(), 1.0)
     };
-    if na == 0.0 || nb == 0.0 {
-        return Ok(f64::NAN);
-    }
-    Ok((dot / (na * nb)).clamp(-1.0, 1.0).acos())
+    Ok((dot / scale).clamp(-1.0, 1.0).acos())
 }
 
 #[cfg(test)]

@@ -261,12 +261,6 @@ pub struct EpisodicNac<P: Policy> {
     theta: Vec<f64>,
 }
 
-impl crate::batch_loop::BatchUpdate for (EpisodicNacUpdate, f64) {
-    fn step_norm(&self) -> f64 {
-        self.1 * self.0.w_norm
-    }
-}
-
 impl<P: Policy> EpisodicNac<P> {
     /// Validates `α > 0`, the critic and `rollouts_per_update ≥ dim θ + 2` (with the
     /// baseline; `dim θ + 1` without).
@@ -303,7 +297,7 @@ impl<P: Policy> EpisodicNac<P> {
     /// rollout diverges, or an error occurs (e.g. a singular regression); the reason is in
     /// the summary. A budget is checked before each update, so the last batch may overrun
     /// `max_steps` by up to one batch.
-    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, mut observer: F) -> RunSummary
+    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, observer: F) -> RunSummary
     where
         E: Environment + ?Sized,
         R: Rng + ?Sized,
@@ -314,8 +308,9 @@ impl<P: Policy> EpisodicNac<P> {
             self,
             budget,
             |l| (l.steps, l.updates),
-            |l| l.step(env, rng).map(|u| (u, alpha)),
-            |l, u| observer(l, &u.0),
+            |l| l.step(env, rng),
+            |u| alpha * u.w_norm,
+            observer,
         )
     }
 

@@ -21,7 +21,7 @@
 
 use crate::error::{AlgoError, check_discount, check_positive, check_unit_interval};
 use nac_linalg::lstsq::MinNormWorkspace;
-use nac_linalg::{LinalgError, RecursiveInverse, lu_invert_in_place, lu_solve_in_place};
+use nac_linalg::{LinalgError, RecursiveInverse, condition_in_place, dot, lu_solve_in_place};
 
 /// How the critic solves its linear system.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -181,8 +181,8 @@ impl LstdQ {
     /// system singular to working precision fails). With a finite `limit`, [`solve`](Self::solve)
     /// fails with [`AlgoError::Critic`]`(LinalgError::IllConditioned { what: "LSTD-Q critic", .. })`
     /// when the mode's own estimate exceeds it, and keeps the previous solution: exact mode
-    /// the exact `κ₁` of `A + ridge·I` (an extra allocation-free O(d³) inversion per solve);
-    /// recursive mode `‖A‖₁‖A⁻¹‖₁` from the kept matrices (O(d²) per solve); min-norm mode
+    /// the exact `κ₁` of `A + ridge·I` from an allocation-free inversion, whose inverse then
+    /// gives the solution (in place of the LU solve); recursive mode `‖A‖₁‖A⁻¹‖₁` from the kept matrices (O(d²) per solve); min-norm mode
     /// the ratio of the largest to the smallest kept singular value. The learners treat
     /// this like a singular system: keep collecting samples. `limit` must be `≥ 1` or `+∞`.
     pub fn set_max_condition(&mut self, limit: f64) -> Result<(), AlgoError> {
@@ -327,17 +327,19 @@ impl LstdQ {
             }
             Store::Dense { a, scratch, inv, perm, svd } => match self.config.solver {
                 CriticSolver::Exact { ridge } => {
-                    scratch.copy_from_slice(a);
-                    for i in 0..d {
-                        scratch[i * d + i] += ridge;
-                    }
-                    self.diff.copy_from_slice(&self.b);
-                    lu_solve_in_place(scratch, &mut self.diff, d)?;
+                    copy_with_ridge(a, ridge, scratch, d);
                     if limit.is_finite() {
-                        let condition = dense_condition(a, ridge, scratch, inv, perm, d);
+                        // one inversion serves the limit and the solve: x = (A + ridge·I)⁻¹ b
+                        let condition = condition_in_place(scratch, inv, perm, d);
                         if condition.is_nan() || condition > limit {
                             return Err(ill(condition));
                         }
+                        for (x, row) in self.diff.iter_mut().zip(inv.chunks_exact(d)) {
+                            *x = dot(row, &self.b);
+                        }
+                    } else {
+                        self.diff.copy_from_slice(&self.b);
+                        lu_solve_in_place(scratch, &mut self.diff, d)?;
                     }
                     self.solution.copy_from_slice(&self.diff);
                 }
@@ -432,36 +434,20 @@ impl LstdQ {
         let d = self.dim();
         match &mut self.store {
             Store::Recursive(inv) => inv.condition_estimate(),
-            Store::Dense { a, scratch, inv, perm, .. } => dense_condition(a, 0.0, scratch, inv, perm, d),
+            Store::Dense { a, scratch, inv, perm, .. } => {
+                scratch.copy_from_slice(a);
+                condition_in_place(scratch, inv, perm, d)
+            }
         }
     }
 }
 
-/// `‖A + ridge·I‖₁ ‖(A + ridge·I)⁻¹‖₁` by an in-place LU inversion into the given buffers
-/// (no allocation); `inf` when singular to working precision.
-fn dense_condition(
-    a: &[f64],
-    ridge: f64,
-    scratch: &mut [f64],
-    inv: &mut [f64],
-    perm: &mut [usize],
-    d: usize,
-) -> f64 {
+/// `scratch = A + ridge·I` (row-major `d × d`).
+fn copy_with_ridge(a: &[f64], ridge: f64, scratch: &mut [f64], d: usize) {
     scratch.copy_from_slice(a);
     for i in 0..d {
         scratch[i * d + i] += ridge;
     }
-    let norm_1 =
-        |m: &[f64]| (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max);
-    let norm_a = norm_1(scratch);
-    if norm_a == 0.0 {
-        return f64::INFINITY;
-    }
-    if lu_invert_in_place(scratch, inv, perm, d).is_err() {
-        return f64::INFINITY;
-    }
-    let condition = norm_a * norm_1(inv);
-    if condition.is_finite() && condition * f64::EPSILON < 1.0 { condition } else { f64::INFINITY }
 }
 
 #[cfg(test)]

@@ -704,12 +704,6 @@ pub struct PolicyGradientAscent<P: Policy> {
     theta: Vec<f64>,
 }
 
-impl crate::batch_loop::BatchUpdate for (PolicyGradientUpdate, f64) {
-    fn step_norm(&self) -> f64 {
-        self.1 * self.0.direction_norm
-    }
-}
-
 impl<P: Policy> PolicyGradientAscent<P> {
     /// Validates the config (`α > 0`, `rollouts_per_update ≥ 2`, the horizon) and the
     /// dimensions.
@@ -746,7 +740,7 @@ impl<P: Policy> PolicyGradientAscent<P> {
     /// after every update), a rollout diverges, or an error occurs; the reason is in the
     /// summary. A budget is checked before each update, so the last batch may overrun
     /// `max_steps` by up to one batch.
-    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, mut observer: F) -> RunSummary
+    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, observer: F) -> RunSummary
     where
         E: Environment + ?Sized,
         R: Rng + ?Sized,
@@ -757,8 +751,9 @@ impl<P: Policy> PolicyGradientAscent<P> {
             self,
             budget,
             |l| (l.steps, l.updates),
-            |l| l.step(env, rng).map(|u| (u, alpha)),
-            |l, u| observer(l, &u.0),
+            |l| l.step(env, rng),
+            |u| alpha * u.direction_norm,
+            observer,
         )
     }
 

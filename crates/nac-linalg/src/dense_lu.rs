@@ -148,6 +148,24 @@ pub fn lu_invert_in_place(a: &mut [f64], inv: &mut [f64], perm: &mut [usize], n:
     Ok(ratio)
 }
 
+/// The 1-norm `max_j Σ_i |m_ij|` of a row-major `n × n` matrix.
+pub fn norm_1_row_major(m: &[f64], n: usize) -> f64 {
+    (0..n).map(|j| (0..n).map(|i| m[i * n + j].abs()).sum::<f64>()).fold(0.0, f64::max)
+}
+
+/// The exact 1-norm condition number `‖A‖₁‖A⁻¹‖₁` without allocating: `a` (row-major
+/// `n × n`) holds `A` on entry and its LU factors on exit, `inv` receives `A⁻¹`, `perm` is
+/// scratch (as in [`lu_invert_in_place`]). `+∞` when `A` is zero, singular to working
+/// precision, or `κ₁ε ≥ 1`.
+pub fn condition_in_place(a: &mut [f64], inv: &mut [f64], perm: &mut [usize], n: usize) -> f64 {
+    let norm_a = norm_1_row_major(a, n);
+    if norm_a == 0.0 || lu_invert_in_place(a, inv, perm, n).is_err() {
+        return f64::INFINITY;
+    }
+    let condition = norm_a * norm_1_row_major(inv, n);
+    if condition.is_finite() && condition * f64::EPSILON < 1.0 { condition } else { f64::INFINITY }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

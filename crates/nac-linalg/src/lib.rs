@@ -30,7 +30,7 @@ pub mod riccati;
 pub mod sherman_morrison;
 pub mod solve;
 
-pub use dense_lu::{lu_invert_in_place, lu_solve_in_place};
+pub use dense_lu::{condition_in_place, lu_invert_in_place, lu_solve_in_place, norm_1_row_major};
 pub use error::{LinalgError, Result};
 pub use helpers::{
     block_from_params, block_into_params, kron, spectral_radius, symmetric_eigenvalues, symmetric_part,

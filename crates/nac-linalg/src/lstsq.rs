@@ -118,20 +118,13 @@ pub fn lstsq(a: &Matrix, b: &[f64]) -> Result<LstsqSolution> {
 /// subspace. This is an explicit choice of the caller (for example for the tabular softmax,
 /// whose Fisher matrix has a null direction per state), never a silent fallback.
 pub fn lstsq_min_norm(a: &Matrix, b: &[f64], rcond: f64) -> Result<LstsqSolution> {
-    let what = "minimum-norm least squares";
     check_rcond(rcond)?;
-    validate(a, b, what)?;
-    let sv = svd(a)?;
-    let smax = sv.s.iter().cloned().fold(0.0, f64::max);
-    if smax == 0.0 {
-        return Err(LinalgError::Singular { what, condition: f64::INFINITY });
-    }
-    let threshold = rcond * smax;
-    let keep = sv.s.iter().filter(|&&s| s > threshold).count();
-    let smin = sv.s.iter().cloned().filter(|&s| s > threshold).fold(f64::INFINITY, f64::min);
-    let condition = smax / smin;
-    let x = apply_pinv(&sv, b, threshold);
-    finish(a, b, x, keep, condition)
+    validate(a, b, "minimum-norm least squares")?;
+    // one solve on a fresh workspace: the per-step solver and this one are the same code
+    let mut ws = MinNormWorkspace::alloc(a.rows(), a.cols())?;
+    let mut x = vec![0.0; a.cols()];
+    let info = ws.solve(a.as_slice(), b, rcond, &mut x)?;
+    Ok(LstsqSolution { x, rank: info.rank, condition: info.condition, residual_norm: info.residual_norm })
 }
 
 fn check_rcond(rcond: f64) -> Result<()> {
@@ -161,14 +154,11 @@ pub struct MinNormInfo {
 /// [`new`](Self::new) (square `d × d`) or [`with_shape`](Self::with_shape) allocates the thin
 /// SVD's factors `U`, `S`, `V` and faer's scratch memory once; [`solve`](Self::solve) then
 /// computes the SVD of a row-major slice with faer's low-level `linalg::svd::svd` into those
-/// buffers and applies the pseudo-inverse without allocating. It performs the same
-/// operations in the same order as [`lstsq_min_norm`] (the same faer SVD of the same
-/// row-major view, sequential, default parameters; the same sums), so the two agree to the
-/// last bit (checked on random, rank-deficient and LSTD-Q-accumulated matrices; the unit
-/// tests assert agreement to 1e-12).
+/// buffers and applies the pseudo-inverse without allocating. [`lstsq_min_norm`] is one
+/// solve on a fresh workspace, so the two agree by construction.
 ///
 /// Cloning allocates a fresh workspace of the same shape (the buffers carry no state
-/// between solves).
+/// between solves; no warm-up SVD, see below).
 ///
 /// **One allocation per thread outside the workspace.** faer's x86 matrix-multiply kernel
 /// (used inside the SVD beyond small sizes: seen at `d = 24`, not at `d = 16`) packs its operands in a per-thread buffer sized by
@@ -194,21 +184,7 @@ impl MinNormWorkspace {
 
     /// A workspace for `rows × cols` systems (any aspect ratio); fails on an empty shape.
     pub fn with_shape(rows: usize, cols: usize) -> Result<Self> {
-        if rows == 0 || cols == 0 {
-            return Err(LinalgError::InvalidArgument { name: "a", reason: "empty matrix".into() });
-        }
-        let k = rows.min(cols);
-        let thin = ComputeSvdVectors::Thin;
-        // sequential, as `thin_svd` is in this build (faer without its `rayon` feature)
-        let req = svd_scratch::<f64>(rows, cols, thin, thin, Par::Seq, Default::default());
-        let mut ws = Self {
-            rows,
-            cols,
-            u: Mat::zeros(rows, k),
-            s: Diag::zeros(k),
-            v: Mat::zeros(cols, k),
-            mem: MemBuffer::new(req),
-        };
+        let mut ws = Self::alloc(rows, cols)?;
         // warm-up (type docs): one SVD of a full-rank matrix of this shape initializes faer's
         // per-thread packing buffer now rather than at the first solve
         let a: Vec<f64> = (0..rows * cols)
@@ -217,6 +193,25 @@ impl MinNormWorkspace {
         let (b, mut x) = (vec![1.0; rows], vec![0.0; cols]);
         ws.solve(&a, &b, 0.5, &mut x)?;
         Ok(ws)
+    }
+
+    /// The buffers of a `rows × cols` workspace, without the warm-up SVD.
+    fn alloc(rows: usize, cols: usize) -> Result<Self> {
+        if rows == 0 || cols == 0 {
+            return Err(LinalgError::InvalidArgument { name: "a", reason: "empty matrix".into() });
+        }
+        let k = rows.min(cols);
+        let thin = ComputeSvdVectors::Thin;
+        // sequential, as `thin_svd` is in this build (faer without its `rayon` feature)
+        let req = svd_scratch::<f64>(rows, cols, thin, thin, Par::Seq, Default::default());
+        Ok(Self {
+            rows,
+            cols,
+            u: Mat::zeros(rows, k),
+            s: Diag::zeros(k),
+            v: Mat::zeros(cols, k),
+            mem: MemBuffer::new(req),
+        })
     }
 
     /// Number of rows of the systems this workspace solves.
@@ -229,8 +224,8 @@ impl MinNormWorkspace {
         self.cols
     }
 
-    /// The minimum-norm least-squares solution of `A x = b` into `out`, exactly as
-    /// [`lstsq_min_norm`]: singular values at or below `rcond · σ_max` are dropped. `a` is
+    /// The minimum-norm least-squares solution of `A x = b` into `out` (what
+    /// [`lstsq_min_norm`] returns): singular values at or below `rcond · σ_max` are dropped. `a` is
     /// row-major `rows × cols`, `b` has length `rows`, `out` length `cols`. Allocation-free
     /// (except in the error values of malformed arguments).
     ///
@@ -274,7 +269,7 @@ impl MinNormWorkspace {
         let threshold = rcond * smax;
         let keep = (0..k).filter(|&i| s[i] > threshold).count();
         let smin = (0..k).map(|i| s[i]).filter(|&v| v > threshold).fold(f64::INFINITY, f64::min);
-        // the pseudo-inverse applied as in `apply_pinv`: x = Σ_k v_k (u_kᵀ b) / σ_k
+        // the pseudo-inverse: x = Σ_k v_k (u_kᵀ b) / σ_k
         out.fill(0.0);
         for c in (0..k).filter(|&c| s[c] > threshold) {
             let coef: f64 = (0..m).map(|i| self.u[(i, c)] * b[i]).sum::<f64>() / s[c];
@@ -300,7 +295,7 @@ impl MinNormWorkspace {
 
 impl Clone for MinNormWorkspace {
     fn clone(&self) -> Self {
-        Self::with_shape(self.rows, self.cols).expect("a workspace's shape is never empty")
+        Self::alloc(self.rows, self.cols).expect("a workspace's shape is never empty")
     }
 }
 

@@ -41,8 +41,7 @@ pub fn discounted_lyapunov(f: &Matrix, q: &Matrix, gamma: f64) -> Result<Matrix>
     f.check_finite("Lyapunov F")?;
     q.check_finite("Lyapunov Q")?;
     let scaled_radius = discounted_spectral_radius(f, gamma)?;
-    // a NaN (which `spectral_radius` never returns) would count as unstable too
-    if scaled_radius.is_nan() || scaled_radius >= 1.0 {
+    if scaled_radius >= 1.0 {
         return Err(LinalgError::Unstable { scaled_radius });
     }
     let mut ahat = f.scaled(gamma.sqrt());

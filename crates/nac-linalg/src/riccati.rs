@@ -136,8 +136,7 @@ pub fn discounted_dare(
     }
     let closed = a.add(&b.matmul(&k)?)?;
     let scaled_radius = sg * spectral_radius(&closed)?;
-    // a NaN (which `spectral_radius` never returns) would be rejected too
-    if scaled_radius.is_nan() || scaled_radius >= 1.0 {
+    if scaled_radius >= 1.0 {
         return Err(LinalgError::NotStabilizable {
             reason: format!("the solution's closed loop has sqrt(gamma)*rho = {scaled_radius}"),
         });

@@ -173,14 +173,14 @@ impl RecursiveInverse {
     ///
     /// When `b.len() != d` or `x.len() != d` (in every build profile).
     pub fn solve_into(&self, b: &[f64], x: &mut [f64]) {
-        let d = self.d;
-        assert!(
-            b.len() == d && x.len() == d,
-            "RecursiveInverse::solve_into: right-hand side and solution must have length {d}, got {} and {}",
-            b.len(),
-            x.len()
-        );
-        matvec(&self.inv, b, x);
+        if self.try_solve_into(b, x).is_err() {
+            panic!(
+                "RecursiveInverse::solve_into: right-hand side and solution must have length {}, got {} and {}",
+                self.d,
+                b.len(),
+                x.len()
+            );
+        }
     }
 
     /// Recomputes `A⁻¹` from the accumulated `A` (stops drift) by an allocation-free
@@ -209,10 +209,7 @@ impl RecursiveInverse {
 
     /// The 1-norm condition number `‖A‖₁‖A⁻¹‖₁` from the maintained matrices, O(d²).
     pub fn condition_estimate(&self) -> f64 {
-        let d = self.d;
-        let n1 =
-            |m: &[f64]| (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max);
-        n1(&self.a) * n1(&self.inv)
+        crate::norm_1_row_major(&self.a, self.d) * crate::norm_1_row_major(&self.inv, self.d)
     }
 }
 
@@ -273,6 +270,7 @@ fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
 mod tests {
     use super::*;
     use crate::matrix::Matrix;
+    use crate::norm_1_row_major as norm_1;
     use crate::solve::{Lu, SolveOptions};
     use crate::testing::*;
     use proptest::prelude::*;
@@ -283,10 +281,6 @@ mod tests {
     const CANCEL_MAX: f64 = 4.0;
     /// The constant of the drift bound `C·d·N·ε·κ_max` (see `agrees_with_a_fresh_inverse`).
     const C_DRIFT: f64 = 32.0;
-
-    fn norm_1(m: &[f64], d: usize) -> f64 {
-        (0..d).map(|j| (0..d).map(|i| m[i * d + j].abs()).sum::<f64>()).fold(0.0, f64::max)
-    }
 
     /// `‖X − Y‖₁ / ‖Y‖₁` for row-major `d × d` matrices.
     fn rel_err_1(x: &[f64], y: &[f64], d: usize) -> f64 {

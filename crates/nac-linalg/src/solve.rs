@@ -130,16 +130,12 @@ impl Lu {
             return Err(LinalgError::Singular { what, condition: f64::INFINITY });
         }
         let inverse = lu.inverse();
-        if !is_finite_faer(inverse.as_ref()) {
-            return Err(LinalgError::Singular { what, condition: f64::INFINITY });
-        }
-        let condition = norm_a * norm_1_faer(inverse.as_ref());
-        if !condition.is_finite() || condition * f64::EPSILON >= 1.0 {
-            return Err(LinalgError::Singular { what, condition });
-        }
-        if condition > opts.max_condition {
-            return Err(LinalgError::IllConditioned { what, condition, limit: opts.max_condition });
-        }
+        let condition = if is_finite_faer(inverse.as_ref()) {
+            norm_a * norm_1_faer(inverse.as_ref())
+        } else {
+            f64::INFINITY
+        };
+        check_condition(what, condition, opts)?;
         Ok(Self { lu, inverse, condition })
     }
 

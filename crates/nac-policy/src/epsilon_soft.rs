@@ -41,19 +41,6 @@ fn check_epsilon(epsilon: f64) -> Result<(), PolicyError> {
     Ok(())
 }
 
-/// Checks that `β·Q(s,a)` (`β = 1/ε`) is finite for every entry of the table, so that the
-/// softmax never computes `inf − inf`.
-fn check_scaled(what: &'static str, q: &[f64], epsilon: f64) -> Result<(), PolicyError> {
-    let beta = 1.0 / epsilon;
-    match q.iter().position(|v| !(beta * v).is_finite()) {
-        None => Ok(()),
-        Some(index) => Err(crate::error::invalid(
-            what,
-            format!("entry {index}: Q/epsilon = {:e}/{epsilon:e} overflows", q[index]),
-        )),
-    }
-}
-
 impl EpsilonSoft {
     /// A policy over the row-major `n_states × n_actions` table `q` with temperature `epsilon`.
     ///
@@ -63,8 +50,7 @@ impl EpsilonSoft {
     /// `Q(s,a)/ε` overflowing ([`PolicyError::InvalidArgument`] naming `epsilon` or `q`).
     pub fn new(n_states: usize, n_actions: usize, q: &[f64], epsilon: f64) -> Result<Self, PolicyError> {
         check_epsilon(epsilon)?;
-        let table = SoftmaxTable::new(n_states, n_actions, q, "q")?;
-        check_scaled("q", q, epsilon)?;
+        let table = SoftmaxTable::new(n_states, n_actions, q, "q", 1.0 / epsilon)?;
         Ok(Self { table, epsilon })
     }
 
@@ -87,7 +73,7 @@ impl EpsilonSoft {
     /// `Q(s,a)/ε` finite (unchanged on error).
     pub fn set_epsilon(&mut self, epsilon: f64) -> Result<(), PolicyError> {
         check_epsilon(epsilon)?;
-        check_scaled("epsilon", &self.table.table, epsilon)?;
+        crate::softmax::check_scaled("epsilon", &self.table.table, 1.0 / epsilon)?;
         self.epsilon = epsilon;
         Ok(())
     }
@@ -126,10 +112,7 @@ impl Policy for EpsilonSoft {
     /// Errors: wrong length or non-finite entries, and [`PolicyError::InvalidArgument`]
     /// (`theta`) when some `Q(s,a)/ε` overflows.
     fn set_params(&mut self, theta: &[f64]) -> Result<(), PolicyError> {
-        if theta.len() == self.table.table.len() && theta.iter().all(|v| v.is_finite()) {
-            check_scaled("theta", theta, self.epsilon)?;
-        }
-        self.table.set(theta)
+        self.table.set(theta, self.beta())
     }
     fn sample<R: rand::Rng + ?Sized>(&self, x: &[f64], rng: &mut R, u: &mut [f64]) {
         self.table.sample(self.beta(), x, rng, u);
@@ -144,7 +127,7 @@ impl Policy for EpsilonSoft {
         self.table.all_action_fisher(self.beta(), x, out);
     }
     fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
-        Some((Some(self.table.n_states), self.table.n_actions))
+        self.table.discrete_sizes()
     }
 }
 

@@ -33,7 +33,7 @@ impl GibbsTabular {
     /// Errors: zero sizes ([`PolicyError::InvalidArgument`]), wrong length or non-finite
     /// entries of `theta`.
     pub fn new(n_states: usize, n_actions: usize, theta: &[f64]) -> Result<Self, PolicyError> {
-        Ok(Self { table: SoftmaxTable::new(n_states, n_actions, theta, "theta")? })
+        Ok(Self { table: SoftmaxTable::new(n_states, n_actions, theta, "theta", 1.0)? })
     }
 
     /// The uniform policy (θ = 0).
@@ -77,7 +77,7 @@ impl Policy for GibbsTabular {
         &self.table.table
     }
     fn set_params(&mut self, theta: &[f64]) -> Result<(), PolicyError> {
-        self.table.set(theta)
+        self.table.set(theta, 1.0)
     }
     fn sample<R: rand::Rng + ?Sized>(&self, x: &[f64], rng: &mut R, u: &mut [f64]) {
         self.table.sample(1.0, x, rng, u);
@@ -92,7 +92,7 @@ impl Policy for GibbsTabular {
         self.table.all_action_fisher(1.0, x, out);
     }
     fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
-        Some((Some(self.table.n_states), self.table.n_actions))
+        self.table.discrete_sizes()
     }
 }
 

@@ -54,12 +54,26 @@ pub(crate) struct SoftmaxTable {
     pub(crate) table: Vec<f64>,
 }
 
+/// Checks that `β·t` is finite for every entry `t` of `table`, so that the softmax of `β·t`
+/// never computes `inf − inf` (always true for `β = 1` and a finite table).
+pub(crate) fn check_scaled(what: &'static str, table: &[f64], beta: f64) -> Result<(), crate::PolicyError> {
+    match table.iter().position(|v| !(beta * v).is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(crate::error::invalid(
+            what,
+            format!("entry {index}: {:e} times the inverse temperature {beta:e} overflows", table[index]),
+        )),
+    }
+}
+
 impl SoftmaxTable {
+    /// A table of finite entries whose products with `beta` are finite.
     pub(crate) fn new(
         n_states: usize,
         n_actions: usize,
         table: &[f64],
         what: &'static str,
+        beta: f64,
     ) -> Result<Self, crate::PolicyError> {
         if n_states == 0 {
             return Err(crate::error::invalid("n_states", "must be at least 1"));
@@ -71,13 +85,22 @@ impl SoftmaxTable {
             .checked_mul(n_actions)
             .ok_or_else(|| crate::error::invalid("n_states", "|S|·|A| overflows usize"))?;
         crate::error::check_vec(what, table, len)?;
+        check_scaled(what, table, beta)?;
         Ok(Self { n_states, n_actions, table: table.to_vec() })
     }
 
-    pub(crate) fn set(&mut self, theta: &[f64]) -> Result<(), crate::PolicyError> {
+    /// Replaces the table (unchanged on error: wrong length, non-finite entries, or some
+    /// `beta·θ` overflowing).
+    pub(crate) fn set(&mut self, theta: &[f64], beta: f64) -> Result<(), crate::PolicyError> {
         crate::error::check_vec("theta", theta, self.table.len())?;
+        check_scaled("theta", theta, beta)?;
         self.table.copy_from_slice(theta);
         Ok(())
+    }
+
+    /// `(Some(|S|), |A|)`, for [`Policy::discrete_sizes`](crate::Policy::discrete_sizes).
+    pub(crate) fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
+        Some((Some(self.n_states), self.n_actions))
     }
 
     #[inline]

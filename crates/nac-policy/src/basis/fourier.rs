@@ -34,18 +34,12 @@ impl FourierBasis {
                 format!("hi[{j}] = {} must exceed lo[{j}] = {}", hi[j], lo[j]),
             ));
         }
-        // hi − lo is finite and positive here
-        if let Some(j) = (0..n).find(|&j| hi[j] - lo[j] < f64::MIN_POSITIVE) {
-            return Err(crate::error::invalid(
-                "hi",
-                format!(
-                    "the range hi[{j}] - lo[{j}] = {:e} is subnormal (below f64::MIN_POSITIVE); its inverse is not usable",
-                    hi[j] - lo[j]
-                ),
-            ));
-        }
+        // hi − lo is finite and positive here; a subnormal range is refused like a scale
+        let ranges: Vec<f64> = (0..n).map(|j| hi[j] - lo[j]).collect();
+        let inv_range = super::inverse_scales(&ranges)
+            .map_err(|e| crate::error::invalid("hi", format!("the range hi - lo: {e}")))?;
         let dim = super::check_dim(u32::try_from(n).ok().and_then(|n| (order + 1).checked_pow(n)))?;
-        Ok(Self { lo: lo.to_vec(), inv_range: (0..n).map(|j| 1.0 / (hi[j] - lo[j])).collect(), order, dim })
+        Ok(Self { lo: lo.to_vec(), inv_range, order, dim })
     }
 
     /// The order `k`.
