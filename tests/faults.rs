@@ -330,15 +330,10 @@ fn a_policy_that_does_not_fit_a_discrete_mdp_is_refused_by_every_learner() {
     );
 }
 
-impl<E: Clone> Faulty<E> {
-    fn clone_env(&self) -> Self {
-        Self { inner: self.inner.clone(), fault: self.fault, after: self.after, steps: Cell::new(0) }
-    }
-}
-
-impl<E: Environment + Clone> Clone for Faulty<E> {
+/// A clone starts with a fresh step count (the fault fires `after` steps of the clone).
+impl<E: Clone> Clone for Faulty<E> {
     fn clone(&self) -> Self {
-        self.clone_env()
+        Self { inner: self.inner.clone(), fault: self.fault, after: self.after, steps: Cell::new(0) }
     }
 }
 

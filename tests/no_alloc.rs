@@ -106,8 +106,18 @@ fn the_counter_sees_an_allocation() {
     assert_eq!(n, 0);
 }
 
-/// The Fig. 2 learner of the performance target (d = 16).
+/// The Fig. 2 learner of the performance target (d = 16), with NC-2008's one-step test.
 fn cartpole_nac(solver: CriticSolver, noise_sd: f64) -> Nac<CartPoleLinear, LinearGaussian, QuadraticBasis> {
+    // with noise the critic needs ≈2 000 samples per update (reproduction spec)
+    cartpole_nac_with(solver, noise_sd, ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }))
+}
+
+/// [`cartpole_nac`] with another convergence test.
+fn cartpole_nac_with(
+    solver: CriticSolver,
+    noise_sd: f64,
+    convergence: ConvergenceTest,
+) -> Nac<CartPoleLinear, LinearGaussian, QuadraticBasis> {
     let env = CartPoleLinear::peters2003().with_noise_sd(noise_sd).unwrap();
     let k_star = env.lqr().optimal().unwrap().k;
     let k0: Vec<f64> = k_star.as_slice().iter().zip([1.3, 0.8, 1.2, 0.7]).map(|(k, f)| k * f).collect();
@@ -116,8 +126,7 @@ fn cartpole_nac(solver: CriticSolver, noise_sd: f64) -> Nac<CartPoleLinear, Line
         alpha: 30.0,
         beta: 0.0,
         critic: LstdQConfig { gamma: env.discount(), lambda: 0.0, solver },
-        // with noise the critic needs ≈2 000 samples per update (reproduction spec)
-        convergence: ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }),
+        convergence,
         ..NacConfig::default()
     };
     Nac::new(env, policy, QuadraticBasis::new(4, 0.1).unwrap(), config).unwrap()
@@ -125,14 +134,14 @@ fn cartpole_nac(solver: CriticSolver, noise_sd: f64) -> Nac<CartPoleLinear, Line
 
 /// Steps `nac` `steps` times from its current state with the counter armed; asserts that
 /// nothing was allocated and that at least `min_updates` actor updates happened in the
-/// counted window. Returns the number of updates.
+/// counted window.
 fn assert_nac_allocation_free<E: Environment, P: Policy, B: Basis>(
     what: &str,
     nac: &mut Nac<E, P, B>,
     seed: u128,
     steps: usize,
     min_updates: usize,
-) -> usize {
+) {
     let mut rng = Pcg64::new(seed, 1);
     let before = nac.updates();
     let (n, events) = allocations_in(|| {
@@ -154,49 +163,41 @@ fn assert_nac_allocation_free<E: Environment, P: Policy, B: Basis>(
         "{what}: only {updates} actor update(s) in the counted window (need {min_updates}): vacuous"
     );
     eprintln!("{what}: 0 allocations in {steps} steps, {updates} actor updates");
-    updates
 }
 
 #[test]
-fn nac_with_the_recursive_critic_never_allocates() {
-    for noise in [0.0, 0.001] {
-        let mut nac = cartpole_nac(CriticSolver::Recursive { delta: 1e-12 }, noise);
-        // every step, actor updates (with their rebuilds), forgetting and truncation resets
-        let min = if noise > 0.0 { 3 } else { 10 };
-        assert_nac_allocation_free("NAC (recursive critic)", &mut nac, 42, 20_000, min);
-    }
-}
-
-#[test]
-fn nac_with_the_exact_critic_never_allocates() {
-    // the allocation-free LU at every armed step and, at each actor update, the condition
-    // estimate by the in-place LU inverse
-    for noise in [0.0, 0.001] {
-        let mut nac = cartpole_nac(CriticSolver::Exact { ridge: 1e-9 }, noise);
-        let min = if noise > 0.0 { 3 } else { 10 };
-        assert_nac_allocation_free("NAC (exact critic)", &mut nac, 42, 20_000, min);
+fn nac_on_the_cartpole_never_allocates_with_either_critic() {
+    // recursive: every step, actor updates (with their rebuilds), forgetting and truncation
+    // resets; exact: the allocation-free LU at every armed step and, at each actor update,
+    // the condition estimate by the in-place LU inverse
+    for (what, solver) in [
+        ("NAC (recursive critic)", CriticSolver::Recursive { delta: 1e-12 }),
+        ("NAC (exact critic)", CriticSolver::Exact { ridge: 1e-9 }),
+    ] {
+        for noise in [0.0, 0.001] {
+            let mut nac = cartpole_nac(solver, noise);
+            let min = if noise > 0.0 { 3 } else { 10 };
+            assert_nac_allocation_free(what, &mut nac, 42, 20_000, min);
+        }
     }
 }
 
 #[test]
 fn nac_with_the_window_convergence_test_never_allocates() {
     let deg = std::f64::consts::PI / 180.0;
+    let window = ConvergenceTest::Window { epsilon: deg, h: 10, min_samples: 200 };
     for solver in [CriticSolver::Recursive { delta: 1e-12 }, CriticSolver::Exact { ridge: 1e-9 }] {
-        let base = cartpole_nac(solver, 0.0);
-        let mut config = *base.config();
-        config.convergence = ConvergenceTest::Window { epsilon: deg, h: 10, min_samples: 200 };
-        let basis = QuadraticBasis::new(4, 0.1).unwrap();
-        let mut nac = Nac::new(base.env().clone(), base.policy().clone(), basis, config).unwrap();
+        let mut nac = cartpole_nac_with(solver, 0.0, window);
         assert_nac_allocation_free("NAC (window test, h = 10)", &mut nac, 42, 20_000, 5);
     }
 }
 
 /// A GARNET MDP and a NAC config with the minimum-norm critic: Section 4's tabular setup.
-fn min_norm_config(gamma: f64, convergence: ConvergenceTest) -> NacConfig {
+fn min_norm_config(convergence: ConvergenceTest) -> NacConfig {
     NacConfig {
         alpha: 0.5,
         beta: 0.0,
-        critic: LstdQConfig { gamma, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+        critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
         convergence,
         rebuild_every: 0,
         max_state_norm: 1e9,
@@ -212,17 +213,16 @@ fn nac_with_the_min_norm_critic_never_allocates_on_discrete_mdps() {
     let uniform = || GibbsTabular::uniform(n, m).unwrap();
     let one_hot = || OneHotBasis::new(n).unwrap();
     let every = |n| ConvergenceTest::Every { n };
-    let mut nac = Nac::new(mdp.clone(), uniform(), one_hot(), min_norm_config(0.9, every(2_000))).unwrap();
+    let mut nac = Nac::new(mdp.clone(), uniform(), one_hot(), min_norm_config(every(2_000))).unwrap();
     assert_nac_allocation_free("NAC (min-norm critic), GARNET as in sec4", &mut nac, 8, 20_000, 10);
     // the same on the `Restarting` wrapper (restart with probability 1 − γ, truncations)
     let restarting = Restarting::discounted(mdp.clone()).unwrap();
-    let mut nac =
-        Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(0.9, every(500))).unwrap();
+    let mut nac = Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(every(500))).unwrap();
     assert_nac_allocation_free("NAC (min-norm critic), Restarting GARNET", &mut nac, 9, 10_000, 20);
     // the window test instead of the fixed batch: the critic then solves (an SVD) at every
     // step from 21 samples before the test is armed
     let window = ConvergenceTest::Window { epsilon: std::f64::consts::PI / 180.0, h: 20, min_samples: 300 };
-    let mut nac = Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(0.9, window)).unwrap();
+    let mut nac = Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(window)).unwrap();
     assert_nac_allocation_free(
         "NAC (min-norm critic, solving every step), Restarting GARNET",
         &mut nac,
@@ -233,11 +233,11 @@ fn nac_with_the_min_norm_critic_never_allocates_on_discrete_mdps() {
     // the linear Gibbs policy over one-hot action features of the one-hot basis (the tabular
     // softmax, action-major) and of a polynomial basis of the state index
     let tabular = GibbsLinear::zeros(OneHotActionFeatures::new(one_hot(), m).unwrap()).unwrap();
-    let mut nac = Nac::new(restarting.clone(), tabular, one_hot(), min_norm_config(0.9, every(500))).unwrap();
+    let mut nac = Nac::new(restarting.clone(), tabular, one_hot(), min_norm_config(every(500))).unwrap();
     assert_nac_allocation_free("NAC (min-norm critic), GibbsLinear/one-hot", &mut nac, 10, 10_000, 20);
     let poly = || PolynomialBasis::new(1, 2, n as f64).unwrap();
     let linear = GibbsLinear::zeros(OneHotActionFeatures::new(poly(), m).unwrap()).unwrap();
-    let mut nac = Nac::new(restarting, linear, poly(), min_norm_config(0.9, every(500))).unwrap();
+    let mut nac = Nac::new(restarting, linear, poly(), min_norm_config(every(500))).unwrap();
     assert_nac_allocation_free("NAC (min-norm critic), GibbsLinear/polynomial", &mut nac, 11, 10_000, 20);
 }
 

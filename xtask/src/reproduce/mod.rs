@@ -201,7 +201,7 @@ pub fn write_summary(
     for (o, _) in outs {
         // the experiment's report links its figures by bare file name; from `OUT/report.md`
         // they live under the experiment's folder (`f` is relative to `OUT`)
-        let section = relink_figures(o, |f, _| f.to_string());
+        let section = relink_figures(o, "");
         md.push_str(&format!("\n## {}\n\n{}\n\nSettings: `{}`\n", o.experiment.name(), section, o.settings));
     }
     write_atomic(&opts.out.join("report.md"), md.as_bytes())?;
@@ -257,11 +257,10 @@ pub fn publish_results(outs: &[(ExperimentOutput, f64)], opts: &Options, docs: &
     for (o, _) in outs {
         md.push_str(&format!("\n## {}\n\n", o.experiment.name()));
         for f in o.files.iter().filter(|f| f.ends_with(".svg")) {
-            let name = Path::new(f).file_name().and_then(|n| n.to_str()).unwrap_or("");
             let svg = std::fs::read(opts.out.join(f)).map_err(|e| format!("{f}: {e}"))?;
-            write_atomic(&docs.join("results").join(o.experiment.name()).join(name), &svg)?;
+            write_atomic(&docs.join("results").join(f), &svg)?;
         }
-        let section = relink_figures(o, |_, name| format!("results/{}/{name}", o.experiment.name()));
+        let section = relink_figures(o, "results/");
         md.push_str(&section);
         md.push('\n');
     }
@@ -269,12 +268,13 @@ pub fn publish_results(outs: &[(ExperimentOutput, f64)], opts: &Options, docs: &
 }
 
 /// The experiment's report text with each figure link `](name.svg)` rewritten to
-/// `](link(file, name))`, where `file` is the figure's path relative to `--out`.
-fn relink_figures(o: &ExperimentOutput, link: impl Fn(&str, &str) -> String) -> String {
+/// `]({prefix}{file})`, where `file` is the figure's path relative to `--out`
+/// (`{experiment}/{name}`).
+fn relink_figures(o: &ExperimentOutput, prefix: &str) -> String {
     let mut section = o.report.clone();
     for f in o.files.iter().filter(|f| f.ends_with(".svg")) {
         let name = Path::new(f).file_name().and_then(|n| n.to_str()).unwrap_or("");
-        section = section.replace(&format!("]({name})"), &format!("]({})", link(f, name)));
+        section = section.replace(&format!("]({name})"), &format!("]({prefix}{f})"));
     }
     section
 }

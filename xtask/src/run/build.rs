@@ -205,9 +205,8 @@ impl Oracle {
                 p.sigmas(&mut sigma);
                 self.j_gain(p.gain(), &sigma)
             }
-            (Oracle::Discrete(_), AnyPolicy::Gibbs(_) | AnyPolicy::GibbsLinear(_) | AnyPolicy::Soft(_)) => {
-                self.j_tabular(policy)
-            }
+            // `None` for a policy that does not fit the table
+            (Oracle::Discrete(_), _) => self.j_tabular(policy),
             _ => None,
         }
     }

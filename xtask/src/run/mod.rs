@@ -56,7 +56,9 @@ pub fn run_file(file: &Path, out: &Path) -> Result<String, String> {
     let failed = report.outcomes.iter().filter(|o| o.termination == "error").count();
     if failed > 0 && failed == report.outcomes.len() {
         // outputs are written (they say what went wrong), but the command failed
-        let first = report.outcomes.iter().find_map(|o| o.detail.as_deref()).unwrap_or("unknown error");
+        let first = prepare::one_line(
+            report.outcomes.iter().find_map(|o| o.detail.as_deref()).unwrap_or("unknown error"),
+        );
         return Err(format!(
             "{label}: every trial ({failed}) ended with an error, the first: {first} (outputs in {})",
             out.display()

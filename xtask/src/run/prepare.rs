@@ -18,9 +18,8 @@ use nac_algo::true_gradient::{AscentKind, ExactAscentConfig};
 use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;
 use nac_policy::{
-    Basis, ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear, GibbsTabular,
-    LinearGaussian, OneHotActionFeatures, OneHotBasis, PolicyError, PolynomialBasis, QuadraticBasis,
-    SigmaParam,
+    ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear, GibbsTabular, LinearGaussian,
+    OneHotActionFeatures, OneHotBasis, Policy, PolicyError, PolynomialBasis, QuadraticBasis, SigmaParam,
 };
 use rand::RngExt;
 use std::ops::Range;
@@ -138,13 +137,9 @@ pub enum PolicyPlan {
         /// Initial table.
         theta: Vec<f64>,
     },
-    /// A softmax over linear state–action features.
-    GibbsLinear {
-        /// `φ(s, a) = e_a ⊗ φ_B(s)`.
-        features: OneHotActionFeatures<AnyBasis>,
-        /// Initial θ.
-        theta: Vec<f64>,
-    },
+    /// A softmax over linear state–action features `φ(s, a) = e_a ⊗ φ_B(s)`: the initial
+    /// policy itself (the same in every trial).
+    GibbsLinear(Box<GibbsLinear<OneHotActionFeatures<AnyBasis>>>),
     /// An ε-soft policy.
     Soft {
         /// States.
@@ -441,6 +436,11 @@ fn noise(path: &str, sd: f64) -> CResult<f64> {
 }
 
 fn policy_error(e: PolicyError) -> ConfigError {
+    policy_error_at("policy", e)
+}
+
+/// A policy-crate error of a value under `prefix` (`policy`, `basis`, `policy.features`).
+fn policy_error_at(prefix: &str, e: PolicyError) -> ConfigError {
     let field = match &e {
         PolicyError::WrongLength { what, .. }
         | PolicyError::NonFinite { what, .. }
@@ -450,7 +450,7 @@ fn policy_error(e: PolicyError) -> ConfigError {
         PolicyError::InvalidArgument { name, .. } => name,
         _ => "",
     };
-    let path = if field.is_empty() { "policy".to_string() } else { format!("policy.{field}") };
+    let path = if field.is_empty() { prefix.to_string() } else { format!("{prefix}.{field}") };
     ConfigError { path, message: e.to_string(), span: None }
 }
 
@@ -577,37 +577,14 @@ fn plan_policy(c: &PolicyConfig, env: &AnyEnv, oracle: &Oracle) -> CResult<Polic
         PolicyConfig::GibbsLinear { features, theta } => {
             let (_, na) = discrete_sizes(env, "policy.kind")?;
             let basis = basis_from(features, env, "policy.features")?;
-            let d = basis
-                .dim()
-                .checked_mul(na)
-                .filter(|&d| d <= GibbsLinear::<OneHotActionFeatures<AnyBasis>>::MAX_FEATURES);
-            let Some(d) = d else {
-                return err(
-                    p("features"),
-                    format!(
-                        "|A|·dim φ_B = {}·{} exceeds the {} features a gibbs_linear policy may have",
-                        na,
-                        basis.dim(),
-                        GibbsLinear::<OneHotActionFeatures<AnyBasis>>::MAX_FEATURES
-                    ),
-                );
-            };
-            let theta = match theta {
-                Some(t) => {
-                    if t.len() != d {
-                        return err(
-                            p("theta"),
-                            format!("must have |A|·dim φ_B = {d} entries, found {}", t.len()),
-                        );
-                    }
-                    finite_vec(&p("theta"), t)?;
-                    t.clone()
-                }
-                None => vec![0.0; d],
-            };
+            // the library checks |A|·dim φ_B against GibbsLinear::MAX_FEATURES and θ's length
             let features = OneHotActionFeatures::new(basis, na).map_err(policy_error)?;
-            GibbsLinear::new(features.clone(), &theta).map_err(policy_error)?;
-            Ok(PolicyPlan::GibbsLinear { features, theta })
+            let policy = match theta {
+                Some(t) => GibbsLinear::new(features, t),
+                None => GibbsLinear::zeros(features),
+            }
+            .map_err(policy_error)?;
+            Ok(PolicyPlan::GibbsLinear(Box::new(policy)))
         }
         PolicyConfig::EpsilonSoft { epsilon, q } => {
             let (ns, na) = discrete_sizes(env, "policy.kind")?;
@@ -636,7 +613,8 @@ impl PolicyPlan {
     pub fn num_params(&self) -> usize {
         match self {
             PolicyPlan::Gaussian { n, m, .. } => m * n + m,
-            PolicyPlan::Gibbs { theta, .. } | PolicyPlan::GibbsLinear { theta, .. } => theta.len(),
+            PolicyPlan::Gibbs { theta, .. } => theta.len(),
+            PolicyPlan::GibbsLinear(p) => p.num_params(),
             PolicyPlan::Soft { q, .. } => q.len(),
         }
     }
@@ -681,9 +659,7 @@ impl PolicyPlan {
                     .map(AnyPolicy::Gibbs)
                     .map_err(|e| e.to_string())
             }
-            PolicyPlan::GibbsLinear { features, theta } => GibbsLinear::new(features.clone(), theta)
-                .map(|p| AnyPolicy::GibbsLinear(Box::new(p)))
-                .map_err(|e| e.to_string()),
+            PolicyPlan::GibbsLinear(p) => Ok(AnyPolicy::GibbsLinear(p.clone())),
             PolicyPlan::Soft { n_states, n_actions, q, epsilon } => {
                 EpsilonSoft::new(*n_states, *n_actions, q, *epsilon)
                     .map(AnyPolicy::Soft)
@@ -725,11 +701,7 @@ fn plan_basis(c: Option<&BasisConfig>, algo: &AlgoConfig, env: &AnyEnv) -> CResu
 fn basis_from(c: &BasisConfig, env: &AnyEnv, prefix: &str) -> CResult<AnyBasis> {
     let n = env.state_dim();
     let p = |f: &str| format!("{prefix}.{f}");
-    let perr = |e: PolicyError| {
-        let mut ce = policy_error(e);
-        ce.path = ce.path.replacen("policy", prefix, 1);
-        ce
-    };
+    let perr = |e: PolicyError| policy_error_at(prefix, e);
     let basis = match c {
         BasisConfig::Constant {} => AnyBasis::Constant(ConstantBasis::new(n)),
         BasisConfig::OneHot {} => {
@@ -835,7 +807,7 @@ fn need_tabular(policy: &PolicyPlan, env: &AnyEnv, algo: &str) -> CResult<()> {
     match policy {
         PolicyPlan::Gaussian { .. } => err("policy.kind", format!("{algo} needs a tabular policy")),
         // the tabular learners read θ as the table θ[s·|A| + a]
-        PolicyPlan::GibbsLinear { .. } => err(
+        PolicyPlan::GibbsLinear(_) => err(
             "policy.kind",
             format!("{algo} needs a table policy (gibbs_tabular or epsilon_soft), not gibbs_linear"),
         ),
@@ -856,11 +828,6 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
             max_state_norm,
             max_condition,
         } => {
-            if let Some(c) = max_condition
-                && (c.is_nan() || *c < 1.0)
-            {
-                return err(p("max_condition"), format!("must be >= 1 (or left out for no limit), got {c}"));
-            }
             positive(&p("alpha"), *alpha)?;
             unit(&p("beta"), *beta)?;
             unit(&p("lambda"), *lambda)?;

@@ -101,14 +101,9 @@ fn the_gibbs_linear_config_learns_and_tabular_learners_refuse_it() {
         let j0 = o.curve[0].j.unwrap();
         assert!(j > j0, "trial {}: no improvement from {j0}", o.trial);
     }
-    let ac = src
-        .split("[algorithm]")
-        .next()
-        .unwrap()
-        .replace("[basis]\nkind = \"one_hot\"\n", "")
-        .to_string()
+    let ac = src.split("[algorithm]").next().unwrap().replace("[basis]\nkind = \"one_hot\"\n", "")
         + "[algorithm]\nkind = \"actor_critic\"\nactor_step = { kind = \"constant\", value = 0.1 }\ncritic_step = { kind = \"constant\", value = 0.1 }\n[budget]\nmax_steps = 100\n";
-    let e = prepare(&ac, "gl", Overrides::default()).map(|_| ()).unwrap_err().render("gl.toml", &ac);
+    let e = error_of(&ac);
     assert!(e.contains("policy.kind") && e.contains("gibbs_linear"), "{e}");
 }
 
@@ -423,7 +418,6 @@ proptest! {
         let numbers: Vec<(usize, usize)> = number_spans(&base);
         prop_assert!(numbers.len() >= 10, "found only {} numbers", numbers.len());
         let (a, b) = numbers[which % numbers.len()];
-        let v = match value { "nan" | "inf" | "-inf" => "1e999", v => v };
         let _ = crate::analyze::analyze_str(&format!("{}{v}{}", &base[..a], &base[b..]));
     }
 }

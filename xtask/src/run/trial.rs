@@ -183,12 +183,17 @@ pub fn dry_run(p: &Prepared) -> Result<(), ConfigError> {
     build(p, policy).map(|_| ()).map_err(|e| algo_error(&e, &p.config.algorithm))
 }
 
+/// Why a trial whose gain left the discounted-stable set (the oracle's `J = −∞`) ended.
+const LEFT_STABLE_SET: &str = "the gain left the discounted-stable set";
+
+/// A library run's end. The trials' observers stop a run only when the oracle sees the gain
+/// leave the discounted-stable set, so `Stopped` is that divergence.
 fn nac_reason(t: Termination) -> (&'static str, Option<String>) {
     match t {
         Termination::StepBudget => ("step_budget", None),
         Termination::UpdateBudget => ("update_budget", None),
         Termination::Converged => ("converged", None),
-        Termination::Stopped => ("stopped", None),
+        Termination::Stopped => ("diverged", Some(LEFT_STABLE_SET.into())),
         Termination::Diverged(r) => ("diverged", Some(r)),
         Termination::Error(e) => ("error", Some(e.to_string())),
     }
@@ -198,17 +203,6 @@ fn nac_reason(t: Termination) -> (&'static str, Option<String>) {
 /// is NAC's).
 fn batch_budget(lim: &Limits) -> Budget {
     Budget { max_steps: lim.max_steps, max_updates: lim.max_updates, min_step_norm: 0.0 }
-}
-
-/// A batch learner's end; an observer stop means the oracle saw the gain leave the
-/// discounted-stable set.
-fn batch_reason(t: Termination, left_stable_set: bool) -> (&'static str, Option<String>) {
-    match t {
-        Termination::Stopped if left_stable_set => {
-            ("diverged", Some("the gain left the discounted-stable set".into()))
-        }
-        t => nac_reason(t),
-    }
 }
 
 /// Runs trial `trial` of the prepared experiment. Never panics on a numerical failure: it
@@ -234,11 +228,7 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
     };
     let (termination, detail, steps, updates, final_params) = match learner {
         Learner::Nac(mut nac) => {
-            let budget = Budget {
-                max_steps: lim.max_steps,
-                max_updates: lim.max_updates,
-                min_step_norm: lim.min_step_norm,
-            };
+            let budget = Budget { min_step_norm: lim.min_step_norm, ..batch_budget(&lim) };
             let (mut projected, mut failed, mut cond) = (0usize, 0usize, f64::NAN);
             let summary = nac.run(&mut rng, budget, |n, d| {
                 if curve.due(d.update) {
@@ -271,29 +261,25 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
                 AscentTermination::Budget => ("update_budget", None),
                 AscentTermination::Converged => ("converged", None),
                 AscentTermination::SigmaBelow => ("sigma_below", None),
-                AscentTermination::Diverged => {
-                    ("diverged", Some("the gain left the discounted-stable set".into()))
-                }
+                AscentTermination::Diverged => ("diverged", Some(LEFT_STABLE_SET.into())),
                 AscentTermination::Error(e) => ("error", Some(e.to_string())),
             };
             (t, d, 0, out.updates, out.theta)
         }
         Learner::Pg(mut pg) => {
             let mut projected = 0usize;
-            let mut left_stable_set = false;
             let summary = pg.run(&p.env, &mut rng, batch_budget(&lim), |l, u| {
                 projected += usize::from(u.projected);
                 let j = oracle.j(l.policy());
                 if curve.due(u.update) {
                     curve.push(u.update, l.steps() as u64, j, Some(u.estimate.mean_return));
                 }
-                left_stable_set = j == Some(f64::NEG_INFINITY);
-                !left_stable_set
+                j != Some(f64::NEG_INFINITY)
             });
-            let (t, d) = batch_reason(summary.reason, left_stable_set);
-            curve.finish(pg.updates(), pg.steps() as u64, oracle.j(pg.policy()));
+            let (t, d) = nac_reason(summary.reason);
+            curve.finish(summary.updates, summary.steps as u64, oracle.j(pg.policy()));
             diag.insert("projected_updates".into(), projected.into());
-            (t, d, pg.steps() as u64, pg.updates(), pg.policy().params().to_vec())
+            (t, d, summary.steps as u64, summary.updates, pg.policy().params().to_vec())
         }
         Learner::Ac(mut ac) => {
             let mut steps = 0u64;
@@ -323,20 +309,18 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
         }
         Learner::Enac(mut en) => {
             let mut projected = 0usize;
-            let mut left_stable_set = false;
             let summary = en.run(&p.env, &mut rng, batch_budget(&lim), |l, u| {
                 projected += usize::from(u.projected);
                 let j = oracle.j(l.policy());
                 if curve.due(u.update) {
                     curve.push(u.update, l.steps() as u64, j, u.estimate.j.or(Some(u.estimate.mean_return)));
                 }
-                left_stable_set = j == Some(f64::NEG_INFINITY);
-                !left_stable_set
+                j != Some(f64::NEG_INFINITY)
             });
-            let (t, d) = batch_reason(summary.reason, left_stable_set);
-            curve.finish(en.updates(), en.steps() as u64, oracle.j(en.policy()));
+            let (t, d) = nac_reason(summary.reason);
+            curve.finish(summary.updates, summary.steps as u64, oracle.j(en.policy()));
             diag.insert("projected_updates".into(), projected.into());
-            (t, d, en.steps() as u64, en.updates(), en.policy().params().to_vec())
+            (t, d, summary.steps as u64, summary.updates, en.policy().params().to_vec())
         }
         Learner::Sarsa(mut sa) => {
             let mut steps = 0u64;
