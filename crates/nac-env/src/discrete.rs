@@ -438,7 +438,7 @@ fn sample_cumulative<R: Rng + ?Sized>(cum: &[f64], rng: &mut R) -> usize {
 }
 
 /// `(|S|·|A|, |S|·|A|·|S|)`, or an error for zero or overflowing sizes.
-fn checked_sizes(n_states: usize, n_actions: usize) -> Result<(usize, usize), EnvError> {
+pub(crate) fn checked_sizes(n_states: usize, n_actions: usize) -> Result<(usize, usize), EnvError> {
     if n_states == 0 {
         return Err(EnvError::InvalidParameter { name: "n_states", reason: "must be at least 1".into() });
     }
@@ -450,7 +450,12 @@ fn checked_sizes(n_states: usize, n_actions: usize) -> Result<(usize, usize), En
     )
 }
 
-fn check_len(what: &'static str, v: &[f64], expected: usize, formula: &str) -> Result<(), EnvError> {
+pub(crate) fn check_len(
+    what: &'static str,
+    v: &[f64],
+    expected: usize,
+    formula: &str,
+) -> Result<(), EnvError> {
     if v.len() != expected {
         return Err(EnvError::DimensionMismatch {
             what,

@@ -44,42 +44,21 @@ pub struct DiscreteEvaluation {
 }
 
 impl DiscreteEvaluation {
-    /// Checks that the (public) fields fit together: `|S|, |A| ≥ 1`, `|S|·|A|` without
-    /// overflow, `v` and `state_distribution` of length `|S|`, `policy`, `q` and `advantage`
+    /// Checks that the (public) fields fit together: `|S|, |A| ≥ 1`, `|S|·|A|·|S|` without
+    /// overflow (as for an MDP), `v` and `state_distribution` of length `|S|`, `policy`, `q` and `advantage`
     /// of length `|S|·|A|`. An evaluation from [`DiscreteMdp::evaluate`] always passes; the
     /// users of an evaluation call this first, since the fields may have been edited.
     ///
     /// Errors: [`EnvError::InvalidParameter`] (zero or overflowing sizes),
     /// [`EnvError::DimensionMismatch`] naming the field.
     pub fn validate(&self) -> Result<(), EnvError> {
-        let (n, m) = (self.n_states, self.n_actions);
-        if n == 0 || m == 0 {
-            return Err(EnvError::InvalidParameter {
-                name: "evaluation sizes",
-                reason: format!("|S| and |A| must be at least 1, got {n} x {m}"),
-            });
-        }
-        let nm = n.checked_mul(m).ok_or_else(|| EnvError::InvalidParameter {
-            name: "evaluation sizes",
-            reason: format!("|S|·|A| = {n}·{m} overflows usize"),
-        })?;
-        let fields: [(&'static str, usize, usize); 5] = [
-            ("evaluation policy", self.policy.len(), nm),
-            ("evaluation q", self.q.len(), nm),
-            ("evaluation advantage", self.advantage.len(), nm),
-            ("evaluation v", self.v.len(), n),
-            ("evaluation state_distribution", self.state_distribution.len(), n),
-        ];
-        for (what, found, expected) in fields {
-            if found != expected {
-                return Err(EnvError::DimensionMismatch {
-                    what,
-                    expected: format!("{expected} entries (|S| = {n}, |A| = {m})"),
-                    found: format!("{found} entries"),
-                });
-            }
-        }
-        Ok(())
+        use crate::discrete::{check_len, checked_sizes};
+        let (nm, _) = checked_sizes(self.n_states, self.n_actions)?;
+        check_len("evaluation policy", &self.policy, nm, "|S|·|A|")?;
+        check_len("evaluation q", &self.q, nm, "|S|·|A|")?;
+        check_len("evaluation advantage", &self.advantage, nm, "|S|·|A|")?;
+        check_len("evaluation v", &self.v, self.n_states, "|S|")?;
+        check_len("evaluation state_distribution", &self.state_distribution, self.n_states, "|S|")
     }
 
     /// `d^π(s) π(a|s)`, row-major `[s][a]`: the distribution of `(s, a)` under which the

@@ -1079,10 +1079,6 @@ mod tests {
         })
     }
 
-    fn l2_norm(v: &[f64]) -> f64 {
-        v.iter().map(|x| x * x).sum::<f64>().sqrt()
-    }
-
     /// The acceptance test and the power check shared by the Monte Carlo tests, for one
     /// estimated entry of an exact quantity `v` (a vector, or a matrix read as one).
     ///
@@ -1124,7 +1120,7 @@ mod tests {
         // relative ones are the small off-diagonal D entries, |F| ≈ 0.13–0.23; bound 2.5%
         // or 1% of ‖F‖_F, whichever is larger), and at most 0.55% of ‖F‖_F on any entry,
         // including the structural zeros (bound 1%).
-        let norm = l2_norm(f.as_slice());
+        let norm = f.frobenius_norm();
         for a in 0..d {
             for b in 0..d {
                 let (mean, se) = mc.fisher[a * d + b].mean_and_se();
@@ -1141,7 +1137,7 @@ mod tests {
         // have se ≈ 1.0% and 1.7% of their value at 40 000 trajectories (bound 2.5%, so
         // ∂J/∂σ₂ uses 69% of its allowance); the K entries (−0.86 … −0.23) have se of
         // 1.3–4.5% of their value but at most 0.31% of ‖∇J‖ (bound 1%).
-        let norm = l2_norm(ev.grad_j());
+        let norm = nac_linalg::norm2(ev.grad_j());
         for i in 0..ev.num_params() {
             let (mean, se) = mc.lr_grad[i].mean_and_se();
             assert_mc_entry(&format!("dJ/dθ[{i}]"), mean, se, ev.grad_j()[i], norm);
