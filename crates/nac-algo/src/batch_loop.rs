@@ -4,7 +4,7 @@
 //! [`Budget`], [`Termination`] and [`RunSummary`] as [`Nac::run`](crate::nac::Nac::run).
 
 use crate::error::AlgoError;
-use crate::nac::{Budget, RunSummary, Termination};
+use crate::learner::{Budget, RunSummary, Termination};
 
 /// Runs `step` until the budget (`totals` gives the learner's environment steps and updates
 /// so far, so a second call continues the count), convergence (`step_norm`, the norm of the
@@ -46,7 +46,7 @@ pub(crate) fn run_batches<L, U>(
 #[cfg(test)]
 mod tests {
     use crate::episodic_nac::{EpisodicNacConfig, EpisodicNacLearnerConfig};
-    use crate::nac::{Budget, Termination};
+    use crate::learner::{Budget, Termination};
     use crate::reinforce::{Baseline, Estimator, Horizon, PolicyGradientAscentConfig, PolicyGradientConfig};
     use crate::{AlgoError, EpisodicNac, PolicyGradientAscent};
     use nac_env::{Environment, Lqr, LqrParams, Step};

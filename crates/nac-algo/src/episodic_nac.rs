@@ -52,7 +52,7 @@
 //! zero) but with the whole return as residual, hence far noisier.
 
 use crate::error::{AlgoError, check_positive};
-use crate::nac::{Budget, RunSummary};
+use crate::learner::{Budget, RunSummary};
 use crate::reinforce::{Horizon, RolloutBatch, ascend, check_rollouts_per_update};
 use nac_env::Environment;
 use nac_linalg::{Matrix, inverse, lstsq, norm2};

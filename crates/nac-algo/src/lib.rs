@@ -6,6 +6,8 @@
 //!
 //! | algorithm | file |
 //! |---|---|
+//! | the `Learner` trait, the `Executor`, `Budget`, `Termination` | `learner.rs` |
+//! | step-size rules (fixed, KL-bounded) | `step_rule.rs` |
 //! | LSTD-Q(λ) critic (Table 1), exact and recursive | `lstd_q.rs` |
 //! | convergence tests of the actor (angle test, window) | `convergence.rs` |
 //! | Natural Actor-Critic learner loop (Table 1) | `nac.rs` |
@@ -23,15 +25,30 @@ pub mod bradtke;
 pub mod convergence;
 pub mod episodic_nac;
 pub mod error;
+pub mod learner;
 pub mod lstd_q;
 pub mod nac;
 pub mod reinforce;
 pub mod sarsa;
+pub mod step_rule;
 mod tabular_loop;
 pub mod tabular_natural;
 pub mod true_gradient;
 
 pub use error::AlgoError;
+
+// the learner interface
+pub use learner::{
+    Budget, Conclusion, Executor, Iteration, Learner, Progress, RunSummary, Termination, UpdateReport, run,
+};
+pub use step_rule::StepRule;
+
+// the Natural Actor-Critic (Table 1) and its parts
+pub use convergence::ConvergenceTest;
+pub use lstd_q::{CriticSolver, LstdQ, LstdQConfig};
+pub use nac::{Nac, NacParams, NacUpdate, StepEvent};
+/// The random generator the workspace's tests and examples use (any `rand::Rng` works).
+pub use rand_pcg::Pcg64;
 
 // exact ascent, REINFORCE/GPOMDP, episodic NAC
 pub use episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacCritic, EpisodicNacEstimate};
@@ -44,3 +61,12 @@ pub use true_gradient::{
 pub use actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
 pub use sarsa::{Sarsa, SarsaConfig};
 pub use tabular_natural::TabularSolve;
+
+/// Everything a first program needs: `use nac_algo::prelude::*;` (with `nac_env::prelude`
+/// and `nac_policy::prelude` for the environments and policies).
+pub mod prelude {
+    pub use crate::{
+        AlgoError, Budget, Conclusion, ConvergenceTest, CriticSolver, Executor, Iteration, Learner, Nac, NacParams,
+        NacUpdate, Pcg64, Progress, RunSummary, StepRule, Termination, UpdateReport, run,
+    };
+}

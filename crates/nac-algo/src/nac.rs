@@ -3,54 +3,53 @@
 //! Each environment step samples `u ~ π(·|x)`, observes `(r, x')`, feeds
 //! `φ̂ = [φ(x); ψ(x,u)]` and `φ̃ = [φ(x'); 0]` to the [`LstdQ`] critic, solves for
 //! `[v; w]`, and asks the [`ConvergenceMonitor`] whether `w` has settled. If so the actor
-//! steps `θ ← θ + αw` (projected into the policy's admissible set) and the critic forgets
-//! by `β`. The critic hands out `w` by name ([`LstdQ::natural_gradient`]); nothing here
-//! slices its solution.
+//! steps `θ ← θ + αw` (projected into the policy's admissible set), with `α` from the
+//! [`StepRule`], and the critic forgets by `β`. The critic hands out `w` by name
+//! ([`LstdQ::natural_gradient`]); nothing here slices its solution.
+//!
+//! [`Nac`] is a [`Learner`]: one [`Learner::next_update`] runs environment steps until the
+//! actor moves; an [`Executor`](crate::Executor) owns the loop.
 //!
 //! ```
-//! use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
-//! use nac_algo::convergence::ConvergenceTest;
-//! use nac_algo::nac::{Budget, Nac, NacConfig};
-//! use nac_env::{Lqr, LqrParams};
-//! use nac_linalg::Matrix;
-//! use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
-//! use rand_pcg::Pcg64;
+//! use nac_algo::prelude::*;
+//! use nac_env::prelude::*;
+//! use nac_policy::prelude::*;
 //!
 //! let m = |v: f64| Matrix::from_diag(&[v]);
 //! let env = Lqr::new(LqrParams { a: m(1.0), b: m(1.0), q: m(1.0), r: m(0.1), gamma: 0.9,
 //!     w: None, mu0: None, s0: Some(m(1.0)) }).unwrap();
 //! let policy = LinearGaussian::new(1, 1, &[-0.3], &[0.5], SigmaParam::Log).unwrap();
 //! let basis = QuadraticBasis::new(1, 1.0).unwrap();
-//! let config = NacConfig {
-//!     alpha: 0.1, beta: 0.0,
-//!     critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-6 } },
-//!     convergence: ConvergenceTest::nc2008(100),
-//!     ..NacConfig::default()
-//! };
-//! let mut nac = Nac::new(env, policy, basis, config).unwrap();
-//! let summary = nac.run(&mut Pcg64::new(1, 1), Budget::steps(5_000), |_, _| true);
+//! let params = NacParams { step: StepRule::Fixed { alpha: 0.1 }, ..NacParams::default() };
+//! let mut nac = Nac::new(params, &env, policy, basis).unwrap();
+//! let summary = nac_algo::run(&mut nac, &env, &mut Pcg64::new(1, 1), Budget::steps(5_000));
 //! assert!(summary.updates > 0);
 //! ```
 
 use crate::convergence::{ConvergenceMonitor, ConvergenceTest, angle_between};
 use crate::error::{AlgoError, check_dim, check_discrete_fit, check_positive, check_unit_interval};
+use crate::learner::{Iteration, Learner, Progress, UpdateReport, check_env_dims};
 use crate::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
+use crate::step_rule::StepRule;
 use nac_env::Environment;
 use nac_linalg::LinalgError;
 use nac_policy::{Basis, Policy};
 use rand::Rng;
 
-/// Hyperparameters of the Natural Actor-Critic.
+/// Hyperparameters of the Natural Actor-Critic, checked against the environment by
+/// [`Nac::new`]. The discount is the environment's ([`Environment::discount`]), never
+/// asked for here.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NacConfig {
-    /// Actor learning rate `α > 0` of the natural-gradient step `θ ← θ + αw` (Eq. 7; Table 1,
-    /// step 4).
-    pub alpha: f64,
+#[serde(deny_unknown_fields, default)]
+pub struct NacParams {
+    /// How the natural gradient `w` becomes a step `θ ← θ + αw` (Eq. 7; Table 1, step 4).
+    pub step: StepRule,
     /// Forgetting `β ∈ [0, 1]` of the critic's statistics after each actor update.
     pub beta: f64,
-    /// The critic (`γ` must equal the environment's discount).
-    pub critic: LstdQConfig,
+    /// Trace parameter `λ ∈ [0, 1]` of LSTD-Q(λ) (the trace decays by `γλ`).
+    pub lambda: f64,
+    /// The critic's linear solver.
+    pub solver: CriticSolver,
     /// When the actor steps.
     pub convergence: ConvergenceTest,
     /// Recursive critic only: recompute `A⁻¹` from the accumulated `A` every this many
@@ -61,39 +60,67 @@ pub struct NacConfig {
     pub rebuild_every: usize,
     /// A state whose Euclidean norm exceeds this ends the run as diverged.
     pub max_state_norm: f64,
+    /// Opt-in limit on the critic's condition number ([`LstdQ::set_max_condition`];
+    /// `+∞` = off). A solve above it counts as a failed solve and the learner keeps
+    /// collecting samples, as for a singular system.
+    pub max_condition: f64,
 }
 
-impl Default for NacConfig {
-    /// `α = 0.1`, `β = 0`, `γ = 0.95`, `λ = 0`, recursive critic with `δ = 1e-12` rebuilt
+impl Default for NacParams {
+    /// Valid for any environment: the KL-bounded step with `ε = 0.01`
+    /// ([`StepRule::default`]), `β = 0`, `λ = 0`, recursive critic with `δ = 1e-12` rebuilt
     /// every 100 samples, NC-2008's one-step 1° test armed after 200 samples, divergence at
-    /// `‖x‖ > 10⁶`.
+    /// `‖x‖ > 10⁶`, no conditioning limit.
     fn default() -> Self {
         Self {
-            alpha: 0.1,
+            step: StepRule::default(),
             beta: 0.0,
-            critic: LstdQConfig {
-                gamma: 0.95,
-                lambda: 0.0,
-                solver: CriticSolver::Recursive { delta: 1e-12 },
-            },
+            lambda: 0.0,
+            solver: CriticSolver::Recursive { delta: 1e-12 },
             convergence: ConvergenceTest::nc2008(200),
             rebuild_every: 100,
             max_state_norm: 1e6,
+            max_condition: f64::INFINITY,
         }
+    }
+}
+
+impl NacParams {
+    /// The paper's fixed step `α` with every other default.
+    pub fn fixed(alpha: f64) -> Self {
+        Self { step: StepRule::Fixed { alpha }, ..Self::default() }
+    }
+
+    /// Checks the step rule, `β`, `λ` and `max_state_norm` ([`Nac::new`] also checks the
+    /// solver, the convergence test and `max_condition`, through the critic and the monitor).
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`] naming the field (`alpha`, `epsilon`,
+    /// `beta`, `lambda`, `max_state_norm`).
+    pub fn validate(&self) -> Result<(), AlgoError> {
+        self.step.validate()?;
+        check_unit_interval("beta", self.beta)?;
+        check_unit_interval("lambda", self.lambda)?;
+        check_positive("max_state_norm", self.max_state_norm)?;
+        Ok(())
     }
 }
 
 /// What the learner reports at each actor update.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpdateDiagnostics {
+pub struct NacUpdate {
     /// Actor updates so far, this one included.
     pub update: usize,
     /// Environment steps so far.
     pub step: usize,
     /// Environment steps since the previous actor update.
     pub steps_since_update: usize,
-    /// `‖w‖` of the step taken.
+    /// `‖w‖` of the natural gradient the step followed.
     pub w_norm: f64,
+    /// The step size `α` used (the fixed one, or the KL-bounded rule's).
+    pub alpha: f64,
+    /// The estimate of `wᵀFw` (mean squared compatible advantage `(ψᵀw)²` over the samples
+    /// since the previous update); NaN when the step rule does not need it.
+    pub w_fisher_w: f64,
     /// Angle (radians) between this update's `w` and the previous update's (NaN at the
     /// first update).
     pub angle_to_previous: f64,
@@ -115,68 +142,36 @@ pub struct UpdateDiagnostics {
     pub failed_solves: usize,
 }
 
+impl UpdateReport for NacUpdate {
+    /// `α‖w‖`.
+    fn step_norm(&self) -> Option<f64> {
+        Some(self.alpha * self.w_norm)
+    }
+    fn estimated_j(&self) -> Option<f64> {
+        Some(self.estimated_j)
+    }
+    fn projected(&self) -> bool {
+        self.projected
+    }
+}
+
 /// What one call to [`Nac::step`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StepEvent {
     /// A sample was absorbed; the actor did not move.
     Sample,
     /// The actor stepped.
-    Update(UpdateDiagnostics),
-}
-
-/// Limits of a run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Budget {
-    /// Maximum environment steps.
-    pub max_steps: usize,
-    /// Maximum actor updates.
-    pub max_updates: usize,
-    /// The run counts as converged when an actor step `‖αw‖` falls below this (0 = never).
-    pub min_step_norm: f64,
-}
-
-impl Budget {
-    /// A budget of environment steps only.
-    pub fn steps(max_steps: usize) -> Self {
-        Self { max_steps, max_updates: usize::MAX, min_step_norm: 0.0 }
-    }
-}
-
-/// Why a run ended.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Termination {
-    /// The step budget was used up.
-    StepBudget,
-    /// The update budget was used up.
-    UpdateBudget,
-    /// The actor's steps became smaller than the budget's `min_step_norm`.
-    Converged,
-    /// The observer asked to stop.
-    Stopped,
-    /// The run diverged (e.g. the state blew up).
-    Diverged(String),
-    /// An error stopped the run.
-    Error(AlgoError),
-}
-
-/// The outcome of [`Nac::run`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunSummary {
-    /// Why the run ended.
-    pub reason: Termination,
-    /// Environment steps taken.
-    pub steps: usize,
-    /// Actor updates made.
-    pub updates: usize,
+    Update(NacUpdate),
 }
 
 /// The Natural Actor-Critic with an LSTD-Q(λ) critic (Table 1).
 #[derive(Debug, Clone)]
-pub struct Nac<E, P, B> {
-    env: E,
+pub struct Nac<P, B> {
     policy: P,
     basis: B,
-    config: NacConfig,
+    params: NacParams,
+    n: usize,
+    m: usize,
     critic: LstdQ,
     monitor: ConvergenceMonitor,
     x: Vec<f64>,
@@ -193,6 +188,10 @@ pub struct Nac<E, P, B> {
     theta: Vec<f64>,
     last_w: Vec<f64>,
     has_last_w: bool,
+    /// `Σ ψψᵀ` (row-major `dim θ × dim θ`) over the samples since the last update, for the
+    /// KL-bounded step; empty for a fixed step.
+    fisher_sum: Vec<f64>,
+    fisher_samples: usize,
     needs_reset: bool,
     steps: usize,
     updates: usize,
@@ -201,46 +200,45 @@ pub struct Nac<E, P, B> {
     solve_from: usize,
 }
 
-impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
-    /// Checks that environment, policy and basis fit together and that the
-    /// hyperparameters are admissible, and allocates every buffer the loop needs.
+impl<P: Policy, B: Basis> Nac<P, B> {
+    /// Checks the hyperparameters, and that environment, policy and basis fit together, and
+    /// allocates every buffer the loop needs. The critic's discount is the environment's.
     ///
-    /// Errors: [`AlgoError::InvalidHyperparameter`]; [`AlgoError::DimensionMismatch`] for
-    /// dimensions that differ, or, on a discrete environment, a policy over another number of
-    /// actions or states (`Environment::discrete_sizes` vs `Policy::discrete_sizes`).
-    pub fn new(env: E, policy: P, basis: B, config: NacConfig) -> Result<Self, AlgoError> {
-        check_positive("alpha", config.alpha)?;
-        check_unit_interval("beta", config.beta)?;
-        check_positive("max_state_norm", config.max_state_norm)?;
+    /// Errors: [`AlgoError::InvalidHyperparameter`] naming the field
+    /// ([`NacParams::validate`]; `gamma` for an environment whose discount is not in
+    /// `[0, 1)`); [`AlgoError::DimensionMismatch`] for dimensions that differ, or, on a
+    /// discrete environment, a policy over another number of actions or states
+    /// (`Environment::discrete_sizes` vs `Policy::discrete_sizes`).
+    pub fn new<E: Environment + ?Sized>(
+        params: NacParams,
+        env: &E,
+        policy: P,
+        basis: B,
+    ) -> Result<Self, AlgoError> {
+        params.validate()?;
         check_dim("policy state dimension", env.state_dim(), policy.state_dim())?;
         check_dim("policy action dimension", env.action_dim(), policy.action_dim())?;
         check_dim("basis input dimension", env.state_dim(), basis.input_dim())?;
-        check_discrete_fit(&env, &policy)?;
-        if (config.critic.gamma - env.discount()).abs() > 1e-12 {
-            return Err(AlgoError::InvalidHyperparameter {
-                name: "critic.gamma",
-                reason: format!(
-                    "must equal the environment's discount {}, got {}",
-                    env.discount(),
-                    config.critic.gamma
-                ),
-            });
-        }
+        check_discrete_fit(env, &policy)?;
         let (n, m, np, nv) = (env.state_dim(), env.action_dim(), policy.num_params(), basis.dim());
-        let critic = LstdQ::new(nv, np, config.critic)?;
-        let monitor = ConvergenceMonitor::new(config.convergence, np)?;
-        let solve_from = match config.convergence {
+        let critic_config = LstdQConfig { gamma: env.discount(), lambda: params.lambda, solver: params.solver };
+        let mut critic = LstdQ::new(nv, np, critic_config)?;
+        critic.set_max_condition(params.max_condition)?;
+        let monitor = ConvergenceMonitor::new(params.convergence, np)?;
+        let solve_from = match params.convergence {
             ConvergenceTest::OneStep { min_samples, .. } => min_samples.saturating_sub(1),
             ConvergenceTest::Window { min_samples, h, .. } => min_samples.saturating_sub(h + 1),
             ConvergenceTest::Every { n } => n,
         }
         .max(1);
         let theta = policy.params().to_vec();
+        let fisher_sum = if params.step.needs_fisher() { vec![0.0; np * np] } else { Vec::new() };
         Ok(Self {
-            env,
             policy,
             basis,
-            config,
+            params,
+            n,
+            m,
             critic,
             monitor,
             x: vec![0.0; n],
@@ -255,6 +253,8 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
             theta,
             last_w: vec![0.0; np],
             has_last_w: false,
+            fisher_sum,
+            fisher_samples: 0,
             needs_reset: true,
             steps: 0,
             updates: 0,
@@ -269,9 +269,9 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         &self.policy
     }
 
-    /// The environment.
-    pub fn env(&self) -> &E {
-        &self.env
+    /// The critic's basis.
+    pub fn basis(&self) -> &B {
+        &self.basis
     }
 
     /// The critic.
@@ -279,17 +279,9 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         &self.critic
     }
 
-    /// Opt-in limit on the critic's conditioning ([`LstdQ::set_max_condition`]; default
-    /// `+∞`). A solve above it counts as a failed solve
-    /// ([`UpdateDiagnostics::failed_solves`]) and the learner keeps collecting samples, as
-    /// for a singular system.
-    pub fn set_critic_max_condition(&mut self, limit: f64) -> Result<(), AlgoError> {
-        self.critic.set_max_condition(limit)
-    }
-
     /// The hyperparameters.
-    pub fn config(&self) -> &NacConfig {
-        &self.config
+    pub fn params(&self) -> &NacParams {
+        &self.params
     }
 
     /// Environment steps so far.
@@ -304,7 +296,7 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
 
     /// Critic solves that failed since the last actor update (e.g. a singular `A`). A run
     /// that ends with no update and a positive count never had a usable critic; the
-    /// per-update count is [`UpdateDiagnostics::failed_solves`].
+    /// per-update count is [`NacUpdate::failed_solves`].
     pub fn failed_solves(&self) -> usize {
         self.failed_solves
     }
@@ -320,9 +312,17 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
     /// critic's solves, periodic rebuilds and condition estimate work in buffers sized by
     /// [`Nac::new`] (proved by `tests/no_alloc.rs`). Only the error values of a failing step
     /// allocate (e.g. the message of [`AlgoError::Diverged`]).
-    pub fn step<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Result<StepEvent, AlgoError> {
+    ///
+    /// Errors: as [`Learner::next_update`]; an environment of other dimensions than at
+    /// construction is an [`AlgoError::DimensionMismatch`].
+    pub fn step<E: Environment + ?Sized, R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        rng: &mut R,
+    ) -> Result<StepEvent, AlgoError> {
+        check_env_dims(env, self.n, self.m)?;
         if self.needs_reset {
-            self.env.reset(rng, &mut self.x);
+            env.reset(rng, &mut self.x);
             if self.x.iter().any(|v| !v.is_finite()) {
                 return Err(AlgoError::NonFinite { what: "start state" });
             }
@@ -338,7 +338,7 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         }
         self.policy.sample(&self.x, rng, &mut self.u);
         self.policy.score(&self.x, &self.u, &mut self.psi);
-        let outcome = self.env.step(&self.x, &self.u, rng, &mut self.x_next);
+        let outcome = env.step(&self.x, &self.u, rng, &mut self.x_next);
         if !outcome.reward.is_finite() {
             return Err(AlgoError::NonFinite { what: "reward" });
         }
@@ -346,11 +346,11 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         if !norm.is_finite() {
             return Err(AlgoError::NonFinite { what: "next state" });
         }
-        if norm > self.config.max_state_norm {
+        if norm > self.params.max_state_norm {
             return Err(AlgoError::Diverged {
                 reason: format!(
                     "state norm {norm:e} exceeds max_state_norm {:e}",
-                    self.config.max_state_norm
+                    self.params.max_state_norm
                 ),
             });
         }
@@ -367,13 +367,23 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
             if outcome.truncated { Next::Truncated(&self.phi_next) } else { Next::Continue(&self.phi_next) }
         };
         self.critic.observe(&self.phi_x, &self.psi, outcome.reward, next)?;
+        if !self.fisher_sum.is_empty() {
+            let np = self.psi.len();
+            for i in 0..np {
+                let pi = self.psi[i];
+                for (f, &pj) in self.fisher_sum[i * np..(i + 1) * np].iter_mut().zip(&self.psi) {
+                    *f += pi * pj;
+                }
+            }
+            self.fisher_samples += 1;
+        }
         std::mem::swap(&mut self.x, &mut self.x_next);
         self.phi_next_is_current = !outcome.terminated;
         self.needs_reset = outcome.terminated || outcome.truncated;
         self.steps += 1;
         self.steps_since_update += 1;
 
-        if self.config.rebuild_every > 0 && self.critic.samples().is_multiple_of(self.config.rebuild_every) {
+        if self.params.rebuild_every > 0 && self.critic.samples().is_multiple_of(self.params.rebuild_every) {
             match self.critic.rebuild() {
                 Ok(_)
                 | Err(AlgoError::Critic(LinalgError::Singular { .. } | LinalgError::IllConditioned { .. })) =>
@@ -404,19 +414,32 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         self.actor_update().map(StepEvent::Update)
     }
 
+    /// `wᵀ(Σψψᵀ/n)w` over the samples since the last update.
+    fn w_fisher_w(&self, w: &[f64]) -> f64 {
+        let np = w.len();
+        let mut q = 0.0;
+        for i in 0..np {
+            let row: f64 = self.fisher_sum[i * np..(i + 1) * np].iter().zip(w).map(|(f, wj)| f * wj).sum();
+            q += w[i] * row;
+        }
+        q / self.fisher_samples.max(1) as f64
+    }
+
     /// Table 1, step 4: `θ ← θ + αw`, projection, forgetting.
-    fn actor_update(&mut self) -> Result<UpdateDiagnostics, AlgoError> {
+    fn actor_update(&mut self) -> Result<NacUpdate, AlgoError> {
         // before `w` borrows the critic: the estimate needs the critic's scratch
         let critic_condition = self.critic.condition_estimate();
         let w = self.critic.natural_gradient();
         let w_norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let w_fisher_w = if self.fisher_sum.is_empty() { f64::NAN } else { self.w_fisher_w(w) };
+        let alpha = self.params.step.alpha(w_fisher_w);
         let angle_to_previous =
             if self.has_last_w { angle_between(w, &self.last_w).unwrap_or(f64::NAN) } else { f64::NAN };
         let estimated_j: f64 =
             self.critic.value_weights().iter().zip(&self.phi0_mean).map(|(a, b)| a * b).sum();
         self.theta.copy_from_slice(self.policy.params());
         for (t, &wi) in self.theta.iter_mut().zip(w) {
-            *t += self.config.alpha * wi;
+            *t += alpha * wi;
         }
         if self.theta.iter().any(|v| !v.is_finite()) {
             return Err(AlgoError::NonFinite { what: "policy parameters after the actor step" });
@@ -425,14 +448,22 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         self.policy.set_params(&self.theta)?;
         self.last_w.copy_from_slice(w);
         self.has_last_w = true;
-        self.critic.forget(self.config.beta)?;
+        self.critic.forget(self.params.beta)?;
         self.monitor.reset();
+        if !self.fisher_sum.is_empty() {
+            // the Fisher estimate forgets with the critic's statistics
+            let beta = self.params.beta;
+            self.fisher_sum.iter_mut().for_each(|f| *f *= beta);
+            self.fisher_samples = (self.fisher_samples as f64 * beta) as usize;
+        }
         self.updates += 1;
-        let diag = UpdateDiagnostics {
+        let diag = NacUpdate {
             update: self.updates,
             step: self.steps,
             steps_since_update: self.steps_since_update,
             w_norm,
+            alpha,
+            w_fisher_w,
             angle_to_previous,
             last_cosine: self.monitor.last_cosine(),
             critic_condition,
@@ -444,37 +475,33 @@ impl<E: Environment, P: Policy, B: Basis> Nac<E, P, B> {
         self.failed_solves = 0;
         Ok(diag)
     }
+}
 
-    /// Runs until the budget is used up, the actor converges, the observer returns
-    /// `false`, or an error occurs; the reason is in the summary. The observer sees the
-    /// learner (and so the policy's parameters) after every actor update.
-    pub fn run<R, F>(&mut self, rng: &mut R, budget: Budget, mut observer: F) -> RunSummary
-    where
-        R: Rng + ?Sized,
-        F: FnMut(&Self, &UpdateDiagnostics) -> bool,
-    {
-        let reason = loop {
-            if self.steps >= budget.max_steps {
-                break Termination::StepBudget;
+impl<E: Environment + ?Sized, P: Policy, B: Basis> Learner<E> for Nac<P, B> {
+    type Policy = P;
+    type Update = NacUpdate;
+
+    /// Environment steps ([`Nac::step`]) until the actor moves, or `max_steps` of them.
+    fn next_update<R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        rng: &mut R,
+        max_steps: usize,
+    ) -> Result<Iteration<NacUpdate>, AlgoError> {
+        for _ in 0..max_steps {
+            if let StepEvent::Update(u) = self.step(env, rng)? {
+                return Ok(Iteration::updated(u));
             }
-            if self.updates >= budget.max_updates {
-                break Termination::UpdateBudget;
-            }
-            match self.step(rng) {
-                Ok(StepEvent::Sample) => {}
-                Ok(StepEvent::Update(d)) => {
-                    if !observer(self, &d) {
-                        break Termination::Stopped;
-                    }
-                    if self.config.alpha * d.w_norm < budget.min_step_norm {
-                        break Termination::Converged;
-                    }
-                }
-                Err(AlgoError::Diverged { reason }) => break Termination::Diverged(reason),
-                Err(e) => break Termination::Error(e),
-            }
-        };
-        RunSummary { reason, steps: self.steps, updates: self.updates }
+        }
+        Ok(Iteration { update: None, conclusion: None })
+    }
+
+    fn progress(&self) -> Progress {
+        Progress { steps: self.steps, updates: self.updates }
+    }
+
+    fn policy(&self) -> &P {
+        &self.policy
     }
 }
 

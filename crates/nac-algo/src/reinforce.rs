@@ -45,7 +45,7 @@
 //! per-step loop does not allocate: every buffer is sized at construction.
 
 use crate::error::{AlgoError, check_dim, check_discrete_fit, check_positive};
-use crate::nac::{Budget, RunSummary};
+use crate::learner::{Budget, RunSummary};
 use nac_env::Environment;
 use nac_linalg::norm2;
 use nac_policy::Policy;

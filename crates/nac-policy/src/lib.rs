@@ -65,3 +65,11 @@ pub use linear_gaussian::{
     DEFAULT_ETA_MAX, DIRECT_SIGMA_FLOOR, LinearGaussian, MAX_SIGMA, MIN_SIGMA, NC2008_SIGMA_MIN, SigmaParam,
 };
 pub use policy::Policy;
+
+/// Everything a first program needs: `use nac_policy::prelude::*;`.
+pub mod prelude {
+    pub use crate::{
+        Basis, ConcatBasis, ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear, GibbsTabular,
+        LinearGaussian, OneHotBasis, Policy, PolicyError, PolynomialBasis, QuadraticBasis, SelectBasis, SigmaParam,
+    };
+}

@@ -1,0 +1,352 @@
+//! The one learner interface: a [`Learner`] performs one update per call, an [`Executor`]
+//! owns the loop around it.
+//!
+//! The split is argmin's solver/executor split. A learner knows how to make *one* update
+//! (an actor step of NAC, a batch of rollouts of REINFORCE, a policy-iteration step of
+//! Bradtke's Q-learning, one transition of Sutton's actor-critic) against an environment
+//! passed by reference, and says what it concluded (converged, gain settled, greedy policy
+//! stable, diverged). The executor owns everything around it: the step and update
+//! [`Budget`], observers called every `k` updates that may stop the run, and the result, one
+//! [`RunSummary`] with one [`Termination`] for every learner.
+//!
+//! ```
+//! use nac_algo::prelude::*;
+//! use nac_env::prelude::*;
+//! use nac_policy::prelude::*;
+//!
+//! let m = |v: f64| Matrix::from_diag(&[v]);
+//! let mut p = LqrParams::new(m(1.0), m(1.0), m(1.0), m(0.1), 0.9);
+//! p.s0 = Some(m(1.0));
+//! let env = Lqr::new(p).unwrap();
+//! let policy = LinearGaussian::new(1, 1, &[-0.3], &[0.5], SigmaParam::nc2008()).unwrap();
+//! let basis = QuadraticBasis::new(1, 1.0).unwrap();
+//! let mut nac = Nac::new(NacParams::default(), &env, policy, basis).unwrap();
+//! let summary = Executor::new(Budget::steps(5_000))
+//!     .observe_every(1, |_, u: &NacUpdate| u.w_norm.is_finite())
+//!     .run(&mut nac, &env, &mut Pcg64::new(1, 1));
+//! assert_eq!(summary.reason, Termination::StepBudget);
+//! assert!(summary.updates > 0);
+//! ```
+
+use crate::error::AlgoError;
+use nac_env::Environment;
+use rand::Rng;
+
+/// What a learner concluded from an update, beyond having made it.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Conclusion {
+    /// The learner's own convergence test passed (e.g. an exact gradient's norm below its
+    /// tolerance).
+    Converged,
+    /// Every exploration standard deviation fell below the learner's threshold (Fig. 1's
+    /// stopping rule).
+    SigmaBelow,
+    /// A policy-iteration learner's gain changed less than its tolerance.
+    GainSettled,
+    /// No state's greedy action changed for the learner's window of steps.
+    GreedyStable,
+    /// The update left the region where the learner's objective is finite.
+    Diverged(String),
+}
+
+/// The result of one call of [`Learner::next_update`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Iteration<U> {
+    /// The update's diagnostics, or `None` when the call used up its step allowance before
+    /// the learner was ready to update (only step-wise learners such as [`Nac`](crate::Nac)
+    /// do this).
+    pub update: Option<U>,
+    /// What the learner concluded (`None`: nothing, keep going).
+    pub conclusion: Option<Conclusion>,
+}
+
+impl<U> Iteration<U> {
+    /// An update with no conclusion.
+    pub fn updated(update: U) -> Self {
+        Self { update: Some(update), conclusion: None }
+    }
+}
+
+/// Counters over a learner's life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Progress {
+    /// Environment steps taken (0 for the exact, sample-free learners).
+    pub steps: usize,
+    /// Updates made.
+    pub updates: usize,
+}
+
+/// What every update's diagnostics tell the executor and generic callers.
+pub trait UpdateReport {
+    /// Euclidean norm of the parameter step actually taken (after the step size), when the
+    /// learner knows it; the executor's [`Budget::min_step_norm`] compares with it.
+    fn step_norm(&self) -> Option<f64>;
+    /// The learner's own estimate of the unnormalized return `J`, when it makes one.
+    fn estimated_j(&self) -> Option<f64> {
+        None
+    }
+    /// Whether the step was projected into the policy's admissible set.
+    fn projected(&self) -> bool {
+        false
+    }
+}
+
+/// A learning algorithm, one update per call, against an environment passed by reference.
+///
+/// Implemented by every learner of the crate: [`Nac`](crate::Nac),
+/// [`EpisodicNac`](crate::EpisodicNac), [`ExactAscent`](crate::ExactAscent),
+/// [`PolicyGradientAscent`](crate::PolicyGradientAscent) (REINFORCE and GPOMDP),
+/// [`ActorCritic`](crate::ActorCritic), [`Sarsa`](crate::Sarsa),
+/// [`TabularNatural`](crate::TabularNatural) and [`BradtkeLearner`](crate::BradtkeLearner).
+/// Run it with an [`Executor`].
+pub trait Learner<E: ?Sized> {
+    /// The policy being learned.
+    type Policy;
+    /// Diagnostics of one update.
+    type Update: UpdateReport;
+
+    /// Performs one update, taking at most `max_steps` environment steps where the learner
+    /// can stop mid-way (a step-wise learner that reaches the allowance returns
+    /// `update: None`); batch learners finish their batch and may overrun it.
+    ///
+    /// Errors: [`AlgoError::Diverged`] when the learner left its admissible region (the
+    /// executor ends the run as [`Termination::Diverged`]), any other [`AlgoError`] for a
+    /// failure (a non-finite reward, a singular critic, an environment of other dimensions
+    /// than the learner was built for).
+    fn next_update<R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        rng: &mut R,
+        max_steps: usize,
+    ) -> Result<Iteration<Self::Update>, AlgoError>;
+
+    /// Steps and updates over the learner's life.
+    fn progress(&self) -> Progress;
+
+    /// The current policy.
+    fn policy(&self) -> &Self::Policy;
+}
+
+/// Limits of a run, counted over the learner's life (a second run continues the count).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Budget {
+    /// Maximum environment steps (checked before each update; a batch learner's last batch
+    /// may overrun it).
+    pub max_steps: usize,
+    /// Maximum updates.
+    pub max_updates: usize,
+    /// The run ends [`Termination::Converged`] when a parameter step
+    /// ([`UpdateReport::step_norm`]) falls below this (0 = never).
+    pub min_step_norm: f64,
+}
+
+impl Budget {
+    /// A budget of environment steps only.
+    pub fn steps(max_steps: usize) -> Self {
+        Self { max_steps, max_updates: usize::MAX, min_step_norm: 0.0 }
+    }
+
+    /// A budget of updates only.
+    pub fn updates(max_updates: usize) -> Self {
+        Self { max_steps: usize::MAX, max_updates, min_step_norm: 0.0 }
+    }
+
+    /// This budget with at most `max_updates` updates as well.
+    pub fn with_max_updates(self, max_updates: usize) -> Self {
+        Self { max_updates, ..self }
+    }
+
+    /// This budget with at most `max_steps` environment steps as well.
+    pub fn with_max_steps(self, max_steps: usize) -> Self {
+        Self { max_steps, ..self }
+    }
+
+    /// This budget with the convergence threshold `min_step_norm`.
+    pub fn with_min_step_norm(self, min_step_norm: f64) -> Self {
+        Self { min_step_norm, ..self }
+    }
+}
+
+impl Default for Budget {
+    /// No limit at all: give at least one.
+    fn default() -> Self {
+        Self { max_steps: usize::MAX, max_updates: usize::MAX, min_step_norm: 0.0 }
+    }
+}
+
+/// Why a run ended: the one vocabulary of every learner.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Termination {
+    /// The step budget was used up.
+    StepBudget,
+    /// The update budget was used up.
+    UpdateBudget,
+    /// A parameter step fell below the budget's `min_step_norm`, or the learner's own
+    /// convergence test passed.
+    Converged,
+    /// Every exploration σ fell below the learner's threshold.
+    SigmaBelow,
+    /// A policy-iteration learner's gain settled.
+    GainSettled,
+    /// A tabular learner's greedy policy stopped changing.
+    GreedyStable,
+    /// An observer asked to stop.
+    Stopped,
+    /// The run diverged (a state blew up, a gain left the stable set, a table exceeded its
+    /// threshold), with what was observed.
+    Diverged(String),
+    /// An error stopped the run.
+    Error(AlgoError),
+}
+
+impl Termination {
+    /// A short snake-case name (`step_budget`, `update_budget`, `converged`, `sigma_below`,
+    /// `gain_settled`, `greedy_stable`, `stopped`, `diverged`, `error`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::StepBudget => "step_budget",
+            Self::UpdateBudget => "update_budget",
+            Self::Converged => "converged",
+            Self::SigmaBelow => "sigma_below",
+            Self::GainSettled => "gain_settled",
+            Self::GreedyStable => "greedy_stable",
+            Self::Stopped => "stopped",
+            Self::Diverged(_) => "diverged",
+            Self::Error(_) => "error",
+        }
+    }
+
+    /// The reason of a divergence or the message of an error.
+    pub fn detail(&self) -> Option<String> {
+        match self {
+            Self::Diverged(r) => Some(r.clone()),
+            Self::Error(e) => Some(e.to_string()),
+            _ => None,
+        }
+    }
+
+    fn from_conclusion(c: Conclusion) -> Self {
+        match c {
+            Conclusion::Converged => Self::Converged,
+            Conclusion::SigmaBelow => Self::SigmaBelow,
+            Conclusion::GainSettled => Self::GainSettled,
+            Conclusion::GreedyStable => Self::GreedyStable,
+            Conclusion::Diverged(r) => Self::Diverged(r),
+        }
+    }
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Why the run ended.
+    pub reason: Termination,
+    /// Environment steps over the learner's life at the end.
+    pub steps: usize,
+    /// Updates over the learner's life at the end.
+    pub updates: usize,
+}
+
+type ObserverFn<'o, L, U> = Box<dyn FnMut(&L, &U) -> bool + 'o>;
+
+/// Owns the outer loop of every learner: budgets, observers and the termination.
+///
+/// Per iteration: stop at the step or update budget; otherwise one
+/// [`Learner::next_update`]; after an update, every observer whose period divides the
+/// learner's update count is called with the learner and the update (returning `false`
+/// stops the run as [`Termination::Stopped`]); then the learner's [`Conclusion`]; then the
+/// budget's `min_step_norm`. An `Err` ends the run ([`AlgoError::Diverged`] as
+/// [`Termination::Diverged`], anything else as [`Termination::Error`]).
+pub struct Executor<'o, L, U> {
+    budget: Budget,
+    observers: Vec<(usize, ObserverFn<'o, L, U>)>,
+}
+
+impl<'o, L, U> Executor<'o, L, U> {
+    /// An executor with the given budget and no observer.
+    pub fn new(budget: Budget) -> Self {
+        Self { budget, observers: Vec::new() }
+    }
+
+    /// Adds an observer called after every `every`-th update (`every = 0` is taken as 1)
+    /// with the learner and the update's diagnostics; it returns `false` to stop the run.
+    pub fn observe_every(mut self, every: usize, observer: impl FnMut(&L, &U) -> bool + 'o) -> Self {
+        self.observers.push((every.max(1), Box::new(observer)));
+        self
+    }
+
+    /// The budget.
+    pub fn budget(&self) -> Budget {
+        self.budget
+    }
+
+    /// Runs `learner` on `env` until the budget, an observer, a conclusion, convergence, a
+    /// divergence or an error ends it. Never panics on a numerical failure.
+    pub fn run<E, R>(mut self, learner: &mut L, env: &E, rng: &mut R) -> RunSummary
+    where
+        E: ?Sized,
+        L: Learner<E, Update = U>,
+        U: UpdateReport,
+        R: Rng + ?Sized,
+    {
+        let budget = self.budget;
+        let reason = loop {
+            let Progress { steps, updates } = learner.progress();
+            if steps >= budget.max_steps {
+                break Termination::StepBudget;
+            }
+            if updates >= budget.max_updates {
+                break Termination::UpdateBudget;
+            }
+            let it = match learner.next_update(env, rng, budget.max_steps - steps) {
+                Ok(it) => it,
+                Err(AlgoError::Diverged { reason }) => break Termination::Diverged(reason),
+                Err(e) => break Termination::Error(e),
+            };
+            let Some(update) = it.update else {
+                if let Some(c) = it.conclusion {
+                    break Termination::from_conclusion(c);
+                }
+                continue;
+            };
+            let n = learner.progress().updates;
+            let mut stop = false;
+            for (every, obs) in &mut self.observers {
+                if n.is_multiple_of(*every) && !obs(learner, &update) {
+                    stop = true;
+                }
+            }
+            if stop {
+                break Termination::Stopped;
+            }
+            if let Some(c) = it.conclusion {
+                break Termination::from_conclusion(c);
+            }
+            if update.step_norm().is_some_and(|s| s < budget.min_step_norm) {
+                break Termination::Converged;
+            }
+        };
+        let Progress { steps, updates } = learner.progress();
+        RunSummary { reason, steps, updates }
+    }
+}
+
+/// Runs `learner` on `env` within `budget`, with no observer: the shortest way to train.
+pub fn run<E, L, R>(learner: &mut L, env: &E, rng: &mut R, budget: Budget) -> RunSummary
+where
+    E: ?Sized,
+    L: Learner<E>,
+    R: Rng + ?Sized,
+{
+    Executor::<L, L::Update>::new(budget).run(learner, env, rng)
+}
+
+/// Checks, in `O(1)`, that an environment has the dimensions a learner was built for.
+///
+/// Errors: [`AlgoError::DimensionMismatch`].
+pub(crate) fn check_env_dims<E: Environment + ?Sized>(env: &E, n: usize, m: usize) -> Result<(), AlgoError> {
+    crate::error::check_dim("environment state dimension (vs construction)", n, env.state_dim())?;
+    crate::error::check_dim("environment action dimension (vs construction)", m, env.action_dim())
+}
