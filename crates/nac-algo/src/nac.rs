@@ -508,6 +508,7 @@ impl<E: Environment + ?Sized, P: Policy, B: Basis> Learner<E> for Nac<P, B> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learner::{Budget, Executor, Termination};
     use nac_env::{CartPoleLinear, Lqr, LqrParams};
     use nac_linalg::Matrix;
     use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
@@ -567,15 +568,15 @@ mod tests {
             .unwrap()
             .natural_gradient()
             .unwrap();
-        let config = NacConfig {
-            critic: LstdQConfig { gamma: lqr.gamma(), lambda: 0.0, solver },
+        let params = NacParams {
+            solver,
             convergence: ConvergenceTest::Every { n: usize::MAX },
-            ..NacConfig::default()
+            ..NacParams::fixed(0.1)
         };
-        let mut nac = Nac::new(lqr, policy, QuadraticBasis::new(n, 1.0).unwrap(), config).unwrap();
+        let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(n, 1.0).unwrap()).unwrap();
         let mut rng = Pcg64::new(seed, 11);
         for _ in 0..samples {
-            assert_eq!(nac.step(&mut rng).unwrap(), StepEvent::Sample);
+            assert_eq!(nac.step(&lqr, &mut rng).unwrap(), StepEvent::Sample);
         }
         let mut critic = nac.critic().clone();
         critic.solve().unwrap();
@@ -680,17 +681,17 @@ mod tests {
         let lqr = scalar_lqr(0.9);
         let k_star = lqr.optimal().unwrap().k.get(0, 0);
         let policy = LinearGaussian::new(1, 1, &[-0.2], &[0.6], SigmaParam::nc2008()).unwrap();
-        let config = NacConfig {
-            alpha: 0.5,
-            critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-6 } },
+        let params = NacParams {
+            solver: CriticSolver::Recursive { delta: 1e-6 },
             convergence: ConvergenceTest::nc2008(50),
-            ..NacConfig::default()
+            ..NacParams::fixed(0.5)
         };
-        let mut nac = Nac::new(lqr, policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
-        let summary = nac.run(
+        let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
+        let summary = crate::learner::run(
+            &mut nac,
+            &lqr,
             &mut Pcg64::new(3, 5),
             Budget { max_steps: 200_000, max_updates: 300, min_step_norm: 0.0 },
-            |_, _| true,
         );
         assert_eq!(summary.reason, Termination::UpdateBudget, "{summary:?}");
         let k = nac.policy().gain()[0];
@@ -704,24 +705,19 @@ mod tests {
         let k0: Vec<f64> = opt.k.as_slice().iter().zip([1.3, 0.8, 1.2, 0.7]).map(|(k, f)| k * f).collect();
         let sp = SigmaParam::nc2008();
         let policy = LinearGaussian::new(4, 1, &k0, &[0.7], sp).unwrap();
-        let config = NacConfig {
-            alpha: 30.0,
+        let params = NacParams {
             beta: 0.0,
             // the critic's A reaches condition numbers near 1e11 here, so the recursive
             // mode's regularization must be tiny (δ = 1e-6 biases w enough to stall NAC)
-            critic: LstdQConfig {
-                gamma: 0.99,
-                lambda: 0.0,
-                solver: CriticSolver::Recursive { delta: 1e-12 },
-            },
+            solver: CriticSolver::Recursive { delta: 1e-12 },
             convergence: ConvergenceTest::nc2008(200),
-            ..NacConfig::default()
+            ..NacParams::fixed(30.0)
         };
         let basis = QuadraticBasis::new(4, 0.1).unwrap();
         let lqr = cp.lqr().clone();
-        let mut nac = Nac::new(cp, policy, basis, config).unwrap();
+        let mut nac = Nac::new(params, &cp, policy, basis).unwrap();
         let mut reached = None;
-        let summary = nac.run(&mut Pcg64::new(42, 1), Budget::steps(36_000), |n, d| {
+        let summary = Executor::new(Budget::steps(36_000)).observe_every(1, |n: &Nac<LinearGaussian, QuadraticBasis>, d: &NacUpdate| {
             let p = n.policy();
             let j = lqr
                 .expected_return(&Matrix::from_row_major(1, 4, p.gain().to_vec()).unwrap(), &[p.sigma(0)])
@@ -731,7 +727,8 @@ mod tests {
                 return false;
             }
             true
-        });
+        })
+        .run(&mut nac, &cp, &mut Pcg64::new(42, 1));
         assert!(reached.is_some(), "NAC did not reach 1% of J* = {} within 36 000 steps: {summary:?}", opt.j);
     }
 
@@ -739,26 +736,32 @@ mod tests {
     fn mismatched_parts_and_bad_hyperparameters_are_rejected() {
         let lqr = scalar_lqr(0.9);
         let policy = LinearGaussian::new(1, 1, &[-0.2], &[0.6], SigmaParam::Direct).unwrap();
-        let good = NacConfig {
-            critic: LstdQConfig { gamma: 0.9, ..NacConfig::default().critic },
-            ..NacConfig::default()
-        };
+        let good = NacParams::default();
         let basis2 = QuadraticBasis::new(2, 1.0).unwrap();
         assert!(matches!(
-            Nac::new(lqr.clone(), policy.clone(), basis2, good),
+            Nac::new(good, &lqr, policy.clone(), basis2),
             Err(AlgoError::DimensionMismatch { .. })
         ));
         let basis = QuadraticBasis::new(1, 1.0).unwrap();
-        for bad in [
-            NacConfig { alpha: 0.0, ..good },
-            NacConfig { alpha: f64::NAN, ..good },
-            NacConfig { beta: 1.5, ..good },
-            NacConfig { critic: LstdQConfig { gamma: 0.95, ..good.critic }, ..good },
+        // the defaults fit any environment's discount: the critic's γ is the environment's
+        for gamma in [0.0, 0.5, 0.9, 0.99] {
+            let nac = Nac::new(good, &scalar_lqr(gamma), policy.clone(), basis.clone()).unwrap();
+            assert_eq!(nac.critic().config().gamma, gamma);
+        }
+        for (bad, name) in [
+            (NacParams::fixed(0.0), "alpha"),
+            (NacParams::fixed(f64::NAN), "alpha"),
+            (NacParams { step: StepRule::KlBounded { epsilon: 0.0 }, ..good }, "epsilon"),
+            (NacParams { beta: 1.5, ..good }, "beta"),
+            (NacParams { lambda: -0.1, ..good }, "lambda"),
+            (NacParams { max_state_norm: 0.0, ..good }, "max_state_norm"),
+            (NacParams { max_condition: 0.5, ..good }, "max_condition"),
+            (NacParams { solver: CriticSolver::Recursive { delta: -1.0 }, ..good }, "delta"),
         ] {
-            assert!(matches!(
-                Nac::new(lqr.clone(), policy.clone(), basis.clone(), bad),
-                Err(AlgoError::InvalidHyperparameter { .. })
-            ));
+            match Nac::new(bad, &lqr, policy.clone(), basis.clone()) {
+                Err(AlgoError::InvalidHyperparameter { name: n, .. }) => assert_eq!(n, name, "{bad:?}"),
+                other => panic!("{bad:?}: {other:?}"),
+            }
         }
     }
 
@@ -767,14 +770,13 @@ mod tests {
         // an unstable gain makes the state grow until max_state_norm
         let lqr = scalar_lqr(0.9);
         let policy = LinearGaussian::new(1, 1, &[1.0], &[0.1], SigmaParam::Direct).unwrap();
-        let config = NacConfig {
-            critic: LstdQConfig { gamma: 0.9, ..NacConfig::default().critic },
+        let params = NacParams {
             max_state_norm: 1e3,
             convergence: ConvergenceTest::Every { n: usize::MAX },
-            ..NacConfig::default()
+            ..NacParams::default()
         };
-        let mut nac = Nac::new(lqr, policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
-        let s = nac.run(&mut Pcg64::new(1, 1), Budget::steps(10_000), |_, _| true);
+        let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
+        let s = crate::learner::run(&mut nac, &lqr, &mut Pcg64::new(1, 1), Budget::steps(10_000));
         assert!(matches!(s.reason, Termination::Diverged(_)), "{s:?}");
         assert!(s.steps < 100);
     }
@@ -794,23 +796,18 @@ mod tests {
         for (name, mdp) in mdps {
             let (n, m) = (mdp.n_states(), mdp.n_actions());
             let opt = mdp.optimal().unwrap();
-            let config = NacConfig {
-                alpha: 0.5,
-                critic: LstdQConfig {
-                    gamma: 0.9,
-                    lambda: 0.0,
-                    solver: CriticSolver::MinNorm { rcond: 1e-10 },
-                },
+            let params = NacParams {
+                solver: CriticSolver::MinNorm { rcond: 1e-10 },
                 convergence: ConvergenceTest::Every { n: 1_000 },
-                ..NacConfig::default()
+                ..NacParams::fixed(0.5)
             };
             // restarts with probability 1 − γ: a single trajectory would never revisit the
             // chain's early states
             let env = nac_env::Restarting::discounted(mdp.clone()).unwrap();
             let mut nac =
-                Nac::new(env, GibbsTabular::uniform(n, m).unwrap(), OneHotBasis::new(n).unwrap(), config)
+                Nac::new(params, &env, GibbsTabular::uniform(n, m).unwrap(), OneHotBasis::new(n).unwrap())
                     .unwrap();
-            let s = nac.run(&mut Pcg64::new(8, 2), Budget::steps(100_000), |_, _| true);
+            let s = crate::learner::run(&mut nac, &env, &mut Pcg64::new(8, 2), Budget::steps(100_000));
             assert_eq!(s.reason, Termination::StepBudget, "{name}: {s:?}");
             let theta = nac.policy().params();
             let mut pi = vec![0.0; n * m];
