@@ -47,13 +47,13 @@
 //!
 //! The constant regressor is NC-2008's variance-optimal baseline (Table 2's closed form
 //! `b = Q(R̄ − ψ̄ᵀF⁻¹g)` is the block solution of the same least squares):
-//! [`EpisodicNacConfig::baseline`] `= true` (the default). Without it, the regression runs
+//! [`EpisodicNacCriticConfig::baseline`] `= true` (the default). Without it, the regression runs
 //! through the origin (`b = 0`): consistent for the same `w` (the summed scores have mean
 //! zero) but with the whole return as residual, hence far noisier.
 
-use crate::error::{AlgoError, check_positive};
-use crate::learner::{Budget, RunSummary};
+use crate::error::AlgoError;
 use crate::reinforce::{Horizon, RolloutBatch, ascend, check_rollouts_per_update};
+use crate::step_rule::StepRule;
 use nac_env::Environment;
 use nac_linalg::{Matrix, inverse, lstsq, norm2};
 use nac_policy::Policy;
@@ -61,7 +61,7 @@ use rand::Rng;
 
 /// Hyperparameters of an [`EpisodicNacCritic`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct EpisodicNacConfig {
+pub struct EpisodicNacCriticConfig {
     /// Rollout length and weighting (module docs for what each implies for `w`).
     pub horizon: Horizon,
     /// `true`: regress on `[Σ ω_t ψ_t; 1]` (NC-2008 Table 2, the variance-optimal baseline);
@@ -89,12 +89,15 @@ pub struct EpisodicNacEstimate {
     pub steps: usize,
     /// Geometric rollouts cut by `max_steps`.
     pub capped_rollouts: usize,
+    /// `wᵀF̂w`, `F̂` the mean of `ψψᵀ` over every step of the batch (the mean squared
+    /// compatible advantage `(ψᵀw)²`): what the KL-bounded [`StepRule`] divides by.
+    pub w_fisher_w: f64,
 }
 
 /// The episodic NAC critic: rollouts, then one least-squares solve (NC-2008 Table 2).
 ///
 /// ```
-/// use nac_algo::episodic_nac::{EpisodicNacConfig, EpisodicNacCritic};
+/// use nac_algo::episodic_nac::{EpisodicNacCriticConfig, EpisodicNacCritic};
 /// use nac_algo::reinforce::Horizon;
 /// use nac_env::{Lqr, LqrParams};
 /// use nac_linalg::Matrix;
@@ -106,7 +109,7 @@ pub struct EpisodicNacEstimate {
 /// p.mu0 = Some(vec![0.3]);
 /// let lqr = Lqr::new(p).unwrap();
 /// let pi = LinearGaussian::new(1, 1, &[-0.5], &[0.3], SigmaParam::Direct).unwrap();
-/// let cfg = EpisodicNacConfig { horizon: Horizon::Fixed(600), baseline: true };
+/// let cfg = EpisodicNacCriticConfig { horizon: Horizon::Fixed(600), baseline: true };
 /// let mut critic = EpisodicNacCritic::new(cfg, &lqr, &pi).unwrap();
 /// let est = critic.estimate(&lqr, &pi, 10, &mut Pcg64::new(3, 0)).unwrap();
 /// let w = lqr.evaluate(&one(-0.5), &[0.3]).unwrap().natural_gradient().unwrap();
@@ -114,28 +117,37 @@ pub struct EpisodicNacEstimate {
 /// ```
 #[derive(Debug, Clone)]
 pub struct EpisodicNacCritic {
-    config: EpisodicNacConfig,
+    config: EpisodicNacCriticConfig,
     batch: RolloutBatch,
     phi: Vec<f64>,
     /// The design matrix's storage, row-major `N × p`, reused across calls.
     design: Vec<f64>,
     returns: Vec<f64>,
+    /// `Σ ψψᵀ` over the batch's steps, row-major `dim θ × dim θ`.
+    fisher_sum: Vec<f64>,
 }
 
 impl EpisodicNacCritic {
     /// A critic for `policy` on `env`; validates the horizon and the dimensions.
-    pub fn new<E, P>(config: EpisodicNacConfig, env: &E, policy: &P) -> Result<Self, AlgoError>
+    pub fn new<E, P>(config: EpisodicNacCriticConfig, env: &E, policy: &P) -> Result<Self, AlgoError>
     where
         E: Environment + ?Sized,
         P: Policy + ?Sized,
     {
         let batch = RolloutBatch::new(config.horizon, env, policy)?;
         let d = batch.num_params();
-        Ok(Self { config, batch, phi: vec![0.0; d], design: Vec::new(), returns: Vec::new() })
+        Ok(Self {
+            config,
+            batch,
+            phi: vec![0.0; d],
+            design: Vec::new(),
+            returns: Vec::new(),
+            fisher_sum: vec![0.0; d * d],
+        })
     }
 
     /// The config.
-    pub fn config(&self) -> &EpisodicNacConfig {
+    pub fn config(&self) -> &EpisodicNacCriticConfig {
         &self.config
     }
 
@@ -183,11 +195,17 @@ impl EpisodicNacCritic {
         let mut design = std::mem::take(&mut self.design);
         design.clear();
         self.returns.clear();
+        self.fisher_sum.fill(0.0);
+        let d = self.batch.num_params();
         for _ in 0..n_rollouts {
             self.phi.fill(0.0);
             let phi = &mut self.phi;
+            let fisher = &mut self.fisher_sum;
             let (ret, _) = self.batch.rollout(env, policy, rng, |_, w, psi, _| {
                 phi.iter_mut().zip(psi).for_each(|(a, p)| *a += w * p);
+                for (row, &pi) in fisher.chunks_exact_mut(d).zip(psi) {
+                    row.iter_mut().zip(psi).for_each(|(f, &pj)| *f += pi * pj);
+                }
             })?;
             design.extend_from_slice(&self.phi);
             if self.config.baseline {
@@ -212,6 +230,13 @@ impl EpisodicNacCritic {
         let mut w = sol.x;
         let j = if self.config.baseline { w.pop() } else { None };
         let mean_return = self.returns.iter().sum::<f64>() / n_rollouts as f64;
+        let w_fisher_w = self
+            .fisher_sum
+            .chunks_exact(d)
+            .zip(&w)
+            .map(|(row, wi)| wi * row.iter().zip(&w).map(|(f, wj)| f * wj).sum::<f64>())
+            .sum::<f64>()
+            / self.batch.steps.max(1) as f64;
         Ok(EpisodicNacEstimate {
             w,
             j,
@@ -221,19 +246,38 @@ impl EpisodicNacCritic {
             n_rollouts,
             steps: self.batch.steps,
             capped_rollouts: self.batch.capped,
+            w_fisher_w,
         })
     }
 }
 
-/// Hyperparameters of an [`EpisodicNac`] learner.
+/// Hyperparameters of an [`EpisodicNac`] learner, checked by [`EpisodicNac::new`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct EpisodicNacLearnerConfig {
+#[serde(deny_unknown_fields)]
+pub struct EpisodicNacParams {
     /// The critic.
-    pub critic: EpisodicNacConfig,
-    /// Step size `α > 0` of the actor update `θ ← θ + αw` (Eq. 7).
-    pub learning_rate: f64,
-    /// Rollouts per update (at least [`EpisodicNacCritic::min_rollouts`]).
-    pub rollouts_per_update: usize,
+    pub critic: EpisodicNacCriticConfig,
+    /// How `w` becomes the actor step `θ ← θ + αw` (Eq. 7).
+    pub step: StepRule,
+    /// Rollouts per update (at least [`EpisodicNacCritic::min_rollouts`]); `None`: twice that
+    /// minimum, `2(dim θ + 2)` with the baseline.
+    pub rollouts_per_update: Option<usize>,
+}
+
+impl Default for EpisodicNacParams {
+    /// Geometric rollouts capped at 10⁴ steps (for which `w` is exactly `F⁻¹∇J_norm`, module
+    /// docs), the baseline, the KL-bounded step of [`StepRule::default`], and
+    /// `2(dim θ + 2)` rollouts per update.
+    fn default() -> Self {
+        Self {
+            critic: EpisodicNacCriticConfig {
+                horizon: Horizon::Geometric { max_steps: 10_000 },
+                baseline: true,
+            },
+            step: StepRule::default(),
+            rollouts_per_update: None,
+        }
+    }
 }
 
 /// What one episodic NAC update did.
@@ -245,40 +289,69 @@ pub struct EpisodicNacUpdate {
     pub estimate: EpisodicNacEstimate,
     /// `‖w‖`.
     pub w_norm: f64,
+    /// The step size `α` used.
+    pub alpha: f64,
     /// Whether the projection into the admissible set changed the step.
     pub projected: bool,
 }
 
+impl crate::learner::UpdateReport for EpisodicNacUpdate {
+    /// `α‖w‖`.
+    fn step_norm(&self) -> Option<f64> {
+        Some(self.alpha * self.w_norm)
+    }
+    /// The regression's `J` coefficient (with the baseline), else the batch's mean return.
+    fn estimated_j(&self) -> Option<f64> {
+        self.estimate.j.or(Some(self.estimate.mean_return))
+    }
+    fn projected(&self) -> bool {
+        self.projected
+    }
+}
+
 /// Episodic NAC: per update, a batch of rollouts, the critic's `w`, and `θ ← Π(θ + αw)`
-/// (NC-2008 Table 2; `Π` the policy's projection).
+/// (NC-2008 Table 2; `Π` the policy's projection). A [`Learner`](crate::Learner): one
+/// update per batch.
 #[derive(Debug, Clone)]
 pub struct EpisodicNac<P: Policy> {
     policy: P,
     critic: EpisodicNacCritic,
-    config: EpisodicNacLearnerConfig,
+    params: EpisodicNacParams,
+    rollouts_per_update: usize,
     updates: usize,
     steps: usize,
     theta: Vec<f64>,
 }
 
 impl<P: Policy> EpisodicNac<P> {
-    /// Validates `α > 0`, the critic and `rollouts_per_update ≥ dim θ + 2` (with the
+    /// Validates the step rule, the critic and `rollouts_per_update ≥ dim θ + 2` (with the
     /// baseline; `dim θ + 1` without).
     pub fn new<E: Environment + ?Sized>(
-        config: EpisodicNacLearnerConfig,
+        params: EpisodicNacParams,
         env: &E,
         policy: P,
     ) -> Result<Self, AlgoError> {
-        check_positive("learning_rate", config.learning_rate)?;
-        let critic = EpisodicNacCritic::new(config.critic, env, &policy)?;
-        check_rollouts_per_update(config.rollouts_per_update, critic.min_rollouts())?;
+        params.step.validate()?;
+        let critic = EpisodicNacCritic::new(params.critic, env, &policy)?;
+        let rollouts_per_update = params.rollouts_per_update.unwrap_or(2 * critic.min_rollouts());
+        check_rollouts_per_update(rollouts_per_update, critic.min_rollouts())?;
         let theta = vec![0.0; policy.num_params()];
-        Ok(Self { policy, critic, config, updates: 0, steps: 0, theta })
+        Ok(Self { policy, critic, params, rollouts_per_update, updates: 0, steps: 0, theta })
     }
 
     /// The current policy.
     pub fn policy(&self) -> &P {
         &self.policy
+    }
+
+    /// The hyperparameters.
+    pub fn params(&self) -> &EpisodicNacParams {
+        &self.params
+    }
+
+    /// Rollouts per update (the given number or the default's).
+    pub fn rollouts_per_update(&self) -> usize {
+        self.rollouts_per_update
     }
 
     /// Updates so far.
@@ -290,46 +363,44 @@ impl<P: Policy> EpisodicNac<P> {
     pub fn steps(&self) -> usize {
         self.steps
     }
+}
 
-    /// Updates until the budget is used up (`max_steps` environment steps, `max_updates`
-    /// updates, both counted over the learner's life), a step `α‖w‖` below `min_step_norm`
-    /// (converged), the observer returns `false` (it sees the learner after every update), a
-    /// rollout diverges, or an error occurs (e.g. a singular regression); the reason is in
-    /// the summary. A budget is checked before each update, so the last batch may overrun
-    /// `max_steps` by up to one batch.
-    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, observer: F) -> RunSummary
-    where
-        E: Environment + ?Sized,
-        R: Rng + ?Sized,
-        F: FnMut(&Self, &EpisodicNacUpdate) -> bool,
-    {
-        let alpha = self.config.learning_rate;
-        crate::batch_loop::run_batches(
-            self,
-            budget,
-            |l| (l.steps, l.updates),
-            |l| l.step(env, rng),
-            |u| alpha * u.w_norm,
-            observer,
-        )
-    }
+impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for EpisodicNac<P> {
+    type Policy = P;
+    type Update = EpisodicNacUpdate;
 
-    /// One update from `rollouts_per_update` fresh rollouts.
+    /// One update from `rollouts_per_update` fresh rollouts (the step allowance is not
+    /// checked mid-batch).
     ///
     /// Errors: those of [`EpisodicNacCritic::estimate`] and of the policy's `set_params`
     /// (the policy is then unchanged).
-    pub fn step<E: Environment + ?Sized, R: Rng + ?Sized>(
+    fn next_update<R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
-    ) -> Result<EpisodicNacUpdate, AlgoError> {
-        let estimate = self.critic.estimate(env, &self.policy, self.config.rollouts_per_update, rng)?;
-        let alpha = self.config.learning_rate;
+        _max_steps: usize,
+    ) -> Result<crate::learner::Iteration<EpisodicNacUpdate>, AlgoError> {
+        let estimate = self.critic.estimate(env, &self.policy, self.rollouts_per_update, rng)?;
+        let alpha = self.params.step.alpha(estimate.w_fisher_w);
         let projected = ascend(&mut self.policy, &mut self.theta, alpha, &estimate.w)?;
         self.updates += 1;
         self.steps += estimate.steps;
         let w_norm = norm2(&estimate.w);
-        Ok(EpisodicNacUpdate { update: self.updates, estimate, w_norm, projected })
+        Ok(crate::learner::Iteration::updated(EpisodicNacUpdate {
+            update: self.updates,
+            estimate,
+            w_norm,
+            alpha,
+            projected,
+        }))
+    }
+
+    fn progress(&self) -> crate::learner::Progress {
+        crate::learner::Progress { steps: self.steps, updates: self.updates }
+    }
+
+    fn policy(&self) -> &P {
+        &self.policy
     }
 }
 
@@ -393,7 +464,7 @@ mod tests {
     fn estimate_checks_the_policy_dimensions() {
         let lqr = noisy_lqr();
         let pi = LinearGaussian::new(2, 1, &[-0.5, -0.5], &[0.3], SigmaParam::Direct).unwrap();
-        let cfg = EpisodicNacConfig { horizon: Horizon::Fixed(20), baseline: true };
+        let cfg = EpisodicNacCriticConfig { horizon: Horizon::Fixed(20), baseline: true };
         let mut critic = EpisodicNacCritic::new(cfg, &lqr, &pi).unwrap();
         let other = nac_policy::GibbsTabular::uniform(1, 3).unwrap(); // also 3 parameters
         assert_eq!(other.num_params(), pi.num_params());
@@ -437,7 +508,8 @@ mod tests {
         ];
         for (hi, (horizon, ns)) in cases.into_iter().enumerate() {
             let mut critic =
-                EpisodicNacCritic::new(EpisodicNacConfig { horizon, baseline: true }, &lqr, &pi).unwrap();
+                EpisodicNacCritic::new(EpisodicNacCriticConfig { horizon, baseline: true }, &lqr, &pi)
+                    .unwrap();
             let mut bounds = Vec::new();
             for (ni, n) in ns.into_iter().enumerate() {
                 let mut rng = Pcg64::new(40 + hi as u128, ni as u128);
@@ -476,7 +548,7 @@ mod tests {
         for param in [SigmaParam::Direct, SigmaParam::nc2008()] {
             let pi = LinearGaussian::new(2, 1, &[-1.0, -1.5], &[0.4], param).unwrap();
             let want = oracle_w(&lqr, &pi);
-            let cfg = EpisodicNacConfig { horizon: Horizon::Fixed(400), baseline: true };
+            let cfg = EpisodicNacCriticConfig { horizon: Horizon::Fixed(400), baseline: true };
             let mut critic = EpisodicNacCritic::new(cfg, &lqr, &pi).unwrap();
             let est = critic.estimate(&lqr, &pi, critic.min_rollouts(), &mut Pcg64::new(5, 5)).unwrap();
             assert!(rel_err(&est.w, &want) < 1e-8, "{param:?}: {:?} vs {want:?}", est.w);
@@ -497,7 +569,8 @@ mod tests {
         for (horizon, n) in [(Horizon::Fixed(250), 20_000), (Horizon::Geometric { max_steps: 5000 }, 200_000)]
         {
             let mut critic =
-                EpisodicNacCritic::new(EpisodicNacConfig { horizon, baseline: true }, &lqr, &pi).unwrap();
+                EpisodicNacCritic::new(EpisodicNacCriticConfig { horizon, baseline: true }, &lqr, &pi)
+                    .unwrap();
             let est = critic.estimate(&lqr, &pi, n, &mut Pcg64::new(6, 0)).unwrap();
             for k in 0..want.len() {
                 let z = (est.w[k] - want[k]) / est.w_std_err[k];
@@ -521,9 +594,11 @@ mod tests {
         let (mut se_with, mut se_without, mut err_with, mut err_without) = (0.0, 0.0, 0.0, 0.0);
         for rep in 0..20u128 {
             let mut with =
-                EpisodicNacCritic::new(EpisodicNacConfig { horizon, baseline: true }, &lqr, &pi).unwrap();
+                EpisodicNacCritic::new(EpisodicNacCriticConfig { horizon, baseline: true }, &lqr, &pi)
+                    .unwrap();
             let mut without =
-                EpisodicNacCritic::new(EpisodicNacConfig { horizon, baseline: false }, &lqr, &pi).unwrap();
+                EpisodicNacCritic::new(EpisodicNacCriticConfig { horizon, baseline: false }, &lqr, &pi)
+                    .unwrap();
             let a = with.estimate(&lqr, &pi, n, &mut Pcg64::new(11, rep)).unwrap();
             let b = without.estimate(&lqr, &pi, n, &mut Pcg64::new(11, rep)).unwrap();
             assert!(b.j.is_none());
@@ -566,7 +641,7 @@ mod tests {
     fn errors_are_typed() {
         let lqr = noisy_lqr();
         let pi = LinearGaussian::new(2, 1, &[-1.0, -1.5], &[0.5], SigmaParam::Direct).unwrap();
-        let cfg = EpisodicNacConfig { horizon: Horizon::Fixed(50), baseline: true };
+        let cfg = EpisodicNacCriticConfig { horizon: Horizon::Fixed(50), baseline: true };
         let mut critic = EpisodicNacCritic::new(cfg, &lqr, &pi).unwrap();
         assert_eq!(critic.min_rollouts(), 5);
         let mut rng = Pcg64::new(1, 2);
@@ -586,13 +661,46 @@ mod tests {
             critic.estimate(&flat, &pi, 50, &mut rng),
             Err(AlgoError::Critic(LinalgError::Singular { .. } | LinalgError::IllConditioned { .. }))
         ));
-        let bad = EpisodicNacLearnerConfig { critic: cfg, learning_rate: 0.1, rollouts_per_update: 4 };
+        let bad = EpisodicNacParams {
+            critic: cfg,
+            step: StepRule::Fixed { alpha: 0.1 },
+            rollouts_per_update: Some(4),
+        };
         assert!(matches!(
             EpisodicNac::new(bad, &lqr, pi.clone()),
             Err(AlgoError::InvalidHyperparameter { .. })
         ));
-        let bad = EpisodicNacLearnerConfig { critic: cfg, learning_rate: -1.0, rollouts_per_update: 40 };
-        assert!(matches!(EpisodicNac::new(bad, &lqr, pi), Err(AlgoError::InvalidHyperparameter { .. })));
+        let bad = EpisodicNacParams {
+            critic: cfg,
+            step: StepRule::Fixed { alpha: -1.0 },
+            rollouts_per_update: Some(40),
+        };
+        assert!(matches!(
+            EpisodicNac::new(bad, &lqr, pi.clone()),
+            Err(AlgoError::InvalidHyperparameter { name: "alpha", .. })
+        ));
+        // the defaults fit: rollouts per update from dim θ
+        let l = EpisodicNac::new(EpisodicNacParams::default(), &lqr, pi).unwrap();
+        assert_eq!(l.rollouts_per_update(), 2 * (3 + 2));
+    }
+
+    /// The KL-bounded step's `wᵀF̂w` is the batch's estimate of the exact `wᵀFw` (the
+    /// oracle's Fisher matrix in the policy's parameters): geometric rollouts sample the
+    /// discounted state distribution, so the two agree within Monte Carlo error.
+    #[test]
+    fn fisher_quadratic_form_matches_the_oracle() {
+        let lqr = noisy_lqr();
+        let pi = LinearGaussian::new(2, 1, &[-1.0, -1.5], &[0.5], SigmaParam::Direct).unwrap();
+        let cfg =
+            EpisodicNacCriticConfig { horizon: Horizon::Geometric { max_steps: 10_000 }, baseline: true };
+        let mut critic = EpisodicNacCritic::new(cfg, &lqr, &pi).unwrap();
+        let est = critic.estimate(&lqr, &pi, 4_000, &mut Pcg64::new(5, 5)).unwrap();
+        let ev = lqr.evaluate(&Matrix::from_row_major(1, 2, vec![-1.0, -1.5]).unwrap(), &[0.5]).unwrap();
+        let f = ev.fisher().unwrap();
+        let w = &est.w;
+        let exact: f64 = (0..3).map(|i| w[i] * (0..3).map(|j| f.get(i, j) * w[j]).sum::<f64>()).sum();
+        let rel = (est.w_fisher_w - exact).abs() / exact;
+        assert!(rel < 0.05, "wᵀF̂w {} vs exact {exact} (rel {rel})", est.w_fisher_w);
     }
 
     /// The learner reaches the optimal gain of Fig. 1's system (the natural gradient does not
@@ -605,16 +713,15 @@ mod tests {
         let lqr = Lqr::new(p).unwrap();
         let k_star = lqr.optimal().unwrap().k.get(0, 0);
         let pi = LinearGaussian::new(1, 1, &[-0.1], &[0.9], SigmaParam::nc2008()).unwrap();
-        let cfg = EpisodicNacLearnerConfig {
-            critic: EpisodicNacConfig { horizon: Horizon::Fixed(200), baseline: true },
-            learning_rate: 0.3,
-            rollouts_per_update: 20,
+        let cfg = EpisodicNacParams {
+            critic: EpisodicNacCriticConfig { horizon: Horizon::Fixed(200), baseline: true },
+            step: StepRule::Fixed { alpha: 0.3 },
+            rollouts_per_update: Some(20),
         };
         let mut learner = EpisodicNac::new(cfg, &lqr, pi).unwrap();
         let mut rng = Pcg64::new(12, 0);
-        for _ in 0..100 {
-            learner.step(&lqr, &mut rng).unwrap();
-        }
+        let s = crate::learner::run(&mut learner, &lqr, &mut rng, crate::learner::Budget::updates(100));
+        assert_eq!(s.reason, crate::learner::Termination::UpdateBudget);
         let k = learner.policy().gain()[0];
         assert!((k - k_star).abs() < 0.03 * k_star.abs(), "k = {k}, k* = {k_star}");
         assert_eq!(learner.updates(), 100);

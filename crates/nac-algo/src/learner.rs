@@ -350,3 +350,180 @@ pub(crate) fn check_env_dims<E: Environment + ?Sized>(env: &E, n: usize, m: usiz
     crate::error::check_dim("environment state dimension (vs construction)", n, env.state_dim())?;
     crate::error::check_dim("environment action dimension (vs construction)", m, env.action_dim())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episodic_nac::{EpisodicNacCriticConfig, EpisodicNacParams, EpisodicNacUpdate};
+    use crate::reinforce::{
+        Baseline, Estimator, Horizon, PolicyGradientEstimatorConfig, PolicyGradientParams,
+        PolicyGradientUpdate,
+    };
+    use crate::step_rule::StepRule;
+    use crate::{EpisodicNac, PolicyGradientAscent};
+    use nac_env::{Environment, Lqr, LqrParams, Step};
+    use nac_linalg::Matrix;
+    use nac_policy::{LinearGaussian, Policy, SigmaParam};
+    use rand::Rng;
+    use rand_pcg::Pcg64;
+
+    fn lqr() -> Lqr {
+        let one = |v: f64| Matrix::from_diag(&[v]);
+        let mut p = LqrParams::new(one(1.0), one(1.0), one(0.5), one(0.05), 0.95);
+        p.mu0 = Some(vec![0.3]);
+        p.s0 = Some(one(0.04));
+        Lqr::new(p).unwrap()
+    }
+
+    fn policy() -> LinearGaussian {
+        LinearGaussian::new(1, 1, &[-0.3], &[0.5], SigmaParam::nc2008()).unwrap()
+    }
+
+    fn pg() -> PolicyGradientAscent<LinearGaussian> {
+        let c = PolicyGradientParams {
+            estimator: PolicyGradientEstimatorConfig {
+                estimator: Estimator::Gpomdp,
+                baseline: Baseline::VarianceOptimal,
+                horizon: Horizon::Fixed(50),
+            },
+            alpha: 0.05,
+            normalized: true,
+            rollouts_per_update: 10,
+        };
+        PolicyGradientAscent::new(c, &lqr(), policy()).unwrap()
+    }
+
+    fn enac() -> EpisodicNac<LinearGaussian> {
+        let c = EpisodicNacParams {
+            critic: EpisodicNacCriticConfig { horizon: Horizon::Fixed(50), baseline: true },
+            step: StepRule::Fixed { alpha: 0.1 },
+            rollouts_per_update: Some(10),
+        };
+        EpisodicNac::new(c, &lqr(), policy()).unwrap()
+    }
+
+    fn budget(max_steps: usize, max_updates: usize, min_step_norm: f64) -> Budget {
+        Budget { max_steps, max_updates, min_step_norm }
+    }
+
+    /// The executor with no observer, or with one that always continues.
+    fn go<L: Learner<E>, E: ?Sized>(l: &mut L, env: &E, rng: &mut Pcg64, b: Budget) -> RunSummary {
+        run(l, env, rng, b)
+    }
+
+    /// A system whose reward turns NaN after a few steps (a user's faulty environment).
+    #[derive(Debug, Clone)]
+    struct NanAfter(Lqr);
+    impl Environment for NanAfter {
+        fn state_dim(&self) -> usize {
+            1
+        }
+        fn action_dim(&self) -> usize {
+            1
+        }
+        fn discount(&self) -> f64 {
+            self.0.discount()
+        }
+        fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
+            self.0.reset(rng, x)
+        }
+        fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, next: &mut [f64]) -> Step {
+            let mut s = self.0.step(x, u, rng, next);
+            if x[0].abs() < 0.25 {
+                s.reward = f64::NAN;
+            }
+            s
+        }
+    }
+
+    #[test]
+    fn the_executor_ends_batch_learners_for_every_reason_and_counts_steps() {
+        let env = lqr();
+        let mut rng = Pcg64::new(3, 5);
+        // update budget: 4 updates of 10 rollouts × 50 steps
+        let mut l = pg();
+        let s = go(&mut l, &env, &mut rng, budget(usize::MAX, 4, 0.0));
+        assert_eq!((s.reason, s.updates, s.steps), (Termination::UpdateBudget, 4, 2000));
+        assert_eq!((l.updates(), l.steps()), (4, 2000));
+        // a second call continues the count: the budget is over the learner's life
+        let s = go(&mut l, &env, &mut rng, budget(usize::MAX, 6, 0.0));
+        assert_eq!((s.reason, s.updates, s.steps), (Termination::UpdateBudget, 6, 3000));
+        // step budget: checked before each update, so one batch may overrun it
+        let mut e = enac();
+        let s = go(&mut e, &env, &mut rng, budget(1200, usize::MAX, 0.0));
+        assert_eq!((s.reason, s.updates, s.steps), (Termination::StepBudget, 3, 1500));
+        // the observer stops the run; it sees the learner after the update
+        let mut seen = Vec::new();
+        let s = Executor::new(budget(usize::MAX, 100, 0.0))
+            .observe_every(1, |l: &PolicyGradientAscent<LinearGaussian>, u: &PolicyGradientUpdate| {
+                assert_eq!(l.updates(), u.update);
+                seen.push(u.update);
+                u.update < 3
+            })
+            .run(&mut pg(), &env, &mut rng);
+        assert_eq!((s.reason, s.updates, seen), (Termination::Stopped, 3, vec![1, 2, 3]));
+        // converged: every real step is below an enormous threshold
+        for s in [
+            go(&mut pg(), &env, &mut rng, budget(usize::MAX, 100, 1e9)),
+            go(&mut enac(), &env, &mut rng, budget(usize::MAX, 100, 1e9)),
+        ] {
+            assert_eq!((s.reason, s.updates), (Termination::Converged, 1));
+        }
+        // and never below a zero threshold
+        let s = go(&mut enac(), &env, &mut rng, budget(usize::MAX, 5, 0.0));
+        assert_eq!(s.reason, Termination::UpdateBudget);
+        // observers run every k updates, and several may watch one run
+        let (mut every1, mut every3) = (Vec::new(), Vec::new());
+        let s = Executor::new(budget(usize::MAX, 7, 0.0))
+            .observe_every(1, |_: &EpisodicNac<LinearGaussian>, u: &EpisodicNacUpdate| {
+                every1.push(u.update);
+                true
+            })
+            .observe_every(3, |_, u| {
+                every3.push(u.update);
+                true
+            })
+            .run(&mut enac(), &env, &mut rng);
+        assert_eq!((s.reason, s.updates), (Termination::UpdateBudget, 7));
+        assert_eq!((every1, every3), ((1..=7).collect::<Vec<_>>(), vec![3, 6]));
+    }
+
+    #[test]
+    fn a_faulty_environment_ends_the_run_with_a_typed_error() {
+        let env = NanAfter(lqr());
+        let mut rng = Pcg64::new(3, 6);
+        let mut l = PolicyGradientAscent::new(
+            PolicyGradientParams {
+                estimator: PolicyGradientEstimatorConfig {
+                    estimator: Estimator::Reinforce,
+                    baseline: Baseline::None,
+                    horizon: Horizon::Fixed(50),
+                },
+                alpha: 0.05,
+                normalized: true,
+                rollouts_per_update: 10,
+            },
+            &env,
+            policy(),
+        )
+        .unwrap();
+        let theta0 = l.policy().params().to_vec();
+        let s = go(&mut l, &env, &mut rng, budget(usize::MAX, 10, 0.0));
+        assert!(matches!(s.reason, Termination::Error(AlgoError::NonFinite { .. })), "{:?}", s.reason);
+        assert_eq!(s.updates, 0);
+        assert_eq!(l.policy().params(), &theta0[..], "parameters changed by a failed update");
+        let mut e = EpisodicNac::new(
+            EpisodicNacParams {
+                critic: EpisodicNacCriticConfig { horizon: Horizon::Fixed(50), baseline: true },
+                step: StepRule::Fixed { alpha: 0.1 },
+                rollouts_per_update: Some(10),
+            },
+            &env,
+            policy(),
+        )
+        .unwrap();
+        let s = go(&mut e, &env, &mut rng, budget(usize::MAX, 10, 0.0));
+        assert!(matches!(s.reason, Termination::Error(AlgoError::NonFinite { .. })), "{:?}", s.reason);
+        assert!(e.policy().params().iter().all(|v| v.is_finite()));
+    }
+}

@@ -20,7 +20,6 @@
 //! | Bradtke's LQR Q-learning (Section 4.2) | `bradtke.rs` |
 
 pub mod actor_critic;
-mod batch_loop;
 pub mod bradtke;
 pub mod convergence;
 pub mod episodic_nac;
@@ -51,8 +50,14 @@ pub use nac::{Nac, NacParams, NacUpdate, StepEvent};
 pub use rand_pcg::Pcg64;
 
 // exact ascent, REINFORCE/GPOMDP, episodic NAC
-pub use episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacCritic, EpisodicNacEstimate};
-pub use reinforce::{GradientEstimate, PolicyGradientAscent, PolicyGradientConfig, PolicyGradientEstimator};
+pub use episodic_nac::{
+    EpisodicNac, EpisodicNacCritic, EpisodicNacCriticConfig, EpisodicNacEstimate, EpisodicNacParams,
+    EpisodicNacUpdate,
+};
+pub use reinforce::{
+    Baseline, Estimator, GradientEstimate, Horizon, PolicyGradientAscent, PolicyGradientEstimator,
+    PolicyGradientEstimatorConfig, PolicyGradientParams, PolicyGradientUpdate,
+};
 pub use true_gradient::{
     AscentKind, AscentTermination, ExactAscent, ExactAscentConfig, RateSearchResult, largest_convergent_rate,
 };
@@ -66,7 +71,9 @@ pub use tabular_natural::TabularSolve;
 /// and `nac_policy::prelude` for the environments and policies).
 pub mod prelude {
     pub use crate::{
-        AlgoError, Budget, Conclusion, ConvergenceTest, CriticSolver, Executor, Iteration, Learner, Nac, NacParams,
-        NacUpdate, Pcg64, Progress, RunSummary, StepRule, Termination, UpdateReport, run,
+        AlgoError, Baseline, Budget, Conclusion, ConvergenceTest, CriticSolver, EpisodicNac,
+        EpisodicNacParams, Estimator, Executor, Horizon, Iteration, Learner, Nac, NacParams, NacUpdate,
+        Pcg64, PolicyGradientAscent, PolicyGradientParams, Progress, RunSummary, StepRule, Termination,
+        UpdateReport, run,
     };
 }

@@ -221,7 +221,8 @@ impl<P: Policy, B: Basis> Nac<P, B> {
         check_dim("basis input dimension", env.state_dim(), basis.input_dim())?;
         check_discrete_fit(env, &policy)?;
         let (n, m, np, nv) = (env.state_dim(), env.action_dim(), policy.num_params(), basis.dim());
-        let critic_config = LstdQConfig { gamma: env.discount(), lambda: params.lambda, solver: params.solver };
+        let critic_config =
+            LstdQConfig { gamma: env.discount(), lambda: params.lambda, solver: params.solver };
         let mut critic = LstdQ::new(nv, np, critic_config)?;
         critic.set_max_condition(params.max_condition)?;
         let monitor = ConvergenceMonitor::new(params.convergence, np)?;
@@ -717,18 +718,19 @@ mod tests {
         let lqr = cp.lqr().clone();
         let mut nac = Nac::new(params, &cp, policy, basis).unwrap();
         let mut reached = None;
-        let summary = Executor::new(Budget::steps(36_000)).observe_every(1, |n: &Nac<LinearGaussian, QuadraticBasis>, d: &NacUpdate| {
-            let p = n.policy();
-            let j = lqr
-                .expected_return(&Matrix::from_row_major(1, 4, p.gain().to_vec()).unwrap(), &[p.sigma(0)])
-                .unwrap();
-            if j >= opt.j - 0.01 * opt.j.abs() {
-                reached = Some(d.step);
-                return false;
-            }
-            true
-        })
-        .run(&mut nac, &cp, &mut Pcg64::new(42, 1));
+        let summary = Executor::new(Budget::steps(36_000))
+            .observe_every(1, |n: &Nac<LinearGaussian, QuadraticBasis>, d: &NacUpdate| {
+                let p = n.policy();
+                let j = lqr
+                    .expected_return(&Matrix::from_row_major(1, 4, p.gain().to_vec()).unwrap(), &[p.sigma(0)])
+                    .unwrap();
+                if j >= opt.j - 0.01 * opt.j.abs() {
+                    reached = Some(d.step);
+                    return false;
+                }
+                true
+            })
+            .run(&mut nac, &cp, &mut Pcg64::new(42, 1));
         assert!(reached.is_some(), "NAC did not reach 1% of J* = {} within 36 000 steps: {summary:?}", opt.j);
     }
 

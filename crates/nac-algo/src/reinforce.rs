@@ -45,7 +45,6 @@
 //! per-step loop does not allocate: every buffer is sized at construction.
 
 use crate::error::{AlgoError, check_dim, check_discrete_fit, check_positive};
-use crate::learner::{Budget, RunSummary};
 use nac_env::Environment;
 use nac_linalg::norm2;
 use nac_policy::Policy;
@@ -345,7 +344,7 @@ pub enum Baseline {
 
 /// Hyperparameters of a [`PolicyGradientEstimator`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct PolicyGradientConfig {
+pub struct PolicyGradientEstimatorConfig {
     /// REINFORCE or GPOMDP.
     pub estimator: Estimator,
     /// With or without the variance-optimal baseline.
@@ -379,7 +378,7 @@ pub struct GradientEstimate {
 /// Sample-based REINFORCE / GPOMDP gradient estimator with buffers sized at construction.
 ///
 /// ```
-/// use nac_algo::reinforce::{Baseline, Estimator, Horizon, PolicyGradientConfig, PolicyGradientEstimator};
+/// use nac_algo::reinforce::{Baseline, Estimator, Horizon, PolicyGradientEstimatorConfig, PolicyGradientEstimator};
 /// use nac_env::{Lqr, LqrParams};
 /// use nac_linalg::Matrix;
 /// use nac_policy::{LinearGaussian, SigmaParam};
@@ -389,7 +388,7 @@ pub struct GradientEstimate {
 /// p.mu0 = Some(vec![0.3]);
 /// let lqr = Lqr::new(p).unwrap();
 /// let pi = LinearGaussian::new(1, 1, &[-0.5], &[0.3], SigmaParam::Direct).unwrap();
-/// let cfg = PolicyGradientConfig {
+/// let cfg = PolicyGradientEstimatorConfig {
 ///     estimator: Estimator::Gpomdp,
 ///     baseline: Baseline::VarianceOptimal,
 ///     horizon: Horizon::Geometric { max_steps: 2000 },
@@ -401,7 +400,7 @@ pub struct GradientEstimate {
 /// ```
 #[derive(Debug, Clone)]
 pub struct PolicyGradientEstimator {
-    config: PolicyGradientConfig,
+    config: PolicyGradientEstimatorConfig,
     batch: RolloutBatch,
     /// Current rollout: summed score `s` (REINFORCE) or cumulative score `c_t` (GPOMDP).
     score_sum: Vec<f64>,
@@ -430,7 +429,7 @@ impl PolicyGradientEstimator {
     /// `max_len · dim θ` above [`MAX_PER_STEP_SCORES`] or overflowing
     /// ([`AlgoError::InvalidHyperparameter`]); dimensions that differ, or on a discrete
     /// environment a policy over other actions or states ([`AlgoError::DimensionMismatch`]).
-    pub fn new<E, P>(config: PolicyGradientConfig, env: &E, policy: &P) -> Result<Self, AlgoError>
+    pub fn new<E, P>(config: PolicyGradientEstimatorConfig, env: &E, policy: &P) -> Result<Self, AlgoError>
     where
         E: Environment + ?Sized,
         P: Policy + ?Sized,
@@ -464,7 +463,7 @@ impl PolicyGradientEstimator {
     }
 
     /// The config.
-    pub fn config(&self) -> &PolicyGradientConfig {
+    pub fn config(&self) -> &PolicyGradientEstimatorConfig {
         &self.config
     }
 
@@ -654,7 +653,7 @@ impl PolicyGradientEstimator {
 pub fn estimate_gradient<E, P, R>(
     env: &E,
     policy: &P,
-    config: PolicyGradientConfig,
+    config: PolicyGradientEstimatorConfig,
     n_rollouts: usize,
     rng: &mut R,
 ) -> Result<GradientEstimate, AlgoError>
@@ -666,17 +665,37 @@ where
     PolicyGradientEstimator::new(config, env, policy)?.estimate_gradient(env, policy, n_rollouts, rng)
 }
 
-/// Hyperparameters of a [`PolicyGradientAscent`].
+/// Hyperparameters of a [`PolicyGradientAscent`], checked by [`PolicyGradientAscent::new`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PolicyGradientAscentConfig {
+#[serde(deny_unknown_fields)]
+pub struct PolicyGradientParams {
     /// The estimator.
-    pub estimator: PolicyGradientConfig,
-    /// Step size `α > 0` of `θ ← θ + α ĝ`.
-    pub learning_rate: f64,
+    pub estimator: PolicyGradientEstimatorConfig,
+    /// Step size `α > 0` of `θ ← θ + α ĝ` (Eq. 4 with a sample gradient).
+    pub alpha: f64,
     /// `true`: step along `(1 − γ)ĝ`, the estimate of `∇J_norm` (Eq. 2); `false`: along `ĝ`.
     pub normalized: bool,
     /// Rollouts per update (≥ 2).
     pub rollouts_per_update: usize,
+}
+
+impl Default for PolicyGradientParams {
+    /// GPOMDP with the variance-optimal baseline over geometric rollouts (unbiased for `J`
+    /// whatever the discount, capped at 10⁴ steps), `α = 0.01` on `∇J_norm`, 20 rollouts per
+    /// update. A vanilla gradient's scale is the problem's: `α` has to be tuned per system
+    /// (the natural-gradient learners' KL-bounded step does not).
+    fn default() -> Self {
+        Self {
+            estimator: PolicyGradientEstimatorConfig {
+                estimator: Estimator::Gpomdp,
+                baseline: Baseline::VarianceOptimal,
+                horizon: Horizon::Geometric { max_steps: 10_000 },
+            },
+            alpha: 0.01,
+            normalized: true,
+            rollouts_per_update: 20,
+        }
+    }
 }
 
 /// What one sample-based update did.
@@ -688,40 +707,63 @@ pub struct PolicyGradientUpdate {
     pub estimate: GradientEstimate,
     /// Norm of the step direction (after the `1 − γ` factor, before `α`).
     pub direction_norm: f64,
+    /// The step size `α`.
+    pub alpha: f64,
     /// Whether the projection into the admissible set changed the step.
     pub projected: bool,
 }
 
+impl crate::learner::UpdateReport for PolicyGradientUpdate {
+    /// `α‖(1 − γ)ĝ‖` (or `α‖ĝ‖`).
+    fn step_norm(&self) -> Option<f64> {
+        Some(self.alpha * self.direction_norm)
+    }
+    /// The batch's mean return.
+    fn estimated_j(&self) -> Option<f64> {
+        Some(self.estimate.mean_return)
+    }
+    fn projected(&self) -> bool {
+        self.projected
+    }
+}
+
 /// Vanilla policy-gradient ascent `θ ← Π(θ + α ĝ)` with a sample estimate `ĝ` of `∇J` (or of
-/// `∇J_norm`), `Π` the policy's projection (Eq. 4 with a Monte Carlo gradient).
+/// `∇J_norm`), `Π` the policy's projection (Eq. 4 with a Monte Carlo gradient): REINFORCE or
+/// GPOMDP by [`PolicyGradientEstimatorConfig::estimator`]. A [`Learner`](crate::Learner):
+/// one update per batch of `rollouts_per_update` rollouts.
 #[derive(Debug, Clone)]
 pub struct PolicyGradientAscent<P: Policy> {
     policy: P,
     estimator: PolicyGradientEstimator,
-    config: PolicyGradientAscentConfig,
+    params: PolicyGradientParams,
     updates: usize,
     steps: usize,
     theta: Vec<f64>,
 }
 
 impl<P: Policy> PolicyGradientAscent<P> {
-    /// Validates the config (`α > 0`, `rollouts_per_update ≥ 2`, the horizon) and the
+    /// Validates the params (`α > 0`, `rollouts_per_update ≥ 2`, the horizon) and the
     /// dimensions.
     pub fn new<E: Environment + ?Sized>(
-        config: PolicyGradientAscentConfig,
+        params: PolicyGradientParams,
         env: &E,
         policy: P,
     ) -> Result<Self, AlgoError> {
-        check_positive("learning_rate", config.learning_rate)?;
-        check_rollouts_per_update(config.rollouts_per_update, 2)?;
-        let estimator = PolicyGradientEstimator::new(config.estimator, env, &policy)?;
+        check_positive("alpha", params.alpha)?;
+        check_rollouts_per_update(params.rollouts_per_update, 2)?;
+        let estimator = PolicyGradientEstimator::new(params.estimator, env, &policy)?;
         let theta = vec![0.0; policy.num_params()];
-        Ok(Self { policy, estimator, config, updates: 0, steps: 0, theta })
+        Ok(Self { policy, estimator, params, updates: 0, steps: 0, theta })
     }
 
     /// The current policy.
     pub fn policy(&self) -> &P {
         &self.policy
+    }
+
+    /// The hyperparameters.
+    pub fn params(&self) -> &PolicyGradientParams {
+        &self.params
     }
 
     /// Updates so far.
@@ -733,48 +775,46 @@ impl<P: Policy> PolicyGradientAscent<P> {
     pub fn steps(&self) -> usize {
         self.steps
     }
+}
 
-    /// Updates until the budget is used up (`max_steps` environment steps, `max_updates`
-    /// updates, both counted over the learner's life), a step `α‖(1 − γ)ĝ‖` (or `α‖ĝ‖`)
-    /// below `min_step_norm` (converged), the observer returns `false` (it sees the learner
-    /// after every update), a rollout diverges, or an error occurs; the reason is in the
-    /// summary. A budget is checked before each update, so the last batch may overrun
-    /// `max_steps` by up to one batch.
-    pub fn run<E, R, F>(&mut self, env: &E, rng: &mut R, budget: Budget, observer: F) -> RunSummary
-    where
-        E: Environment + ?Sized,
-        R: Rng + ?Sized,
-        F: FnMut(&Self, &PolicyGradientUpdate) -> bool,
-    {
-        let alpha = self.config.learning_rate;
-        crate::batch_loop::run_batches(
-            self,
-            budget,
-            |l| (l.steps, l.updates),
-            |l| l.step(env, rng),
-            |u| alpha * u.direction_norm,
-            observer,
-        )
-    }
+impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for PolicyGradientAscent<P> {
+    type Policy = P;
+    type Update = PolicyGradientUpdate;
 
-    /// One update from `rollouts_per_update` fresh rollouts.
+    /// One update from `rollouts_per_update` fresh rollouts (the step allowance is not
+    /// checked mid-batch).
     ///
     /// Errors: those of [`PolicyGradientEstimator::estimate_gradient`] and of the policy's
     /// `set_params` (the policy is then unchanged).
-    pub fn step<E: Environment + ?Sized, R: Rng + ?Sized>(
+    fn next_update<R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
-    ) -> Result<PolicyGradientUpdate, AlgoError> {
+        _max_steps: usize,
+    ) -> Result<crate::learner::Iteration<PolicyGradientUpdate>, AlgoError> {
         let estimate =
-            self.estimator.estimate_gradient(env, &self.policy, self.config.rollouts_per_update, rng)?;
-        let c = if self.config.normalized { 1.0 - env.discount() } else { 1.0 };
-        let alpha = self.config.learning_rate;
+            self.estimator.estimate_gradient(env, &self.policy, self.params.rollouts_per_update, rng)?;
+        let c = if self.params.normalized { 1.0 - env.discount() } else { 1.0 };
+        let alpha = self.params.alpha;
         let projected = ascend(&mut self.policy, &mut self.theta, alpha * c, &estimate.grad)?;
         self.updates += 1;
         self.steps += estimate.steps;
         let direction_norm = c * norm2(&estimate.grad);
-        Ok(PolicyGradientUpdate { update: self.updates, estimate, direction_norm, projected })
+        Ok(crate::learner::Iteration::updated(PolicyGradientUpdate {
+            update: self.updates,
+            estimate,
+            direction_norm,
+            alpha,
+            projected,
+        }))
+    }
+
+    fn progress(&self) -> crate::learner::Progress {
+        crate::learner::Progress { steps: self.steps, updates: self.updates }
+    }
+
+    fn policy(&self) -> &P {
+        &self.policy
     }
 }
 
@@ -817,8 +857,8 @@ mod tests {
         (Estimator::Gpomdp, Baseline::VarianceOptimal),
     ];
 
-    fn cfg(estimator: Estimator, baseline: Baseline, horizon: Horizon) -> PolicyGradientConfig {
-        PolicyGradientConfig { estimator, baseline, horizon }
+    fn cfg(estimator: Estimator, baseline: Baseline, horizon: Horizon) -> PolicyGradientEstimatorConfig {
+        PolicyGradientEstimatorConfig { estimator, baseline, horizon }
     }
 
     /// All four variants with a geometric horizon are unbiased for the oracle's `∇J`: every
@@ -839,7 +879,7 @@ mod tests {
         let lqr = Lqr::new(p).unwrap();
         let pi = LinearGaussian::new(1, 1, &[-0.5], &[0.3], SigmaParam::Direct).unwrap();
         for max_steps in [usize::MAX, 100_000_000, MAX_PER_STEP_SCORES / 2 + 1] {
-            let cfg = PolicyGradientConfig {
+            let cfg = PolicyGradientEstimatorConfig {
                 estimator: Estimator::Gpomdp,
                 baseline: Baseline::VarianceOptimal,
                 horizon: Horizon::Geometric { max_steps },
@@ -849,10 +889,10 @@ mod tests {
                 matches!(e, AlgoError::InvalidHyperparameter { name: "horizon", .. }),
                 "{max_steps}: {e}"
             );
-            let cfg = PolicyGradientConfig { baseline: Baseline::None, ..cfg };
+            let cfg = PolicyGradientEstimatorConfig { baseline: Baseline::None, ..cfg };
             assert!(PolicyGradientEstimator::new(cfg, &lqr, &pi).is_ok());
         }
-        let cfg = PolicyGradientConfig {
+        let cfg = PolicyGradientEstimatorConfig {
             estimator: Estimator::Gpomdp,
             baseline: Baseline::VarianceOptimal,
             horizon: Horizon::Geometric { max_steps: 1000 },
@@ -861,7 +901,7 @@ mod tests {
         // a policy over more actions than a discrete environment has
         let mdp = nac_env::DiscreteMdp::two_state(0.9).unwrap();
         let wide = nac_policy::GibbsTabular::uniform(2, 3).unwrap();
-        let cfg = PolicyGradientConfig { horizon: Horizon::Fixed(10), ..cfg };
+        let cfg = PolicyGradientEstimatorConfig { horizon: Horizon::Fixed(10), ..cfg };
         let e = PolicyGradientEstimator::new(cfg, &mdp, &wide).unwrap_err();
         assert!(matches!(e, AlgoError::DimensionMismatch { expected: 2, found: 3, .. }), "{e}");
     }
@@ -988,16 +1028,13 @@ mod tests {
         let wild = LinearGaussian::new(1, 1, &[3.0], &[0.3], SigmaParam::Direct).unwrap();
         let c = cfg(Estimator::Gpomdp, Baseline::None, Horizon::Fixed(2000));
         assert!(matches!(estimate_gradient(&lqr, &wild, c, 2, &mut rng), Err(AlgoError::NonFinite { .. })));
-        let bad = PolicyGradientAscentConfig {
-            estimator: c,
-            learning_rate: 0.0,
-            normalized: true,
-            rollouts_per_update: 10,
-        };
+        let bad =
+            PolicyGradientParams { estimator: c, alpha: 0.0, normalized: true, rollouts_per_update: 10 };
         assert!(matches!(
             PolicyGradientAscent::new(bad, &lqr, pi.clone()),
-            Err(AlgoError::InvalidHyperparameter { .. })
+            Err(AlgoError::InvalidHyperparameter { name: "alpha", .. })
         ));
+        assert!(PolicyGradientAscent::new(PolicyGradientParams::default(), &lqr, pi.clone()).is_ok());
     }
 
     /// The learner improves the return on the Fig. 1 system.
@@ -1005,13 +1042,13 @@ mod tests {
     fn ascent_improves_the_return() {
         let lqr = lqr1();
         let pi = LinearGaussian::new(1, 1, &[-0.1], &[0.5], SigmaParam::Log).unwrap();
-        let c = PolicyGradientAscentConfig {
+        let c = PolicyGradientParams {
             estimator: cfg(
                 Estimator::Gpomdp,
                 Baseline::VarianceOptimal,
                 Horizon::Geometric { max_steps: 5000 },
             ),
-            learning_rate: 0.05, // ∇J_norm ≈ (−3.9, −1.1) at the start; 0.5 leaves the stable set
+            alpha: 0.05, // ∇J_norm ≈ (−3.9, −1.1) at the start; 0.5 leaves the stable set
             normalized: true,
             rollouts_per_update: 200,
         };
@@ -1019,9 +1056,8 @@ mod tests {
         let j0 = j(&pi);
         let mut learner = PolicyGradientAscent::new(c, &lqr, pi).unwrap();
         let mut rng = Pcg64::new(10, 0);
-        for _ in 0..100 {
-            learner.step(&lqr, &mut rng).unwrap();
-        }
+        let s = crate::learner::run(&mut learner, &lqr, &mut rng, crate::learner::Budget::updates(100));
+        assert_eq!(s.reason, crate::learner::Termination::UpdateBudget);
         let j1 = j(learner.policy());
         let j_star = lqr.optimal().unwrap().j;
         assert!(j_star - j1 < 0.5 * (j_star - j0), "J0 {j0}, J1 {j1}, J* {j_star}");
