@@ -4,8 +4,7 @@
 //! Numbers are checked after parsing by [`super::prepare`], which names the field's dotted
 //! path and its line and column in the file.
 
-use nac_algo::convergence::ConvergenceTest;
-use nac_algo::lstd_q::CriticSolver;
+use nac_algo::{ConvergenceTest, CriticSolver, NacParams, StepRule};
 use serde::{Deserialize, Serialize};
 
 /// A whole run: what to learn, on what, with what, for how long, how many times.
@@ -355,7 +354,13 @@ impl Default for QCriticConfig {
 }
 
 fn default_rebuild_every() -> usize {
-    nac_algo::nac::NacConfig::default().rebuild_every
+    NacParams::default().rebuild_every
+}
+fn default_solver() -> CriticSolver {
+    NacParams::default().solver
+}
+fn default_convergence() -> ConvergenceTest {
+    NacParams::default().convergence
 }
 
 fn default_max_state_norm() -> f64 {
@@ -380,26 +385,34 @@ fn default_max_condition() -> f64 {
 pub enum AlgoConfig {
     /// The Natural Actor-Critic with an LSTD-Q(λ) critic (Table 1).
     Nac {
-        /// Actor learning rate `α > 0`.
-        alpha: f64,
+        /// The paper's fixed actor learning rate `α > 0` (shorthand for
+        /// `step = { kind = "fixed", alpha = ... }`; exclusive with `step`).
+        #[serde(default)]
+        alpha: Option<f64>,
+        /// The step rule (`fixed` with `alpha`, `kl_bounded` with `epsilon`); default: the
+        /// library's `NacParams::default()` step.
+        #[serde(default)]
+        step: Option<StepRule>,
         /// Forgetting `β ∈ [0, 1]` after each actor update.
         #[serde(default)]
         beta: f64,
         /// Trace `λ ∈ [0, 1]`.
         #[serde(default)]
         lambda: f64,
-        /// The critic's solver (`exact`, `min_norm`, `recursive`).
+        /// The critic's solver (`exact`, `min_norm`, `recursive`); default the library's.
+        #[serde(default = "default_solver")]
         solver: CriticSolver,
-        /// When the actor steps (`one_step`, `window`, `every`).
+        /// When the actor steps (`one_step`, `window`, `every`); default the library's.
+        #[serde(default = "default_convergence")]
         convergence: ConvergenceTest,
         /// Recursive solver: rebuild `A⁻¹` every this many samples (0 = never; default 100,
-        /// the library's `NacConfig::default()`).
+        /// the library's `NacParams::default()`).
         #[serde(default = "default_rebuild_every")]
         rebuild_every: usize,
         /// A state norm above this ends the trial as diverged.
         #[serde(default = "default_max_state_norm")]
         max_state_norm: f64,
-        /// Opt-in limit on the critic's condition estimate (`Nac::set_critic_max_condition`;
+        /// Opt-in limit on the critic's condition estimate (`NacParams::max_condition`;
         /// default: off). A solve above it counts as failed and the learner keeps sampling.
         #[serde(default)]
         max_condition: Option<f64>,
@@ -408,8 +421,9 @@ pub enum AlgoConfig {
     TrueGradient {
         /// `vanilla` or `natural`.
         direction: Direction,
-        /// Step size `α > 0`.
-        learning_rate: f64,
+        /// Step size `α > 0` (`learning_rate` is accepted as an alias).
+        #[serde(alias = "learning_rate")]
+        alpha: f64,
         /// Ascend `J_norm = (1−γ)J` (default true) or `J`.
         #[serde(default = "yes")]
         normalized: bool,
@@ -429,8 +443,9 @@ pub enum AlgoConfig {
         baseline: BaselineKind,
         /// Rollout horizon.
         horizon: HorizonConfig,
-        /// Step size `α > 0`.
-        learning_rate: f64,
+        /// Step size `α > 0` (`learning_rate` is accepted as an alias).
+        #[serde(alias = "learning_rate")]
+        alpha: f64,
         /// Step along `(1−γ)ĝ` (true) or `ĝ` (default false).
         #[serde(default)]
         normalized: bool,
@@ -444,10 +459,17 @@ pub enum AlgoConfig {
         /// Regress with the constant (the variance-optimal baseline; default true).
         #[serde(default = "yes")]
         baseline: bool,
-        /// Step size `α > 0` of `θ ← θ + αw`.
-        learning_rate: f64,
-        /// Rollouts per update, at least `dim θ + 2` (with the baseline).
-        rollouts_per_update: usize,
+        /// Fixed step size `α > 0` of `θ ← θ + αw` (`learning_rate` is accepted as an
+        /// alias; exclusive with `step`).
+        #[serde(default, alias = "learning_rate")]
+        alpha: Option<f64>,
+        /// The step rule (`fixed` or `kl_bounded`); default the library's.
+        #[serde(default)]
+        step: Option<StepRule>,
+        /// Rollouts per update, at least `dim θ + 2` (with the baseline); default
+        /// `2(dim θ + 2)`.
+        #[serde(default)]
+        rollouts_per_update: Option<usize>,
     },
     /// ε-soft SARSA on a Q-table (Section 4.1); the policy must be `epsilon_soft`.
     Sarsa {
@@ -485,8 +507,9 @@ pub enum AlgoConfig {
     },
     /// Exact natural gradient ascent of a tabular policy on the discrete oracle.
     TabularNatural {
-        /// Step size `α > 0`.
-        learning_rate: f64,
+        /// Step size `α > 0` (`learning_rate` is accepted as an alias).
+        #[serde(alias = "learning_rate")]
+        alpha: f64,
         /// How the free per-state constant is fixed.
         #[serde(default)]
         solve: TabularSolveConfig,

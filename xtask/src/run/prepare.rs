@@ -4,17 +4,12 @@
 use super::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
 use super::config::*;
 use super::locate::{line_col, path_at, refine, span_of};
-use nac_algo::AlgoError;
-use nac_algo::actor_critic::{ActorCriticConfig, Schedule};
-use nac_algo::bradtke::{BradtkeConfig, QCritic, TargetAction};
-use nac_algo::convergence::ConvergenceTest;
-use nac_algo::episodic_nac::{EpisodicNacConfig, EpisodicNacLearnerConfig};
-use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
-use nac_algo::nac::NacConfig;
-use nac_algo::reinforce::{Baseline, Estimator, Horizon, PolicyGradientAscentConfig, PolicyGradientConfig};
-use nac_algo::sarsa::SarsaConfig;
-use nac_algo::tabular_natural::TabularSolve;
-use nac_algo::true_gradient::{AscentKind, ExactAscentConfig};
+use nac_algo::{
+    ActorCriticParams, AlgoError, AscentKind, Baseline, BradtkeParams, ConvergenceTest, EpisodicNacCriticConfig,
+    EpisodicNacParams, Estimator, ExactAscentParams, Horizon, NacParams, PolicyGradientEstimatorConfig,
+    PolicyGradientParams, QCritic, SarsaParams, Schedule, StepRule, TabularNaturalParams, TabularSolve,
+    TargetAction,
+};
 use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;
 use nac_policy::{
@@ -153,31 +148,25 @@ pub enum PolicyPlan {
     },
 }
 
-/// The validated algorithm, as the library's own configuration types.
+/// The algorithm, as the library's own parameter types.
 #[derive(Debug, Clone)]
 pub enum AlgoPlan {
     /// NAC.
-    /// The learner's config and its critic's conditioning limit (`+∞` = off).
-    Nac(NacConfig, f64),
+    Nac(NacParams),
     /// Exact ascent.
-    TrueGradient(ExactAscentConfig),
+    TrueGradient(ExactAscentParams),
     /// REINFORCE / GPOMDP ascent.
-    PolicyGradient(PolicyGradientAscentConfig),
+    PolicyGradient(PolicyGradientParams),
     /// Episodic NAC.
-    EpisodicNac(EpisodicNacLearnerConfig),
+    EpisodicNac(EpisodicNacParams),
     /// ε-soft SARSA.
-    Sarsa(SarsaConfig),
+    Sarsa(SarsaParams),
     /// Sutton's actor-critic.
-    ActorCritic(ActorCriticConfig),
+    ActorCritic(ActorCriticParams),
     /// Exact tabular natural gradient ascent.
-    TabularNatural {
-        /// Step size.
-        learning_rate: f64,
-        /// Null-direction handling.
-        solve: TabularSolve,
-    },
+    TabularNatural(TabularNaturalParams),
     /// Bradtke's Q-learning.
-    Bradtke(BradtkeConfig),
+    Bradtke(BradtkeParams),
 }
 
 /// The validated limits of a trial.
@@ -815,11 +804,36 @@ fn need_tabular(policy: &PolicyPlan, env: &AnyEnv, algo: &str) -> CResult<()> {
     }
 }
 
+/// The step rule of a NAC-family config: `alpha` (the paper's fixed step) or `step`, not
+/// both; neither is the library's default. The rule is checked by the library
+/// ([`StepRule::validate`]) and its error located at the field that was given.
+fn plan_step(alpha: Option<f64>, step: Option<StepRule>, default: StepRule) -> CResult<StepRule> {
+    let (rule, path) = match (alpha, step) {
+        (Some(_), Some(_)) => return err("algorithm.step", "give `alpha` or `step`, not both"),
+        (Some(alpha), None) => (StepRule::Fixed { alpha }, "algorithm.alpha".to_string()),
+        (None, Some(s)) => {
+            let field = match s {
+                StepRule::Fixed { .. } => "alpha",
+                StepRule::KlBounded { .. } => "epsilon",
+            };
+            (s, format!("algorithm.step.{field}"))
+        }
+        (None, None) => (default, "algorithm".to_string()),
+    };
+    rule.validate().map_err(|e| ConfigError { path, message: e.to_string(), span: None })?;
+    Ok(rule)
+}
+
+/// Maps the TOML onto the library's parameter types. The numbers are checked by the library
+/// when [`super::trial::dry_run`] builds the learner (errors located by [`algo_error`]); only
+/// what the library cannot know is checked here: which policies and environments an
+/// algorithm needs, and this tool's memory caps.
 fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoPlan> {
     let p = |f: &str| format!("algorithm.{f}");
     Ok(match c {
         AlgoConfig::Nac {
             alpha,
+            step,
             beta,
             lambda,
             solver,
@@ -828,97 +842,42 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
             max_state_norm,
             max_condition,
         } => {
-            positive(&p("alpha"), *alpha)?;
-            unit(&p("beta"), *beta)?;
-            unit(&p("lambda"), *lambda)?;
-            positive(&p("max_state_norm"), *max_state_norm)?;
-            match *solver {
-                CriticSolver::Exact { ridge } => {
-                    if !(ridge.is_finite() && ridge >= 0.0) {
-                        return err(p("solver.ridge"), format!("must be finite and >= 0, got {ridge}"));
-                    }
-                }
-                CriticSolver::MinNorm { rcond } => {
-                    if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
-                        return err(p("solver.rcond"), format!("must lie in (0, 1), got {rcond}"));
-                    }
-                }
-                CriticSolver::Recursive { delta } => {
-                    positive(&p("solver.delta"), delta)?;
-                }
-            }
             let np = policy.num_params();
-            match *convergence {
-                ConvergenceTest::OneStep { epsilon, .. } => angle(&p("convergence.epsilon"), epsilon)?,
-                ConvergenceTest::Window { epsilon, h, .. } => {
-                    angle(&p("convergence.epsilon"), epsilon)?;
-                    if h.checked_add(1).and_then(|l| l.checked_mul(np)).is_none_or(|t| t > MAX_BUFFER) {
-                        return err(
-                            p("convergence.h"),
-                            format!("(h + 1)·dim θ must be at most {MAX_BUFFER}"),
-                        );
-                    }
-                }
-                ConvergenceTest::Every { n } => {
-                    if n == 0 {
-                        return err(p("convergence.n"), "must be >= 1");
-                    }
-                }
+            if let ConvergenceTest::Window { h, .. } = *convergence
+                && h.checked_add(1).and_then(|l| l.checked_mul(np)).is_none_or(|t| t > MAX_BUFFER)
+            {
+                return err(p("convergence.h"), format!("(h + 1)·dim θ must be at most {MAX_BUFFER}"));
             }
-            AlgoPlan::Nac(
-                NacConfig {
-                    alpha: *alpha,
-                    beta: *beta,
-                    critic: LstdQConfig { gamma: env.discount(), lambda: *lambda, solver: *solver },
-                    convergence: *convergence,
-                    rebuild_every: *rebuild_every,
-                    max_state_norm: *max_state_norm,
-                },
-                max_condition.unwrap_or(f64::INFINITY),
-            )
+            AlgoPlan::Nac(NacParams {
+                step: plan_step(*alpha, *step, NacParams::default().step)?,
+                beta: *beta,
+                lambda: *lambda,
+                solver: *solver,
+                convergence: *convergence,
+                rebuild_every: *rebuild_every,
+                max_state_norm: *max_state_norm,
+                max_condition: max_condition.unwrap_or(f64::INFINITY),
+            })
         }
-        AlgoConfig::TrueGradient { direction, learning_rate, normalized, gradient_tol, sigma_stop } => {
+        AlgoConfig::TrueGradient { direction, alpha, normalized, gradient_tol, sigma_stop } => {
             if env.lqr().is_none() {
                 return err("environment.kind", "true_gradient needs an LQR oracle (lqr or cartpole_linear)");
             }
             need_gaussian(policy, "true_gradient")?;
-            positive(&p("learning_rate"), *learning_rate)?;
-            if !(gradient_tol.is_finite() && *gradient_tol >= 0.0) {
-                return err(p("gradient_tol"), format!("must be finite and >= 0, got {gradient_tol}"));
-            }
-            if let Some(s) = sigma_stop {
-                positive(&p("sigma_stop"), *s)?;
-            }
-            AlgoPlan::TrueGradient(ExactAscentConfig {
+            AlgoPlan::TrueGradient(ExactAscentParams {
                 kind: match direction {
                     Direction::Vanilla => AscentKind::Vanilla,
                     Direction::Natural => AscentKind::Natural,
                 },
-                learning_rate: *learning_rate,
+                alpha: *alpha,
                 normalized: *normalized,
-                max_updates: 1, // set from the budget by the trial
                 gradient_tol: *gradient_tol,
                 sigma_stop: *sigma_stop,
             })
         }
-        AlgoConfig::PolicyGradient {
-            estimator,
-            baseline,
-            horizon,
-            learning_rate,
-            normalized,
-            rollouts_per_update,
-        } => {
-            positive(&p("learning_rate"), *learning_rate)?;
-            if *rollouts_per_update < 2 {
-                return err(
-                    p("rollouts_per_update"),
-                    format!("must be at least 2, got {rollouts_per_update}"),
-                );
-            }
-            let horizon = plan_horizon(horizon, policy)?;
-            AlgoPlan::PolicyGradient(PolicyGradientAscentConfig {
-                estimator: PolicyGradientConfig {
+        AlgoConfig::PolicyGradient { estimator, baseline, horizon, alpha, normalized, rollouts_per_update } => {
+            AlgoPlan::PolicyGradient(PolicyGradientParams {
+                estimator: PolicyGradientEstimatorConfig {
                     estimator: match estimator {
                         EstimatorKind::Reinforce => Estimator::Reinforce,
                         EstimatorKind::Gpomdp => Estimator::Gpomdp,
@@ -927,28 +886,17 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                         BaselineKind::None => Baseline::None,
                         BaselineKind::VarianceOptimal => Baseline::VarianceOptimal,
                     },
-                    horizon,
+                    horizon: plan_horizon(horizon, policy)?,
                 },
-                learning_rate: *learning_rate,
+                alpha: *alpha,
                 normalized: *normalized,
                 rollouts_per_update: *rollouts_per_update,
             })
         }
-        AlgoConfig::EpisodicNac { horizon, baseline, learning_rate, rollouts_per_update } => {
-            positive(&p("learning_rate"), *learning_rate)?;
-            let min = policy.num_params() + 1 + usize::from(*baseline);
-            if *rollouts_per_update < min {
-                return err(
-                    p("rollouts_per_update"),
-                    format!(
-                        "must be at least dim θ + {} = {min}, got {rollouts_per_update}",
-                        min - policy.num_params()
-                    ),
-                );
-            }
-            AlgoPlan::EpisodicNac(EpisodicNacLearnerConfig {
-                critic: EpisodicNacConfig { horizon: plan_horizon(horizon, policy)?, baseline: *baseline },
-                learning_rate: *learning_rate,
+        AlgoConfig::EpisodicNac { horizon, baseline, alpha, step, rollouts_per_update } => {
+            AlgoPlan::EpisodicNac(EpisodicNacParams {
+                critic: EpisodicNacCriticConfig { horizon: plan_horizon(horizon, policy)?, baseline: *baseline },
+                step: plan_step(*alpha, *step, EpisodicNacParams::default().step)?,
                 rollouts_per_update: *rollouts_per_update,
             })
         }
@@ -981,18 +929,10 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                     t
                 }
             };
-            let rp = unit(&p("restart_probability"), *restart_probability)?;
-            if rp >= 1.0 {
-                return err(p("restart_probability"), "must be < 1");
-            }
-            positive(&p("divergence_threshold"), *divergence_threshold)?;
-            if *greedy_stable_steps == Some(0) {
-                return err(p("greedy_stable_steps"), "must be at least 1 (leave it out to disable)");
-            }
-            AlgoPlan::Sarsa(SarsaConfig {
+            AlgoPlan::Sarsa(SarsaParams {
                 step: schedule(&p("step"), step)?,
                 temperature,
-                restart_probability: rp,
+                restart_probability: *restart_probability,
                 divergence_threshold: *divergence_threshold,
                 greedy_stable_steps: *greedy_stable_steps,
             })
@@ -1005,25 +945,16 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
             greedy_stable_steps,
         } => {
             need_tabular(policy, env, "actor_critic")?;
-            let rp = unit(&p("restart_probability"), *restart_probability)?;
-            if rp >= 1.0 {
-                return err(p("restart_probability"), "must be < 1");
-            }
-            positive(&p("divergence_threshold"), *divergence_threshold)?;
-            if *greedy_stable_steps == Some(0) {
-                return err(p("greedy_stable_steps"), "must be at least 1 (leave it out to disable)");
-            }
-            AlgoPlan::ActorCritic(ActorCriticConfig {
+            AlgoPlan::ActorCritic(ActorCriticParams {
                 actor_step: schedule(&p("actor_step"), actor_step)?,
                 critic_step: schedule(&p("critic_step"), critic_step)?,
-                restart_probability: rp,
+                restart_probability: *restart_probability,
                 divergence_threshold: *divergence_threshold,
                 greedy_stable_steps: *greedy_stable_steps,
             })
         }
-        AlgoConfig::TabularNatural { learning_rate, solve } => {
+        AlgoConfig::TabularNatural { alpha, solve } => {
             need_tabular(policy, env, "tabular_natural")?;
-            positive(&p("learning_rate"), *learning_rate)?;
             if policy.num_params() > MAX_SYSTEM_DIM {
                 return err(
                     "environment",
@@ -1031,22 +962,11 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                 );
             }
             let solve = match *solve {
-                TabularSolveConfig::ReferenceAction { action } => {
-                    let na = env.mdp().map_or(0, |m| m.n_actions());
-                    if action >= na {
-                        return err(p("solve.action"), format!("must be an action in 0..{na}, got {action}"));
-                    }
-                    TabularSolve::ReferenceAction(action)
-                }
+                TabularSolveConfig::ReferenceAction { action } => TabularSolve::ReferenceAction(action),
                 TabularSolveConfig::MostProbable {} => TabularSolve::MostProbableReference,
-                TabularSolveConfig::MinNorm { rcond } => {
-                    if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
-                        return err(p("solve.rcond"), format!("must lie in (0, 1), got {rcond}"));
-                    }
-                    TabularSolve::MinimumNorm { rcond }
-                }
+                TabularSolveConfig::MinNorm { rcond } => TabularSolve::MinimumNorm { rcond },
             };
-            AlgoPlan::TabularNatural { learning_rate: *learning_rate, solve }
+            AlgoPlan::TabularNatural(TabularNaturalParams { alpha: *alpha, solve })
         }
         AlgoConfig::Bradtke {
             sigma_explore,
@@ -1060,42 +980,9 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
             critic,
         } => {
             need_gaussian(policy, "bradtke")?;
-            positive(&p("sigma_explore"), *sigma_explore)?;
-            positive(&p("gain_tolerance"), *gain_tolerance)?;
-            positive(&p("divergence_threshold"), *divergence_threshold)?;
-            positive(&p("max_condition"), *max_condition)?;
-            if *rollout_length == 0 {
-                return err(p("rollout_length"), "must be at least 1");
-            }
-            let nz = env.state_dim() + env.action_dim();
-            let d = nz * (nz + 1) / 2 + 1;
-            if *samples_per_iteration < d {
-                return err(
-                    p("samples_per_iteration"),
-                    format!("must be at least the number of Q-features {d}, got {samples_per_iteration}"),
-                );
-            }
-            if let Some(s) = feature_scales {
-                if s.len() != nz {
-                    return err(
-                        p("feature_scales"),
-                        format!("must have length n + m = {nz}, found {}", s.len()),
-                    );
-                }
-                for (i, &v) in s.iter().enumerate() {
-                    positive(&format!("{}[{i}]", p("feature_scales")), v)?;
-                }
-            }
-            let critic = match *critic {
-                QCriticConfig::Exact {} => QCritic::Exact,
-                QCriticConfig::Recursive { delta } => {
-                    QCritic::Recursive { delta: positive(&p("critic.delta"), delta)? }
-                }
-            };
-            AlgoPlan::Bradtke(BradtkeConfig {
+            AlgoPlan::Bradtke(BradtkeParams {
                 sigma_explore: *sigma_explore,
                 samples_per_iteration: *samples_per_iteration,
-                max_iterations: 1, // set from the budget by the trial
                 gain_tolerance: *gain_tolerance,
                 rollout_length: *rollout_length,
                 divergence_threshold: *divergence_threshold,
@@ -1105,7 +992,10 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                     TargetKind::CurrentGain => TargetAction::CurrentGain,
                     TargetKind::Sampled => TargetAction::Sampled,
                 },
-                critic,
+                critic: match *critic {
+                    QCriticConfig::Exact {} => QCritic::Exact,
+                    QCriticConfig::Recursive { delta } => QCritic::Recursive { delta },
+                },
             })
         }
     })

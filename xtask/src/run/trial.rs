@@ -1,20 +1,15 @@
 //! One trial of each algorithm: build the learner, run it within the limits, record the
 //! learning curve with the oracle's `J` after every recorded update.
 
-use super::build::{AnyEnv, AnyPolicy, Oracle};
-use super::prepare::{AlgoPlan, ConfigError, Limits, Prepared, algo_error};
+use super::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
+use super::prepare::{AlgoPlan, ConfigError, Prepared, algo_error};
 use crate::reproduce::rng_for;
-use nac_algo::AlgoError;
-use nac_algo::actor_critic::{ActorCritic, StopReason};
-use nac_algo::bradtke::BradtkeLearner;
-use nac_algo::episodic_nac::EpisodicNac;
-use nac_algo::nac::{Budget, Nac, Termination};
-use nac_algo::reinforce::PolicyGradientAscent;
-use nac_algo::sarsa::Sarsa;
-use nac_algo::tabular_natural::natural_gradient;
-use nac_algo::true_gradient::{AscentTermination, ExactAscent};
-use nac_env::Environment;
-use nac_policy::Policy;
+use nac_algo::prelude::*;
+use nac_algo::{
+    ActorCritic, BradtkeIteration, BradtkeLearner, ExactAscent, ExactAscentUpdate, Sarsa, TabularNatural,
+};
+use nac_env::{DiscreteMdp, Environment, Lqr};
+use nac_policy::{LinearGaussian, Policy};
 use rand_pcg::Pcg64;
 use serde_json::{Map, Value};
 
@@ -98,17 +93,6 @@ impl<'a> Curve<'a> {
         Self { points: vec![Point { update: 0, steps: 0, j: j0, j_estimate: None }], every, oracle }
     }
 
-    fn due(&self, update: usize) -> bool {
-        update.is_multiple_of(self.every)
-    }
-
-    fn push(&mut self, update: usize, steps: u64, j: Option<f64>, j_estimate: Option<f64>) {
-        if self.points.last().is_some_and(|p| p.update == update) {
-            self.points.pop();
-        }
-        self.points.push(Point { update, steps, j, j_estimate });
-    }
-
     /// Adds the final state unless the last recorded point already is it.
     fn finish(&mut self, update: usize, steps: u64, j: Option<f64>) {
         if self.points.last().is_none_or(|p| p.update != update) {
@@ -121,88 +105,277 @@ fn trial_rngs(p: &Prepared, trial: usize) -> (Pcg64, Pcg64) {
     (rng_for(p.config.seed, INIT_TAG, trial as u64), rng_for(p.config.seed, LEARN_TAG, trial as u64))
 }
 
-/// The learner of each algorithm, built but not run.
-enum Learner<'a> {
-    Nac(Box<Nac<AnyEnv, AnyPolicy, super::build::AnyBasis>>),
-    Exact(Box<ExactAscent<'a>>),
-    Pg(Box<PolicyGradientAscent<AnyPolicy>>),
-    Ac(Box<ActorCritic<AnyPolicy>>),
-    Enac(Box<EpisodicNac<AnyPolicy>>),
-    Sarsa(Box<Sarsa>),
-    Tabular(AnyPolicy),
-    Bradtke(Box<BradtkeLearner>),
+/// Per-update counters some learners report in `diagnostics`.
+#[derive(Debug, Clone, Copy)]
+struct Tally {
+    projected: usize,
+    failed_solves: usize,
+    condition: f64,
 }
 
-fn build<'a>(p: &'a Prepared, policy: AnyPolicy) -> Result<Learner<'a>, AlgoError> {
+/// What a trial needs of a learner beyond [`Learner`]: how the oracle scores its policy,
+/// what parameters it ends with, and its own diagnostics. Each learner states only these
+/// facts; the loop is the library's [`Executor`].
+trait TrialLearner<E: ?Sized>: Learner<E> {
+    /// Whether the trial stops (as a divergence) when the oracle sees the gain leave the
+    /// discounted-stable set; then `J` is computed after every update.
+    const STOP_WHEN_UNSTABLE: bool = false;
+    /// The oracle's `J` of the current policy.
+    fn j(&self, oracle: &Oracle) -> Option<f64>;
+    /// The learned parameters (θ, the gain or the Q-table).
+    fn final_params(&self) -> Vec<f64>;
+    /// Adds the update to the counters.
+    fn tally(_update: &Self::Update, _t: &mut Tally) {}
+    /// Writes the learner's diagnostics.
+    fn diagnostics(&self, _t: &Tally, _diag: &mut Map<String, Value>) {}
+}
+
+type NacLearner = Nac<AnyPolicy, AnyBasis>;
+
+impl TrialLearner<AnyEnv> for NacLearner {
+    fn j(&self, oracle: &Oracle) -> Option<f64> {
+        oracle.j(self.policy())
+    }
+    fn final_params(&self) -> Vec<f64> {
+        self.policy().params().to_vec()
+    }
+    fn tally(u: &NacUpdate, t: &mut Tally) {
+        t.projected += usize::from(u.projected);
+        t.failed_solves += u.failed_solves;
+        t.condition = u.critic_condition;
+    }
+    fn diagnostics(&self, t: &Tally, diag: &mut Map<String, Value>) {
+        diag.insert("projected_updates".into(), t.projected.into());
+        diag.insert("failed_critic_solves".into(), (t.failed_solves + self.failed_solves()).into());
+        diag.insert("last_critic_condition".into(), num(t.condition));
+    }
+}
+
+impl TrialLearner<Lqr> for ExactAscent {
+    fn j(&self, oracle: &Oracle) -> Option<f64> {
+        let p = Learner::<Lqr>::policy(self);
+        let mut sigma = vec![0.0; p.action_dim()];
+        p.sigmas(&mut sigma);
+        oracle.j_gain(p.gain(), &sigma)
+    }
+    fn final_params(&self) -> Vec<f64> {
+        Learner::<Lqr>::policy(self).params().to_vec()
+    }
+    fn tally(u: &ExactAscentUpdate, t: &mut Tally) {
+        t.projected += usize::from(u.projected);
+    }
+    fn diagnostics(&self, t: &Tally, diag: &mut Map<String, Value>) {
+        diag.insert("projected_updates".into(), t.projected.into());
+    }
+}
+
+macro_rules! batch_learner {
+    ($ty:ty) => {
+        impl TrialLearner<AnyEnv> for $ty {
+            const STOP_WHEN_UNSTABLE: bool = true;
+            fn j(&self, oracle: &Oracle) -> Option<f64> {
+                oracle.j(self.policy())
+            }
+            fn final_params(&self) -> Vec<f64> {
+                self.policy().params().to_vec()
+            }
+            fn tally(u: &Self::Update, t: &mut Tally) {
+                t.projected += usize::from(u.projected());
+            }
+            fn diagnostics(&self, t: &Tally, diag: &mut Map<String, Value>) {
+                diag.insert("projected_updates".into(), t.projected.into());
+            }
+        }
+    };
+}
+batch_learner!(PolicyGradientAscent<AnyPolicy>);
+batch_learner!(EpisodicNac<AnyPolicy>);
+
+fn greedy(actions: Vec<usize>) -> Value {
+    Value::Array(actions.into_iter().map(Value::from).collect())
+}
+
+impl TrialLearner<AnyEnv> for ActorCritic<AnyPolicy> {
+    fn j(&self, oracle: &Oracle) -> Option<f64> {
+        oracle.j(self.policy())
+    }
+    fn final_params(&self) -> Vec<f64> {
+        self.policy().params().to_vec()
+    }
+    fn diagnostics(&self, _: &Tally, diag: &mut Map<String, Value>) {
+        diag.insert("greedy_actions".into(), greedy(self.greedy_actions()));
+    }
+}
+
+impl TrialLearner<AnyEnv> for Sarsa {
+    fn j(&self, oracle: &Oracle) -> Option<f64> {
+        oracle.j_tabular(self.policy())
+    }
+    fn final_params(&self) -> Vec<f64> {
+        self.q().to_vec()
+    }
+    fn diagnostics(&self, _: &Tally, diag: &mut Map<String, Value>) {
+        diag.insert("greedy_actions".into(), greedy(self.greedy_actions()));
+    }
+}
+
+impl TrialLearner<DiscreteMdp> for TabularNatural<AnyPolicy> {
+    fn j(&self, oracle: &Oracle) -> Option<f64> {
+        oracle.j(Learner::<DiscreteMdp>::policy(self))
+    }
+    fn final_params(&self) -> Vec<f64> {
+        Learner::<DiscreteMdp>::policy(self).params().to_vec()
+    }
+}
+
+impl TrialLearner<AnyEnv> for BradtkeLearner {
+    /// The greedy gain's noise-free `J` (Bradtke's σ is exploration only).
+    fn j(&self, oracle: &Oracle) -> Option<f64> {
+        oracle.j_gain(self.gain(), &vec![0.0; self.gain().len() / self.policy().state_dim().max(1)])
+    }
+    fn final_params(&self) -> Vec<f64> {
+        self.gain().to_vec()
+    }
+    fn tally(u: &BradtkeIteration, t: &mut Tally) {
+        t.condition = u.critic_condition;
+    }
+    fn diagnostics(&self, t: &Tally, diag: &mut Map<String, Value>) {
+        diag.insert("last_critic_condition".into(), num(t.condition));
+    }
+}
+
+/// What [`drive`] returns: the end, the counts, the final parameters.
+struct Driven {
+    reason: Termination,
+    steps: usize,
+    updates: usize,
+    final_params: Vec<f64>,
+}
+
+/// The one trial loop: the library's executor with two observers, one recording the curve
+/// every `record_every` updates, one keeping the diagnostics (and, for the batch learners,
+/// stopping when the gain leaves the stable set).
+fn drive<E: ?Sized, L: TrialLearner<E>>(
+    learner: &mut L,
+    env: &E,
+    rng: &mut Pcg64,
+    budget: Budget,
+    curve: &mut Curve<'_>,
+    diag: &mut Map<String, Value>,
+) -> Driven {
+    let oracle = curve.oracle;
+    let every = curve.every;
+    let mut tally = Tally { projected: 0, failed_solves: 0, condition: f64::NAN };
+    let summary = {
+        let points = &mut curve.points;
+        let tally = &mut tally;
+        Executor::new(budget)
+            .observe_every(1, move |l: &L, u: &L::Update| {
+                L::tally(u, tally);
+                !L::STOP_WHEN_UNSTABLE || l.j(oracle) != Some(f64::NEG_INFINITY)
+            })
+            .observe_every(every, move |l: &L, u: &L::Update| {
+                let p = l.progress();
+                push_point(points, p.updates, p.steps as u64, l.j(oracle), u.estimated_j());
+                true
+            })
+            .run(learner, env, rng)
+    };
+    curve.finish(summary.updates, summary.steps as u64, learner.j(oracle));
+    learner.diagnostics(&tally, diag);
+    Driven {
+        reason: summary.reason,
+        steps: summary.steps,
+        updates: summary.updates,
+        final_params: learner.final_params(),
+    }
+}
+
+fn push_point(points: &mut Vec<Point>, update: usize, steps: u64, j: Option<f64>, j_estimate: Option<f64>) {
+    if points.last().is_some_and(|p| p.update == update) {
+        points.pop();
+    }
+    points.push(Point { update, steps, j, j_estimate });
+}
+
+fn missing(what: &'static str) -> AlgoError {
+    AlgoError::InvalidHyperparameter { name: what, reason: "missing".into() }
+}
+
+fn gaussian(policy: AnyPolicy) -> Result<LinearGaussian, AlgoError> {
+    match policy {
+        AnyPolicy::Gaussian(lg) => Ok(lg),
+        _ => Err(missing("linear_gaussian policy")),
+    }
+}
+
+/// Builds the learner of the plan for `policy` and runs it (`run = false`: only builds it,
+/// the library's own checks).
+fn build_and_drive(
+    p: &Prepared,
+    policy: AnyPolicy,
+    rng: &mut Pcg64,
+    curve: &mut Curve<'_>,
+    diag: &mut Map<String, Value>,
+    run: bool,
+) -> Result<Option<Driven>, AlgoError> {
     let lim = p.limits;
-    let missing =
-        |what: &'static str| AlgoError::InvalidHyperparameter { name: what, reason: "missing".into() };
-    Ok(match &p.algo {
-        AlgoPlan::Nac(c, max_condition) => {
+    let budget = Budget { max_steps: lim.max_steps, max_updates: lim.max_updates, min_step_norm: lim.min_step_norm };
+    macro_rules! go {
+        ($learner:expr, $env:expr) => {{
+            let mut l = $learner;
+            Ok(run.then(|| drive(&mut l, $env, rng, budget, curve, diag)))
+        }};
+    }
+    match &p.algo {
+        AlgoPlan::Nac(c) => {
             let basis = p.basis.clone().ok_or_else(|| missing("basis"))?;
-            let mut nac = Nac::new(p.env.clone(), policy, basis, *c)?;
-            nac.set_critic_max_condition(*max_condition)?;
-            Learner::Nac(Box::new(nac))
+            go!(Nac::new(*c, &p.env, policy, basis)?, &p.env)
         }
         AlgoPlan::TrueGradient(c) => {
             let lqr = p.env.lqr().ok_or_else(|| missing("LQR oracle"))?;
-            let AnyPolicy::Gaussian(lg) = policy else { return Err(missing("linear_gaussian policy")) };
-            let mut c = *c;
-            c.max_updates = lim.max_updates;
-            Learner::Exact(Box::new(ExactAscent::new(lqr, lg, c)?))
+            go!(ExactAscent::new(*c, lqr, gaussian(policy)?)?, lqr)
         }
-        AlgoPlan::PolicyGradient(c) => Learner::Pg(Box::new(PolicyGradientAscent::new(*c, &p.env, policy)?)),
-        AlgoPlan::ActorCritic(c) => {
+        AlgoPlan::PolicyGradient(c) => go!(PolicyGradientAscent::new(*c, &p.env, policy)?, &p.env),
+        AlgoPlan::EpisodicNac(c) => go!(EpisodicNac::new(*c, &p.env, policy)?, &p.env),
+        AlgoPlan::ActorCritic(c) => go!(ActorCritic::new(*c, &p.env, policy)?, &p.env),
+        AlgoPlan::Sarsa(c) => go!(Sarsa::with_q(*c, &p.env, policy.params())?, &p.env),
+        AlgoPlan::TabularNatural(c) => {
             let mdp = p.env.mdp().ok_or_else(|| missing("discrete environment"))?;
-            Learner::Ac(Box::new(ActorCritic::new(*c, policy, mdp.n_states(), mdp.n_actions())?))
-        }
-        AlgoPlan::TabularNatural { .. } => Learner::Tabular(policy),
-        AlgoPlan::EpisodicNac(c) => Learner::Enac(Box::new(EpisodicNac::new(*c, &p.env, policy)?)),
-        AlgoPlan::Sarsa(c) => {
-            let mdp = p.env.mdp().ok_or_else(|| missing("discrete environment"))?;
-            Learner::Sarsa(Box::new(Sarsa::with_q(*c, mdp.n_states(), mdp.n_actions(), policy.params())?))
+            go!(TabularNatural::new(*c, mdp, policy)?, mdp)
         }
         AlgoPlan::Bradtke(c) => {
-            let AnyPolicy::Gaussian(lg) = policy else { return Err(missing("linear_gaussian policy")) };
-            let mut c = c.clone();
-            c.max_iterations = lim.max_updates;
-            Learner::Bradtke(Box::new(BradtkeLearner::new(c, &p.env, lg.gain())?))
+            let lg = gaussian(policy)?;
+            go!(BradtkeLearner::new(c.clone(), &p.env, lg.gain())?, &p.env)
         }
-    })
+    }
 }
 
 /// Builds trial 0's initial policy and learner (the library's own checks), mapping failures
 /// to config errors.
 pub fn dry_run(p: &Prepared) -> Result<(), ConfigError> {
-    let (mut init, _) = trial_rngs(p, 0);
+    let (mut init, mut rng) = trial_rngs(p, 0);
     let policy = p.policy.initial(&p.oracle, &mut init).map_err(|message| ConfigError {
         path: "policy".into(),
         message,
         span: None,
     })?;
-    build(p, policy).map(|_| ()).map_err(|e| algo_error(&e, &p.config.algorithm))
+    let mut curve = Curve::new(&p.oracle, 1, None);
+    build_and_drive(p, policy, &mut rng, &mut curve, &mut Map::new(), false)
+        .map(|_| ())
+        .map_err(|e| algo_error(&e, &p.config.algorithm))
 }
 
 /// Why a trial whose gain left the discounted-stable set (the oracle's `J = −∞`) ended.
 const LEFT_STABLE_SET: &str = "the gain left the discounted-stable set";
 
-/// A library run's end. The trials' observers stop a run only when the oracle sees the gain
-/// leave the discounted-stable set, so `Stopped` is that divergence.
-fn nac_reason(t: Termination) -> (&'static str, Option<String>) {
+/// A run's end as the trial reports it. The trials' observers stop a run only when the
+/// oracle sees the gain leave the discounted-stable set, so `Stopped` is that divergence.
+fn reason(t: &Termination) -> (&'static str, Option<String>) {
     match t {
-        Termination::StepBudget => ("step_budget", None),
-        Termination::UpdateBudget => ("update_budget", None),
-        Termination::Converged => ("converged", None),
         Termination::Stopped => ("diverged", Some(LEFT_STABLE_SET.into())),
-        Termination::Diverged(r) => ("diverged", Some(r)),
-        Termination::Error(e) => ("error", Some(e.to_string())),
+        t => (t.name(), t.detail()),
     }
-}
-
-/// The batch learners' budget: steps and updates, no convergence threshold (`min_step_norm`
-/// is NAC's).
-fn batch_budget(lim: &Limits) -> Budget {
-    Budget { max_steps: lim.max_steps, max_updates: lim.max_updates, min_step_norm: 0.0 }
 }
 
 /// Runs trial `trial` of the prepared experiment. Never panics on a numerical failure: it
@@ -215,221 +388,26 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
     };
     let initial_params = policy.params().to_vec();
     let oracle = &p.oracle;
-    let lim = p.limits;
     let j0 = match &p.algo {
         AlgoPlan::Bradtke(_) => oracle.j_gain(&gain_of(&policy), &vec![0.0; p.env.action_dim()]),
         _ => oracle.j(&policy),
     };
-    let mut curve = Curve::new(oracle, lim.record_every, j0);
+    let mut curve = Curve::new(oracle, p.limits.record_every, j0);
     let mut diag = Map::new();
-    let learner = match build(p, policy) {
-        Ok(l) => l,
+    let driven = match build_and_drive(p, policy, &mut rng, &mut curve, &mut diag, true) {
+        Ok(Some(d)) => d,
+        Ok(None) => return TrialOutcome::failed(trial, "internal: the learner did not run".into()),
         Err(e) => return TrialOutcome::failed(trial, e.to_string()),
     };
-    let (termination, detail, steps, updates, final_params) = match learner {
-        Learner::Nac(mut nac) => {
-            let budget = Budget { min_step_norm: lim.min_step_norm, ..batch_budget(&lim) };
-            let (mut projected, mut failed, mut cond) = (0usize, 0usize, f64::NAN);
-            let summary = nac.run(&mut rng, budget, |n, d| {
-                if curve.due(d.update) {
-                    let j = curve.oracle.j(n.policy());
-                    curve.push(d.update, d.step as u64, j, Some(d.estimated_j));
-                }
-                projected += usize::from(d.projected);
-                failed += d.failed_solves;
-                cond = d.critic_condition;
-                true
-            });
-            curve.finish(summary.updates, summary.steps as u64, oracle.j(nac.policy()));
-            diag.insert("projected_updates".into(), projected.into());
-            diag.insert("failed_critic_solves".into(), (failed + nac.failed_solves()).into());
-            diag.insert("last_critic_condition".into(), num(cond));
-            let (t, d) = nac_reason(summary.reason);
-            (t, d, summary.steps as u64, summary.updates, nac.policy().params().to_vec())
-        }
-        Learner::Exact(mut asc) => {
-            let mut projected = 0usize;
-            let out = asc.run_observed(|info| {
-                if curve.due(info.update) {
-                    curve.push(info.update, 0, Some(info.j), None);
-                }
-                projected += usize::from(info.projected);
-            });
-            curve.finish(out.updates, 0, Some(out.j));
-            diag.insert("projected_updates".into(), projected.into());
-            let (t, d) = match out.reason {
-                AscentTermination::Budget => ("update_budget", None),
-                AscentTermination::Converged => ("converged", None),
-                AscentTermination::SigmaBelow => ("sigma_below", None),
-                AscentTermination::Diverged => ("diverged", Some(LEFT_STABLE_SET.into())),
-                AscentTermination::Error(e) => ("error", Some(e.to_string())),
-            };
-            (t, d, 0, out.updates, out.theta)
-        }
-        Learner::Pg(mut pg) => {
-            let mut projected = 0usize;
-            let summary = pg.run(&p.env, &mut rng, batch_budget(&lim), |l, u| {
-                projected += usize::from(u.projected);
-                let j = oracle.j(l.policy());
-                if curve.due(u.update) {
-                    curve.push(u.update, l.steps() as u64, j, Some(u.estimate.mean_return));
-                }
-                j != Some(f64::NEG_INFINITY)
-            });
-            let (t, d) = nac_reason(summary.reason);
-            curve.finish(summary.updates, summary.steps as u64, oracle.j(pg.policy()));
-            diag.insert("projected_updates".into(), projected.into());
-            (t, d, summary.steps as u64, summary.updates, pg.policy().params().to_vec())
-        }
-        Learner::Ac(mut ac) => {
-            let mut steps = 0u64;
-            let max = lim.max_steps as u64;
-            let (t, d) = loop {
-                if steps >= max {
-                    break ("step_budget", None);
-                }
-                let chunk = (lim.record_every as u64).min(max - steps);
-                match ac.run(&p.env, chunk, &mut rng) {
-                    Ok(rep) => {
-                        steps = ac.total_steps();
-                        curve.push(steps as usize, steps, oracle.j(ac.policy()), None);
-                        if let Some(end) = tabular_end(rep.stop) {
-                            break end;
-                        }
-                    }
-                    Err(e) => break ("error", Some(e.to_string())),
-                }
-            };
-            curve.finish(steps as usize, steps, oracle.j(ac.policy()));
-            diag.insert(
-                "greedy_actions".into(),
-                Value::Array(ac.greedy_actions().into_iter().map(Value::from).collect()),
-            );
-            (t, d, steps, steps as usize, ac.policy().params().to_vec())
-        }
-        Learner::Enac(mut en) => {
-            let mut projected = 0usize;
-            let summary = en.run(&p.env, &mut rng, batch_budget(&lim), |l, u| {
-                projected += usize::from(u.projected);
-                let j = oracle.j(l.policy());
-                if curve.due(u.update) {
-                    curve.push(u.update, l.steps() as u64, j, u.estimate.j.or(Some(u.estimate.mean_return)));
-                }
-                j != Some(f64::NEG_INFINITY)
-            });
-            let (t, d) = nac_reason(summary.reason);
-            curve.finish(summary.updates, summary.steps as u64, oracle.j(en.policy()));
-            diag.insert("projected_updates".into(), projected.into());
-            (t, d, summary.steps as u64, summary.updates, en.policy().params().to_vec())
-        }
-        Learner::Sarsa(mut sa) => {
-            let mut steps = 0u64;
-            let max = lim.max_steps as u64;
-            let (t, d) = loop {
-                if steps >= max {
-                    break ("step_budget", None);
-                }
-                let chunk = (lim.record_every as u64).min(max - steps);
-                match sa.run(&p.env, chunk, &mut rng) {
-                    Ok(rep) => {
-                        steps = sa.total_steps();
-                        curve.push(steps as usize, steps, oracle.j_tabular(sa.policy()), None);
-                        if let Some(end) = tabular_end(rep.stop) {
-                            break end;
-                        }
-                    }
-                    Err(e) => break ("error", Some(e.to_string())),
-                }
-            };
-            curve.finish(steps as usize, steps, oracle.j_tabular(sa.policy()));
-            diag.insert(
-                "greedy_actions".into(),
-                Value::Array(sa.greedy_actions().into_iter().map(Value::from).collect()),
-            );
-            (t, d, steps, steps as usize, sa.q().to_vec())
-        }
-        Learner::Tabular(mut pol) => {
-            let AlgoPlan::TabularNatural { learning_rate, solve } = p.algo else {
-                return TrialOutcome::failed(trial, "internal: tabular learner without its plan".into());
-            };
-            let mdp = match p.env.mdp() {
-                Some(m) => m,
-                None => {
-                    return TrialOutcome::failed(
-                        trial,
-                        "tabular_natural needs a discrete environment".into(),
-                    );
-                }
-            };
-            let mut updates = 0;
-            let mut theta = pol.params().to_vec();
-            let (t, d) = loop {
-                if updates >= lim.max_updates {
-                    break ("update_budget", None);
-                }
-                let ng = match natural_gradient(mdp, &pol, solve) {
-                    Ok(ng) => ng,
-                    Err(e) => break ("error", Some(e.to_string())),
-                };
-                theta.copy_from_slice(pol.params());
-                for (t, w) in theta.iter_mut().zip(&ng.w) {
-                    *t += learning_rate * w;
-                }
-                if let Err(e) = pol.set_params(&theta) {
-                    break ("error", Some(e.to_string()));
-                }
-                updates += 1;
-                if curve.due(updates) {
-                    curve.push(updates, 0, oracle.j(&pol), None);
-                }
-            };
-            curve.finish(updates, 0, oracle.j(&pol));
-            (t, d, 0, updates, pol.params().to_vec())
-        }
-        Learner::Bradtke(mut learner) => {
-            let zero = vec![0.0; p.env.action_dim()];
-            let tolerance = match &p.algo {
-                AlgoPlan::Bradtke(c) => c.gain_tolerance,
-                _ => 0.0,
-            };
-            let mut updates = 0;
-            let mut cond = f64::NAN;
-            let (t, d) = loop {
-                if updates >= lim.max_updates {
-                    break ("update_budget", None);
-                }
-                if learner.total_steps() >= lim.max_steps {
-                    break ("step_budget", None);
-                }
-                match learner.iterate(&p.env, &mut rng) {
-                    Ok(it) => {
-                        updates = it.iteration;
-                        cond = it.critic_condition;
-                        if curve.due(updates) {
-                            curve.push(updates, it.total_steps as u64, oracle.j_gain(&it.gain, &zero), None);
-                        }
-                        if it.gain_change < tolerance {
-                            break ("gain_settled", None);
-                        }
-                    }
-                    Err(AlgoError::Diverged { reason }) => break ("diverged", Some(reason)),
-                    Err(e) => break ("error", Some(e.to_string())),
-                }
-            };
-            let steps = learner.total_steps() as u64;
-            curve.finish(updates, steps, oracle.j_gain(learner.gain(), &zero));
-            diag.insert("last_critic_condition".into(), num(cond));
-            (t, d, steps, updates, learner.gain().to_vec())
-        }
-    };
+    let (termination, detail) = reason(&driven.reason);
     TrialOutcome {
         trial,
         termination,
         detail,
-        steps,
-        updates,
+        steps: driven.steps as u64,
+        updates: driven.updates,
         initial_params,
-        final_params,
+        final_params: driven.final_params,
         curve: curve.points,
         diagnostics: diag,
     }
@@ -439,17 +417,5 @@ fn gain_of(policy: &AnyPolicy) -> Vec<f64> {
     match policy {
         AnyPolicy::Gaussian(g) => g.gain().to_vec(),
         _ => Vec::new(),
-    }
-}
-
-/// How a chunk of a tabular learner's run ended: `None` to keep going (the chunk's budget),
-/// otherwise the trial's termination and its reason.
-fn tabular_end(stop: StopReason) -> Option<(&'static str, Option<String>)> {
-    match stop {
-        StopReason::Budget => None,
-        StopReason::GreedyStable { .. } => Some(("greedy_stable", None)),
-        StopReason::Diverged { what, value } => {
-            Some(("diverged", Some(format!("|{what}| = {value:e} above divergence_threshold"))))
-        }
     }
 }
