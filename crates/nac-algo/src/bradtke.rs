@@ -7,15 +7,17 @@
 //! `K ← −H_uu⁻¹H_ux`, and repeat until the gain settles. Full notes, including which fixed
 //! point LSTD(0) finds and why, in `docs/algorithms-bradtke.md`.
 //!
-//! - [`BradtkeLearner`]: the sample-based learner ([`BradtkeConfig`], one
-//!   [`iterate`](BradtkeLearner::iterate) per policy-iteration step, [`run`](BradtkeLearner::run)
-//!   owning the loop and returning a [`BradtkeTermination`]).
+//! - [`BradtkeLearner`]: the sample-based learner ([`BradtkeParams`]); a [`Learner`] whose
+//!   [`next_update`](Learner::next_update) is one policy-iteration step, run by the crate's
+//!   [`Executor`](crate::Executor) (the iteration budget is its
+//!   [`Budget`](crate::Budget); a settled gain concludes [`Conclusion::GainSettled`]).
 //! - [`bradtke_step_from_natural_gradient`] and [`greedy_gain`]: with the LQR oracle's exact
 //!   natural gradient and `α = 1/(2σ²h)`, `h = R + γbᵀPb`, one NAC step `k + αw_k` *is*
 //!   Bradtke's greedy gain `−h⁻¹γbᵀPA` (single input; Eq. 14 with the errata of
 //!   `paper-in-brief.md`: with our un-halved cost `w_k = −2σ²(γAᵀPb + hk)`).
 
 use crate::error::{AlgoError, check_dim, check_discount, check_discrete_fit, check_positive};
+use crate::learner::{Conclusion, Iteration, Learner, Progress, UpdateReport};
 use nac_env::{Environment, Lqr, LqrEvaluation};
 use nac_linalg::{Lu, Matrix, RecursiveInverse, SolveOptions, optimal_gain};
 use nac_policy::{Basis, LinearGaussian, Policy, QuadraticBasis, SigmaParam};
@@ -46,7 +48,7 @@ pub enum TargetAction {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum QCritic {
     /// Accumulate `A = Σ φ(φ − γφ')ᵀ`, `b = Σ φr` and solve once per iteration by a checked
-    /// LU (condition number limited by `max_condition` of [`BradtkeConfig`]).
+    /// LU (condition number limited by `max_condition` of [`BradtkeParams`]).
     Exact,
     /// Recursive least squares as in Bradtke's paper: a Sherman–Morrison inverse of
     /// `A = δI + Σ φ(φ − γφ')ᵀ`, restarted at `δI` every iteration. `δ > 0` is a
@@ -60,17 +62,18 @@ pub enum QCritic {
 /// Hyperparameters of [`BradtkeLearner`], validated once by [`BradtkeLearner::new`].
 ///
 /// The discount is the environment's ([`Environment::discount`]), checked to lie in `[0, 1)`.
+/// The number of policy improvements is the executor's [`Budget`](crate::Budget), not a
+/// hyperparameter.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct BradtkeConfig {
+#[serde(deny_unknown_fields)]
+pub struct BradtkeParams {
     /// Exploration standard deviation `σ > 0`: actions `u = Kx + σε`, `ε ~ N(0, I)`. Without
     /// exploration `u` is a linear function of `x` and the Q-features are collinear.
     pub sigma_explore: f64,
     /// Transitions per policy evaluation; at least the number of features
     /// `(n+m)(n+m+1)/2 + 1`, otherwise the least-squares system is singular.
     pub samples_per_iteration: usize,
-    /// Policy-improvement budget.
-    pub max_iterations: usize,
-    /// The run stops with [`BradtkeTermination::GainSettled`] when
+    /// An update concludes [`Conclusion::GainSettled`] when
     /// `‖K_new − K‖_F / ‖K‖_F < gain_tolerance`.
     pub gain_tolerance: f64,
     /// The state is redrawn from the start distribution after this many steps (a truncation:
@@ -93,15 +96,14 @@ pub struct BradtkeConfig {
     pub critic: QCritic,
 }
 
-impl Default for BradtkeConfig {
-    /// `σ = 0.5`, 200 samples per iteration, 50 iterations, tolerance `10⁻⁶`, rollouts of
+impl Default for BradtkeParams {
+    /// `σ = 0.5`, 200 samples per iteration, tolerance `10⁻⁶`, rollouts of
     /// 100 steps, divergence at `|x_i| > 10⁶`, unit scales, `κ ≤ 10¹²`, Bradtke's target
     /// ([`TargetAction::CurrentGain`]), exact critic.
     fn default() -> Self {
         Self {
             sigma_explore: 0.5,
             samples_per_iteration: 200,
-            max_iterations: 50,
             gain_tolerance: 1e-6,
             rollout_length: 100,
             divergence_threshold: 1e6,
@@ -133,66 +135,47 @@ pub struct BradtkeIteration {
     pub mean_reward: f64,
     /// Environment steps taken so far, in total.
     pub total_steps: usize,
+    /// `‖K_new − K‖_F`, the Euclidean norm of the parameter step (σ stays fixed).
+    pub step_norm: f64,
 }
 
-/// Why [`BradtkeLearner::run`] stopped.
-#[derive(Debug, Clone, PartialEq)]
-#[non_exhaustive]
-pub enum BradtkeTermination {
-    /// The relative gain change fell below `gain_tolerance`.
-    GainSettled,
-    /// `max_iterations` policy improvements were made without settling.
-    IterationBudget,
-    /// The state left `divergence_threshold`, or the estimated `H_uu` was not positive
-    /// definite (the evaluated gain was not stabilizing, so its Q-function is not a concave
-    /// quadratic), or the improved gain was not finite.
-    Diverged {
-        /// What was observed.
-        reason: String,
-    },
-    /// Another error stopped the run (a singular critic, a refused parameter vector).
-    Failed(AlgoError),
-}
-
-/// The result of [`BradtkeLearner::run`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct BradtkeRun {
-    /// Why the run stopped.
-    pub reason: BradtkeTermination,
-    /// The final gain, row-major `m × n` (the last successfully improved one).
-    pub gain: Vec<f64>,
-    /// One entry per completed policy improvement.
-    pub history: Vec<BradtkeIteration>,
+impl UpdateReport for BradtkeIteration {
+    /// `‖K_new − K‖_F` ([`step_norm`](BradtkeIteration::step_norm)).
+    fn step_norm(&self) -> Option<f64> {
+        Some(self.step_norm)
+    }
 }
 
 /// Bradtke's policy iteration with LSTD(0)/RLS Q-evaluation on a quadratic basis over
 /// `z = [x; u]` (Section 4.2, Eq. 13).
 ///
-/// Each [`iterate`](Self::iterate) collects `samples_per_iteration` transitions with the
+/// Each [`next_update`](Learner::next_update) (one policy-iteration step) collects
+/// `samples_per_iteration` transitions with the
 /// exploring policy `u ~ N(Kx, σ²I)`, solves the LSTD(0) equations
 /// `Σ φ(z)(φ(z) − γφ(z'))ᵀ θ = Σ φ(z) r` with `φ` the upper-triangle monomials of `zzᵀ`
 /// plus a constant, reads `H` off `θ` (`Q(x,u) = θᵀφ(z) = −(zᵀHz + c)`) and sets
 /// `K ← −H_uu⁻¹H_ux`. The per-step loop is allocation-free (buffers are allocated here).
+/// The update concludes [`Conclusion::GainSettled`] when the relative gain change is below
+/// `gain_tolerance`.
 ///
 /// ```
-/// use nac_algo::bradtke::{BradtkeConfig, BradtkeLearner, BradtkeTermination};
+/// use nac_algo::prelude::*;
 /// use nac_env::{Lqr, LqrParams};
 /// use nac_linalg::Matrix;
-/// use rand_pcg::Pcg64;
 /// let one = |v: f64| Matrix::from_diag(&[v]);
 /// let mut p = LqrParams::new(one(1.0), one(1.0), one(1.0), one(0.1), 0.95);
 /// p.s0 = Some(one(1.0));
 /// let lqr = Lqr::new(p).unwrap();
-/// let cfg = BradtkeConfig { samples_per_iteration: 20, rollout_length: 10, ..Default::default() };
-/// let mut learner = BradtkeLearner::new(cfg, &lqr, &[-0.3]).unwrap();
-/// let run = learner.run(&lqr, &mut Pcg64::new(1, 1));
-/// assert_eq!(run.reason, BradtkeTermination::GainSettled);
+/// let params = BradtkeParams { samples_per_iteration: 20, rollout_length: 10, ..Default::default() };
+/// let mut learner = BradtkeLearner::new(params, &lqr, &[-0.3]).unwrap();
+/// let run = run(&mut learner, &lqr, &mut Pcg64::new(1, 1), Budget::updates(50));
+/// assert_eq!(run.reason, Termination::GainSettled);
 /// let k_star = lqr.optimal().unwrap().k.get(0, 0);
-/// assert!((run.gain[0] - k_star).abs() < 1e-8 * k_star.abs());
+/// assert!((learner.gain()[0] - k_star).abs() < 1e-8 * k_star.abs());
 /// ```
 #[derive(Debug, Clone)]
 pub struct BradtkeLearner {
-    config: BradtkeConfig,
+    params: BradtkeParams,
     n: usize,
     m: usize,
     gamma: f64,
@@ -233,24 +216,25 @@ fn frobenius(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
-/// The most entries [`BradtkeLearner::run`] reserves for its history up front (it grows
-/// past this as iterations happen); bounds the allocation for a huge `max_iterations`.
-pub const MAX_RESERVED_HISTORY: usize = 1024;
-
 impl BradtkeLearner {
-    /// Validates `config` against the environment and the initial gain `k0` (row-major
-    /// `m × n`) and allocates every buffer.
+    /// Validates `params` against the environment and the initial gain `k0` (row-major
+    /// `m × n`) and allocates every buffer. The exploring policy is
+    /// `u ~ N(Kx, σ²I)`, `σ = sigma_explore`, with `K = k0`.
     ///
     /// Errors ([`AlgoError::InvalidHyperparameter`] unless noted): `sigma_explore`,
     /// `gain_tolerance`, `divergence_threshold`, `max_condition` not finite and positive;
     /// `samples_per_iteration` below the number of features `(n+m)(n+m+1)/2 + 1`;
-    /// `max_iterations` or `rollout_length` zero; the environment's discount outside
+    /// `rollout_length` zero; the environment's discount outside
     /// `[0, 1)` (name `"gamma"`); `feature_scales` of the wrong length
     /// ([`AlgoError::DimensionMismatch`]) or not finite and positive; `δ` of a recursive
     /// critic not finite and positive; `k0` of the wrong length
     /// ([`AlgoError::DimensionMismatch`]) or not finite ([`AlgoError::Policy`]); a discrete
     /// environment ([`AlgoError::DimensionMismatch`]: it cannot take Gaussian actions).
-    pub fn new<E: Environment>(config: BradtkeConfig, env: &E, k0: &[f64]) -> Result<Self, AlgoError> {
+    pub fn new<E: Environment + ?Sized>(
+        params: BradtkeParams,
+        env: &E,
+        k0: &[f64],
+    ) -> Result<Self, AlgoError> {
         let (n, m) = (env.state_dim(), env.action_dim());
         if n == 0 || m == 0 {
             return Err(AlgoError::DimensionMismatch {
@@ -261,21 +245,18 @@ impl BradtkeLearner {
         }
         let gamma = env.discount();
         check_discount("gamma", gamma)?;
-        check_positive("sigma_explore", config.sigma_explore)?;
-        check_positive("gain_tolerance", config.gain_tolerance)?;
-        check_positive("divergence_threshold", config.divergence_threshold)?;
-        check_positive("max_condition", config.max_condition)?;
-        if config.max_iterations == 0 {
-            return Err(invalid("max_iterations", "must be at least 1".into()));
-        }
-        if config.rollout_length == 0 {
+        check_positive("sigma_explore", params.sigma_explore)?;
+        check_positive("gain_tolerance", params.gain_tolerance)?;
+        check_positive("divergence_threshold", params.divergence_threshold)?;
+        check_positive("max_condition", params.max_condition)?;
+        if params.rollout_length == 0 {
             return Err(invalid("rollout_length", "must be at least 1".into()));
         }
-        if let QCritic::Recursive { delta } = config.critic {
+        if let QCritic::Recursive { delta } = params.critic {
             check_positive("delta", delta)?;
         }
         let nz = n + m;
-        let scales = match &config.feature_scales {
+        let scales = match &params.feature_scales {
             None => vec![1.0; nz],
             Some(s) => {
                 check_dim("feature_scales", nz, s.len())?;
@@ -287,23 +268,23 @@ impl BradtkeLearner {
         };
         let basis = QuadraticBasis::with_scales(&scales)?;
         let d = basis.dim();
-        if config.samples_per_iteration < d {
+        if params.samples_per_iteration < d {
             return Err(invalid(
                 "samples_per_iteration",
-                format!("must be at least the number of features {d}, got {}", config.samples_per_iteration),
+                format!("must be at least the number of features {d}, got {}", params.samples_per_iteration),
             ));
         }
         check_dim("initial gain (m*n entries)", m * n, k0.len())?;
-        let policy = LinearGaussian::new(n, m, k0, &vec![config.sigma_explore; m], SigmaParam::Direct)?;
+        let policy = LinearGaussian::new(n, m, k0, &vec![params.sigma_explore; m], SigmaParam::Direct)?;
         // A discrete environment cannot take Gaussian actions.
         check_discrete_fit(env, &policy)?;
         let theta = policy.params().to_vec();
-        let recursive = match config.critic {
+        let recursive = match params.critic {
             QCritic::Exact => None,
             QCritic::Recursive { delta } => Some(RecursiveInverse::new(d, delta)?),
         };
         Ok(Self {
-            config,
+            params,
             n,
             m,
             gamma,
@@ -333,9 +314,9 @@ impl BradtkeLearner {
         })
     }
 
-    /// The validated configuration.
-    pub fn config(&self) -> &BradtkeConfig {
-        &self.config
+    /// The validated params.
+    pub fn params(&self) -> &BradtkeParams {
+        &self.params
     }
 
     /// The current gain `K`, row-major `m × n`.
@@ -364,7 +345,12 @@ impl BradtkeLearner {
         self.total_steps
     }
 
-    fn check_env<E: Environment>(&self, env: &E) -> Result<(), AlgoError> {
+    /// Policy improvements made so far.
+    pub fn iterations(&self) -> usize {
+        self.iterations
+    }
+
+    fn check_env<E: Environment + ?Sized>(&self, env: &E) -> Result<(), AlgoError> {
         check_dim("environment state_dim", self.n, env.state_dim())?;
         check_dim("environment action_dim", self.m, env.action_dim())?;
         check_discrete_fit(env, &self.policy)?;
@@ -383,13 +369,13 @@ impl BradtkeLearner {
     }
 
     /// One transition and its LSTD(0) statistics (allocation-free).
-    fn sample_step<E: Environment, R: Rng + ?Sized>(
+    fn sample_step<E: Environment + ?Sized, R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
         reward_sum: &mut f64,
     ) -> Result<(), AlgoError> {
-        if self.needs_reset || self.steps_in_rollout >= self.config.rollout_length {
+        if self.needs_reset || self.steps_in_rollout >= self.params.rollout_length {
             env.reset(rng, &mut self.x);
             if self.x.iter().any(|v| !v.is_finite()) {
                 return Err(AlgoError::NonFinite { what: "start state" });
@@ -418,11 +404,11 @@ impl BradtkeLearner {
                 if v.is_nan() { f64::INFINITY } else { acc.max(v.abs()) }
             },
         );
-        if size > self.config.divergence_threshold {
+        if size > self.params.divergence_threshold {
             return Err(AlgoError::Diverged {
                 reason: format!(
                     "state left the divergence threshold (max |x_i| = {size:e} > {:e}) after {} steps of a rollout",
-                    self.config.divergence_threshold,
+                    self.params.divergence_threshold,
                     self.steps_in_rollout + 1
                 ),
             });
@@ -432,7 +418,7 @@ impl BradtkeLearner {
         if step.terminated {
             self.phi_next.fill(0.0);
         } else {
-            match self.config.target_action {
+            match self.params.target_action {
                 TargetAction::CurrentGain => self.policy.mean(&self.x_next, &mut self.u_next),
                 TargetAction::Sampled => {
                     self.policy.sample(&self.x_next, rng, &mut self.u_next);
@@ -469,17 +455,8 @@ impl BradtkeLearner {
         Ok(())
     }
 
-    /// One policy-iteration step: evaluate the current gain from `samples_per_iteration`
-    /// exploratory transitions (LSTD(0) on the quadratic Q-basis), then improve greedily,
-    /// `K ← −H_uu⁻¹H_ux` (Eq. 13).
-    ///
-    /// Errors: [`AlgoError::Diverged`] when the state leaves `divergence_threshold`, when the
-    /// estimated `H_uu` is not positive definite or when the new gain is not finite;
-    /// [`AlgoError::Critic`] for a singular or too ill-conditioned least-squares system
-    /// (e.g. an uncontrollable mode that the data never excites);
-    /// [`AlgoError::NonFinite`] for a non-finite reward; [`AlgoError::DimensionMismatch`]
-    /// for an environment of other dimensions than at construction.
-    pub fn iterate<E: Environment, R: Rng + ?Sized>(
+    /// One policy-iteration step (Eq. 13): see [`Learner::next_update`].
+    fn iterate<E: Environment + ?Sized, R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
@@ -491,7 +468,7 @@ impl BradtkeLearner {
             rec.reset();
         }
         let mut reward_sum = 0.0;
-        for _ in 0..self.config.samples_per_iteration {
+        for _ in 0..self.params.samples_per_iteration {
             self.sample_step(env, rng, &mut reward_sum)?;
         }
         let d = self.basis.dim();
@@ -502,7 +479,7 @@ impl BradtkeLearner {
             }
             None => {
                 let a = Matrix::from_row_major(d, d, self.a.clone())?;
-                let lu = Lu::new(&a, SolveOptions { max_condition: self.config.max_condition })?;
+                let lu = Lu::new(&a, SolveOptions { max_condition: self.params.max_condition })?;
                 self.weights.copy_from_slice(&lu.solve(&self.b)?);
                 lu.condition()
             }
@@ -538,36 +515,50 @@ impl BradtkeLearner {
             h: self.h.clone(),
             q_constant: self.q_constant,
             critic_condition,
-            mean_reward: reward_sum / self.config.samples_per_iteration as f64,
+            mean_reward: reward_sum / self.params.samples_per_iteration as f64,
             total_steps: self.total_steps,
+            step_norm: change,
         })
     }
+}
 
-    /// Policy iteration until the gain settles (relative change below `gain_tolerance`), the
-    /// iteration budget is spent, or the run diverges or fails; never panics on a bad start.
-    pub fn run<E: Environment, R: Rng + ?Sized>(&mut self, env: &E, rng: &mut R) -> BradtkeRun {
-        // The history grows as iterations happen; a huge `max_iterations` only reserves a
-        // bounded start (no capacity overflow or up-front allocation of the whole budget).
-        let mut history = Vec::with_capacity(self.config.max_iterations.min(MAX_RESERVED_HISTORY));
-        let reason = loop {
-            if history.len() >= self.config.max_iterations {
-                break BradtkeTermination::IterationBudget;
-            }
-            match self.iterate(env, rng) {
-                Ok(it) => {
-                    let settled = it.gain_change < self.config.gain_tolerance;
-                    history.push(it);
-                    if settled {
-                        break BradtkeTermination::GainSettled;
-                    }
-                }
-                Err(AlgoError::Diverged { reason }) => {
-                    break BradtkeTermination::Diverged { reason };
-                }
-                Err(e) => break BradtkeTermination::Failed(e),
-            }
-        };
-        BradtkeRun { reason, gain: self.policy.gain().to_vec(), history }
+impl<E: Environment + ?Sized> Learner<E> for BradtkeLearner {
+    type Policy = LinearGaussian;
+    type Update = BradtkeIteration;
+
+    /// One policy-iteration step: evaluate the current gain from `samples_per_iteration`
+    /// exploratory transitions (LSTD(0) on the quadratic Q-basis), then improve greedily,
+    /// `K ← −H_uu⁻¹H_ux` (Eq. 13). Concludes [`Conclusion::GainSettled`] when
+    /// `gain_change < gain_tolerance`. A whole evaluation is always collected: `max_steps`
+    /// is not consulted (the last iteration of a step budget may overrun it).
+    ///
+    /// Errors: [`AlgoError::Diverged`] when the state leaves `divergence_threshold`, when the
+    /// estimated `H_uu` is not positive definite (the evaluated gain was not stabilizing, so
+    /// its Q-function is not a concave quadratic) or when the new gain is not finite;
+    /// [`AlgoError::Critic`] for a singular or too ill-conditioned least-squares system
+    /// (e.g. an uncontrollable mode that the data never excites);
+    /// [`AlgoError::NonFinite`] for a non-finite reward; [`AlgoError::DimensionMismatch`]
+    /// for an environment of other dimensions than at construction. The gain is unchanged
+    /// after an error.
+    fn next_update<R: Rng + ?Sized>(
+        &mut self,
+        env: &E,
+        rng: &mut R,
+        _max_steps: usize,
+    ) -> Result<Iteration<BradtkeIteration>, AlgoError> {
+        let it = self.iterate(env, rng)?;
+        let settled = it.gain_change < self.params.gain_tolerance;
+        Ok(Iteration { update: Some(it), conclusion: settled.then_some(Conclusion::GainSettled) })
+    }
+
+    /// Environment steps and policy improvements so far.
+    fn progress(&self) -> Progress {
+        Progress { steps: self.total_steps, updates: self.iterations }
+    }
+
+    /// The exploring policy `u ~ N(Kx, σ²I)`.
+    fn policy(&self) -> &LinearGaussian {
+        &self.policy
     }
 }
 
@@ -687,9 +678,40 @@ pub fn bradtke_step_from_natural_gradient(evaluation: &LqrEvaluation) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learner::{Budget, Executor, Termination};
     use nac_env::{CartPoleLinear, EnvError, LqrParams};
     use proptest::prelude::*;
     use rand_pcg::Pcg64;
+
+    /// The 50 policy improvements of the former default budget.
+    fn budget() -> Budget {
+        Budget::updates(50)
+    }
+
+    /// A run with every iteration collected by an observer.
+    struct Outcome {
+        reason: Termination,
+        /// The final gain (the last successfully improved one).
+        gain: Vec<f64>,
+        history: Vec<BradtkeIteration>,
+    }
+
+    fn run_collecting<E: Environment>(
+        l: &mut BradtkeLearner,
+        env: &E,
+        rng: &mut Pcg64,
+        budget: Budget,
+    ) -> Outcome {
+        let mut history = Vec::new();
+        let summary = Executor::new(budget)
+            .observe_every(1, |_, it: &BradtkeIteration| {
+                history.push(it.clone());
+                true
+            })
+            .run(l, env, rng);
+        assert_eq!(summary.updates, history.len());
+        Outcome { reason: summary.reason, gain: l.gain().to_vec(), history }
+    }
 
     fn one(v: f64) -> Matrix {
         Matrix::from_diag(&[v])
@@ -727,11 +749,11 @@ mod tests {
     fn converges_to_riccati_gain_scalar_2d() {
         let lqr = scalar_lqr();
         let k_star = lqr.optimal().unwrap().k;
-        let cfg = BradtkeConfig { samples_per_iteration: 20, rollout_length: 10, ..Default::default() };
+        let cfg = BradtkeParams { samples_per_iteration: 20, rollout_length: 10, ..Default::default() };
         let mut l = BradtkeLearner::new(cfg, &lqr, &[-0.2]).unwrap();
-        let run = l.run(&lqr, &mut Pcg64::new(3, 5));
+        let run = run_collecting(&mut l, &lqr, &mut Pcg64::new(3, 5), budget());
         eprintln!("scalar: {} iterations, rel err {:e}", run.history.len(), rel_err(&run.gain, &k_star));
-        assert_eq!(run.reason, BradtkeTermination::GainSettled);
+        assert_eq!(run.reason, Termination::GainSettled);
         assert!(rel_err(&run.gain, &k_star) <= 1e-3, "{:?} vs {:?}", run.gain, k_star);
         assert!(run.history.len() < 15);
 
@@ -739,12 +761,56 @@ mod tests {
         let k_star = lqr.optimal().unwrap().k;
         let k0 = [-1.0, -1.0];
         assert!(lqr.scaled_radius(&mat(&[&k0])).unwrap() < 1.0);
-        let cfg = BradtkeConfig { samples_per_iteration: 60, rollout_length: 20, ..Default::default() };
+        let cfg = BradtkeParams { samples_per_iteration: 60, rollout_length: 20, ..Default::default() };
         let mut l = BradtkeLearner::new(cfg, &lqr, &k0).unwrap();
-        let run = l.run(&lqr, &mut Pcg64::new(4, 5));
+        let run = run_collecting(&mut l, &lqr, &mut Pcg64::new(4, 5), budget());
         eprintln!("2-D: {} iterations, rel err {:e}", run.history.len(), rel_err(&run.gain, &k_star));
-        assert_eq!(run.reason, BradtkeTermination::GainSettled);
+        assert_eq!(run.reason, Termination::GainSettled);
         assert!(rel_err(&run.gain, &k_star) <= 1e-3, "{:?} vs {:?}", run.gain, k_star);
+    }
+
+    /// Any learner, trained through the generic `run` of the crate.
+    fn train<E: Environment, L: Learner<E>>(
+        learner: &mut L,
+        env: &E,
+        seed: u128,
+    ) -> crate::learner::RunSummary {
+        crate::learner::run(
+            learner,
+            env,
+            &mut Pcg64::new(seed, 7),
+            Budget::updates(50).with_max_steps(1_000_000),
+        )
+    }
+
+    /// Through the generic `crate::learner::run` on the 2-D double integrator: the gain
+    /// settles on the oracle's Riccati gain; the progress counts the steps (whole
+    /// evaluations) and the improvements; the last iteration is the one that concluded.
+    #[test]
+    fn generic_run_reaches_the_riccati_gain() {
+        let lqr = double_integrator(None);
+        let k_star = lqr.optimal().unwrap().k;
+        let params = BradtkeParams { samples_per_iteration: 60, rollout_length: 20, ..Default::default() };
+        let mut l = BradtkeLearner::new(params.clone(), &lqr, &[-1.0, -1.0]).unwrap();
+        let out = train(&mut l, &lqr, 21);
+        eprintln!("generic 2-D: {out:?}, rel err {:e}", rel_err(l.gain(), &k_star));
+        assert_eq!(out.reason, Termination::GainSettled);
+        assert!(rel_err(l.gain(), &k_star) <= 1e-3, "{:?} vs {:?}", l.gain(), k_star);
+        assert_eq!(out.steps, out.updates * params.samples_per_iteration);
+        assert_eq!(Learner::<Lqr>::progress(&l), Progress { steps: out.steps, updates: out.updates });
+        assert_eq!(Learner::<Lqr>::policy(&l).gain(), l.gain());
+        assert_eq!(Learner::<Lqr>::policy(&l).sigma(0), params.sigma_explore);
+        // step by step: the same seed gives the same gains, and only the last update concludes
+        let mut m = BradtkeLearner::new(params.clone(), &lqr, &[-1.0, -1.0]).unwrap();
+        let mut rng = Pcg64::new(21, 7);
+        for i in 1..=out.updates {
+            let it = m.next_update(&lqr, &mut rng, usize::MAX).unwrap();
+            let u = it.update.unwrap();
+            assert_eq!(u.iteration, i);
+            assert!(u.step_norm().unwrap() > 0.0);
+            assert_eq!(it.conclusion.is_some(), i == out.updates, "iteration {i}");
+        }
+        assert_eq!(m.gain(), l.gain());
     }
 
     /// A gain `K*·(1 + f)` that the test checks to be discounted-stable.
@@ -756,8 +822,8 @@ mod tests {
         k
     }
 
-    fn cartpole_config() -> BradtkeConfig {
-        BradtkeConfig {
+    fn cartpole_params() -> BradtkeParams {
+        BradtkeParams {
             sigma_explore: 0.5,
             samples_per_iteration: 200,
             rollout_length: 100,
@@ -771,19 +837,19 @@ mod tests {
         let cp = CartPoleLinear::peters2003();
         let k_star = cp.lqr().optimal().unwrap().k;
         let k0 = perturbed(cp.lqr(), &[0.3, -0.3, 0.3, 0.3]);
-        let mut l = BradtkeLearner::new(cartpole_config(), &cp, &k0).unwrap();
-        let run = l.run(&cp, &mut Pcg64::new(11, 3));
+        let mut l = BradtkeLearner::new(cartpole_params(), &cp, &k0).unwrap();
+        let run = run_collecting(&mut l, &cp, &mut Pcg64::new(11, 3), budget());
         let e = rel_err(&run.gain, &k_star);
         eprintln!("cart-pole: {:?} iterations {} rel err {e:e}", run.reason, run.history.len());
-        assert_eq!(run.reason, BradtkeTermination::GainSettled);
+        assert_eq!(run.reason, Termination::GainSettled);
         assert!(e <= 1e-3, "{:?} vs {:?}", run.gain, k_star);
     }
 
     /// The critic's `H` and `c` after one evaluation of a fixed gain, read before the
     /// improvement.
-    fn evaluate_once<E: Environment>(cfg: BradtkeConfig, env: &E, k: &[f64], seed: u128) -> (Vec<f64>, f64) {
+    fn evaluate_once<E: Environment>(cfg: BradtkeParams, env: &E, k: &[f64], seed: u128) -> (Vec<f64>, f64) {
         let mut l = BradtkeLearner::new(cfg, env, k).unwrap();
-        l.iterate(env, &mut Pcg64::new(seed, 17)).unwrap();
+        l.next_update(env, &mut Pcg64::new(seed, 17), usize::MAX).unwrap();
         (l.q_matrix().to_vec(), l.q_constant())
     }
 
@@ -798,7 +864,7 @@ mod tests {
     fn critic_matches_oracle_q_function_deterministic() {
         let lqr = double_integrator(None);
         let k = [-1.0, -1.5];
-        let cfg = BradtkeConfig { samples_per_iteration: 40, rollout_length: 20, ..Default::default() };
+        let cfg = BradtkeParams { samples_per_iteration: 40, rollout_length: 20, ..Default::default() };
         let (h, c) = evaluate_once(cfg, &lqr, &k, 1);
         let ev = lqr.evaluate(&mat(&[&k]), &[0.0]).unwrap();
         assert!(max_abs_diff(&h, ev.h().as_slice()) <= 1e-9 * ev.h().max_abs(), "{h:?} vs {:?}", ev.h());
@@ -807,7 +873,7 @@ mod tests {
 
         let cp = CartPoleLinear::peters2003();
         let k = perturbed(cp.lqr(), &[0.2, 0.2, -0.1, 0.1]);
-        let (h, _) = evaluate_once(cartpole_config(), &cp, &k, 2);
+        let (h, _) = evaluate_once(cartpole_params(), &cp, &k, 2);
         let ev = cp.lqr().evaluate(&mat(&[&k]), &[0.0]).unwrap();
         let err = max_abs_diff(&h, ev.h().as_slice()) / ev.h().max_abs();
         eprintln!("cart-pole critic: relative max error of H {err:e}");
@@ -838,7 +904,7 @@ mod tests {
         let lqr = Lqr::new(p).unwrap();
         let (k, sigma) = (-0.4, 0.5);
         for (target, oracle_sigma) in [(TargetAction::CurrentGain, 0.0), (TargetAction::Sampled, sigma)] {
-            let cfg = BradtkeConfig {
+            let cfg = BradtkeParams {
                 sigma_explore: sigma,
                 samples_per_iteration: 4000,
                 rollout_length: 50,
@@ -873,11 +939,10 @@ mod tests {
     fn converges_under_process_noise() {
         let lqr = double_integrator(Some(Matrix::identity(2).scaled(0.01 * 0.01)));
         let k_star = lqr.optimal().unwrap().k;
-        let cfg = BradtkeConfig {
+        let cfg = BradtkeParams {
             sigma_explore: 1.0,
             samples_per_iteration: 5000,
             rollout_length: 50,
-            max_iterations: 6,
             gain_tolerance: 1e-12,
             ..Default::default()
         };
@@ -885,8 +950,8 @@ mod tests {
         let gains: Vec<Vec<f64>> = (0..16)
             .map(|seed| {
                 let mut l = BradtkeLearner::new(cfg.clone(), &lqr, &[-1.0, -1.0]).unwrap();
-                let run = l.run(&lqr, &mut Pcg64::new(500 + seed, 9));
-                assert_eq!(run.reason, BradtkeTermination::IterationBudget);
+                let run = run_collecting(&mut l, &lqr, &mut Pcg64::new(500 + seed, 9), Budget::updates(6));
+                assert_eq!(run.reason, Termination::UpdateBudget);
                 worst = worst.max(rel_err(&run.gain, &k_star));
                 run.gain
             })
@@ -905,12 +970,12 @@ mod tests {
     fn recursive_critic_agrees_with_exact_within_regularization() {
         let lqr = double_integrator(None);
         let k = [-1.0, -1.5];
-        let base = BradtkeConfig { samples_per_iteration: 100, rollout_length: 20, ..Default::default() };
+        let base = BradtkeParams { samples_per_iteration: 100, rollout_length: 20, ..Default::default() };
         let (h_exact, _) = evaluate_once(base.clone(), &lqr, &k, 8);
         let scale = h_exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut diffs = Vec::new();
         for delta in [1e-9, 1e3] {
-            let cfg = BradtkeConfig { critic: QCritic::Recursive { delta }, ..base.clone() };
+            let cfg = BradtkeParams { critic: QCritic::Recursive { delta }, ..base.clone() };
             let (h_rec, _) = evaluate_once(cfg, &lqr, &k, 8);
             diffs.push(max_abs_diff(&h_rec, &h_exact) / scale);
         }
@@ -918,43 +983,46 @@ mod tests {
         assert!(diffs[0] <= 1e-6);
         assert!(diffs[1] >= 1e-3);
         // and the recursive learner converges to K* as well
-        let cfg = BradtkeConfig { critic: QCritic::Recursive { delta: 1e-9 }, ..base };
-        let run = BradtkeLearner::new(cfg, &lqr, &k).unwrap().run(&lqr, &mut Pcg64::new(9, 9));
-        assert_eq!(run.reason, BradtkeTermination::GainSettled);
+        let cfg = BradtkeParams { critic: QCritic::Recursive { delta: 1e-9 }, ..base };
+        let mut l = BradtkeLearner::new(cfg, &lqr, &k).unwrap();
+        let run = run_collecting(&mut l, &lqr, &mut Pcg64::new(9, 9), budget());
+        assert_eq!(run.reason, Termination::GainSettled);
         assert!(rel_err(&run.gain, &lqr.optimal().unwrap().k) <= 1e-3);
     }
 
     #[test]
     fn invalid_configs_are_typed_errors() {
         let lqr = double_integrator(None);
-        let ok = BradtkeConfig::default();
+        let ok = BradtkeParams::default();
         assert!(BradtkeLearner::new(ok.clone(), &lqr, &[-1.0, -1.0]).is_ok());
-        let name_of = |cfg: BradtkeConfig| match BradtkeLearner::new(cfg, &lqr, &[-1.0, -1.0]) {
+        let name_of = |cfg: BradtkeParams| match BradtkeLearner::new(cfg, &lqr, &[-1.0, -1.0]) {
             Err(AlgoError::InvalidHyperparameter { name, .. }) => name,
             other => panic!("expected an invalid hyperparameter, got {other:?}"),
         };
-        assert_eq!(name_of(BradtkeConfig { sigma_explore: 0.0, ..ok.clone() }), "sigma_explore");
-        assert_eq!(name_of(BradtkeConfig { sigma_explore: -1.0, ..ok.clone() }), "sigma_explore");
-        assert_eq!(name_of(BradtkeConfig { sigma_explore: f64::NAN, ..ok.clone() }), "sigma_explore");
+        assert_eq!(name_of(BradtkeParams { sigma_explore: 0.0, ..ok.clone() }), "sigma_explore");
+        assert_eq!(name_of(BradtkeParams { sigma_explore: -1.0, ..ok.clone() }), "sigma_explore");
+        assert_eq!(name_of(BradtkeParams { sigma_explore: f64::NAN, ..ok.clone() }), "sigma_explore");
         // 3 coordinates of z: 6 monomials + 1 constant = 7 features
         assert_eq!(
-            name_of(BradtkeConfig { samples_per_iteration: 6, ..ok.clone() }),
+            name_of(BradtkeParams { samples_per_iteration: 6, ..ok.clone() }),
             "samples_per_iteration"
         );
         assert!(
-            BradtkeLearner::new(BradtkeConfig { samples_per_iteration: 7, ..ok.clone() }, &lqr, &[0.0, 0.0])
+            BradtkeLearner::new(BradtkeParams { samples_per_iteration: 7, ..ok.clone() }, &lqr, &[0.0, 0.0])
                 .is_ok()
         );
-        assert_eq!(name_of(BradtkeConfig { max_iterations: 0, ..ok.clone() }), "max_iterations");
-        // A huge iteration budget reserves a bounded history (no capacity overflow).
-        let mut huge = BradtkeLearner::new(
-            BradtkeConfig { max_iterations: usize::MAX, gain_tolerance: 1e300, ..ok.clone() },
-            &lqr,
-            &[-1.0, -1.0],
-        )
-        .unwrap();
-        let run = huge.run(&lqr, &mut rand_pcg::Pcg64::new(1, 2));
-        assert_eq!(run.reason, BradtkeTermination::GainSettled);
+        // The iteration budget is the executor's: a zero budget makes no iteration.
+        let mut none = BradtkeLearner::new(ok.clone(), &lqr, &[-1.0, -1.0]).unwrap();
+        let run = run_collecting(&mut none, &lqr, &mut Pcg64::new(1, 2), Budget::updates(0));
+        assert_eq!(run.reason, Termination::UpdateBudget);
+        assert!(run.history.is_empty());
+        assert_eq!(Learner::<Lqr>::progress(&none), Progress { steps: 0, updates: 0 });
+        // An unlimited budget (no capacity reserved up front): the gain settles at once.
+        let mut huge =
+            BradtkeLearner::new(BradtkeParams { gain_tolerance: 1e300, ..ok.clone() }, &lqr, &[-1.0, -1.0])
+                .unwrap();
+        let run = run_collecting(&mut huge, &lqr, &mut rand_pcg::Pcg64::new(1, 2), Budget::default());
+        assert_eq!(run.reason, Termination::GainSettled);
         assert_eq!(run.history.len(), 1);
         // A discrete environment cannot take Gaussian actions.
         let mdp = nac_env::DiscreteMdp::two_state(0.9).unwrap();
@@ -962,24 +1030,24 @@ mod tests {
             BradtkeLearner::new(ok.clone(), &mdp, &[0.0]),
             Err(AlgoError::DimensionMismatch { found: 0, .. })
         ));
-        assert_eq!(name_of(BradtkeConfig { rollout_length: 0, ..ok.clone() }), "rollout_length");
-        assert_eq!(name_of(BradtkeConfig { gain_tolerance: 0.0, ..ok.clone() }), "gain_tolerance");
+        assert_eq!(name_of(BradtkeParams { rollout_length: 0, ..ok.clone() }), "rollout_length");
+        assert_eq!(name_of(BradtkeParams { gain_tolerance: 0.0, ..ok.clone() }), "gain_tolerance");
         assert_eq!(
-            name_of(BradtkeConfig { divergence_threshold: -1.0, ..ok.clone() }),
+            name_of(BradtkeParams { divergence_threshold: -1.0, ..ok.clone() }),
             "divergence_threshold"
         );
-        assert_eq!(name_of(BradtkeConfig { max_condition: f64::INFINITY, ..ok.clone() }), "max_condition");
+        assert_eq!(name_of(BradtkeParams { max_condition: f64::INFINITY, ..ok.clone() }), "max_condition");
         assert_eq!(
-            name_of(BradtkeConfig { critic: QCritic::Recursive { delta: 0.0 }, ..ok.clone() }),
+            name_of(BradtkeParams { critic: QCritic::Recursive { delta: 0.0 }, ..ok.clone() }),
             "delta"
         );
         assert_eq!(
-            name_of(BradtkeConfig { feature_scales: Some(vec![1.0, 0.0, 1.0]), ..ok.clone() }),
+            name_of(BradtkeParams { feature_scales: Some(vec![1.0, 0.0, 1.0]), ..ok.clone() }),
             "feature_scales"
         );
         assert!(matches!(
             BradtkeLearner::new(
-                BradtkeConfig { feature_scales: Some(vec![1.0; 2]), ..ok.clone() },
+                BradtkeParams { feature_scales: Some(vec![1.0; 2]), ..ok.clone() },
                 &lqr,
                 &[0.0; 2]
             ),
@@ -1034,9 +1102,9 @@ mod tests {
         let k_bad = [1.0, 1.0];
         assert!(lqr.scaled_radius(&mat(&[&k_bad])).unwrap() > 1.0);
         assert!(matches!(lqr.evaluate(&mat(&[&k_bad]), &[0.0]), Err(EnvError::UnstablePolicy { .. })));
-        let mut l = BradtkeLearner::new(BradtkeConfig::default(), &lqr, &k_bad).unwrap();
-        let run = l.run(&lqr, &mut Pcg64::new(1, 1));
-        assert!(matches!(run.reason, BradtkeTermination::Diverged { .. }), "{:?}", run.reason);
+        let mut l = BradtkeLearner::new(BradtkeParams::default(), &lqr, &k_bad).unwrap();
+        let run = run_collecting(&mut l, &lqr, &mut Pcg64::new(1, 1), budget());
+        assert!(matches!(run.reason, Termination::Diverged(_)), "{:?}", run.reason);
         assert!(run.history.is_empty());
         assert_eq!(run.gain, k_bad);
 
@@ -1052,9 +1120,9 @@ mod tests {
         p.s0 = Some(Matrix::identity(2));
         let unc = Lqr::new(p).unwrap();
         assert!(unc.optimal().is_err());
-        let mut l = BradtkeLearner::new(BradtkeConfig::default(), &unc, &[0.0, -0.3]).unwrap();
-        let run = l.run(&unc, &mut Pcg64::new(2, 1));
-        assert!(matches!(run.reason, BradtkeTermination::Diverged { .. }), "{:?}", run.reason);
+        let mut l = BradtkeLearner::new(BradtkeParams::default(), &unc, &[0.0, -0.3]).unwrap();
+        let run = run_collecting(&mut l, &unc, &mut Pcg64::new(2, 1), budget());
+        assert!(matches!(run.reason, Termination::Diverged(_)), "{:?}", run.reason);
 
         // an uncontrollable but stable mode that the data cannot excite (fixed start, no
         // noise on it): the critic's system is singular, reported as a critic error
@@ -1067,9 +1135,9 @@ mod tests {
         );
         p.mu0 = Some(vec![0.0, 1.0]);
         let unexcited = Lqr::new(p).unwrap();
-        let mut l = BradtkeLearner::new(BradtkeConfig::default(), &unexcited, &[0.0, -0.3]).unwrap();
-        let run = l.run(&unexcited, &mut Pcg64::new(3, 1));
-        assert!(matches!(run.reason, BradtkeTermination::Failed(AlgoError::Critic(_))), "{:?}", run.reason);
+        let mut l = BradtkeLearner::new(BradtkeParams::default(), &unexcited, &[0.0, -0.3]).unwrap();
+        let run = run_collecting(&mut l, &unexcited, &mut Pcg64::new(3, 1), budget());
+        assert!(matches!(run.reason, Termination::Error(AlgoError::Critic(_))), "{:?}", run.reason);
     }
 
     /// Section 4.2 on the cart-pole: one step along the oracle's exact natural gradient with

@@ -54,7 +54,8 @@ pub use rand_pcg::Pcg64;
 pub use episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacCritic, EpisodicNacEstimate};
 pub use reinforce::{GradientEstimate, PolicyGradientAscent, PolicyGradientConfig, PolicyGradientEstimator};
 pub use true_gradient::{
-    AscentKind, AscentTermination, ExactAscent, ExactAscentConfig, RateSearchResult, largest_convergent_rate,
+    AscentKind, ExactAscent, ExactAscentParams, ExactAscentUpdate, PolicyRun, RateSearchResult, RateTrial,
+    largest_convergent_rate,
 };
 
 // Section 4.1: Sutton's actor-critic, ε-soft SARSA, the exact tabular natural gradient
@@ -62,11 +63,15 @@ pub use actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
 pub use sarsa::{Sarsa, SarsaConfig};
 pub use tabular_natural::TabularSolve;
 
+// Section 4.2: Bradtke's LQR Q-learning
+pub use bradtke::{BradtkeIteration, BradtkeLearner, BradtkeParams, QCritic, TargetAction};
+
 /// Everything a first program needs: `use nac_algo::prelude::*;` (with `nac_env::prelude`
 /// and `nac_policy::prelude` for the environments and policies).
 pub mod prelude {
     pub use crate::{
-        AlgoError, Budget, Conclusion, ConvergenceTest, CriticSolver, Executor, Iteration, Learner, Nac, NacParams,
+        AlgoError, AscentKind, BradtkeLearner, BradtkeParams, Budget, Conclusion, ConvergenceTest,
+        CriticSolver, ExactAscent, ExactAscentParams, Executor, Iteration, Learner, Nac, NacParams,
         NacUpdate, Pcg64, Progress, RunSummary, StepRule, Termination, UpdateReport, run,
     };
 }

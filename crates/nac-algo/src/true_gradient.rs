@@ -1,14 +1,15 @@
 //! Exact ("true") gradient ascent on the LQR oracle: the paper's vanilla baseline (Fig. 1,
 //! Fig. 2) and its natural-gradient counterpart, plus the learning-rate search of the spec.
 //!
-//! No sampling happens here. Each update asks the oracle of `nac_env::Lqr` for the exact
-//! gradient of the current linear-Gaussian policy `u ~ N(Kx, diag σ²)` and steps
+//! No sampling happens here. Each update ([`Learner::next_update`] of [`ExactAscent`]) asks
+//! the oracle of `nac_env::Lqr` for the exact gradient of the current linear-Gaussian policy
+//! `u ~ N(Kx, diag σ²)` and steps
 //!
 //! - [`AscentKind::Vanilla`]: `θ ← θ + α ∇_θ J` (Eq. 4, the policy-gradient theorem), or
 //! - [`AscentKind::Natural`]: `θ ← θ + α F⁻¹∇_θ J` (Eq. 3 and 7, `F` the all-action matrix
 //!   of Eq. 6 with the normalized `d^π`).
 //!
-//! Which objective is ascended is the config's [`normalized`](ExactAscentConfig::normalized)
+//! Which objective is ascended is the params' [`normalized`](ExactAscentParams::normalized)
 //! flag: `true` ascends the paper's `J_norm = (1 − γ)J` of Eq. 2 (then the natural direction
 //! is the spec's `w = F⁻¹∇J_norm`, the `w` of LSTD-Q and episodic NAC), `false` ascends the
 //! unnormalized `J = E Σ_t γ^t r_t` (vanilla `∇J = ∇J_norm/(1 − γ)`, natural `F⁻¹∇J =
@@ -20,11 +21,18 @@
 //! oracle's chain-rule methods `∂J/∂p = (dσ/dp)∂J/∂σ` and `w_p = w_σ/(dσ/dp)`, with `dσ/dp`
 //! from the policy. After each step the parameters are projected into the policy's
 //! admissible set ([`nac_policy::Policy::project_params`]: e.g. `|η| ≤ η_max`).
+//!
+//! The learner runs under the crate's [`Executor`](crate::Executor) like every other; the
+//! update budget is the executor's [`Budget`], and the learner's own stopping rules
+//! (direction norm below `gradient_tol`, every σ below `sigma_stop`, a gain that left the
+//! discounted-stable set) are its [`Conclusion`]s.
 
 use crate::error::{AlgoError, check_positive};
+use crate::learner::{Budget, Conclusion, Executor, Iteration, Learner, Progress, Termination, UpdateReport};
 use nac_env::{EnvError, Lqr, LqrEvaluation};
 use nac_linalg::{Matrix, norm2};
 use nac_policy::{LinearGaussian, Policy};
+use rand::Rng;
 
 /// Which exact direction an [`ExactAscent`] follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -36,50 +44,43 @@ pub enum AscentKind {
 }
 
 /// Hyperparameters of an [`ExactAscent`], validated once by [`ExactAscent::new`].
+///
+/// There is no `Default`: no fixed step size `α` is safe on every LQR (the largest stable
+/// rate depends on the system's scale, see [`largest_convergent_rate`]). The budget (how many
+/// updates) is the executor's [`Budget`], not a hyperparameter.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ExactAscentConfig {
+#[serde(deny_unknown_fields)]
+pub struct ExactAscentParams {
     /// Vanilla or natural direction.
     pub kind: AscentKind,
-    /// The step size `α > 0` of `θ ← θ + α·direction`.
-    pub learning_rate: f64,
+    /// The step size `α > 0` of `θ ← θ + α·direction` (Eq. 3).
+    pub alpha: f64,
     /// `true`: ascend `J_norm = (1 − γ)J` (Eq. 2; Fig. 1's convention); `false`: ascend the
     /// unnormalized `J` (the spec's cart-pole rate 0.03). See the module docs.
     pub normalized: bool,
-    /// Budget: a [`run`](ExactAscent::run) stops after this many updates in total (≥ 1).
-    pub max_updates: usize,
-    /// A run ends [`Converged`](AscentTermination::Converged) after an update whose direction
-    /// (in the policy's parameterization, before scaling by `α`) had a Euclidean norm below
-    /// this. `0` disables the test.
+    /// An update whose direction (in the policy's parameterization, before scaling by `α`)
+    /// had a Euclidean norm below this concludes [`Conclusion::Converged`]. `0` disables the
+    /// test.
     pub gradient_tol: f64,
-    /// Fig. 1's stopping rule: a run ends [`SigmaBelow`](AscentTermination::SigmaBelow) as
-    /// soon as every `σ_i` is below this after an update. `None` disables it.
+    /// Fig. 1's stopping rule: an update after which every `σ_i` is below this concludes
+    /// [`Conclusion::SigmaBelow`]. `None` disables it.
     pub sigma_stop: Option<f64>,
 }
 
-impl ExactAscentConfig {
-    /// A config with the given direction and rate, ascending `J_norm`, a budget of 10 000
-    /// updates and no convergence or σ stopping test.
-    pub fn new(kind: AscentKind, learning_rate: f64) -> Self {
-        Self {
-            kind,
-            learning_rate,
-            normalized: true,
-            max_updates: 10_000,
-            gradient_tol: 0.0,
-            sigma_stop: None,
-        }
+impl ExactAscentParams {
+    /// Params with the given direction and rate, ascending `J_norm`, with no convergence or
+    /// σ stopping test.
+    pub fn new(kind: AscentKind, alpha: f64) -> Self {
+        Self { kind, alpha, normalized: true, gradient_tol: 0.0, sigma_stop: None }
     }
 
-    /// Checks every field: `α > 0` finite, `max_updates ≥ 1`, `gradient_tol ≥ 0` finite,
-    /// `sigma_stop > 0` finite when given.
+    /// Checks every field: `α > 0` finite, `gradient_tol ≥ 0` finite, `sigma_stop > 0`
+    /// finite when given.
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`] naming the field (`alpha`,
+    /// `gradient_tol`, `sigma_stop`).
     pub fn validate(&self) -> Result<(), AlgoError> {
-        check_positive("learning_rate", self.learning_rate)?;
-        if self.max_updates == 0 {
-            return Err(AlgoError::InvalidHyperparameter {
-                name: "max_updates",
-                reason: "must be at least 1".into(),
-            });
-        }
+        check_positive("alpha", self.alpha)?;
         if !(self.gradient_tol.is_finite() && self.gradient_tol >= 0.0) {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "gradient_tol",
@@ -95,7 +96,7 @@ impl ExactAscentConfig {
 
 /// What one exact update did.
 #[derive(Debug, Clone, PartialEq)]
-pub struct UpdateInfo {
+pub struct ExactAscentUpdate {
     /// Number of updates performed so far, this one included (1 after the first).
     pub update: usize,
     /// The unnormalized `J` at the parameters the direction was computed at.
@@ -107,6 +108,9 @@ pub struct UpdateInfo {
     /// Euclidean norm of the direction (the gradient or natural gradient of the ascended
     /// objective, in the policy's parameterization) before scaling by `α`.
     pub direction_norm: f64,
+    /// Euclidean norm of the parameter step actually taken, `‖θ_new − θ_old‖` (after `α`
+    /// and the projection).
+    pub step_norm: f64,
     /// The parameters θ after the update (after projection).
     pub theta: Vec<f64>,
     /// σ of each action after the update.
@@ -115,47 +119,43 @@ pub struct UpdateInfo {
     pub projected: bool,
 }
 
-impl UpdateInfo {
+impl ExactAscentUpdate {
     /// Whether the updated policy is discounted-stable (`J > −∞`).
     pub fn stable(&self) -> bool {
         self.j > f64::NEG_INFINITY
     }
 }
 
-/// Why a [`run`](ExactAscent::run) ended.
-#[derive(Debug, Clone, PartialEq)]
-pub enum AscentTermination {
-    /// The update budget `max_updates` was used up.
-    Budget,
-    /// The direction's norm fell below `gradient_tol`.
-    Converged,
-    /// Every σ fell below `sigma_stop` (Fig. 1's rule).
-    SigmaBelow,
-    /// An update left the stable set (`√γ ρ(A + BK) ≥ 1`, `J = −∞`).
-    Diverged,
-    /// The oracle or the policy refused (e.g. a natural gradient at σ = 0).
-    Error(AlgoError),
+impl UpdateReport for ExactAscentUpdate {
+    /// `‖θ_new − θ_old‖` ([`step_norm`](ExactAscentUpdate::step_norm)).
+    fn step_norm(&self) -> Option<f64> {
+        Some(self.step_norm)
+    }
+    /// The exact `J` after the update ([`j`](ExactAscentUpdate::j)).
+    fn estimated_j(&self) -> Option<f64> {
+        Some(self.j)
+    }
+    fn projected(&self) -> bool {
+        self.projected
+    }
 }
 
-/// The result of a [`run`](ExactAscent::run).
-#[derive(Debug, Clone, PartialEq)]
-pub struct AscentOutcome {
-    /// Why the run ended.
-    pub reason: AscentTermination,
-    /// Total number of updates performed by the learner.
-    pub updates: usize,
-    /// The last reported `J` (unnormalized; `−∞` after a divergence; `J` of the initial
-    /// policy if no update was made).
-    pub j: f64,
-    /// The final parameters θ.
-    pub theta: Vec<f64>,
-}
+/// The reason of the [`Conclusion::Diverged`] of an update that left the stable set.
+const LEFT_STABLE_SET: &str = "the gain left the discounted-stable set";
 
 /// Exact vanilla or natural gradient ascent of a linear-Gaussian policy on an LQR (the
-/// paper's "true" gradient baseline; Eq. 3, 4, 7).
+/// paper's "true" gradient baseline; Eq. 3, 4, 7): a [`Learner`] of the [`Lqr`] whose oracle
+/// it ascends, sample-free ([`Progress::steps`] stays 0, the random generator is unused).
+///
+/// Each [`next_update`](Learner::next_update) makes one update `θ ← Π(θ + α·direction)` and
+/// concludes, checked in this order: [`Conclusion::Diverged`] if the new gain is not
+/// discounted-stable (`J = −∞`; the update is still applied and reported), else
+/// [`Conclusion::SigmaBelow`] if every σ is below `sigma_stop`, else
+/// [`Conclusion::Converged`] if the direction's norm was below `gradient_tol`.
 ///
 /// ```
-/// use nac_algo::true_gradient::{AscentKind, AscentTermination, ExactAscent, ExactAscentConfig};
+/// use nac_algo::prelude::*;
+/// use nac_algo::true_gradient::{AscentKind, ExactAscent, ExactAscentParams};
 /// use nac_env::{Lqr, LqrParams};
 /// use nac_linalg::Matrix;
 /// use nac_policy::{LinearGaussian, SigmaParam};
@@ -166,26 +166,34 @@ pub struct AscentOutcome {
 /// p.s0 = Some(one(1e-4));
 /// let lqr = Lqr::new(p).unwrap();
 /// let pi = LinearGaussian::new(1, 1, &[-0.1], &[0.9], SigmaParam::Direct).unwrap();
-/// let mut cfg = ExactAscentConfig::new(AscentKind::Vanilla, 0.025);
-/// cfg.sigma_stop = Some(0.1);
-/// let mut asc = ExactAscent::new(&lqr, pi, cfg).unwrap();
-/// let out = asc.run();
-/// assert_eq!(out.reason, AscentTermination::SigmaBelow);
+/// let mut params = ExactAscentParams::new(AscentKind::Vanilla, 0.025);
+/// params.sigma_stop = Some(0.1);
+/// let mut asc = ExactAscent::new(params, &lqr, pi).unwrap();
+/// let out = run(&mut asc, &lqr, &mut Pcg64::new(0, 0), Budget::updates(10_000));
+/// assert_eq!(out.reason, Termination::SigmaBelow);
 /// assert_eq!(out.updates, 64); // premature: k ≈ −0.588, far from k* ≈ −0.912
 /// ```
 #[derive(Debug, Clone)]
-pub struct ExactAscent<'a> {
-    lqr: &'a Lqr,
+pub struct ExactAscent {
     policy: LinearGaussian,
-    config: ExactAscentConfig,
+    params: ExactAscentParams,
+    n: usize,
+    m: usize,
     updates: usize,
     gain: Matrix,
     sigma: Vec<f64>,
     dsigma: Vec<f64>,
     theta: Vec<f64>,
     /// The oracle's evaluation at the current parameters, kept from the end of the last
-    /// [`step`](ExactAscent::step) so the next direction does not evaluate twice.
-    cached: Option<Result<LqrEvaluation, EnvError>>,
+    /// update so the next direction does not evaluate twice, with the address of the `Lqr`
+    /// it was computed on (another `Lqr` is evaluated afresh).
+    cached: Option<(usize, Result<LqrEvaluation, EnvError>)>,
+}
+
+/// The address of `lqr`, the identity tag of a cached evaluation (compared, never used as
+/// a pointer).
+fn address(lqr: &Lqr) -> usize {
+    lqr as *const Lqr as usize
 }
 
 fn check_fits(lqr: &Lqr, policy: &LinearGaussian) -> Result<(), AlgoError> {
@@ -193,17 +201,21 @@ fn check_fits(lqr: &Lqr, policy: &LinearGaussian) -> Result<(), AlgoError> {
     crate::error::check_dim("policy action dimension", lqr.m(), policy.action_dim())
 }
 
-impl<'a> ExactAscent<'a> {
-    /// A learner starting from `policy`. Validates the config and the dimensions.
-    pub fn new(lqr: &'a Lqr, policy: LinearGaussian, config: ExactAscentConfig) -> Result<Self, AlgoError> {
-        config.validate()?;
+impl ExactAscent {
+    /// A learner of `lqr` starting from `policy`. Validates the params and the dimensions.
+    ///
+    /// Errors: as [`ExactAscentParams::validate`]; [`AlgoError::DimensionMismatch`] for a
+    /// policy of other dimensions than `lqr`.
+    pub fn new(params: ExactAscentParams, lqr: &Lqr, policy: LinearGaussian) -> Result<Self, AlgoError> {
+        params.validate()?;
         check_fits(lqr, &policy)?;
         let (n, m) = (lqr.n(), lqr.m());
         let p = policy.num_params();
         Ok(Self {
-            lqr,
             policy,
-            config,
+            params,
+            n,
+            m,
             updates: 0,
             gain: Matrix::zeros(m, n),
             sigma: vec![0.0; m],
@@ -218,14 +230,18 @@ impl<'a> ExactAscent<'a> {
         &self.policy
     }
 
-    /// The validated config.
-    pub fn config(&self) -> &ExactAscentConfig {
-        &self.config
+    /// The validated params.
+    pub fn params(&self) -> &ExactAscentParams {
+        &self.params
     }
 
     /// Number of updates performed so far.
     pub fn updates(&self) -> usize {
         self.updates
+    }
+
+    fn check_env(&self, lqr: &Lqr) -> Result<(), AlgoError> {
+        crate::learner::check_env_dims(lqr, self.n, self.m)
     }
 
     fn load_policy(&mut self) {
@@ -236,26 +252,32 @@ impl<'a> ExactAscent<'a> {
         }
     }
 
-    /// The exact `J` (unnormalized) of the current policy, `−∞` if it is not
+    /// The exact `J` (unnormalized) of the current policy on `lqr`, `−∞` if it is not
     /// discounted-stable.
-    pub fn expected_return(&mut self) -> Result<f64, AlgoError> {
+    ///
+    /// Errors: [`AlgoError::DimensionMismatch`] for an `lqr` of other dimensions than at
+    /// construction; [`AlgoError::Env`] for an oracle refusal.
+    pub fn expected_return(&mut self, lqr: &Lqr) -> Result<f64, AlgoError> {
+        self.check_env(lqr)?;
         self.load_policy();
-        Ok(self.lqr.expected_return(&self.gain, &self.sigma)?)
+        Ok(lqr.expected_return(&self.gain, &self.sigma)?)
     }
 
-    /// The exact ascent direction at the current parameters, in the policy's
+    /// The exact ascent direction at the current parameters on `lqr`, in the policy's
     /// parameterization, and the current `J`: vanilla `(1 − γ)∇_p J = ∇_p J_norm`
-    /// (`normalized`) or `∇_p J`; natural `w_p = F_p⁻¹∇_p J_norm` (`normalized`) or
-    /// `w_p/(1 − γ)` (module docs).
+    /// (`normalized`) or `∇_p J` (Eq. 4); natural `w_p = F_p⁻¹∇_p J_norm` (`normalized`) or
+    /// `w_p/(1 − γ)` (Eq. 7; module docs).
     ///
-    /// Errors: [`AlgoError::Diverged`] if the current policy is not discounted-stable,
+    /// Errors: [`AlgoError::DimensionMismatch`] for an `lqr` of other dimensions than at
+    /// construction; [`AlgoError::Diverged`] if the current policy is not discounted-stable,
     /// [`AlgoError::Env`] for other oracle refusals (e.g. the natural gradient at σ = 0).
-    pub fn direction(&mut self) -> Result<(Vec<f64>, f64), AlgoError> {
+    pub fn direction(&mut self, lqr: &Lqr) -> Result<(Vec<f64>, f64), AlgoError> {
+        self.check_env(lqr)?;
         self.load_policy();
-        let gamma = self.lqr.gamma();
+        let gamma = lqr.gamma();
         let evaluated = match self.cached.take() {
-            Some(cached) => cached,
-            None => self.lqr.evaluate(&self.gain, &self.sigma),
+            Some((tag, cached)) if tag == address(lqr) => cached,
+            _ => lqr.evaluate(&self.gain, &self.sigma),
         };
         let ev = match evaluated {
             Ok(ev) => ev,
@@ -267,7 +289,7 @@ impl<'a> ExactAscent<'a> {
             Err(e) => return Err(e.into()),
         };
         // grad_in_param is ∇J (unnormalized); natural_gradient_in_param is F⁻¹∇J_norm.
-        let (mut dir, scale) = match (self.config.kind, self.config.normalized) {
+        let (mut dir, scale) = match (self.params.kind, self.params.normalized) {
             (AscentKind::Vanilla, true) => (ev.grad_in_param(&self.dsigma)?, 1.0 - gamma),
             (AscentKind::Vanilla, false) => (ev.grad_in_param(&self.dsigma)?, 1.0),
             (AscentKind::Natural, true) => (ev.natural_gradient_in_param(&self.dsigma)?, 1.0),
@@ -282,76 +304,81 @@ impl<'a> ExactAscent<'a> {
     }
 
     /// One update `θ ← Π(θ + α·direction)` (`Π` the policy's projection), reporting `J`
-    /// before and after. An update that lands on an unstable gain is still applied and
-    /// reported with `j = −∞` ([`UpdateInfo::stable`] is false); a further `step` then fails
-    /// with [`AlgoError::Diverged`].
-    ///
-    /// Errors: as [`direction`](Self::direction); [`AlgoError::Policy`] if the policy refuses
-    /// the projected parameters (it is then unchanged).
-    pub fn step(&mut self) -> Result<UpdateInfo, AlgoError> {
-        let (dir, j_before) = self.direction()?;
-        let alpha = self.config.learning_rate;
+    /// before and after.
+    fn update(&mut self, lqr: &Lqr) -> Result<ExactAscentUpdate, AlgoError> {
+        let (dir, j_before) = self.direction(lqr)?;
+        let alpha = self.params.alpha;
         self.theta.copy_from_slice(self.policy.params());
         for (t, d) in self.theta.iter_mut().zip(&dir) {
             *t += alpha * d;
         }
         let projected = self.policy.project_params(&mut self.theta);
+        let step_norm =
+            self.theta.iter().zip(self.policy.params()).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
         self.policy.set_params(&self.theta)?;
         self.updates += 1;
         self.load_policy();
-        let evaluated = self.lqr.evaluate(&self.gain, &self.sigma);
+        let evaluated = lqr.evaluate(&self.gain, &self.sigma);
         let j = match &evaluated {
             Ok(ev) => ev.j(),
             Err(EnvError::UnstablePolicy { .. }) => f64::NEG_INFINITY,
             Err(e) => return Err(e.clone().into()),
         };
-        self.cached = Some(evaluated);
-        Ok(UpdateInfo {
+        self.cached = Some((address(lqr), evaluated));
+        Ok(ExactAscentUpdate {
             update: self.updates,
             j_before,
             j,
-            j_norm: (1.0 - self.lqr.gamma()) * j,
+            j_norm: (1.0 - lqr.gamma()) * j,
             direction_norm: norm2(&dir),
+            step_norm,
             theta: self.theta.clone(),
             sigma: self.sigma.clone(),
             projected,
         })
     }
+}
 
-    /// Updates until the budget, the convergence test, the σ test, a divergence or an error
-    /// ends the run (checked in that order of precedence after each update: diverged, σ,
-    /// converged, budget).
-    pub fn run(&mut self) -> AscentOutcome {
-        self.run_observed(|_| {})
+impl Learner<Lqr> for ExactAscent {
+    type Policy = LinearGaussian;
+    type Update = ExactAscentUpdate;
+
+    /// One exact update on `env` (the generator and `max_steps` are unused: no sampling).
+    /// An update that lands on an unstable gain is applied and reported with `j = −∞`
+    /// ([`ExactAscentUpdate::stable`] is false) and concludes
+    /// `Conclusion::Diverged("the gain left the discounted-stable set")`; a further update
+    /// then fails with [`AlgoError::Diverged`]. Otherwise [`Conclusion::SigmaBelow`] when
+    /// every σ is below `sigma_stop`, then [`Conclusion::Converged`] when the direction's
+    /// norm was below `gradient_tol`.
+    ///
+    /// Errors: as [`direction`](ExactAscent::direction); [`AlgoError::Policy`] if the policy
+    /// refuses the projected parameters (it is then unchanged).
+    fn next_update<R: Rng + ?Sized>(
+        &mut self,
+        env: &Lqr,
+        _rng: &mut R,
+        _max_steps: usize,
+    ) -> Result<Iteration<ExactAscentUpdate>, AlgoError> {
+        let info = self.update(env)?;
+        let conclusion = if !info.stable() {
+            Some(Conclusion::Diverged(LEFT_STABLE_SET.into()))
+        } else if self.params.sigma_stop.is_some_and(|s| info.sigma.iter().all(|&si| si < s)) {
+            Some(Conclusion::SigmaBelow)
+        } else if info.direction_norm < self.params.gradient_tol {
+            Some(Conclusion::Converged)
+        } else {
+            None
+        };
+        Ok(Iteration { update: Some(info), conclusion })
     }
 
-    /// [`run`](Self::run), calling `observe` after every update.
-    pub fn run_observed(&mut self, mut observe: impl FnMut(&UpdateInfo)) -> AscentOutcome {
-        let mut j = self.expected_return().unwrap_or(f64::NAN);
-        let reason = loop {
-            if self.updates >= self.config.max_updates {
-                break AscentTermination::Budget;
-            }
-            let info = match self.step() {
-                Ok(info) => info,
-                Err(AlgoError::Diverged { .. }) => break AscentTermination::Diverged,
-                Err(e) => break AscentTermination::Error(e),
-            };
-            observe(&info);
-            j = info.j;
-            if !info.stable() {
-                break AscentTermination::Diverged;
-            }
-            if let Some(s) = self.config.sigma_stop
-                && info.sigma.iter().all(|&si| si < s)
-            {
-                break AscentTermination::SigmaBelow;
-            }
-            if info.direction_norm < self.config.gradient_tol {
-                break AscentTermination::Converged;
-            }
-        };
-        AscentOutcome { reason, updates: self.updates, j, theta: self.policy.params().to_vec() }
+    /// `steps = 0` (sample-free), `updates` so far.
+    fn progress(&self) -> Progress {
+        Progress { steps: 0, updates: self.updates }
+    }
+
+    fn policy(&self) -> &LinearGaussian {
+        &self.policy
     }
 }
 
@@ -361,10 +388,11 @@ pub struct PolicyRun {
     /// Index into the `initial_policies` slice.
     pub policy: usize,
     /// How its run ended.
-    pub reason: AscentTermination,
+    pub reason: Termination,
     /// Updates performed.
     pub updates: usize,
-    /// Final unnormalized `J`.
+    /// The last reported unnormalized `J` (`−∞` after a divergence; `J` of the initial
+    /// policy if no update was made).
     pub j: f64,
 }
 
@@ -391,27 +419,41 @@ pub struct RateSearchResult {
 
 /// The spec's rule for "the largest learning rate at which the true gradient still
 /// converges": the largest rate on the fixed `grid` at which **no** initial policy diverges
-/// (leaves the discounted-stable set, `J = −∞`) within `config.max_updates` updates.
+/// (leaves the discounted-stable set, `J = −∞`) within `budget` (e.g.
+/// [`Budget::updates`]`(300)`).
 ///
 /// The grid is tried from the largest rate down; at each rate every initial policy is run
-/// with `config` (its `learning_rate` replaced by the grid rate) until its own termination
-/// (budget, convergence, σ test); the first divergence (or oracle error, counted as a
-/// failure) rejects the rate at once, and the first rate that every policy survives is the
-/// answer. Runs that end by the budget without diverging count as convergent: the rule is
-/// about staying admissible, not about reaching a target within the budget (report the
+/// by an [`Executor`] with `params` (its `alpha` replaced by the grid rate) until its own
+/// termination (budget, convergence, σ test); the first divergence (or oracle error, counted
+/// as a failure) rejects the rate at once, and the first rate that every policy survives is
+/// the answer. Runs that end by the budget without diverging count as convergent: the rule
+/// is about staying admissible, not about reaching a target within the budget (report the
 /// latter separately from [`RateTrial::runs`]).
 ///
 /// Errors: an empty grid or a rate that is not finite and positive, an empty
 /// `initial_policies`, an initial policy that is not discounted-stable or does not fit the
-/// LQR ([`AlgoError::InvalidHyperparameter`], [`AlgoError::DimensionMismatch`]), an invalid
-/// `config`.
+/// LQR ([`AlgoError::InvalidHyperparameter`], [`AlgoError::DimensionMismatch`]), invalid
+/// `params`, a `budget` that allows no update (`max_updates` or `max_steps` zero, named so).
 pub fn largest_convergent_rate(
     lqr: &Lqr,
     grid: &[f64],
     initial_policies: &[LinearGaussian],
-    config: &ExactAscentConfig,
+    params: &ExactAscentParams,
+    budget: Budget,
 ) -> Result<RateSearchResult, AlgoError> {
-    config.validate()?;
+    params.validate()?;
+    if budget.max_updates == 0 {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "max_updates",
+            reason: "must be at least 1".into(),
+        });
+    }
+    if budget.max_steps == 0 {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "max_steps",
+            reason: "must be at least 1".into(),
+        });
+    }
     if grid.is_empty() {
         return Err(AlgoError::InvalidHyperparameter { name: "grid", reason: "is empty".into() });
     }
@@ -422,8 +464,8 @@ pub fn largest_convergent_rate(
         return Err(AlgoError::InvalidHyperparameter { name: "initial_policies", reason: "is empty".into() });
     }
     for (i, p) in initial_policies.iter().enumerate() {
-        let mut probe = ExactAscent::new(lqr, p.clone(), *config)?;
-        if probe.expected_return()? == f64::NEG_INFINITY {
+        let mut probe = ExactAscent::new(*params, lqr, p.clone())?;
+        if probe.expected_return(lqr)? == f64::NEG_INFINITY {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "initial_policies",
                 reason: format!("policy {i} is not discounted-stable"),
@@ -434,14 +476,23 @@ pub fn largest_convergent_rate(
     rates.sort_by(|a, b| b.total_cmp(a));
     rates.dedup();
     let mut trials = Vec::new();
+    // the generator is never drawn from: the exact ascent is sample-free
+    let mut rng = rand_pcg::Pcg64::new(0, 0);
     for rate in rates {
-        let cfg = ExactAscentConfig { learning_rate: rate, ..*config };
+        let cfg = ExactAscentParams { alpha: rate, ..*params };
         let mut runs = Vec::with_capacity(initial_policies.len());
         let mut passed = true;
         for (i, p) in initial_policies.iter().enumerate() {
-            let out = ExactAscent::new(lqr, p.clone(), cfg)?.run();
-            let failed = matches!(out.reason, AscentTermination::Diverged | AscentTermination::Error(_));
-            runs.push(PolicyRun { policy: i, reason: out.reason, updates: out.updates, j: out.j });
+            let mut asc = ExactAscent::new(cfg, lqr, p.clone())?;
+            let mut j = asc.expected_return(lqr).unwrap_or(f64::NAN);
+            let out = Executor::new(budget)
+                .observe_every(1, |_, u: &ExactAscentUpdate| {
+                    j = u.j;
+                    true
+                })
+                .run(&mut asc, lqr, &mut rng);
+            let failed = matches!(out.reason, Termination::Diverged(_) | Termination::Error(_));
+            runs.push(PolicyRun { policy: i, reason: out.reason, updates: out.updates, j });
             if failed {
                 passed = false;
                 break;
@@ -458,8 +509,10 @@ pub fn largest_convergent_rate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learner::{RunSummary, run};
     use nac_env::LqrParams;
     use nac_policy::SigmaParam;
+    use rand_pcg::Pcg64;
 
     fn one(v: f64) -> Matrix {
         Matrix::from_diag(&[v])
@@ -474,13 +527,31 @@ mod tests {
         Lqr::new(p).unwrap()
     }
 
-    fn fig1_run(kind: AscentKind) -> (AscentOutcome, LinearGaussian) {
+    /// The exact ascent never draws from the generator; any will do.
+    fn rng() -> Pcg64 {
+        Pcg64::new(0, 0)
+    }
+
+    /// Runs `asc` on `lqr` within `budget`, returning the summary and the last reported `J`
+    /// (the initial `J` if no update was made).
+    fn run_tracking_j(asc: &mut ExactAscent, lqr: &Lqr, budget: Budget) -> (RunSummary, f64) {
+        let mut j = asc.expected_return(lqr).unwrap_or(f64::NAN);
+        let out = Executor::new(budget)
+            .observe_every(1, |_, u: &ExactAscentUpdate| {
+                j = u.j;
+                true
+            })
+            .run(asc, lqr, &mut rng());
+        (out, j)
+    }
+
+    fn fig1_run(kind: AscentKind) -> (RunSummary, LinearGaussian) {
         let lqr = fig1();
         let pi = LinearGaussian::new(1, 1, &[-0.1], &[0.9], SigmaParam::Direct).unwrap();
-        let mut cfg = ExactAscentConfig::new(kind, 0.025);
-        cfg.sigma_stop = Some(0.1);
-        let mut asc = ExactAscent::new(&lqr, pi, cfg).unwrap();
-        let out = asc.run();
+        let mut params = ExactAscentParams::new(kind, 0.025);
+        params.sigma_stop = Some(0.1);
+        let mut asc = ExactAscent::new(params, &lqr, pi).unwrap();
+        let out = run(&mut asc, &lqr, &mut rng(), Budget::updates(10_000));
         (out, asc.policy().clone())
     }
 
@@ -488,7 +559,7 @@ mod tests {
     #[test]
     fn fig1_vanilla_stops_prematurely() {
         let (out, pi) = fig1_run(AscentKind::Vanilla);
-        assert_eq!(out.reason, AscentTermination::SigmaBelow);
+        assert_eq!(out.reason, Termination::SigmaBelow);
         assert!(out.updates.abs_diff(64) <= 2, "updates {}", out.updates);
         assert!((pi.gain()[0] + 0.588).abs() < 0.005, "k = {}", pi.gain()[0]);
         assert!((pi.sigma(0) - 0.098).abs() < 0.002, "sigma = {}", pi.sigma(0));
@@ -498,15 +569,15 @@ mod tests {
     #[test]
     fn fig1_natural_reaches_the_optimum() {
         let (out, pi) = fig1_run(AscentKind::Natural);
-        assert_eq!(out.reason, AscentTermination::SigmaBelow);
+        assert_eq!(out.reason, Termination::SigmaBelow);
         assert!(out.updates.abs_diff(3445) <= 2, "updates {}", out.updates);
         assert!((pi.gain()[0] + 0.903).abs() < 0.005, "k = {}", pi.gain()[0]);
         let k_star = fig1().optimal().unwrap().k.get(0, 0);
         assert!((k_star + 0.912).abs() < 1e-3);
     }
 
-    /// One step equals θ + α·(oracle direction) in the policy's parameterization (chain rule
-    /// through dσ/dη for the bounded σ), for both kinds and both normalizations.
+    /// One update equals θ + α·(oracle direction) in the policy's parameterization (chain
+    /// rule through dσ/dη for the bounded σ), for both kinds and both normalizations.
     #[test]
     fn step_follows_the_oracle_in_the_policy_parameterization() {
         let lqr = fig1();
@@ -518,10 +589,12 @@ mod tests {
                     let ev = lqr.evaluate(&one(-0.4), &[0.5]).unwrap();
                     let d = [pi.dsigma_dparam(0)];
                     let theta0 = pi.params().to_vec();
-                    let mut cfg = ExactAscentConfig::new(kind, 1e-3);
-                    cfg.normalized = normalized;
-                    let mut asc = ExactAscent::new(&lqr, pi, cfg).unwrap();
-                    let info = asc.step().unwrap();
+                    let mut params = ExactAscentParams::new(kind, 1e-3);
+                    params.normalized = normalized;
+                    let mut asc = ExactAscent::new(params, &lqr, pi).unwrap();
+                    let it = asc.next_update(&lqr, &mut rng(), usize::MAX).unwrap();
+                    assert_eq!(it.conclusion, None);
+                    let info = it.update.unwrap();
                     let expected = match kind {
                         AscentKind::Vanilla => {
                             let c = if normalized { 1.0 - gamma } else { 1.0 };
@@ -542,6 +615,12 @@ mod tests {
                     }
                     assert!(info.j > info.j_before, "an ascent step with a small rate improves J");
                     assert!((info.j_norm - (1.0 - gamma) * info.j).abs() < 1e-12);
+                    // the reported step is the one taken: ‖θ_new − θ_old‖ = α‖direction‖ here
+                    let taken = norm2(&[info.theta[0] - theta0[0], info.theta[1] - theta0[1]]);
+                    assert_eq!(info.step_norm().unwrap(), taken);
+                    assert!((taken - 1e-3 * info.direction_norm).abs() <= 1e-12 * taken);
+                    assert_eq!(info.estimated_j(), Some(info.j));
+                    assert_eq!(asc.progress(), Progress { steps: 0, updates: 1 });
                 }
             }
         }
@@ -552,50 +631,92 @@ mod tests {
         let lqr = fig1();
         let pi = || LinearGaussian::new(1, 1, &[-0.5], &[0.3], SigmaParam::Direct).unwrap();
         // budget
-        let mut cfg = ExactAscentConfig::new(AscentKind::Vanilla, 0.01);
-        cfg.max_updates = 5;
-        let out = ExactAscent::new(&lqr, pi(), cfg).unwrap().run();
-        assert_eq!((out.reason, out.updates), (AscentTermination::Budget, 5));
+        let params = ExactAscentParams::new(AscentKind::Vanilla, 0.01);
+        let out =
+            run(&mut ExactAscent::new(params, &lqr, pi()).unwrap(), &lqr, &mut rng(), Budget::updates(5));
+        assert_eq!((out.reason, out.updates), (Termination::UpdateBudget, 5));
         // converged: vanilla on J_norm with direct σ goes to (k*, σ floor) where ∇J → 0
-        let mut cfg = ExactAscentConfig::new(AscentKind::Vanilla, 0.5);
-        cfg.gradient_tol = 5e-6; // above the σ entry −2σH_uu(…) left at the σ floor 1e-6
-        cfg.max_updates = 100_000;
-        let out = ExactAscent::new(&lqr, pi(), cfg).unwrap().run();
-        assert_eq!(out.reason, AscentTermination::Converged, "{out:?}");
-        assert!((out.theta[0] - lqr.optimal().unwrap().k.get(0, 0)).abs() < 1e-3, "{out:?}");
+        let mut params = ExactAscentParams::new(AscentKind::Vanilla, 0.5);
+        params.gradient_tol = 5e-6; // above the σ entry −2σH_uu(…) left at the σ floor 1e-6
+        let mut asc = ExactAscent::new(params, &lqr, pi()).unwrap();
+        let out = run(&mut asc, &lqr, &mut rng(), Budget::updates(100_000));
+        assert_eq!(out.reason, Termination::Converged, "{out:?}");
+        let theta = asc.policy().params();
+        assert!((theta[0] - lqr.optimal().unwrap().k.get(0, 0)).abs() < 1e-3, "{out:?} {theta:?}");
         // diverged: a large rate throws the gain out of the stable set (|1 + k| < 1/√γ)
-        let cfg = ExactAscentConfig::new(AscentKind::Vanilla, 50.0);
-        let out = ExactAscent::new(&lqr, pi(), cfg).unwrap().run();
-        assert_eq!(out.reason, AscentTermination::Diverged, "{out:?}");
-        assert_eq!(out.j, f64::NEG_INFINITY);
+        let params = ExactAscentParams::new(AscentKind::Vanilla, 50.0);
+        let mut asc = ExactAscent::new(params, &lqr, pi()).unwrap();
+        let (out, j) = run_tracking_j(&mut asc, &lqr, Budget::updates(10_000));
+        assert_eq!(
+            out.reason,
+            Termination::Diverged("the gain left the discounted-stable set".into()),
+            "{out:?}"
+        );
+        assert_eq!(j, f64::NEG_INFINITY);
+        // a further update on the unstable gain is an error, a divergence by name
+        assert!(matches!(asc.next_update(&lqr, &mut rng(), 1), Err(AlgoError::Diverged { .. })));
         // a policy that does not fit the LQR is refused at construction
         let two = LinearGaussian::new(2, 1, &[0.0, 0.0], &[1.0], SigmaParam::Direct).unwrap();
         assert!(matches!(
-            ExactAscent::new(&lqr, two, ExactAscentConfig::new(AscentKind::Vanilla, 0.1)),
+            ExactAscent::new(ExactAscentParams::new(AscentKind::Vanilla, 0.1), &lqr, two),
             Err(AlgoError::DimensionMismatch { .. })
         ));
+        // and an LQR of other dimensions than at construction is refused by next_update
+        let mut p2 = LqrParams::new(
+            Matrix::identity(2).scaled(0.5),
+            Matrix::from_rows(&[vec![1.0], vec![0.0]]).unwrap(),
+            Matrix::identity(2),
+            one(1.0),
+            0.9,
+        );
+        p2.s0 = Some(Matrix::identity(2));
+        let lqr2 = Lqr::new(p2).unwrap();
+        let mut asc = ExactAscent::new(ExactAscentParams::new(AscentKind::Vanilla, 0.1), &lqr, pi()).unwrap();
+        assert!(matches!(asc.next_update(&lqr2, &mut rng(), 1), Err(AlgoError::DimensionMismatch { .. })));
+        assert_eq!(asc.updates(), 0);
     }
 
     #[test]
-    fn config_validation_is_typed() {
+    fn params_validation_is_typed() {
         let lqr = fig1();
         let pi = LinearGaussian::new(1, 1, &[-0.5], &[0.3], SigmaParam::Direct).unwrap();
         let bad = [
-            ExactAscentConfig { learning_rate: 0.0, ..ExactAscentConfig::new(AscentKind::Vanilla, 1.0) },
-            ExactAscentConfig { learning_rate: f64::NAN, ..ExactAscentConfig::new(AscentKind::Vanilla, 1.0) },
-            ExactAscentConfig { max_updates: 0, ..ExactAscentConfig::new(AscentKind::Vanilla, 1.0) },
-            ExactAscentConfig { gradient_tol: -1.0, ..ExactAscentConfig::new(AscentKind::Vanilla, 1.0) },
-            ExactAscentConfig { sigma_stop: Some(0.0), ..ExactAscentConfig::new(AscentKind::Vanilla, 1.0) },
+            (ExactAscentParams { alpha: 0.0, ..ExactAscentParams::new(AscentKind::Vanilla, 1.0) }, "alpha"),
+            (
+                ExactAscentParams { alpha: f64::NAN, ..ExactAscentParams::new(AscentKind::Vanilla, 1.0) },
+                "alpha",
+            ),
+            (
+                ExactAscentParams { gradient_tol: -1.0, ..ExactAscentParams::new(AscentKind::Vanilla, 1.0) },
+                "gradient_tol",
+            ),
+            (
+                ExactAscentParams {
+                    sigma_stop: Some(0.0),
+                    ..ExactAscentParams::new(AscentKind::Vanilla, 1.0)
+                },
+                "sigma_stop",
+            ),
         ];
-        for cfg in bad {
+        for (cfg, field) in bad {
             assert!(
                 matches!(
-                    ExactAscent::new(&lqr, pi.clone(), cfg),
-                    Err(AlgoError::InvalidHyperparameter { .. })
+                    ExactAscent::new(cfg, &lqr, pi.clone()),
+                    Err(AlgoError::InvalidHyperparameter { name, .. }) if name == field
                 ),
                 "{cfg:?}"
             );
         }
+        // the update budget is the executor's: a search whose budget allows no update is refused
+        let ok = ExactAscentParams::new(AscentKind::Vanilla, 1.0);
+        assert!(matches!(
+            largest_convergent_rate(&lqr, &[0.1], std::slice::from_ref(&pi), &ok, Budget::updates(0)),
+            Err(AlgoError::InvalidHyperparameter { name: "max_updates", .. })
+        ));
+        assert!(matches!(
+            largest_convergent_rate(&lqr, &[0.1], &[pi], &ok, Budget::updates(5).with_max_steps(0)),
+            Err(AlgoError::InvalidHyperparameter { name: "max_steps", .. })
+        ));
     }
 
     /// The search returns the largest grid rate at which no initial policy diverges, and the
@@ -607,28 +728,82 @@ mod tests {
             .iter()
             .map(|&(k, s)| LinearGaussian::new(1, 1, &[k], &[s], SigmaParam::Direct).unwrap())
             .collect();
-        let mut cfg = ExactAscentConfig::new(AscentKind::Vanilla, 1.0);
-        cfg.max_updates = 300;
+        let cfg = ExactAscentParams::new(AscentKind::Vanilla, 1.0);
+        let budget = Budget::updates(300);
         let grid = [0.1, 0.3, 1.0, 3.0, 10.0, 30.0];
-        let res = largest_convergent_rate(&lqr, &grid, &inits, &cfg).unwrap();
+        let res = largest_convergent_rate(&lqr, &grid, &inits, &cfg, budget).unwrap();
         let rate = res.rate.expect("some rate converges");
         let pos = grid.iter().position(|&g| g == rate).unwrap();
         assert!(pos + 1 < grid.len(), "the test needs a failing rate above the answer");
         // independently: every policy survives `rate`, some policy diverges at every larger rate
         for &r in &grid[pos..] {
             let any_diverged = inits.iter().any(|p| {
-                let c = ExactAscentConfig { learning_rate: r, ..cfg };
-                ExactAscent::new(&lqr, p.clone(), c).unwrap().run().reason == AscentTermination::Diverged
+                let c = ExactAscentParams { alpha: r, ..cfg };
+                let mut asc = ExactAscent::new(c, &lqr, p.clone()).unwrap();
+                matches!(run(&mut asc, &lqr, &mut rng(), budget).reason, Termination::Diverged(_))
             });
             assert_eq!(any_diverged, r > rate, "rate {r}");
         }
         assert!(res.trials.iter().all(|t| t.passed == (t.rate == rate)));
         assert_eq!(res.trials.last().unwrap().runs.len(), inits.len());
+        // a failing rate's last run is the diverged one, with J = −∞
+        for t in res.trials.iter().filter(|t| !t.passed) {
+            let last = t.runs.last().unwrap();
+            assert!(matches!(last.reason, Termination::Diverged(_)), "{last:?}");
+            assert_eq!(last.j, f64::NEG_INFINITY);
+        }
         // an unstable initial policy is refused
         let unstable = LinearGaussian::new(1, 1, &[0.5], &[0.3], SigmaParam::Direct).unwrap();
         assert!(matches!(
-            largest_convergent_rate(&lqr, &grid, &[unstable], &cfg),
+            largest_convergent_rate(&lqr, &grid, &[unstable], &cfg, budget),
             Err(AlgoError::InvalidHyperparameter { name: "initial_policies", .. })
         ));
+    }
+
+    /// Any learner of an `Lqr`, trained through the generic executor.
+    fn train<L: Learner<Lqr>>(learner: &mut L, lqr: &Lqr, budget: Budget) -> RunSummary {
+        run(learner, lqr, &mut rng(), budget)
+    }
+
+    /// Through the generic `run`: vanilla ascent of `J_norm` on a 2-state, 1-input system
+    /// converges (by the direction test) to the Riccati gain of the oracle, and every
+    /// observed update improves `J`.
+    #[test]
+    fn generic_run_reaches_the_riccati_gain() {
+        let mut p = LqrParams::new(
+            Matrix::from_rows(&[vec![0.9, 0.2], vec![0.0, 0.8]]).unwrap(),
+            Matrix::from_rows(&[vec![0.0], vec![1.0]]).unwrap(),
+            Matrix::identity(2),
+            one(0.1),
+            0.9,
+        );
+        p.s0 = Some(Matrix::identity(2));
+        let lqr = Lqr::new(p).unwrap();
+        let k_star = lqr.optimal().unwrap().k;
+        let pi = LinearGaussian::new(2, 1, &[0.0, 0.0], &[0.5], SigmaParam::Direct).unwrap();
+        let mut params = ExactAscentParams::new(AscentKind::Vanilla, 0.05);
+        params.gradient_tol = 1e-5;
+        let mut asc = ExactAscent::new(params, &lqr, pi).unwrap();
+        let out = train(&mut asc, &lqr, Budget::updates(200_000));
+        assert_eq!(out.reason, Termination::Converged, "{out:?}");
+        assert_eq!(out.steps, 0);
+        let k = asc.policy().gain();
+        let err = norm2(&[k[0] - k_star.get(0, 0), k[1] - k_star.get(0, 1)]);
+        eprintln!("exact ascent, 2-D: {} updates, |K - K*| = {err:e}", out.updates);
+        assert!(err < 1e-3, "{k:?} vs {k_star:?}");
+        // the same through an Executor with an observer: J never decreases
+        let mut params = ExactAscentParams::new(AscentKind::Natural, 0.1);
+        params.sigma_stop = Some(0.05);
+        let pi = LinearGaussian::new(2, 1, &[0.0, 0.0], &[0.5], SigmaParam::Direct).unwrap();
+        let mut asc = ExactAscent::new(params, &lqr, pi).unwrap();
+        let mut monotone = true;
+        let out = Executor::new(Budget::updates(100_000))
+            .observe_every(1, |_, u: &ExactAscentUpdate| {
+                monotone &= u.j >= u.j_before;
+                true
+            })
+            .run(&mut asc, &lqr, &mut rng());
+        assert_eq!(out.reason, Termination::SigmaBelow, "{out:?}");
+        assert!(monotone);
     }
 }
