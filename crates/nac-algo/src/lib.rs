@@ -59,7 +59,8 @@ pub use reinforce::{
     PolicyGradientEstimatorConfig, PolicyGradientParams, PolicyGradientUpdate,
 };
 pub use true_gradient::{
-    AscentKind, AscentTermination, ExactAscent, ExactAscentConfig, RateSearchResult, largest_convergent_rate,
+    AscentKind, ExactAscent, ExactAscentParams, ExactAscentUpdate, PolicyRun, RateSearchResult, RateTrial,
+    largest_convergent_rate,
 };
 
 // Section 4.1: Sutton's actor-critic, ε-soft SARSA, the exact tabular natural gradient
@@ -67,13 +68,16 @@ pub use actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
 pub use sarsa::{Sarsa, SarsaConfig};
 pub use tabular_natural::TabularSolve;
 
+// Section 4.2: Bradtke's LQR Q-learning
+pub use bradtke::{BradtkeIteration, BradtkeLearner, BradtkeParams, QCritic, TargetAction};
+
 /// Everything a first program needs: `use nac_algo::prelude::*;` (with `nac_env::prelude`
 /// and `nac_policy::prelude` for the environments and policies).
 pub mod prelude {
     pub use crate::{
-        AlgoError, Baseline, Budget, Conclusion, ConvergenceTest, CriticSolver, EpisodicNac,
-        EpisodicNacParams, Estimator, Executor, Horizon, Iteration, Learner, Nac, NacParams, NacUpdate,
-        Pcg64, PolicyGradientAscent, PolicyGradientParams, Progress, RunSummary, StepRule, Termination,
-        UpdateReport, run,
+        AlgoError, AscentKind, Baseline, BradtkeLearner, BradtkeParams, Budget, Conclusion, ConvergenceTest,
+        CriticSolver, EpisodicNac, EpisodicNacParams, Estimator, ExactAscent, ExactAscentParams, Executor,
+        Horizon, Iteration, Learner, Nac, NacParams, NacUpdate, Pcg64, PolicyGradientAscent,
+        PolicyGradientParams, Progress, RunSummary, StepRule, Termination, UpdateReport, run,
     };
 }
