@@ -185,15 +185,10 @@ pub struct ExactAscent {
     dsigma: Vec<f64>,
     theta: Vec<f64>,
     /// The oracle's evaluation at the current parameters, kept from the end of the last
-    /// update so the next direction does not evaluate twice, with the address of the `Lqr`
-    /// it was computed on (another `Lqr` is evaluated afresh).
-    cached: Option<(usize, Result<LqrEvaluation, EnvError>)>,
-}
-
-/// The address of `lqr`, the identity tag of a cached evaluation (compared, never used as
-/// a pointer).
-fn address(lqr: &Lqr) -> usize {
-    lqr as *const Lqr as usize
+    /// update so the next direction does not evaluate twice, with a copy of the `Lqr` it was
+    /// computed on: it is reused only for an equal system (compared in `O(n²)`, against the
+    /// oracle's `O(n⁶)`), so no other system can ever see it.
+    cached: Option<(Lqr, Result<LqrEvaluation, EnvError>)>,
 }
 
 fn check_fits(lqr: &Lqr, policy: &LinearGaussian) -> Result<(), AlgoError> {
@@ -276,7 +271,7 @@ impl ExactAscent {
         self.load_policy();
         let gamma = lqr.gamma();
         let evaluated = match self.cached.take() {
-            Some((tag, cached)) if tag == address(lqr) => cached,
+            Some((tag, cached)) if tag == *lqr => cached,
             _ => lqr.evaluate(&self.gain, &self.sigma),
         };
         let ev = match evaluated {
@@ -324,7 +319,7 @@ impl ExactAscent {
             Err(EnvError::UnstablePolicy { .. }) => f64::NEG_INFINITY,
             Err(e) => return Err(e.clone().into()),
         };
-        self.cached = Some((address(lqr), evaluated));
+        self.cached = Some((lqr.clone(), evaluated));
         Ok(ExactAscentUpdate {
             update: self.updates,
             j_before,
