@@ -11,7 +11,7 @@
 
 use super::output::{Csv, FieldPlot, Series, fmt_num, write_field_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options};
-use nac_algo::true_gradient::{AscentKind, AscentTermination, ExactAscent, ExactAscentConfig};
+use nac_algo::{AscentKind, Budget, ExactAscent, ExactAscentParams, ExactAscentUpdate, Executor, Pcg64, Termination};
 use nac_env::{Lqr, LqrParams};
 use nac_linalg::Matrix;
 use nac_policy::{LinearGaussian, SigmaParam};
@@ -42,18 +42,23 @@ fn lqr(v: &Variant) -> Result<Lqr, String> {
 struct RunResult {
     path: Vec<(f64, f64)>,
     steps: usize,
-    reason: AscentTermination,
+    reason: Termination,
 }
 
 fn learn(lqr: &Lqr, kind: AscentKind, max_updates: usize) -> Result<RunResult, String> {
     let policy = LinearGaussian::new(1, 1, &[-0.1], &[0.9], SigmaParam::Direct).map_err(|e| e.to_string())?;
-    let mut cfg = ExactAscentConfig::new(kind, 0.025);
-    cfg.normalized = true;
-    cfg.sigma_stop = Some(0.1);
-    cfg.max_updates = max_updates;
-    let mut asc = ExactAscent::new(lqr, policy, cfg).map_err(|e| e.to_string())?;
+    let mut params = ExactAscentParams::new(kind, 0.025);
+    params.normalized = true;
+    params.sigma_stop = Some(0.1);
+    let mut asc = ExactAscent::new(params, lqr, policy).map_err(|e| e.to_string())?;
     let mut path = vec![(-0.1, 0.9)];
-    let out = asc.run_observed(|info| path.push((info.theta[0], info.theta[1])));
+    // the exact learner draws no random number; the executor's interface takes a generator
+    let out = Executor::new(Budget::updates(max_updates))
+        .observe_every(1, |_: &ExactAscent, u: &ExactAscentUpdate| {
+            path.push((u.theta[0], u.theta[1]));
+            true
+        })
+        .run(&mut asc, lqr, &mut Pcg64::new(0, 0));
     Ok(RunResult { path, steps: out.updates, reason: out.reason })
 }
 

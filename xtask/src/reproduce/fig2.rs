@@ -11,10 +11,10 @@
 
 use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, median_opt, progress, rng_for};
-use nac_algo::convergence::ConvergenceTest;
-use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
-use nac_algo::nac::{Budget, Nac, NacConfig, Termination};
-use nac_algo::true_gradient::{AscentKind, ExactAscent, ExactAscentConfig};
+use nac_algo::{
+    AscentKind, Budget, ConvergenceTest, CriticSolver, ExactAscent, ExactAscentParams, ExactAscentUpdate, Executor,
+    Nac, NacParams, NacUpdate, Pcg64, StepRule, Termination,
+};
 use nac_env::{CartPoleLinear, Lqr};
 use nac_linalg::Matrix;
 use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
@@ -72,14 +72,16 @@ fn j_of(lqr: &Lqr, policy: &LinearGaussian) -> f64 {
 }
 
 /// The NAC hyperparameters of this experiment.
-pub fn nac_config(min_samples: usize) -> NacConfig {
-    NacConfig {
-        alpha: 30.0,
+pub fn nac_config(min_samples: usize) -> NacParams {
+    NacParams {
+        step: StepRule::Fixed { alpha: 30.0 },
         beta: 0.0,
-        critic: LstdQConfig { gamma: 0.99, lambda: 0.0, solver: CriticSolver::Exact { ridge: 0.0 } },
+        lambda: 0.0,
+        solver: CriticSolver::Exact { ridge: 0.0 },
         convergence: ConvergenceTest::nc2008(min_samples),
         rebuild_every: 0,
         max_state_norm: 1e6,
+        max_condition: f64::INFINITY,
     }
 }
 
@@ -107,19 +109,21 @@ fn run_nac(
     // prototype found to help under noise; the paper's noise-free setting does not restart
     let env = nac_env::Restarting::new(env.clone(), s.restart).map_err(|e| e.to_string())?;
     let mut nac =
-        Nac::new(env, policy_of(p)?, basis, nac_config(s.min_samples)).map_err(|e| e.to_string())?;
+        Nac::new(nac_config(s.min_samples), &env, policy_of(p)?, basis).map_err(|e| e.to_string())?;
     let mut rng = rng_for(seed, tag, i as u64);
     let mut curve = vec![(0, 0, j_of(&lqr, nac.policy()))];
     let mut reached = None;
-    let summary = nac.run(&mut rng, Budget::steps(s.nac_step_budget), |n, d| {
-        let j = j_of(&lqr, n.policy());
-        curve.push((d.update, d.step, j));
-        if reached.is_none() && j >= target {
-            reached = Some(d.step);
-        }
-        // keep learning for the whole budget, so the curves show where NAC settles
-        true
-    });
+    let summary = Executor::new(Budget::steps(s.nac_step_budget))
+        .observe_every(1, |n: &Nac<LinearGaussian, QuadraticBasis>, d: &NacUpdate| {
+            let j = j_of(&lqr, n.policy());
+            curve.push((d.update, d.step, j));
+            if reached.is_none() && j >= target {
+                reached = Some(d.step);
+            }
+            // keep learning for the whole budget, so the curves show where NAC settles
+            true
+        })
+        .run(&mut nac, &env, &mut rng);
     let reason = match summary.reason {
         Termination::Stopped | Termination::StepBudget => "ok".to_string(),
         other => format!("{other:?}"),
@@ -129,7 +133,9 @@ fn run_nac(
 
 /// One vanilla learner of the rate search: exact gradient ascent, advanced in blocks.
 struct VanillaRun<'a> {
-    asc: ExactAscent<'a>,
+    lqr: &'a Lqr,
+    asc: ExactAscent,
+    budget: usize,
     curve: Vec<(usize, f64)>,
     reached_update: Option<usize>,
     diverged: bool,
@@ -137,38 +143,38 @@ struct VanillaRun<'a> {
 
 impl<'a> VanillaRun<'a> {
     fn new(lqr: &'a Lqr, p: &InitialPolicy, rate: f64, max_updates: usize) -> Result<Self, String> {
-        let mut cfg = ExactAscentConfig::new(AscentKind::Vanilla, rate);
-        cfg.normalized = false;
-        cfg.max_updates = max_updates;
-        let mut asc = ExactAscent::new(lqr, policy_of(p)?, cfg).map_err(|e| e.to_string())?;
-        let j0 = asc.expected_return().map_err(|e| e.to_string())?;
-        Ok(Self { asc, curve: vec![(0, j0)], reached_update: None, diverged: false })
+        let mut params = ExactAscentParams::new(AscentKind::Vanilla, rate);
+        params.normalized = false;
+        let mut asc = ExactAscent::new(params, lqr, policy_of(p)?).map_err(|e| e.to_string())?;
+        let j0 = asc.expected_return(lqr).map_err(|e| e.to_string())?;
+        Ok(Self { lqr, asc, budget: max_updates, curve: vec![(0, j0)], reached_update: None, diverged: false })
     }
 
-    /// Advances up to `block` updates (stopping at a divergence or the budget).
+    /// Advances up to `block` updates through the library's executor (stopping at a
+    /// divergence or the budget).
     fn advance(&mut self, block: usize, target: f64) {
-        let budget = self.asc.config().max_updates;
-        for _ in 0..block {
-            let u = self.asc.updates() + 1;
-            if self.diverged || u > budget {
-                return;
-            }
-            match self.asc.step() {
-                Ok(info) => {
-                    // keep the CSV small: every update up to 100, then about 100 per decade
-                    let first_reach = self.reached_update.is_none() && info.j >= target;
-                    if u <= 100 || u % (u / 100).max(1) == 0 || first_reach {
-                        self.curve.push((u, info.j));
-                    }
-                    if first_reach {
-                        self.reached_update = Some(u);
-                    }
-                    if !info.stable() {
-                        self.diverged = true;
-                    }
+        if self.diverged {
+            return;
+        }
+        let limit = (self.asc.updates() + block).min(self.budget);
+        let (curve, reached) = (&mut self.curve, &mut self.reached_update);
+        let summary = Executor::new(Budget::updates(limit))
+            .observe_every(1, |_: &ExactAscent, info: &ExactAscentUpdate| {
+                let u = info.update;
+                // keep the CSV small: every update up to 100, then about 100 per decade
+                let first_reach = reached.is_none() && info.j >= target;
+                if u <= 100 || u % (u / 100).max(1) == 0 || first_reach {
+                    curve.push((u, info.j));
                 }
-                Err(_) => self.diverged = true,
-            }
+                if first_reach {
+                    *reached = Some(u);
+                }
+                true
+            })
+            // the exact learner draws no random number
+            .run(&mut self.asc, self.lqr, &mut Pcg64::new(0, 0));
+        if matches!(summary.reason, Termination::Diverged(_) | Termination::Error(_)) {
+            self.diverged = true;
         }
     }
 }
