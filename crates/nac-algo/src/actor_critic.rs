@@ -22,27 +22,32 @@
 //! `1 − γ` after each step; a restart is a truncation).
 //!
 //! The learner runs through the [`Environment`] and [`Policy`] traits; every buffer is
-//! allocated at construction, so a step allocates nothing.
+//! allocated at construction, so a step allocates nothing. It is a [`Learner`]: one
+//! [`Learner::next_update`] is one transition (one update), run by an
+//! [`Executor`](crate::Executor) or [`run`](crate::run).
 //!
 //! ```
-//! use nac_algo::actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
+//! use nac_algo::actor_critic::{ActorCritic, ActorCriticParams, Schedule};
+//! use nac_algo::{Budget, Termination, run};
 //! use nac_env::DiscreteMdp;
 //! use nac_policy::GibbsTabular;
 //! use rand_pcg::Pcg64;
 //! let mdp = DiscreteMdp::two_state(0.9).unwrap();
-//! let config = ActorCriticConfig {
+//! let params = ActorCriticParams {
 //!     actor_step: Schedule::Constant(0.1),
 //!     critic_step: Schedule::Constant(0.2),
-//!     ..ActorCriticConfig::default()
+//!     ..ActorCriticParams::default()
 //! };
-//! let mut ac = ActorCritic::new(config, GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
-//! let report = ac.run(&mdp, 5_000, &mut Pcg64::new(1, 1)).unwrap();
-//! assert_eq!(report.stats.steps, 5_000);
+//! let mut ac = ActorCritic::new(params, &mdp, GibbsTabular::uniform(2, 2).unwrap()).unwrap();
+//! let summary = run(&mut ac, &mdp, &mut Pcg64::new(1, 1), Budget::steps(5_000));
+//! assert_eq!(summary.reason, Termination::StepBudget);
+//! assert_eq!(ac.stats().steps, 5_000);
 //! assert_eq!(ac.greedy_actions(), vec![1, 0]); // switch to state 1, then stay
 //! ```
 
 use crate::error::{Against, AlgoError, check_dim, check_policy_sizes, check_unit_interval};
-use crate::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes};
+use crate::learner::{Iteration, Learner, Progress, UpdateReport};
+use crate::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes, table_sizes};
 use nac_env::Environment;
 use nac_policy::Policy;
 use rand::Rng;
@@ -112,9 +117,12 @@ impl Schedule {
     }
 }
 
-/// Hyperparameters of [`ActorCritic`], validated once by [`ActorCritic::new`].
+/// Hyperparameters of [`ActorCritic`], validated once by [`ActorCritic::new`]. The discount
+/// is the environment's ([`Environment::discount`]); the step budget is the executor's
+/// ([`Budget`](crate::Budget)).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ActorCriticConfig {
+#[serde(deny_unknown_fields)]
+pub struct ActorCriticParams {
     /// Actor step size `α₁(t)` of `θ_xu += α₁δ`.
     pub actor_step: Schedule,
     /// Critic step size `α₂(t)` of `v_x += α₂δ` (two-timescale analyses want `α₁/α₂ → 0`).
@@ -123,14 +131,16 @@ pub struct ActorCriticConfig {
     /// truncation: the critic bootstraps). `1 − γ` makes the visited states follow `d^π`;
     /// `0` follows the environment's own episodes.
     pub restart_probability: f64,
-    /// A run stops with [`StopReason::Diverged`] when `|θ_xu|` or `|v_x|` exceeds this.
+    /// An update concludes [`Conclusion::Diverged`](crate::Conclusion::Diverged) when the
+    /// visited `|θ_xu|` or `|v_x|` exceeds this.
     pub divergence_threshold: f64,
-    /// If set, a run stops with [`StopReason::GreedyStable`] once the greedy action
-    /// (`argmax_u θ_xu`) of no state has changed for this many consecutive steps.
+    /// If set, an update concludes [`Conclusion::GreedyStable`](crate::Conclusion::GreedyStable)
+    /// once the greedy action (`argmax_u θ_xu`) of no state has changed for this many
+    /// consecutive steps.
     pub greedy_stable_steps: Option<u64>,
 }
 
-impl Default for ActorCriticConfig {
+impl Default for ActorCriticParams {
     /// `α₁ = 0.05`, `α₂ = 0.1` (constant), no restarts, divergence at `1e8`, no greedy test.
     fn default() -> Self {
         Self {
@@ -143,7 +153,7 @@ impl Default for ActorCriticConfig {
     }
 }
 
-impl ActorCriticConfig {
+impl ActorCriticParams {
     /// Checks every hyperparameter (called by [`ActorCritic::new`]).
     ///
     /// Errors: [`AlgoError::InvalidHyperparameter`] naming the first bad one.
@@ -181,28 +191,8 @@ pub(crate) fn check_stable(v: Option<u64>) -> Result<(), AlgoError> {
     Ok(())
 }
 
-/// Why a run of a tabular learner ([`ActorCritic`], [`Sarsa`](crate::sarsa::Sarsa)) ended.
-/// Failures (a non-finite reward, a bad state index) are `Err` values instead.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub enum StopReason {
-    /// The step budget of the run was used up.
-    Budget,
-    /// No state's greedy action changed for `steps` consecutive steps
-    /// (`greedy_stable_steps`).
-    GreedyStable {
-        /// The configured window.
-        steps: u64,
-    },
-    /// A parameter exceeded `divergence_threshold` in magnitude.
-    Diverged {
-        /// Which table (`"actor"`, `"critic"`, `"q"`).
-        what: &'static str,
-        /// The offending value.
-        value: f64,
-    },
-}
-
-/// What one transition of a tabular learner did.
+/// What one transition of a tabular learner ([`ActorCritic`], [`Sarsa`](crate::sarsa::Sarsa))
+/// did: the diagnostics of one update.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transition {
     /// State index `x_t`.
@@ -215,6 +205,11 @@ pub struct Transition {
     pub reward: f64,
     /// The TD error `δ_t`.
     pub td_error: f64,
+    /// `|Δθ|` of the one policy parameter the update moved (the actor's `θ_{x_t u_t}`, or
+    /// SARSA's `Q(x_t, u_t)`), i.e. the Euclidean norm of the parameter step taken. A single
+    /// transition's step is noisy (zero whenever `δ_t = 0`), so a positive
+    /// [`Budget::min_step_norm`](crate::Budget::min_step_norm) is no convergence test here.
+    pub step_norm: f64,
     /// The environment ended the task.
     pub terminated: bool,
     /// The environment cut the rollout.
@@ -225,10 +220,17 @@ pub struct Transition {
     pub greedy_changed: bool,
 }
 
-/// Diagnostics of one run of a tabular learner.
+impl UpdateReport for Transition {
+    /// [`Transition::step_norm`].
+    fn step_norm(&self) -> Option<f64> {
+        Some(self.step_norm)
+    }
+}
+
+/// Statistics of a tabular learner over its life (every transition since construction).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct RunStats {
-    /// Transitions performed in this run.
+    /// Transitions performed.
     pub steps: u64,
     /// Terminations reported by the environment.
     pub terminations: u64,
@@ -240,7 +242,7 @@ pub struct RunStats {
     pub greedy_changes: u64,
     /// Mean reward per step.
     pub mean_reward: f64,
-    /// Mean `|δ|` over the run.
+    /// Mean `|δ|` over the learner's life.
     pub mean_abs_td_error: f64,
     /// Exponential moving average of `|δ|` with weight `1e-3` per step (the recent level).
     pub recent_abs_td_error: f64,
@@ -262,19 +264,6 @@ impl RunStats {
     }
 }
 
-/// The result of [`ActorCritic::run`].
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct ActorCriticReport {
-    /// Why the run ended.
-    pub stop: StopReason,
-    /// Counters and averages of the run.
-    pub stats: RunStats,
-    /// `α₁` at the last step.
-    pub actor_step: f64,
-    /// `α₂` at the last step.
-    pub critic_step: f64,
-}
-
 /// Sutton's actor-critic (Section 4.1) with a tabular-preference actor and a TD(0) critic.
 ///
 /// The actor is any [`Policy`] over discrete states and actions whose θ is the state-major
@@ -284,7 +273,7 @@ pub struct ActorCriticReport {
 /// `O(|X||U|)` copy per step, no allocation).
 #[derive(Debug, Clone)]
 pub struct ActorCritic<P: Policy> {
-    config: ActorCriticConfig,
+    params: ActorCriticParams,
     core: TabularCore,
     policy: P,
     values: Vec<f64>,
@@ -293,7 +282,7 @@ pub struct ActorCritic<P: Policy> {
 
 /// The actor-critic's part of a step of the shared tabular loop.
 struct ActorCriticRule<'a, P> {
-    config: &'a ActorCriticConfig,
+    params: &'a ActorCriticParams,
     policy: &'a mut P,
     values: &'a mut [f64],
     theta: &'a mut [f64],
@@ -316,14 +305,15 @@ impl<P: Policy> TabularRule for ActorCriticRule<'_, P> {
         Ok(tr.step.reward + tr.discount * v_next - self.values[tr.s])
     }
 
-    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<(), AlgoError> {
-        let (a1, a2) = (self.config.actor_step.value(core.t), self.config.critic_step.value(core.t));
+    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<f64, AlgoError> {
+        let (a1, a2) = (self.params.actor_step.value(core.t), self.params.critic_step.value(core.t));
         self.values[s] += a2 * delta;
         let k = s * core.n_actions + a;
         self.theta.copy_from_slice(self.policy.params());
+        let before = self.theta[k];
         self.theta[k] += a1 * delta;
         self.policy.set_params(self.theta)?;
-        Ok(())
+        Ok((self.theta[k] - before).abs())
     }
 
     fn table(&self) -> &[f64] {
@@ -336,25 +326,28 @@ impl<P: Policy> TabularRule for ActorCriticRule<'_, P> {
 }
 
 impl<P: Policy> ActorCritic<P> {
-    /// A learner with critic `V = 0` and the given actor.
+    /// A learner with critic `V = 0` and the given actor, with tables of the sizes
+    /// `|S| × |A|` of the discrete environment `env` ([`Environment::discrete_sizes`]).
     ///
-    /// Errors: an invalid configuration or sizes that are zero or overflow
-    /// ([`AlgoError::InvalidHyperparameter`]); a policy that is not over one state index and
-    /// one action index, whose own sizes ([`Policy::discrete_sizes`]) are not `n_states` and
-    /// `n_actions`, or whose θ is not `n_states × n_actions`
-    /// ([`AlgoError::DimensionMismatch`]). The environment's sizes are compared with the
-    /// tables' at every [`step`](Self::step), in `O(1)`.
-    pub fn new(
-        config: ActorCriticConfig,
+    /// Errors: an invalid hyperparameter ([`ActorCriticParams::validate`]) or environment
+    /// sizes that are zero or overflow ([`AlgoError::InvalidHyperparameter`]); an
+    /// environment that is not over one state index and one action index or reports no
+    /// discrete sizes (a continuous one), a policy that is not over one state index and one
+    /// action index, whose own sizes ([`Policy::discrete_sizes`]) are not the environment's,
+    /// or whose θ is not the `|S| × |A|` table ([`AlgoError::DimensionMismatch`]). The
+    /// environment's sizes are compared with the tables' again at every
+    /// [`step`](Self::step), in `O(1)`.
+    pub fn new<E: Environment + ?Sized>(
+        params: ActorCriticParams,
+        env: &E,
         policy: P,
-        n_states: usize,
-        n_actions: usize,
     ) -> Result<Self, AlgoError> {
-        config.validate()?;
+        params.validate()?;
+        let (n_states, n_actions) = table_sizes(env)?;
         check_tabular(&policy, n_states, n_actions)?;
         let theta = policy.params().to_vec();
         Ok(Self {
-            config,
+            params,
             core: TabularCore::new(n_states, n_actions, &theta),
             policy,
             values: vec![0.0; n_states],
@@ -364,13 +357,25 @@ impl<P: Policy> ActorCritic<P> {
 
     /// The learner's state and its part of the shared tabular loop, borrowed apart.
     fn parts(&mut self) -> (&mut TabularCore, ActorCriticRule<'_, P>) {
-        let Self { config, core, policy, values, theta } = self;
-        (core, ActorCriticRule { config, policy, values, theta })
+        let Self { params, core, policy, values, theta } = self;
+        (core, ActorCriticRule { params, policy, values, theta })
     }
 
-    /// The configuration.
-    pub fn config(&self) -> &ActorCriticConfig {
-        &self.config
+    /// The hyperparameters.
+    pub fn params(&self) -> &ActorCriticParams {
+        &self.params
+    }
+
+    /// The statistics over the learner's life.
+    pub fn stats(&self) -> &RunStats {
+        self.core.stats()
+    }
+
+    /// The step sizes `(α₁, α₂)` of the actor and the critic at the last step taken (at `t =
+    /// 0` before any).
+    pub fn last_step_sizes(&self) -> (f64, f64) {
+        let t = self.core.last_t();
+        (self.params.actor_step.value(t), self.params.critic_step.value(t))
     }
 
     /// The actor.
@@ -405,7 +410,8 @@ impl<P: Policy> ActorCritic<P> {
         self.core.greedy_actions()
     }
 
-    /// Steps taken over the learner's lifetime (the schedules' `t`).
+    /// Steps taken over the learner's lifetime (the schedules' `t`; also
+    /// [`Progress::steps`] and [`Progress::updates`]).
     pub fn total_steps(&self) -> u64 {
         self.core.t
     }
@@ -417,49 +423,60 @@ impl<P: Policy> ActorCritic<P> {
 
     /// One transition: sample `u ~ π(·|x)`, step the environment, update critic and actor
     /// with the same `δ`, and move on (or reset after a termination, truncation or restart).
+    /// [`Learner::next_update`] is this step with the divergence and greedy-stability tests.
     ///
     /// Errors: an environment or policy of the wrong shape, a state or action index out of
     /// range ([`AlgoError::DimensionMismatch`]), a non-finite reward or TD error
     /// ([`AlgoError::NonFinite`]), a refused parameter vector ([`AlgoError::Policy`]).
-    pub fn step<E: Environment, R: Rng + ?Sized>(
+    pub fn step<E: Environment + ?Sized, R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
     ) -> Result<Transition, AlgoError> {
-        let restart_probability = self.config.restart_probability;
+        let restart_probability = self.params.restart_probability;
         let (core, mut rule) = self.parts();
         core.step(&mut rule, env, rng, restart_probability)
     }
+}
 
-    /// Runs up to `max_steps` transitions ([`step`](Self::step)); the step counter of the
-    /// schedules continues across runs.
-    ///
-    /// Ends with [`StopReason::Budget`], [`StopReason::GreedyStable`] or
-    /// [`StopReason::Diverged`]; errors of [`step`](Self::step) are returned as `Err`.
-    pub fn run<E: Environment, R: Rng + ?Sized>(
+impl<E: Environment + ?Sized, P: Policy> Learner<E> for ActorCritic<P> {
+    type Policy = P;
+    type Update = Transition;
+
+    /// One transition ([`ActorCritic::step`]), concluding
+    /// [`Conclusion::Diverged`](crate::Conclusion::Diverged) (`"|actor| = … above
+    /// divergence_threshold"`, or `|critic|`) when the visited `θ_xu` or `v_x` exceeds
+    /// `divergence_threshold` in magnitude, and
+    /// [`Conclusion::GreedyStable`](crate::Conclusion::GreedyStable) after
+    /// `greedy_stable_steps` steps without a change of greedy action. No update if
+    /// `max_steps` is 0.
+    fn next_update<R: Rng + ?Sized>(
         &mut self,
         env: &E,
-        max_steps: u64,
         rng: &mut R,
-    ) -> Result<ActorCriticReport, AlgoError> {
-        let c = self.config;
+        max_steps: usize,
+    ) -> Result<Iteration<Transition>, AlgoError> {
+        let p = self.params;
         let (core, mut rule) = self.parts();
-        let (stop, stats) = core.run(
+        core.next_update(
             &mut rule,
             env,
-            max_steps,
             rng,
-            c.restart_probability,
-            c.divergence_threshold,
-            c.greedy_stable_steps,
-        )?;
-        let t = self.core.last_t();
-        Ok(ActorCriticReport {
-            stop,
-            stats,
-            actor_step: c.actor_step.value(t),
-            critic_step: c.critic_step.value(t),
-        })
+            max_steps,
+            p.restart_probability,
+            p.divergence_threshold,
+            p.greedy_stable_steps,
+        )
+    }
+
+    /// `steps = updates =` transitions so far.
+    fn progress(&self) -> Progress {
+        let t = self.core.t as usize;
+        Progress { steps: t, updates: t }
+    }
+
+    fn policy(&self) -> &P {
+        &self.policy
     }
 }
 
@@ -481,6 +498,7 @@ pub(crate) fn check_tabular<P: Policy>(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::learner::{Budget, Executor, Termination, run};
     use crate::tabular_natural::{
         Centering, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient, policy_table,
     };
@@ -496,17 +514,17 @@ pub(crate) mod tests {
     /// J, greedy actions, optimal actions) — all J normalized.
     fn learn(
         mdp: &DiscreteMdp,
-        config: ActorCriticConfig,
+        params: ActorCriticParams,
         steps: u64,
         seed: u128,
     ) -> (f64, f64, Vec<usize>, Vec<usize>) {
         let (n, m) = (mdp.n_states(), mdp.n_actions());
-        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(n, m).unwrap(), n, m).unwrap();
+        let mut ac = ActorCritic::new(params, mdp, GibbsTabular::uniform(n, m).unwrap()).unwrap();
         // Optimistic critic: V₀ = max R/(1−γ), above every true value.
         let r_max = mdp.rewards().iter().copied().fold(f64::NEG_INFINITY, f64::max);
         ac.set_values(&vec![r_max / (1.0 - mdp.discount()); n]).unwrap();
-        let report = ac.run(mdp, steps, &mut Pcg64::new(seed, 7)).unwrap();
-        assert_eq!(report.stop, StopReason::Budget);
+        let summary = run(&mut ac, mdp, &mut Pcg64::new(seed, 7), Budget::steps(steps as usize));
+        assert_eq!(summary.reason, Termination::StepBudget);
         let eval = mdp.evaluate(&policy_table(ac.policy(), n, m).unwrap()).unwrap();
         let opt = mdp.optimal().unwrap();
         (eval.j_norm, opt.j_norm, ac.greedy_actions(), opt.actions)
@@ -516,8 +534,8 @@ pub(crate) mod tests {
         Schedule::Decaying { initial, tau, power: 0.6, floor: 0.0 }
     }
 
-    /// On small MDPs the learned policy's greedy actions are the optimal ones and its return
-    /// is within 2% of the optimum.
+    /// On small MDPs the learned policy (trained by the generic [`run`]) has the oracle's
+    /// optimal greedy actions and a return within 2% of the optimum.
     ///
     /// The restart probability 1 − γ samples states from d^π (the named MDPs start in one
     /// state and would otherwise rarely revisit it); the steps decay slowly (κ = 0.6) so that
@@ -539,13 +557,13 @@ pub(crate) mod tests {
         ];
         for (name, mdp, steps) in cases {
             let gamma = mdp.discount();
-            let config = ActorCriticConfig {
+            let params = ActorCriticParams {
                 actor_step: slow_decay(0.1, 1e4),
                 critic_step: slow_decay(0.5, 1e4),
                 restart_probability: 1.0 - gamma,
-                ..ActorCriticConfig::default()
+                ..ActorCriticParams::default()
             };
-            let (j, j_star, greedy, optimal) = learn(&mdp, config, steps, 11);
+            let (j, j_star, greedy, optimal) = learn(&mdp, params, steps, 11);
             let gap = (j_star - j) / j_star.abs();
             eprintln!("actor-critic on {name}: J_norm {j:.5}, J*_norm {j_star:.5}, relative gap {gap:.4}");
             assert_eq!(greedy, optimal, "{name}");
@@ -566,16 +584,16 @@ pub(crate) mod tests {
         let pi = GibbsTabular::new(n, m, &theta).unwrap();
         let ng = natural_gradient(&mdp, &pi, TabularSolve::ReferenceAction(0)).unwrap();
         let eval = &ng.evaluation;
-        let config = ActorCriticConfig {
+        let params = ActorCriticParams {
             // Frozen tables: steps of 1e-300·δ leave entries of magnitude ≥ 0.1 unchanged in
             // double precision (checked below).
             actor_step: Schedule::Constant(1e-300),
             critic_step: Schedule::Constant(1e-300),
             restart_probability: 0.2,
-            ..ActorCriticConfig::default()
+            ..ActorCriticParams::default()
         };
         for (shift, should_match) in [(0.0, true), (1.0, false)] {
-            let mut ac = ActorCritic::new(config, pi.clone(), n, m).unwrap();
+            let mut ac = ActorCritic::new(params, &mdp, pi.clone()).unwrap();
             let v: Vec<f64> = eval.v.iter().enumerate().map(|(s, v)| v + shift * (s as f64 - 1.5)).collect();
             ac.set_values(&v).unwrap();
             let mut rng = Pcg64::new(17, 3);
@@ -631,51 +649,57 @@ pub(crate) mod tests {
             .unwrap()
             .with_terminal_states(&[2])
             .unwrap();
-        let config =
-            ActorCriticConfig { critic_step: Schedule::Constant(0.5), ..ActorCriticConfig::default() };
-        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(3, 2).unwrap(), 3, 2).unwrap();
+        let params =
+            ActorCriticParams { critic_step: Schedule::Constant(0.5), ..ActorCriticParams::default() };
+        let mut ac = ActorCritic::new(params, &mdp, GibbsTabular::uniform(3, 2).unwrap()).unwrap();
         // Critic of the terminal state set to a large value: it must never be used.
         ac.set_values(&[0.0, 0.0, 100.0]).unwrap();
         let mut rng = Pcg64::new(2, 2);
-        let report = ac.run(&mdp, 2_000, &mut rng).unwrap();
-        assert!(report.stats.terminations > 100);
+        let summary = run(&mut ac, &mdp, &mut rng, Budget::steps(2_000));
+        assert_eq!(summary.reason, Termination::StepBudget);
+        assert!(ac.stats().terminations > 100);
         // V(1) converges to 1 (reward 1, then V(terminal) = 0), not 1 + 0.9·100.
         assert!((ac.values()[1] - 1.0).abs() < 1e-6, "{:?}", ac.values());
         assert_eq!(ac.values()[2], 100.0, "the terminal state is never updated");
         // Restarts never happen without restart_probability, and every step is counted.
-        assert_eq!(report.stats.restarts, 0);
-        assert_eq!(report.stats.steps, 2_000);
+        assert_eq!(ac.stats().restarts, 0);
+        assert_eq!(ac.stats().steps, 2_000);
     }
 
     #[test]
     fn invalid_configuration_is_rejected() {
         let pi = GibbsTabular::uniform(2, 2).unwrap();
+        let env = DiscreteMdp::two_state(0.9).unwrap();
         let bad = [
-            ActorCriticConfig { actor_step: Schedule::Constant(0.0), ..Default::default() },
-            ActorCriticConfig { critic_step: Schedule::Constant(f64::NAN), ..Default::default() },
-            ActorCriticConfig {
+            ActorCriticParams { actor_step: Schedule::Constant(0.0), ..Default::default() },
+            ActorCriticParams { critic_step: Schedule::Constant(f64::NAN), ..Default::default() },
+            ActorCriticParams {
                 actor_step: Schedule::Decaying { initial: 1.0, tau: 0.0, power: 1.0, floor: 0.0 },
                 ..Default::default()
             },
-            ActorCriticConfig {
+            ActorCriticParams {
                 critic_step: Schedule::Decaying { initial: 1.0, tau: 1.0, power: 1.0, floor: 2.0 },
                 ..Default::default()
             },
-            ActorCriticConfig { restart_probability: 1.0, ..Default::default() },
-            ActorCriticConfig { restart_probability: -0.1, ..Default::default() },
-            ActorCriticConfig { divergence_threshold: 0.0, ..Default::default() },
-            ActorCriticConfig { greedy_stable_steps: Some(0), ..Default::default() },
+            ActorCriticParams { restart_probability: 1.0, ..Default::default() },
+            ActorCriticParams { restart_probability: -0.1, ..Default::default() },
+            ActorCriticParams { divergence_threshold: 0.0, ..Default::default() },
+            ActorCriticParams { greedy_stable_steps: Some(0), ..Default::default() },
         ];
-        for config in bad {
-            let e = ActorCritic::new(config, pi.clone(), 2, 2).unwrap_err();
-            assert!(matches!(e, AlgoError::InvalidHyperparameter { .. }), "{config:?}: {e}");
+        for params in bad {
+            let e = ActorCritic::new(params, &env, pi.clone()).unwrap_err();
+            assert!(matches!(e, AlgoError::InvalidHyperparameter { .. }), "{params:?}: {e}");
         }
-        let e = ActorCritic::new(ActorCriticConfig::default(), pi.clone(), 3, 2).unwrap_err();
+        let e =
+            ActorCritic::new(ActorCriticParams::default(), &SizedEnv(Some((3, 2))), pi.clone()).unwrap_err();
         assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
+        // A continuous environment (no discrete sizes) is refused by type.
+        let e = ActorCritic::new(ActorCriticParams::default(), &SizedEnv(None), pi.clone()).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { expected: 1, found: 0, .. }), "{e}");
         // An environment with more states than the tables: a size error at the first step
         // (the environment reports its sizes), not a panic.
         let big = DiscreteMdp::chain(5, 0.9).unwrap();
-        let mut ac = ActorCritic::new(ActorCriticConfig::default(), pi, 2, 2).unwrap();
+        let mut ac = ActorCritic::new(ActorCriticParams::default(), &env, pi).unwrap();
         let mut rng = Pcg64::new(1, 1);
         let e = ac.step(&big, &mut rng).unwrap_err();
         assert_eq!(
@@ -690,6 +714,38 @@ pub(crate) mod tests {
         let hidden = HiddenSizes(big);
         let e = (0..100).find_map(|_| ac.step(&hidden, &mut rng).err()).expect("state 2 is reached");
         assert!(matches!(e, AlgoError::DimensionMismatch { what: "next state index", .. }), "{e}");
+    }
+
+    /// An environment of one state index and one action index that reports the given
+    /// discrete sizes (`None`: a continuous one) and stays in state 0 with reward 0.
+    pub(crate) struct SizedEnv(pub(crate) Option<(usize, usize)>);
+
+    impl Environment for SizedEnv {
+        fn state_dim(&self) -> usize {
+            1
+        }
+        fn action_dim(&self) -> usize {
+            1
+        }
+        fn discount(&self) -> f64 {
+            0.9
+        }
+        fn reset<R: Rng + ?Sized>(&self, _rng: &mut R, x: &mut [f64]) {
+            x[0] = 0.0;
+        }
+        fn step<R: Rng + ?Sized>(
+            &self,
+            _x: &[f64],
+            _u: &[f64],
+            _rng: &mut R,
+            x_next: &mut [f64],
+        ) -> nac_env::Step {
+            x_next[0] = 0.0;
+            nac_env::Step { reward: 0.0, terminated: false, truncated: false }
+        }
+        fn discrete_sizes(&self) -> Option<(usize, usize)> {
+            self.0
+        }
     }
 
     /// A user's wrapper that does not forward `discrete_sizes`.
@@ -724,7 +780,8 @@ pub(crate) mod tests {
     #[test]
     fn policy_sizes_are_checked_against_the_tables() {
         let pi = GibbsTabular::uniform(2, 3).unwrap();
-        let e = ActorCritic::new(ActorCriticConfig::default(), pi.clone(), 3, 2).unwrap_err();
+        let e =
+            ActorCritic::new(ActorCriticParams::default(), &SizedEnv(Some((3, 2))), pi.clone()).unwrap_err();
         assert_eq!(
             e,
             AlgoError::DimensionMismatch {
@@ -733,18 +790,18 @@ pub(crate) mod tests {
                 found: 3
             }
         );
-        assert!(ActorCritic::new(ActorCriticConfig::default(), pi, 2, 3).is_ok());
+        assert!(ActorCritic::new(ActorCriticParams::default(), &SizedEnv(Some((2, 3))), pi).is_ok());
         let e = ActorCritic::new(
-            ActorCriticConfig::default(),
+            ActorCriticParams::default(),
+            &SizedEnv(Some((1 << 40, 1 << 40))),
             GibbsTabular::uniform(2, 2).unwrap(),
-            1 << 40,
-            1 << 40,
         )
         .unwrap_err();
         assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "n_states/n_actions", .. }), "{e}");
         let gaussian =
             nac_policy::LinearGaussian::new(1, 1, &[0.0], &[1.0], nac_policy::SigmaParam::Direct).unwrap();
-        let e = ActorCritic::new(ActorCriticConfig::default(), gaussian, 1, 2).unwrap_err();
+        let e =
+            ActorCritic::new(ActorCriticParams::default(), &SizedEnv(Some((1, 2))), gaussian).unwrap_err();
         assert!(matches!(e, AlgoError::DimensionMismatch { found: 0, .. }), "{e}");
     }
 
@@ -765,14 +822,53 @@ pub(crate) mod tests {
     #[test]
     fn stops_on_divergence_and_greedy_stability() {
         let mdp = DiscreteMdp::two_state(0.9).unwrap();
-        let config = ActorCriticConfig { divergence_threshold: 0.5, ..Default::default() };
-        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
-        let r = ac.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
-        assert!(matches!(r.stop, StopReason::Diverged { .. }), "{r:?}");
-        let config = ActorCriticConfig { greedy_stable_steps: Some(500), ..Default::default() };
-        let mut ac = ActorCritic::new(config, GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
-        let r = ac.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
-        assert_eq!(r.stop, StopReason::GreedyStable { steps: 500 });
-        assert!(r.stats.steps < 100_000);
+        let params = ActorCriticParams { divergence_threshold: 0.5, ..Default::default() };
+        let mut ac = ActorCritic::new(params, &mdp, GibbsTabular::uniform(2, 2).unwrap()).unwrap();
+        let r = run(&mut ac, &mdp, &mut Pcg64::new(3, 3), Budget::steps(100_000));
+        assert!(matches!(r.reason, Termination::Diverged(_)), "{r:?}");
+        let reason = r.reason.detail().unwrap();
+        assert!(
+            (reason.starts_with("|actor| = ") || reason.starts_with("|critic| = "))
+                && reason.ends_with(" above divergence_threshold"),
+            "{reason}"
+        );
+        let params = ActorCriticParams { greedy_stable_steps: Some(500), ..Default::default() };
+        let mut ac = ActorCritic::new(params, &mdp, GibbsTabular::uniform(2, 2).unwrap()).unwrap();
+        let r = run(&mut ac, &mdp, &mut Pcg64::new(3, 3), Budget::steps(100_000));
+        assert_eq!(r.reason, Termination::GreedyStable);
+        assert!(ac.stats().steps < 100_000);
+        assert_eq!(r.steps as u64, ac.stats().steps);
+    }
+
+    /// The executor's loop is the learner's own steps: the same seed gives bit-identical
+    /// tables whether the transitions come from [`ActorCritic::step`] or from an
+    /// [`Executor`], which counts one update per transition and calls its observer on
+    /// schedule.
+    #[test]
+    fn executor_runs_the_same_transitions_as_step() {
+        let mdp = garnet(3, 5, 3, 2, 0.9);
+        let params = ActorCriticParams { restart_probability: 0.1, ..Default::default() };
+        let pi = GibbsTabular::uniform(5, 3).unwrap();
+        let mut by_step = ActorCritic::new(params, &mdp, pi.clone()).unwrap();
+        let mut rng = Pcg64::new(5, 5);
+        for _ in 0..5_000 {
+            by_step.step(&mdp, &mut rng).unwrap();
+        }
+        let mut by_executor = ActorCritic::new(params, &mdp, pi).unwrap();
+        let mut observed = 0;
+        let summary = Executor::new(Budget::steps(5_000))
+            .observe_every(1_000, |_, u: &Transition| {
+                observed += 1;
+                u.td_error.is_finite()
+            })
+            .run(&mut by_executor, &mdp, &mut Pcg64::new(5, 5));
+        assert_eq!(summary.reason, Termination::StepBudget);
+        assert_eq!((summary.steps, summary.updates), (5_000, 5_000));
+        assert_eq!(observed, 5);
+        assert_eq!(by_executor.policy().params(), by_step.policy().params());
+        assert_eq!(by_executor.values(), by_step.values());
+        assert_eq!(by_executor.stats(), by_step.stats());
+        let p = Learner::<DiscreteMdp>::progress(&by_executor);
+        assert_eq!((p.steps, p.updates), (5_000, 5_000));
     }
 }

@@ -16,7 +16,7 @@
 //! | REINFORCE and GPOMDP, with and without the optimal baseline | `reinforce.rs` |
 //! | Sutton's actor-critic (Section 4.1) | `actor_critic.rs` |
 //! | ε-soft SARSA (Section 4.1) | `sarsa.rs` |
-//! | natural gradient of the tabular Gibbs policy (exact, Section 4.1) | `tabular_natural.rs` |
+//! | natural gradient of the tabular Gibbs policy and its exact ascent (Section 4.1) | `tabular_natural.rs` |
 //! | Bradtke's LQR Q-learning (Section 4.2) | `bradtke.rs` |
 
 pub mod actor_critic;
@@ -58,9 +58,9 @@ pub use true_gradient::{
 };
 
 // Section 4.1: Sutton's actor-critic, ε-soft SARSA, the exact tabular natural gradient
-pub use actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
-pub use sarsa::{Sarsa, SarsaConfig};
-pub use tabular_natural::TabularSolve;
+pub use actor_critic::{ActorCritic, ActorCriticParams, RunStats, Schedule, Transition};
+pub use sarsa::{Sarsa, SarsaParams};
+pub use tabular_natural::{TabularNatural, TabularNaturalParams, TabularNaturalUpdate, TabularSolve};
 
 /// Everything a first program needs: `use nac_algo::prelude::*;` (with `nac_env::prelude`
 /// and `nac_policy::prelude` for the environments and policies).
@@ -68,5 +68,10 @@ pub mod prelude {
     pub use crate::{
         AlgoError, Budget, Conclusion, ConvergenceTest, CriticSolver, Executor, Iteration, Learner, Nac, NacParams,
         NacUpdate, Pcg64, Progress, RunSummary, StepRule, Termination, UpdateReport, run,
+    };
+    // Section 4.1: the tabular learners
+    pub use crate::{
+        ActorCritic, ActorCriticParams, Sarsa, SarsaParams, Schedule, TabularNatural, TabularNaturalParams,
+        TabularNaturalUpdate, TabularSolve, Transition,
     };
 }

@@ -21,38 +21,42 @@
 //! not vanish.
 //!
 //! Episode handling, restarts, divergence and the greedy-stability stop are those of the
-//! [actor-critic](crate::actor_critic); every buffer is allocated at construction.
+//! [actor-critic](crate::actor_critic); every buffer is allocated at construction. It is a
+//! [`Learner`]: one [`Learner::next_update`] is one transition (one update).
 //!
 //! ```
 //! use nac_algo::actor_critic::Schedule;
-//! use nac_algo::sarsa::{Sarsa, SarsaConfig};
+//! use nac_algo::sarsa::{Sarsa, SarsaParams};
+//! use nac_algo::{Budget, run};
 //! use nac_env::DiscreteMdp;
 //! use rand_pcg::Pcg64;
 //! let mdp = DiscreteMdp::two_state(0.9).unwrap();
-//! let config = SarsaConfig {
+//! let params = SarsaParams {
 //!     step: Schedule::Constant(0.1),
 //!     temperature: Schedule::Constant(0.2),
 //!     restart_probability: 0.1, // 1 − γ: sample states from d^π
-//!     ..SarsaConfig::default()
+//!     ..SarsaParams::default()
 //! };
 //! // Optimistic start, Q₀ = max R/(1−γ) = 10 (from Q₀ = 0 the first action tried wins).
-//! let mut sarsa = Sarsa::with_q(config, 2, 2, &[10.0; 4]).unwrap();
-//! sarsa.run(&mdp, 20_000, &mut Pcg64::new(1, 1)).unwrap();
+//! let mut sarsa = Sarsa::with_q(params, &mdp, &[10.0; 4]).unwrap();
+//! run(&mut sarsa, &mdp, &mut Pcg64::new(1, 1), Budget::steps(20_000));
 //! assert_eq!(sarsa.greedy_actions(), vec![1, 0]);
 //! ```
 
-use crate::actor_critic::{
-    RunStats, Schedule, StopReason, Transition, check_restart, check_stable, check_threshold,
-};
+use crate::actor_critic::{RunStats, Schedule, Transition, check_restart, check_stable, check_threshold};
 use crate::error::{AlgoError, check_dim};
-use crate::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes, index};
+use crate::learner::{Iteration, Learner, Progress};
+use crate::tabular_loop::{TabularCore, TabularRule, Visit, index, table_sizes};
 use nac_env::Environment;
 use nac_policy::{EpsilonSoft, Policy};
 use rand::Rng;
 
-/// Hyperparameters of [`Sarsa`], validated once by [`Sarsa::new`].
+/// Hyperparameters of [`Sarsa`], validated once by [`Sarsa::new`]. The discount is the
+/// environment's ([`Environment::discount`]); the step budget is the executor's
+/// ([`Budget`](crate::Budget)).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SarsaConfig {
+#[serde(deny_unknown_fields)]
+pub struct SarsaParams {
     /// Step size `α(t)` of `Q += αδ`.
     pub step: Schedule,
     /// Temperature `ε(t) > 0` of the policy (annealing it towards a small floor makes the
@@ -61,14 +65,15 @@ pub struct SarsaConfig {
     /// Probability in `[0, 1)` of restarting from `p(x₀)` after a step (a truncation: the
     /// update bootstraps). `1 − γ` makes the visited states follow `d^π`.
     pub restart_probability: f64,
-    /// A run stops with [`StopReason::Diverged`] when `|Q(x,u)|` exceeds this.
+    /// An update concludes [`Conclusion::Diverged`](crate::Conclusion::Diverged) when the
+    /// visited `|Q(x,u)|` exceeds this.
     pub divergence_threshold: f64,
-    /// If set, a run stops with [`StopReason::GreedyStable`] once no state's greedy action
-    /// has changed for this many consecutive steps.
+    /// If set, an update concludes [`Conclusion::GreedyStable`](crate::Conclusion::GreedyStable)
+    /// once no state's greedy action has changed for this many consecutive steps.
     pub greedy_stable_steps: Option<u64>,
 }
 
-impl Default for SarsaConfig {
+impl Default for SarsaParams {
     /// `α = 0.1`, `ε = 0.1` (constant), no restarts, divergence at `1e8`, no greedy test.
     fn default() -> Self {
         Self {
@@ -81,7 +86,7 @@ impl Default for SarsaConfig {
     }
 }
 
-impl SarsaConfig {
+impl SarsaParams {
     /// Checks every hyperparameter (called by [`Sarsa::new`]).
     ///
     /// Errors: [`AlgoError::InvalidHyperparameter`] naming the first bad one.
@@ -106,24 +111,11 @@ impl SarsaConfig {
     }
 }
 
-/// The result of [`Sarsa::run`].
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct SarsaReport {
-    /// Why the run ended.
-    pub stop: StopReason,
-    /// Counters and averages of the run.
-    pub stats: RunStats,
-    /// `α` at the last step.
-    pub step: f64,
-    /// `ε` at the last step.
-    pub temperature: f64,
-}
-
 /// ε-soft SARSA (Section 4.1): on-policy TD(0) on a Q-table with the Boltzmann policy
 /// [`EpsilonSoft`] over it.
 #[derive(Debug, Clone)]
 pub struct Sarsa {
-    config: SarsaConfig,
+    params: SarsaParams,
     core: TabularCore,
     policy: EpsilonSoft,
     q: Vec<f64>,
@@ -132,7 +124,7 @@ pub struct Sarsa {
 
 /// SARSA's part of a step of the shared tabular loop.
 struct SarsaRule<'a> {
-    config: &'a SarsaConfig,
+    params: &'a SarsaParams,
     policy: &'a mut EpsilonSoft,
     q: &'a mut [f64],
     u_next: &'a mut [f64; 1],
@@ -142,7 +134,7 @@ impl TabularRule for SarsaRule<'_> {
     const TABLE: &'static str = "q";
 
     fn begin_step(&mut self, core: &TabularCore) -> Result<(), AlgoError> {
-        self.policy.set_epsilon(self.config.temperature.value(core.t))?;
+        self.policy.set_epsilon(self.params.temperature.value(core.t))?;
         Ok(())
     }
 
@@ -167,11 +159,12 @@ impl TabularRule for SarsaRule<'_> {
         Ok(tr.step.reward + tr.discount * q_next - self.q[k])
     }
 
-    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<(), AlgoError> {
+    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<f64, AlgoError> {
         let k = s * core.n_actions + a;
-        self.q[k] += self.config.step.value(core.t) * delta;
+        let before = self.q[k];
+        self.q[k] += self.params.step.value(core.t) * delta;
         self.policy.set_params(self.q)?;
-        Ok(())
+        Ok((self.q[k] - before).abs())
     }
 
     fn table(&self) -> &[f64] {
@@ -184,33 +177,37 @@ impl TabularRule for SarsaRule<'_> {
 }
 
 impl Sarsa {
-    /// A learner with `Q = 0` (the uniform policy).
+    /// A learner with `Q = 0` (the uniform policy), with a table of the sizes `|S| × |A|`
+    /// of the discrete environment `env` ([`Environment::discrete_sizes`]).
     ///
-    /// Errors: an invalid configuration, or sizes that are zero or whose product overflows
-    /// ([`AlgoError::InvalidHyperparameter`]). The environment's sizes are compared with the
-    /// table's at every [`step`](Self::step), in `O(1)`.
-    pub fn new(config: SarsaConfig, n_states: usize, n_actions: usize) -> Result<Self, AlgoError> {
-        config.validate()?;
-        let len = check_sizes(n_states, n_actions)?;
-        Self::with_q(config, n_states, n_actions, &vec![0.0; len])
+    /// Errors: an invalid hyperparameter ([`SarsaParams::validate`]), or environment sizes
+    /// that are zero or whose product overflows ([`AlgoError::InvalidHyperparameter`]); an
+    /// environment that is not over one state index and one action index or reports no
+    /// discrete sizes (a continuous one) ([`AlgoError::DimensionMismatch`]). The
+    /// environment's sizes are compared with the table's again at every
+    /// [`step`](Self::step), in `O(1)`.
+    pub fn new<E: Environment + ?Sized>(params: SarsaParams, env: &E) -> Result<Self, AlgoError> {
+        params.validate()?;
+        let (n_states, n_actions) = table_sizes(env)?;
+        Self::with_q(params, env, &vec![0.0; n_states * n_actions])
     }
 
-    /// A learner starting from the Q-table `q` (row-major `[x][u]`).
+    /// A learner starting from the Q-table `q` (row-major `[x][u]`) over the states and
+    /// actions of `env`.
     ///
     /// Errors: as [`new`](Self::new); a table of the wrong length or with non-finite
     /// entries ([`AlgoError::DimensionMismatch`], [`AlgoError::Policy`]).
-    pub fn with_q(
-        config: SarsaConfig,
-        n_states: usize,
-        n_actions: usize,
+    pub fn with_q<E: Environment + ?Sized>(
+        params: SarsaParams,
+        env: &E,
         q: &[f64],
     ) -> Result<Self, AlgoError> {
-        config.validate()?;
-        let len = check_sizes(n_states, n_actions)?;
-        check_dim("initial Q-table", len, q.len())?;
-        let policy = EpsilonSoft::new(n_states, n_actions, q, config.temperature.value(0))?;
+        params.validate()?;
+        let (n_states, n_actions) = table_sizes(env)?;
+        check_dim("initial Q-table", n_states * n_actions, q.len())?;
+        let policy = EpsilonSoft::new(n_states, n_actions, q, params.temperature.value(0))?;
         Ok(Self {
-            config,
+            params,
             core: TabularCore::new(n_states, n_actions, q),
             policy,
             q: q.to_vec(),
@@ -220,13 +217,28 @@ impl Sarsa {
 
     /// The learner's state and its part of the shared tabular loop, borrowed apart.
     fn parts(&mut self) -> (&mut TabularCore, SarsaRule<'_>) {
-        let Self { config, core, policy, q, u_next } = self;
-        (core, SarsaRule { config, policy, q, u_next })
+        let Self { params, core, policy, q, u_next } = self;
+        (core, SarsaRule { params, policy, q, u_next })
     }
 
-    /// The configuration.
-    pub fn config(&self) -> &SarsaConfig {
-        &self.config
+    /// The hyperparameters.
+    pub fn params(&self) -> &SarsaParams {
+        &self.params
+    }
+
+    /// The statistics over the learner's life.
+    pub fn stats(&self) -> &RunStats {
+        self.core.stats()
+    }
+
+    /// The step size `α` at the last step taken (at `t = 0` before any).
+    pub fn last_step_size(&self) -> f64 {
+        self.params.step.value(self.core.last_t())
+    }
+
+    /// The temperature `ε` at the last step taken (at `t = 0` before any).
+    pub fn last_temperature(&self) -> f64 {
+        self.params.temperature.value(self.core.last_t())
     }
 
     /// The current ε-soft policy (its temperature is the schedule's at the last step).
@@ -244,7 +256,8 @@ impl Sarsa {
         self.core.greedy_actions()
     }
 
-    /// Steps taken over the learner's lifetime (the schedules' `t`).
+    /// Steps taken over the learner's lifetime (the schedules' `t`; also
+    /// [`Progress::steps`] and [`Progress::updates`]).
     pub fn total_steps(&self) -> u64 {
         self.core.t
     }
@@ -259,51 +272,68 @@ impl Sarsa {
     /// The temperature is set to `ε(t)` before any action of step `t` is drawn. After a
     /// termination no `u'` is drawn; after a truncation or restart `u'` is drawn at the real
     /// `x'` for the bootstrap and the rollout then resets (a fresh action is drawn at the new
-    /// start state).
+    /// start state). [`Learner::next_update`] is this step with the divergence and
+    /// greedy-stability tests.
     ///
     /// Errors: an environment of the wrong shape or an index out of range
     /// ([`AlgoError::DimensionMismatch`]), a non-finite reward or TD error
     /// ([`AlgoError::NonFinite`]), a refused table ([`AlgoError::Policy`]).
-    pub fn step<E: Environment, R: Rng + ?Sized>(
+    pub fn step<E: Environment + ?Sized, R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
     ) -> Result<Transition, AlgoError> {
-        let restart_probability = self.config.restart_probability;
+        let restart_probability = self.params.restart_probability;
         let (core, mut rule) = self.parts();
         core.step(&mut rule, env, rng, restart_probability)
     }
+}
 
-    /// Runs up to `max_steps` transitions ([`step`](Self::step)); the schedules' step counter
-    /// continues across runs.
-    ///
-    /// Ends with [`StopReason::Budget`], [`StopReason::GreedyStable`] or
-    /// [`StopReason::Diverged`]; errors of [`step`](Self::step) are returned as `Err`.
-    pub fn run<E: Environment, R: Rng + ?Sized>(
+impl<E: Environment + ?Sized> Learner<E> for Sarsa {
+    type Policy = EpsilonSoft;
+    type Update = Transition;
+
+    /// One transition ([`Sarsa::step`]), concluding
+    /// [`Conclusion::Diverged`](crate::Conclusion::Diverged) (`"|q| = … above
+    /// divergence_threshold"`) when the visited `Q(x,u)` exceeds `divergence_threshold` in
+    /// magnitude, and [`Conclusion::GreedyStable`](crate::Conclusion::GreedyStable) after
+    /// `greedy_stable_steps` steps without a change of greedy action. No update if
+    /// `max_steps` is 0.
+    fn next_update<R: Rng + ?Sized>(
         &mut self,
         env: &E,
-        max_steps: u64,
         rng: &mut R,
-    ) -> Result<SarsaReport, AlgoError> {
-        let c = self.config;
+        max_steps: usize,
+    ) -> Result<Iteration<Transition>, AlgoError> {
+        let p = self.params;
         let (core, mut rule) = self.parts();
-        let (stop, stats) = core.run(
+        core.next_update(
             &mut rule,
             env,
-            max_steps,
             rng,
-            c.restart_probability,
-            c.divergence_threshold,
-            c.greedy_stable_steps,
-        )?;
-        let t = self.core.last_t();
-        Ok(SarsaReport { stop, stats, step: c.step.value(t), temperature: c.temperature.value(t) })
+            max_steps,
+            p.restart_probability,
+            p.divergence_threshold,
+            p.greedy_stable_steps,
+        )
+    }
+
+    /// `steps = updates =` transitions so far.
+    fn progress(&self) -> Progress {
+        let t = self.core.t as usize;
+        Progress { steps: t, updates: t }
+    }
+
+    fn policy(&self) -> &EpsilonSoft {
+        &self.policy
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::actor_critic::tests::SizedEnv;
+    use crate::learner::{Budget, Executor, Termination, run};
     use crate::tabular_natural::policy_table;
     use nac_env::DiscreteMdp;
     use rand_pcg::Pcg64;
@@ -312,8 +342,9 @@ mod tests {
         DiscreteMdp::garnet(n, m, b, gamma, &mut Pcg64::new(seed, 0xa11ce)).unwrap()
     }
 
-    /// On small MDPs SARSA's greedy actions are the optimal ones and the return of the
-    /// learned ε-soft policy (at its final temperature) is within 2% of the optimum.
+    /// On small MDPs SARSA (trained by the generic [`run`]) has the oracle's optimal greedy
+    /// actions and the return of the learned ε-soft policy (at its final temperature) is
+    /// within 2% of the optimum.
     ///
     /// For a fair comparison with the deterministic optimum the temperature is annealed,
     /// `ε(t) = max(0.002, 1/(1 + t/2000))` (0.0066 after 3·10⁵ steps), and the step size
@@ -335,21 +366,23 @@ mod tests {
             let (n, m) = (mdp.n_states(), mdp.n_actions());
             let r_max = mdp.rewards().iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let q0 = vec![r_max / (1.0 - mdp.discount()); n * m];
-            let config = SarsaConfig {
+            let params = SarsaParams {
                 step: Schedule::Decaying { initial: 0.5, tau: 1e4, power: 0.6, floor: 0.0 },
                 temperature: Schedule::Decaying { initial: 1.0, tau: 2e3, power: 1.0, floor: 0.002 },
                 restart_probability: 1.0 - mdp.discount(),
-                ..SarsaConfig::default()
+                ..SarsaParams::default()
             };
-            let mut sarsa = Sarsa::with_q(config, n, m, &q0).unwrap();
-            let report = sarsa.run(&mdp, steps, &mut Pcg64::new(21, 3)).unwrap();
-            assert_eq!(report.stop, StopReason::Budget);
+            let mut sarsa = Sarsa::with_q(params, &mdp, &q0).unwrap();
+            let summary = run(&mut sarsa, &mdp, &mut Pcg64::new(21, 3), Budget::steps(steps as usize));
+            assert_eq!(summary.reason, Termination::StepBudget);
             let eval = mdp.evaluate(&policy_table(sarsa.policy(), n, m).unwrap()).unwrap();
             let opt = mdp.optimal().unwrap();
             let gap = (opt.j_norm - eval.j_norm) / opt.j_norm.abs();
             eprintln!(
                 "SARSA on {name}: J_norm {:.5}, J*_norm {:.5}, relative gap {gap:.4}, final eps {:.4}",
-                eval.j_norm, opt.j_norm, report.temperature
+                eval.j_norm,
+                opt.j_norm,
+                sarsa.last_temperature()
             );
             assert_eq!(sarsa.greedy_actions(), opt.actions, "{name}");
             assert!(gap <= 0.02, "{name}: gap {gap:.4}");
@@ -370,16 +403,16 @@ mod tests {
             let q: Vec<f64> = (0..n * m)
                 .map(|k| uniform.v[k / m] + shift * ((k % m) as f64 - 1.0) * (k / m) as f64)
                 .collect();
-            let config = SarsaConfig {
+            let params = SarsaParams {
                 // Frozen: 1e-300·δ does not change entries of magnitude ~1.
                 step: Schedule::Constant(1e-300),
                 // Any ε: constant rows give the uniform policy; for the shifted table a warm
                 // temperature keeps every pair visited.
                 temperature: Schedule::Constant(2.0),
                 restart_probability: 0.2,
-                ..SarsaConfig::default()
+                ..SarsaParams::default()
             };
-            let mut sarsa = Sarsa::with_q(config, n, m, &q).unwrap();
+            let mut sarsa = Sarsa::with_q(params, &mdp, &q).unwrap();
             let mut rng = Pcg64::new(8, 8);
             let (mut sum, mut sum2, mut count) = (vec![0.0; n * m], vec![0.0; n * m], vec![0usize; n * m]);
             for _ in 0..200_000 {
@@ -417,16 +450,17 @@ mod tests {
             .unwrap()
             .with_terminal_states(&[2])
             .unwrap();
-        let config = SarsaConfig {
+        let params = SarsaParams {
             step: Schedule::Constant(0.5),
             temperature: Schedule::Constant(1.0),
             ..Default::default()
         };
         // A huge value in the terminal state's row must never be used.
         let q = [0.0, 0.0, 0.0, 0.0, 50.0, 50.0];
-        let mut sarsa = Sarsa::with_q(config, 3, 2, &q).unwrap();
-        let r = sarsa.run(&mdp, 3_000, &mut Pcg64::new(4, 4)).unwrap();
-        assert!(r.stats.terminations > 100);
+        let mut sarsa = Sarsa::with_q(params, &mdp, &q).unwrap();
+        let r = run(&mut sarsa, &mdp, &mut Pcg64::new(4, 4), Budget::steps(3_000));
+        assert_eq!(r.reason, Termination::StepBudget);
+        assert!(sarsa.stats().terminations > 100);
         for a in 0..2 {
             assert!((sarsa.q()[2 + a] - 1.0).abs() < 1e-6, "{:?}", sarsa.q());
         }
@@ -435,28 +469,29 @@ mod tests {
 
     #[test]
     fn invalid_configuration_is_rejected() {
+        let env = SizedEnv(Some((2, 2)));
         let bad = [
-            SarsaConfig { step: Schedule::Constant(-1.0), ..Default::default() },
-            SarsaConfig { temperature: Schedule::Constant(0.0), ..Default::default() },
-            SarsaConfig {
+            SarsaParams { step: Schedule::Constant(-1.0), ..Default::default() },
+            SarsaParams { temperature: Schedule::Constant(0.0), ..Default::default() },
+            SarsaParams {
                 temperature: Schedule::Decaying { initial: 1.0, tau: 10.0, power: 1.0, floor: 0.0 },
                 ..Default::default()
             },
-            SarsaConfig { restart_probability: 1.5, ..Default::default() },
-            SarsaConfig { divergence_threshold: f64::NAN, ..Default::default() },
-            SarsaConfig { greedy_stable_steps: Some(0), ..Default::default() },
+            SarsaParams { restart_probability: 1.5, ..Default::default() },
+            SarsaParams { divergence_threshold: f64::NAN, ..Default::default() },
+            SarsaParams { greedy_stable_steps: Some(0), ..Default::default() },
         ];
-        for config in bad {
-            let e = Sarsa::new(config, 2, 2).unwrap_err();
-            assert!(matches!(e, AlgoError::InvalidHyperparameter { .. }), "{config:?}: {e}");
+        for params in bad {
+            let e = Sarsa::new(params, &env).unwrap_err();
+            assert!(matches!(e, AlgoError::InvalidHyperparameter { .. }), "{params:?}: {e}");
         }
         assert!(matches!(
-            Sarsa::new(SarsaConfig::default(), 0, 2),
+            Sarsa::new(SarsaParams::default(), &SizedEnv(Some((0, 2)))),
             Err(AlgoError::InvalidHyperparameter { .. })
         ));
-        let e = Sarsa::with_q(SarsaConfig::default(), 2, 2, &[0.0; 3]).unwrap_err();
+        let e = Sarsa::with_q(SarsaParams::default(), &env, &[0.0; 3]).unwrap_err();
         assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
-        let e = Sarsa::with_q(SarsaConfig::default(), 1, 2, &[0.0, f64::NAN]).unwrap_err();
+        let e = Sarsa::with_q(SarsaParams::default(), &SizedEnv(Some((1, 2))), &[0.0, f64::NAN]).unwrap_err();
         assert!(matches!(e, AlgoError::Policy(_)), "{e}");
         // A subnormal temperature (1/ε = inf) and an overflowing table size.
         let tiny = f64::MIN_POSITIVE / 4.0;
@@ -464,11 +499,14 @@ mod tests {
             Schedule::Constant(tiny),
             Schedule::Decaying { initial: 1.0, tau: 10.0, power: 1.0, floor: tiny },
         ] {
-            let e = Sarsa::new(SarsaConfig { temperature, ..Default::default() }, 2, 2).unwrap_err();
+            let e = Sarsa::new(SarsaParams { temperature, ..Default::default() }, &env).unwrap_err();
             assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "temperature", .. }), "{e}");
         }
-        let e = Sarsa::new(SarsaConfig::default(), usize::MAX, 2).unwrap_err();
+        let e = Sarsa::new(SarsaParams::default(), &SizedEnv(Some((usize::MAX, 2)))).unwrap_err();
         assert!(matches!(e, AlgoError::InvalidHyperparameter { name: "n_states/n_actions", .. }), "{e}");
+        // A continuous environment (no discrete sizes) is refused by type.
+        let e = Sarsa::new(SarsaParams::default(), &SizedEnv(None)).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { expected: 1, found: 0, .. }), "{e}");
     }
 
     /// An environment with more states than the table, whose start state is out of range:
@@ -482,7 +520,7 @@ mod tests {
             p[(s * 2 + 1) * 5 + s] = 1.0;
         }
         let mdp = DiscreteMdp::new(5, 2, &p, &[0.0; 10], &[0.0, 0.0, 0.0, 0.0, 1.0], 0.9).unwrap();
-        let mut sarsa = Sarsa::new(SarsaConfig::default(), 2, 2).unwrap();
+        let mut sarsa = Sarsa::new(SarsaParams::default(), &SizedEnv(Some((2, 2)))).unwrap();
         let e = sarsa.step(&mdp, &mut Pcg64::new(1, 1)).unwrap_err();
         assert_eq!(
             e,
@@ -498,7 +536,7 @@ mod tests {
         // The same sizes are accepted; a table with more actions than the environment is not.
         let e = sarsa.step(&DiscreteMdp::chain(2, 0.9).unwrap(), &mut Pcg64::new(1, 1));
         assert!(e.is_ok(), "{e:?}");
-        let mut wide = Sarsa::new(SarsaConfig::default(), 2, 3).unwrap();
+        let mut wide = Sarsa::new(SarsaParams::default(), &SizedEnv(Some((2, 3)))).unwrap();
         let e = wide.step(&DiscreteMdp::chain(2, 0.9).unwrap(), &mut Pcg64::new(1, 1)).unwrap_err();
         assert_eq!(
             e,
@@ -513,13 +551,43 @@ mod tests {
     #[test]
     fn stops_on_divergence_and_greedy_stability() {
         let mdp = DiscreteMdp::two_state(0.9).unwrap();
-        let config = SarsaConfig { divergence_threshold: 1.0, ..Default::default() };
-        let mut sarsa = Sarsa::new(config, 2, 2).unwrap();
-        let r = sarsa.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
-        assert!(matches!(r.stop, StopReason::Diverged { what: "q", .. }), "{r:?}");
-        let config = SarsaConfig { greedy_stable_steps: Some(1_000), ..Default::default() };
-        let mut sarsa = Sarsa::new(config, 2, 2).unwrap();
-        let r = sarsa.run(&mdp, 100_000, &mut Pcg64::new(3, 3)).unwrap();
-        assert_eq!(r.stop, StopReason::GreedyStable { steps: 1_000 });
+        let params = SarsaParams { divergence_threshold: 1.0, ..Default::default() };
+        let mut sarsa = Sarsa::new(params, &mdp).unwrap();
+        let r = run(&mut sarsa, &mdp, &mut Pcg64::new(3, 3), Budget::steps(100_000));
+        assert!(matches!(&r.reason, Termination::Diverged(what) if what.starts_with("|q| = ")), "{r:?}");
+        assert!(r.reason.detail().unwrap().ends_with(" above divergence_threshold"), "{r:?}");
+        let params = SarsaParams { greedy_stable_steps: Some(1_000), ..Default::default() };
+        let mut sarsa = Sarsa::new(params, &mdp).unwrap();
+        let r = run(&mut sarsa, &mdp, &mut Pcg64::new(3, 3), Budget::steps(100_000));
+        assert_eq!(r.reason, Termination::GreedyStable);
+    }
+
+    /// The same seed gives bit-identical tables through [`Sarsa::step`] and through an
+    /// [`Executor`] (one update per transition, the schedules' `t` continuing across runs).
+    #[test]
+    fn executor_runs_the_same_transitions_as_step() {
+        let mdp = DiscreteMdp::chain(4, 0.9).unwrap();
+        let params = SarsaParams { restart_probability: 0.1, ..Default::default() };
+        let mut by_step = Sarsa::new(params, &mdp).unwrap();
+        let mut rng = Pcg64::new(6, 6);
+        for _ in 0..4_000 {
+            by_step.step(&mdp, &mut rng).unwrap();
+        }
+        let mut by_executor = Sarsa::new(params, &mdp).unwrap();
+        let mut rng = Pcg64::new(6, 6);
+        let first = run(&mut by_executor, &mdp, &mut rng, Budget::steps(1_500));
+        assert_eq!((first.reason, first.steps, first.updates), (Termination::StepBudget, 1_500, 1_500));
+        let mut observed = 0;
+        let second = Executor::new(Budget::steps(4_000))
+            .observe_every(500, |_, u: &Transition| {
+                observed += 1;
+                u.step_norm.is_finite()
+            })
+            .run(&mut by_executor, &mdp, &mut rng);
+        assert_eq!((second.reason, second.updates), (Termination::StepBudget, 4_000));
+        assert_eq!(observed, 5);
+        assert_eq!(by_executor.q(), by_step.q());
+        assert_eq!(by_executor.stats(), by_step.stats());
+        assert_eq!(by_executor.total_steps(), 4_000);
     }
 }

@@ -1,17 +1,20 @@
-//! The step/run skeleton shared by the tabular TD learners ([`ActorCritic`] and [`Sarsa`]).
+//! The per-transition skeleton shared by the tabular TD learners ([`ActorCritic`] and
+//! [`Sarsa`]).
 //!
 //! [`TabularCore`] owns what the two have in common: the state and action buffers, the reset
-//! flag, the schedules' step counter, the greedy actions and the stability counter. Its
-//! [`step`](TabularCore::step) does the reset/restart handling, the index and finiteness
-//! checks and the greedy bookkeeping, and asks a [`TabularRule`] for what differs (when the
-//! action is drawn, the TD error and the update); [`run`](TabularCore::run) records the
-//! [`RunStats`] and applies the divergence and greedy-stability stops.
+//! flag, the schedules' step counter, the greedy actions, the stability counter and the
+//! lifetime [`RunStats`]. Its [`step`](TabularCore::step) does the reset/restart handling,
+//! the index and finiteness checks, the greedy bookkeeping and the statistics, and asks a
+//! [`TabularRule`] for what differs (when the action is drawn, the TD error and the update);
+//! [`next_update`](TabularCore::next_update) is one step as a [`Learner`](crate::Learner)
+//! update, with the divergence and greedy-stability tests as its [`Conclusion`].
 //!
 //! [`ActorCritic`]: crate::actor_critic::ActorCritic
 //! [`Sarsa`]: crate::sarsa::Sarsa
 
-use crate::actor_critic::{RunStats, StopReason, Transition};
+use crate::actor_critic::{RunStats, Transition};
 use crate::error::{AlgoError, check_dim};
+use crate::learner::{Conclusion, Iteration};
 use crate::tabular_natural::argmax;
 use nac_env::{Environment, Step};
 use rand::{Rng, RngExt};
@@ -42,8 +45,9 @@ pub(crate) trait TabularRule {
         rng: &mut R,
     ) -> Result<f64, AlgoError>;
 
-    /// Applies the update of step `core.t` with the TD error `delta`.
-    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<(), AlgoError>;
+    /// Applies the update of step `core.t` with the TD error `delta`; returns the magnitude
+    /// `|Δθ|` of the change of the one table entry it moved.
+    fn update(&mut self, core: &TabularCore, s: usize, a: usize, delta: f64) -> Result<f64, AlgoError>;
 
     /// The table, row-major `[x][u]`, whose rows give the greedy actions and whose entry of
     /// the visited pair is checked by the divergence stop.
@@ -84,6 +88,7 @@ pub(crate) struct TabularCore {
     needs_reset: bool,
     pub(crate) t: u64,
     since_greedy_change: u64,
+    stats: RunStats,
 }
 
 impl TabularCore {
@@ -99,7 +104,13 @@ impl TabularCore {
             needs_reset: true,
             t: 0,
             since_greedy_change: 0,
+            stats: RunStats::default(),
         }
+    }
+
+    /// The statistics over the learner's life.
+    pub(crate) fn stats(&self) -> &RunStats {
+        &self.stats
     }
 
     /// The greedy action of every state.
@@ -119,7 +130,8 @@ impl TabularCore {
 
     /// One transition: reset if needed, act, step the environment, let `rule` compute the TD
     /// error and update, track the greedy action of `x_t`, then move on or reset (after a
-    /// termination, a truncation or a restart drawn with `restart_probability`).
+    /// termination, a truncation or a restart drawn with `restart_probability`), and record
+    /// the transition in the lifetime statistics.
     ///
     /// A discrete environment must have exactly the tables' states and actions
     /// ([`Environment::discrete_sizes`], checked in `O(1)` first); every index read from
@@ -134,7 +146,7 @@ impl TabularCore {
     ) -> Result<Transition, AlgoError>
     where
         T: TabularRule,
-        E: Environment,
+        E: Environment + ?Sized,
         R: Rng + ?Sized,
     {
         check_env(env)?;
@@ -164,7 +176,7 @@ impl TabularCore {
         if !delta.is_finite() {
             return Err(AlgoError::NonFinite { what: "TD error" });
         }
-        rule.update(self, s, a, delta)?;
+        let step_norm = rule.update(self, s, a, delta)?;
         let best = argmax(&rule.table()[s * self.n_actions..(s + 1) * self.n_actions]);
         let greedy_changed = best != self.greedy[s];
         self.greedy[s] = best;
@@ -181,62 +193,65 @@ impl TabularCore {
             rule.advance(&mut self.u);
         }
         self.t += 1;
-        Ok(Transition {
+        let tr = Transition {
             state: s,
             action: a,
             next_state: s_next,
             reward: step.reward,
             td_error: delta,
+            step_norm,
             terminated: step.terminated,
             truncated: step.truncated,
             restarted,
             greedy_changed,
-        })
+        };
+        self.stats.record(&tr);
+        Ok(tr)
     }
 
-    /// Up to `max_steps` transitions of [`step`](Self::step), stopping early when the visited
-    /// entry of `rule`'s table (or its extra value) exceeds `divergence_threshold` in magnitude
-    /// or no greedy action has changed for `greedy_stable_steps` steps.
+    /// One transition of [`step`](Self::step) as a learner update (none if `max_steps` is
+    /// 0), concluding [`Conclusion::Diverged`] when the visited entry of `rule`'s table (or
+    /// its extra value) exceeds `divergence_threshold` in magnitude, and
+    /// [`Conclusion::GreedyStable`] when no greedy action has changed for
+    /// `greedy_stable_steps` steps.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn run<T, E, R>(
+    pub(crate) fn next_update<T, E, R>(
         &mut self,
         rule: &mut T,
         env: &E,
-        max_steps: u64,
         rng: &mut R,
+        max_steps: usize,
         restart_probability: f64,
         divergence_threshold: f64,
         greedy_stable_steps: Option<u64>,
-    ) -> Result<(StopReason, RunStats), AlgoError>
+    ) -> Result<Iteration<Transition>, AlgoError>
     where
         T: TabularRule,
-        E: Environment,
+        E: Environment + ?Sized,
         R: Rng + ?Sized,
     {
-        let mut stats = RunStats::default();
-        let mut stop = StopReason::Budget;
-        for _ in 0..max_steps {
-            let tr = self.step(rule, env, rng, restart_probability)?;
-            stats.record(&tr);
-            let value = rule.table()[tr.state * self.n_actions + tr.action];
-            if value.abs() > divergence_threshold {
-                stop = StopReason::Diverged { what: T::TABLE, value };
-                break;
-            }
-            if let Some((what, value)) = rule.extra_value(tr.state)
-                && value.abs() > divergence_threshold
-            {
-                stop = StopReason::Diverged { what, value };
-                break;
-            }
-            if let Some(window) = greedy_stable_steps
-                && self.since_greedy_change >= window
-            {
-                stop = StopReason::GreedyStable { steps: window };
-                break;
-            }
+        if max_steps == 0 {
+            return Ok(Iteration { update: None, conclusion: None });
         }
-        Ok((stop, stats))
+        let tr = self.step(rule, env, rng, restart_probability)?;
+        let diverged = |what: &str, value: f64| {
+            Some(Conclusion::Diverged(format!("|{what}| = {value:e} above divergence_threshold")))
+        };
+        let value = rule.table()[tr.state * self.n_actions + tr.action];
+        let conclusion = if value.abs() > divergence_threshold {
+            diverged(T::TABLE, value)
+        } else if let Some((what, value)) = rule.extra_value(tr.state)
+            && value.abs() > divergence_threshold
+        {
+            diverged(what, value)
+        } else if let Some(window) = greedy_stable_steps
+            && self.since_greedy_change >= window
+        {
+            Some(Conclusion::GreedyStable)
+        } else {
+            None
+        };
+        Ok(Iteration { update: Some(tr), conclusion })
     }
 }
 
@@ -254,9 +269,27 @@ pub(crate) fn check_sizes(n_states: usize, n_actions: usize) -> Result<usize, Al
     })
 }
 
+/// The table sizes `(|S|, |A|)` of a discrete environment ([`Environment::discrete_sizes`]),
+/// checked as by [`check_sizes`].
+///
+/// Errors: [`AlgoError::DimensionMismatch`] for an environment that is not over one state
+/// index and one action index, or reports no discrete sizes (a continuous one);
+/// [`AlgoError::InvalidHyperparameter`] for zero or overflowing sizes.
+pub(crate) fn table_sizes<E: Environment + ?Sized>(env: &E) -> Result<(usize, usize), AlgoError> {
+    check_env(env)?;
+    let (n_states, n_actions) = env.discrete_sizes().ok_or(AlgoError::DimensionMismatch {
+        what: "environment discrete sizes (a tabular learner needs a discrete environment; this one \
+               reports none)",
+        expected: 1,
+        found: 0,
+    })?;
+    check_sizes(n_states, n_actions)?;
+    Ok((n_states, n_actions))
+}
+
 /// Checks that an environment carries one state index and one action index.
 #[inline]
-fn check_env<E: Environment>(env: &E) -> Result<(), AlgoError> {
+fn check_env<E: Environment + ?Sized>(env: &E) -> Result<(), AlgoError> {
     check_dim("environment state_dim (one state index)", 1, env.state_dim())?;
     check_dim("environment action_dim (one action index)", 1, env.action_dim())
 }

@@ -31,11 +31,30 @@
 //! let diff = max_abs_diff_modulo_state_constant(&ng.w, &ng.evaluation.advantage, 2, Centering::Uniform).unwrap();
 //! assert!(diff < 1e-10);
 //! ```
+//!
+//! [`TabularNatural`] is the exact natural-gradient ascent `θ ← θ + α w` built on it, a
+//! sample-free [`Learner`] on a [`DiscreteMdp`]:
+//!
+//! ```
+//! use nac_algo::tabular_natural::{TabularNatural, TabularNaturalParams};
+//! use nac_algo::{Budget, Pcg64, Termination, run};
+//! use nac_env::DiscreteMdp;
+//! use nac_policy::{GibbsTabular, Policy};
+//! let mdp = DiscreteMdp::two_state(0.9).unwrap();
+//! let policy = GibbsTabular::uniform(2, 2).unwrap();
+//! let mut npi = TabularNatural::new(TabularNaturalParams::default(), &mdp, policy).unwrap();
+//! let summary = run(&mut npi, &mdp, &mut Pcg64::new(1, 1), Budget::updates(20));
+//! assert_eq!((summary.reason, summary.steps), (Termination::UpdateBudget, 0));
+//! let greedy = nac_algo::tabular_natural::greedy_actions(npi.policy().params(), 2).unwrap();
+//! assert_eq!(greedy, mdp.optimal().unwrap().actions);
+//! ```
 
-use crate::error::{Against, AlgoError, check_dim, check_policy_sizes};
+use crate::error::{Against, AlgoError, check_dim, check_policy_sizes, check_positive};
+use crate::learner::{Iteration, Learner, Progress, UpdateReport};
 use nac_env::{DiscreteEvaluation, DiscreteMdp};
 use nac_linalg::{LinalgError, Lu, Matrix, SolveOptions, lstsq_min_norm};
 use nac_policy::Policy;
+use rand::Rng;
 
 /// A relative singular-value cutoff for [`TabularSolve::MinimumNorm`]. It separates the
 /// per-state null directions of `F` (singular values at rounding level, `≲ 1e-15 σ_max`)
@@ -433,6 +452,190 @@ fn check_policy<P: Policy>(policy: &P) -> Result<(), AlgoError> {
     check_dim("policy action_dim (discrete actions carry one index)", 1, policy.action_dim())
 }
 
+/// Hyperparameters of [`TabularNatural`], validated once by [`TabularNatural::new`]. The
+/// discount is the MDP's; the number of updates is the executor's
+/// ([`Budget`](crate::Budget)).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TabularNaturalParams {
+    /// Step size `α > 0` of `θ ← θ + α w`.
+    pub alpha: f64,
+    /// How the null directions of the all-action matrix are resolved.
+    pub solve: TabularSolve,
+}
+
+impl Default for TabularNaturalParams {
+    /// `α = 1` and [`TabularSolve::MostProbableReference`], valid for any MDP: with the
+    /// Gibbs table `w` is the advantage, so `α = 1` is a soft policy-iteration step
+    /// `θ_sa += A^π(s,a)` (the return increases monotonically, see the tests), and the
+    /// most probable reference keeps the solve well conditioned as the policy sharpens.
+    fn default() -> Self {
+        Self { alpha: 1.0, solve: TabularSolve::MostProbableReference }
+    }
+}
+
+impl TabularNaturalParams {
+    /// Checks `alpha` and the solve against an MDP with `n_actions` actions.
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`] naming `alpha` (not finite and `> 0`)
+    /// or `solve` (a reference action not in `0..n_actions`, an `rcond` outside `(0, 1)`).
+    pub fn validate(&self, n_actions: usize) -> Result<(), AlgoError> {
+        check_positive("alpha", self.alpha)?;
+        match self.solve {
+            TabularSolve::ReferenceAction(reference) if reference >= n_actions => {
+                Err(AlgoError::InvalidHyperparameter {
+                    name: "solve",
+                    reason: format!("reference action {reference} is not an action in 0..{n_actions}"),
+                })
+            }
+            TabularSolve::MinimumNorm { rcond } if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) => {
+                Err(AlgoError::InvalidHyperparameter {
+                    name: "solve",
+                    reason: format!("rcond must lie in (0, 1), got {rcond}"),
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// What one update of [`TabularNatural`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TabularNaturalUpdate {
+    /// Updates so far, this one included.
+    pub update: usize,
+    /// `‖w‖` of the exact natural gradient followed.
+    pub w_norm: f64,
+    /// The step size `α`.
+    pub alpha: f64,
+    /// The exact `J` (unnormalized) of the policy *before* this update's step (the
+    /// evaluation the gradient was computed from).
+    pub j: f64,
+    /// The exact `J_norm = (1−γ)J` of the policy before the step.
+    pub j_norm: f64,
+    /// Rank of the system solved for `w`.
+    pub rank: usize,
+    /// Condition number of the system solved for `w`.
+    pub condition: f64,
+}
+
+impl UpdateReport for TabularNaturalUpdate {
+    /// `α‖w‖`.
+    fn step_norm(&self) -> Option<f64> {
+        Some(self.alpha * self.w_norm)
+    }
+    /// The exact `J` of the policy before the step ([`TabularNaturalUpdate::j`]).
+    fn estimated_j(&self) -> Option<f64> {
+        Some(self.j)
+    }
+}
+
+/// Exact natural-gradient ascent on a [`DiscreteMdp`] (Section 4.1 with an exact critic):
+/// each update computes [`natural_gradient`] of the current policy from the oracle and
+/// steps `θ ← θ + α w`. Sample-free ([`Progress::steps`] stays 0).
+///
+/// The policy is any [`Policy`] over one state index and one action index whose θ is the
+/// state-major `|S| × |A|` table (the layout every [`TabularSolve`] needs), e.g.
+/// [`GibbsTabular`](nac_policy::GibbsTabular); for the Gibbs table with `α = 1` this is
+/// natural policy iteration.
+#[derive(Debug, Clone)]
+pub struct TabularNatural<P> {
+    params: TabularNaturalParams,
+    policy: P,
+    n_states: usize,
+    n_actions: usize,
+    theta: Vec<f64>,
+    updates: usize,
+}
+
+impl<P: Policy> TabularNatural<P> {
+    /// A learner starting from `policy` on `mdp`.
+    ///
+    /// Errors: invalid hyperparameters ([`TabularNaturalParams::validate`],
+    /// [`AlgoError::InvalidHyperparameter`]); a policy that is not over one state index and
+    /// one action index, over other states or actions than `mdp`, or whose θ is not the
+    /// `|S| × |A|` table ([`AlgoError::DimensionMismatch`]).
+    pub fn new(params: TabularNaturalParams, mdp: &DiscreteMdp, policy: P) -> Result<Self, AlgoError> {
+        let (n_states, n_actions) = (mdp.n_states(), mdp.n_actions());
+        params.validate(n_actions)?;
+        let len = crate::tabular_loop::check_sizes(n_states, n_actions)?;
+        check_policy(&policy)?;
+        check_policy_sizes(&policy, n_states, n_actions, Against::Environment)?;
+        check_dim("policy parameters (tabular layout |S|·|A|)", len, policy.num_params())?;
+        let theta = policy.params().to_vec();
+        Ok(Self { params, policy, n_states, n_actions, theta, updates: 0 })
+    }
+
+    /// The hyperparameters.
+    pub fn params(&self) -> &TabularNaturalParams {
+        &self.params
+    }
+
+    /// The current policy.
+    pub fn policy(&self) -> &P {
+        &self.policy
+    }
+
+    /// Consumes the learner, returning the policy.
+    pub fn into_policy(self) -> P {
+        self.policy
+    }
+
+    /// Updates made so far.
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+}
+
+impl<P: Policy> Learner<DiscreteMdp> for TabularNatural<P> {
+    type Policy = P;
+    type Update = TabularNaturalUpdate;
+
+    /// One exact step `θ ← θ + α w`, `w` the [`natural_gradient`] of the current policy
+    /// (`max_steps` is irrelevant: no environment step is taken). Concludes nothing: the
+    /// executor's budget (or its `min_step_norm` on `α‖w‖`) ends the run.
+    ///
+    /// Errors: an MDP of other sizes than at construction
+    /// ([`AlgoError::DimensionMismatch`]); those of [`natural_gradient`] (a singular or
+    /// ill-conditioned solve as the policy becomes nearly deterministic,
+    /// [`AlgoError::Critic`]); a parameter vector the policy refuses ([`AlgoError::Policy`]).
+    fn next_update<R: Rng + ?Sized>(
+        &mut self,
+        mdp: &DiscreteMdp,
+        _rng: &mut R,
+        _max_steps: usize,
+    ) -> Result<Iteration<TabularNaturalUpdate>, AlgoError> {
+        check_dim("MDP states (vs construction)", self.n_states, mdp.n_states())?;
+        check_dim("MDP actions (vs construction)", self.n_actions, mdp.n_actions())?;
+        let ng = natural_gradient(mdp, &self.policy, self.params.solve)?;
+        let alpha = self.params.alpha;
+        self.theta.copy_from_slice(self.policy.params());
+        for (t, w) in self.theta.iter_mut().zip(&ng.w) {
+            *t += alpha * w;
+        }
+        self.policy.set_params(&self.theta)?;
+        self.updates += 1;
+        Ok(Iteration::updated(TabularNaturalUpdate {
+            update: self.updates,
+            w_norm: nac_linalg::norm2(&ng.w),
+            alpha,
+            j: ng.evaluation.j,
+            j_norm: ng.evaluation.j_norm,
+            rank: ng.rank,
+            condition: ng.condition,
+        }))
+    }
+
+    /// `steps = 0` (sample-free), `updates` so far.
+    fn progress(&self) -> Progress {
+        Progress { steps: 0, updates: self.updates }
+    }
+
+    fn policy(&self) -> &P {
+        &self.policy
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -719,10 +922,16 @@ mod tests {
     /// any step size α (both the gap and `π_min` shrink geometrically in α·iterations).
     const NPI_TARGET: f64 = 1e-2;
 
-    /// Exact natural policy iteration θ ← θ + α w (Section 4.1 with an exact critic): the
-    /// return increases monotonically and reaches the oracle's optimum.
+    /// Exact natural policy iteration θ ← θ + α w (Section 4.1 with an exact critic), the
+    /// [`TabularNatural`] learner under the generic [`Executor`](crate::Executor): the return
+    /// increases monotonically and reaches the oracle's optimum.
+    ///
+    /// The observer sees each update's `J_norm` of the policy before its step and stops the
+    /// run once it is within the target; monotonicity makes the final policy (one step
+    /// further) at least as good.
     #[test]
     fn natural_policy_iteration_converges_to_the_optimum() {
+        use crate::learner::{Budget, Executor, Termination};
         let mdps = [
             ("two_state", DiscreteMdp::two_state(0.9).unwrap()),
             ("chain6", DiscreteMdp::chain(6, 0.9).unwrap()),
@@ -733,28 +942,110 @@ mod tests {
         for (name, mdp) in mdps {
             let (n, m) = (mdp.n_states(), mdp.n_actions());
             let opt = mdp.optimal().unwrap();
-            let mut pi = GibbsTabular::uniform(n, m).unwrap();
-            let alpha = 1.0;
+            let pi = GibbsTabular::uniform(n, m).unwrap();
+            let params = TabularNaturalParams { alpha: 1.0, solve: TabularSolve::MostProbableReference };
+            let mut learner = TabularNatural::new(params, &mdp, pi).unwrap();
             let mut last = f64::NEG_INFINITY;
             let mut iterations = 0;
-            for it in 0..500 {
-                let ng = natural_gradient(&mdp, &pi, TabularSolve::MostProbableReference).unwrap();
-                let j = ng.evaluation.j_norm;
-                assert!(j >= last - 1e-12, "{name}: J_norm decreased at iteration {it}: {last} -> {j}");
-                last = j;
-                iterations = it;
-                if (opt.j_norm - j).abs() <= NPI_TARGET * opt.j_norm.abs() {
-                    break;
-                }
-                let theta: Vec<f64> = pi.params().iter().zip(&ng.w).map(|(t, w)| t + alpha * w).collect();
-                pi.set_params(&theta).unwrap();
-            }
+            let summary = Executor::new(Budget::updates(500))
+                .observe_every(1, |_, u: &TabularNaturalUpdate| {
+                    let (it, j) = (u.update - 1, u.j_norm);
+                    assert!(j >= last - 1e-12, "{name}: J_norm decreased at iteration {it}: {last} -> {j}");
+                    last = j;
+                    iterations = it;
+                    (opt.j_norm - j).abs() > NPI_TARGET * opt.j_norm.abs()
+                })
+                .run(&mut learner, &mdp, &mut Pcg64::new(0, 0));
+            assert!(
+                matches!(summary.reason, Termination::Stopped | Termination::UpdateBudget),
+                "{summary:?}"
+            );
+            assert_eq!(summary.steps, 0, "sample-free");
             let gap = (opt.j_norm - last) / opt.j_norm.abs();
             assert!(gap <= NPI_TARGET, "{name}: relative gap {gap:e} after {iterations} iterations");
+            let pi = learner.policy();
+            let j_final = mdp.evaluate(&policy_table(pi, n, m).unwrap()).unwrap().j_norm;
+            assert!(j_final >= last - 1e-12, "{name}: the last step lowered J_norm: {last} -> {j_final}");
             assert_eq!(greedy_actions(pi.params(), m).unwrap(), opt.actions, "{name}");
             eprintln!(
                 "natural policy iteration on {name}: relative gap {gap:.2e} after {iterations} iterations"
             );
         }
+    }
+
+    /// The learner's update is the xtask loop's arithmetic: `θ.copy_from_slice(params)`,
+    /// `θ += α w`, `set_params`, bit for bit, and its diagnostics are the evaluation's.
+    #[test]
+    fn tabular_natural_steps_exactly_theta_plus_alpha_w() {
+        let (n, m) = (6, 3);
+        let mdp = garnet(12, n, m, 2, 0.9);
+        let start = random_gibbs(13, n, m, 0.5);
+        for solve in [
+            TabularSolve::ReferenceAction(1),
+            TabularSolve::MostProbableReference,
+            TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND },
+        ] {
+            let alpha = 0.3;
+            let mut manual = start.clone();
+            let mut theta = manual.params().to_vec();
+            let mut learner =
+                TabularNatural::new(TabularNaturalParams { alpha, solve }, &mdp, start.clone()).unwrap();
+            let mut rng = Pcg64::new(1, 1);
+            for k in 1..=5 {
+                let ng = natural_gradient(&mdp, &manual, solve).unwrap();
+                theta.copy_from_slice(manual.params());
+                for (t, w) in theta.iter_mut().zip(&ng.w) {
+                    *t += alpha * w;
+                }
+                manual.set_params(&theta).unwrap();
+                let it = learner.next_update(&mdp, &mut rng, usize::MAX).unwrap();
+                assert_eq!(it.conclusion, None);
+                let u = it.update.unwrap();
+                assert_eq!(learner.policy().params(), manual.params(), "{solve:?} update {k}");
+                assert_eq!(u.update, k);
+                assert_eq!((u.j, u.j_norm), (ng.evaluation.j, ng.evaluation.j_norm));
+                assert_eq!(u.w_norm, nac_linalg::norm2(&ng.w));
+                assert_eq!(u.step_norm(), Some(alpha * u.w_norm));
+                assert_eq!(u.estimated_j(), Some(ng.evaluation.j));
+                assert_eq!((u.rank, u.condition), (ng.rank, ng.condition));
+            }
+            assert_eq!(learner.progress(), Progress { steps: 0, updates: 5 });
+        }
+    }
+
+    /// Bad step sizes and solves are refused by field name, policies that do not fit by
+    /// type, and an MDP of other sizes at the update.
+    #[test]
+    fn tabular_natural_checks_its_inputs() {
+        let mdp = DiscreteMdp::two_state(0.9).unwrap();
+        let pi = GibbsTabular::uniform(2, 2).unwrap();
+        for (params, field) in [
+            (TabularNaturalParams { alpha: 0.0, ..Default::default() }, "alpha"),
+            (TabularNaturalParams { alpha: f64::NAN, ..Default::default() }, "alpha"),
+            (TabularNaturalParams { solve: TabularSolve::ReferenceAction(2), ..Default::default() }, "solve"),
+            (
+                TabularNaturalParams {
+                    solve: TabularSolve::MinimumNorm { rcond: 1.0 },
+                    ..Default::default()
+                },
+                "solve",
+            ),
+        ] {
+            let e = TabularNatural::new(params, &mdp, pi.clone()).unwrap_err();
+            assert!(matches!(e, AlgoError::InvalidHyperparameter { name, .. } if name == field), "{e}");
+        }
+        let e =
+            TabularNatural::new(TabularNaturalParams::default(), &mdp, GibbsTabular::uniform(3, 2).unwrap())
+                .unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
+        let features = nac_policy::OneHotActionFeatures::new(nac_policy::ConstantBasis::new(1), 2).unwrap();
+        let shared = nac_policy::GibbsLinear::zeros(features).unwrap();
+        let e = TabularNatural::new(TabularNaturalParams::default(), &mdp, shared).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { .. }), "{e}");
+        let mut learner = TabularNatural::new(TabularNaturalParams::default(), &mdp, pi).unwrap();
+        let big = DiscreteMdp::chain(3, 0.9).unwrap();
+        let e = learner.next_update(&big, &mut Pcg64::new(1, 1), 1).unwrap_err();
+        assert!(matches!(e, AlgoError::DimensionMismatch { expected: 2, found: 3, .. }), "{e}");
+        assert_eq!(learner.progress().updates, 0);
     }
 }
