@@ -16,7 +16,7 @@
 //! | REINFORCE and GPOMDP, with and without the optimal baseline | `reinforce.rs` |
 //! | Sutton's actor-critic (Section 4.1) | `actor_critic.rs` |
 //! | ε-soft SARSA (Section 4.1) | `sarsa.rs` |
-//! | natural gradient of the tabular Gibbs policy (exact, Section 4.1) | `tabular_natural.rs` |
+//! | natural gradient of the tabular Gibbs policy and its exact ascent (Section 4.1) | `tabular_natural.rs` |
 //! | Bradtke's LQR Q-learning (Section 4.2) | `bradtke.rs` |
 
 pub mod actor_critic;
@@ -64,9 +64,9 @@ pub use true_gradient::{
 };
 
 // Section 4.1: Sutton's actor-critic, ε-soft SARSA, the exact tabular natural gradient
-pub use actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
-pub use sarsa::{Sarsa, SarsaConfig};
-pub use tabular_natural::TabularSolve;
+pub use actor_critic::{ActorCritic, ActorCriticParams, RunStats, Schedule, Transition};
+pub use sarsa::{Sarsa, SarsaParams};
+pub use tabular_natural::{TabularNatural, TabularNaturalParams, TabularNaturalUpdate, TabularSolve};
 
 // Section 4.2: Bradtke's LQR Q-learning
 pub use bradtke::{BradtkeIteration, BradtkeLearner, BradtkeParams, QCritic, TargetAction};
@@ -79,5 +79,10 @@ pub mod prelude {
         CriticSolver, EpisodicNac, EpisodicNacParams, Estimator, ExactAscent, ExactAscentParams, Executor,
         Horizon, Iteration, Learner, Nac, NacParams, NacUpdate, Pcg64, PolicyGradientAscent,
         PolicyGradientParams, Progress, RunSummary, StepRule, Termination, UpdateReport, run,
+    };
+    // Section 4.1: the tabular learners
+    pub use crate::{
+        ActorCritic, ActorCriticParams, Sarsa, SarsaParams, Schedule, TabularNatural, TabularNaturalParams,
+        TabularNaturalUpdate, TabularSolve, Transition,
     };
 }
