@@ -5,7 +5,7 @@
 //! run, so a noisy shared machine moves it little; the minimum and maximum are reported
 //! beside it. The workloads (documented in `docs/performance.md`):
 //!
-//! - `nac_steps_per_sec`: [`Nac::run`] end to end on `CartPoleLinear::peters2003()`
+//! - `nac_steps_per_sec`: the executor running [`Nac`] end to end on `CartPoleLinear::peters2003()`
 //!   (noise-free, the paper's Fig. 2 setting): `QuadraticBasis::new(4, 0.1)` (11 value
 //!   features) + 5 policy parameters, so d = 16; `LinearGaussian` with
 //!   `SigmaParam::nc2008()` from `K = K*·[1.3, 0.8, 1.2, 0.7]`, `σ = 0.7`; `ConvergenceTest::nc2008(200)`,
@@ -19,7 +19,7 @@
 
 use nac_algo::convergence::ConvergenceTest;
 use nac_algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
-use nac_algo::nac::{Budget, Nac, NacConfig, Termination};
+use nac_algo::{Budget, Nac, NacParams, Termination};
 use nac_env::{CartPoleLinear, Environment};
 use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
 use rand::RngExt;
@@ -247,18 +247,17 @@ fn nac_steps_per_sec(noise_sd: f64, solver: CriticSolver, steps: usize) -> Resul
     let policy =
         LinearGaussian::new(4, 1, &k0, &[SIGMA0], SigmaParam::nc2008()).map_err(|e| e.to_string())?;
     let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
-    let config = NacConfig {
-        alpha: 30.0,
+    let config = NacParams {
         beta: 0.0,
-        critic: LstdQConfig { gamma: env.discount(), lambda: 0.0, solver },
+        solver,
         // with noise the critic needs ≈2 000 samples per update (reproduction spec)
         convergence: ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }),
-        ..NacConfig::default()
+        ..NacParams::fixed(30.0)
     };
-    let mut nac = Nac::new(env, policy, basis, config).map_err(|e| e.to_string())?;
+    let mut nac = Nac::new(config, &env, policy, basis).map_err(|e| e.to_string())?;
     let mut rng = Pcg64::new(42, 1);
     let start = Clock::start();
-    let summary = nac.run(&mut rng, Budget::steps(steps), |_, _| true);
+    let summary = nac_algo::run(&mut nac, &env, &mut rng, Budget::steps(steps));
     let secs = start.seconds();
     if summary.reason != Termination::StepBudget {
         return Err(format!(

@@ -221,9 +221,11 @@ pub struct Transition {
 }
 
 impl UpdateReport for Transition {
-    /// [`Transition::step_norm`].
+    /// `None`: a single transition moves one table entry by `α·δ`, which is zero whenever
+    /// `δ = 0`, so it says nothing about convergence (the field [`Transition::step_norm`]
+    /// still reports it).
     fn step_norm(&self) -> Option<f64> {
-        Some(self.step_norm)
+        None
     }
 }
 

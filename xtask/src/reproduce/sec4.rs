@@ -13,12 +13,13 @@
 
 use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, rng_for};
-use nac_algo::actor_critic::{ActorCritic, ActorCriticConfig, Schedule};
-use nac_algo::bradtke::{BradtkeConfig, BradtkeLearner, bradtke_step_from_natural_gradient, greedy_gain};
+use nac_algo::bradtke::{bradtke_step_from_natural_gradient, greedy_gain};
+use nac_algo::{
+    ActorCritic, ActorCriticParams, BradtkeIteration, BradtkeLearner, BradtkeParams, Budget, Executor, Nac, NacParams,
+    NacUpdate, Sarsa, SarsaParams, Schedule, Termination,
+};
 use nac_algo::convergence::ConvergenceTest;
-use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
-use nac_algo::nac::{Budget, Nac, NacConfig};
-use nac_algo::sarsa::{Sarsa, SarsaConfig};
+use nac_algo::lstd_q::CriticSolver;
 use nac_algo::tabular_natural::{
     Centering, DEFAULT_RCOND, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient,
     policy_table,
@@ -85,21 +86,28 @@ fn bradtke_learning(opts: &Options) -> Result<(f64, usize, Curve), String> {
     let cp = CartPoleLinear::peters2003();
     let k_star = cp.lqr().optimal().map_err(err)?.k.into_vec();
     let k0: Vec<f64> = k_star.iter().zip([1.3, 0.7, 1.3, 1.3]).map(|(k, f)| k * f).collect();
-    let config = BradtkeConfig {
+    let params = BradtkeParams {
         sigma_explore: 0.5,
         samples_per_iteration: 200,
         rollout_length: 100,
         feature_scales: Some(vec![0.1, 0.1, 0.1, 0.1, 1.0]),
-        ..BradtkeConfig::default()
+        ..BradtkeParams::default()
     };
-    let mut learner = BradtkeLearner::new(config, &cp, &k0).map_err(err)?;
-    let run = learner.run(&cp, &mut rng_for(opts.seed, "sec4-bradtke-learning", 0));
+    let mut learner = BradtkeLearner::new(params, &cp, &k0).map_err(err)?;
+    let mut history = Vec::new();
+    // the policy-iteration budget the library's default used to carry
+    Executor::new(Budget::updates(50))
+        .observe_every(1, |_: &BradtkeLearner, it: &BradtkeIteration| {
+            history.push(it.gain.clone());
+            true
+        })
+        .run(&mut learner, &cp, &mut rng_for(opts.seed, "sec4-bradtke-learning", 0));
     let rel = |k: &[f64]| {
         let d: f64 = k.iter().zip(&k_star).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
         d / k_star.iter().map(|v| v * v).sum::<f64>().sqrt()
     };
-    let curve = run.history.iter().map(|h| (h.iteration as f64, rel(&h.gain))).collect();
-    Ok((rel(&run.gain), run.history.len(), curve))
+    let curve = history.iter().enumerate().map(|(i, g)| ((i + 1) as f64, rel(g))).collect();
+    Ok((rel(learner.gain()), history.len(), curve))
 }
 
 /// Max over random GARNETs and Gibbs tables of |w − A| modulo a per-state constant.
@@ -139,65 +147,66 @@ fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
         |initial: f64, tau: f64, power: f64, floor: f64| Schedule::Decaying { initial, tau, power, floor };
 
     // Sutton's actor-critic: tabular Gibbs actor, TD(0) critic (optimistic start)
-    let ac_cfg = ActorCriticConfig {
+    let ac_cfg = ActorCriticParams {
         actor_step: decay(0.1, 1e4, 0.6, 0.0),
         critic_step: decay(0.5, 1e4, 0.6, 0.0),
         restart_probability: 1.0 - mdp.discount(),
-        ..ActorCriticConfig::default()
+        ..ActorCriticParams::default()
     };
-    let mut ac = ActorCritic::new(ac_cfg, GibbsTabular::uniform(n, m).map_err(err)?, n, m).map_err(err)?;
+    let mut ac = ActorCritic::new(ac_cfg, &mdp, GibbsTabular::uniform(n, m).map_err(err)?).map_err(err)?;
     ac.set_values(&vec![v0; n]).map_err(err)?;
     let mut rng = rng_for(opts.seed, "sec4-actor-critic", 0);
     let mut ac_curve = vec![(0.0, j_norm_of(&mdp, ac.policy())?)];
     // ε-soft SARSA with an annealed temperature
-    let sarsa_cfg = SarsaConfig {
+    let sarsa_cfg = SarsaParams {
         step: decay(0.5, 1e4, 0.6, 0.0),
         temperature: decay(1.0, 2e3, 1.0, 0.002),
         restart_probability: 1.0 - mdp.discount(),
-        ..SarsaConfig::default()
+        ..SarsaParams::default()
     };
-    let mut sarsa = Sarsa::with_q(sarsa_cfg, n, m, &vec![v0; n * m]).map_err(err)?;
+    let mut sarsa = Sarsa::with_q(sarsa_cfg, &mdp, &vec![v0; n * m]).map_err(err)?;
     let mut rng_s = rng_for(opts.seed, "sec4-sarsa", 0);
     let mut sarsa_curve = vec![(0.0, j_norm_of(&mdp, sarsa.policy())?)];
     let mut t = 0;
     while t < total {
-        ac.run(&mdp, chunk, &mut rng).map_err(err)?;
-        sarsa.run(&mdp, chunk, &mut rng_s).map_err(err)?;
         t += chunk;
+        // chunks of the one executor; a chunk that ends early is a failure here
+        for (summary, name) in [
+            (nac_algo::run(&mut ac, &mdp, &mut rng, Budget::steps(t as usize)), "actor-critic"),
+            (nac_algo::run(&mut sarsa, &mdp, &mut rng_s, Budget::steps(t as usize)), "SARSA"),
+        ] {
+            if summary.reason != Termination::StepBudget {
+                return Err(format!("sec4: {name} on the GARNET ended with {:?}", summary.reason));
+            }
+        }
         ac_curve.push((t as f64, j_norm_of(&mdp, ac.policy())?));
         sarsa_curve.push((t as f64, j_norm_of(&mdp, sarsa.policy())?));
     }
     // NAC: LSTD-Q over one-hot value features and the Gibbs scores, minimum-norm solve
     // (the tabular softmax makes A singular, one null direction per state)
-    let config = NacConfig {
-        alpha: 0.5,
+    let config = NacParams {
         beta: 0.0,
-        critic: LstdQConfig {
-            gamma: mdp.discount(),
-            lambda: 0.0,
-            solver: CriticSolver::MinNorm { rcond: 1e-10 },
-        },
+        solver: CriticSolver::MinNorm { rcond: 1e-10 },
         convergence: ConvergenceTest::Every { n: 2_000 },
         rebuild_every: 0,
         max_state_norm: 1e9,
+        ..NacParams::fixed(0.5)
     };
-    let mut nac = Nac::new(
-        mdp.clone(),
-        GibbsTabular::uniform(n, m).map_err(err)?,
-        OneHotBasis::new(n).map_err(err)?,
-        config,
-    )
-    .map_err(err)?;
+    let mut nac =
+        Nac::new(config, &mdp, GibbsTabular::uniform(n, m).map_err(err)?, OneHotBasis::new(n).map_err(err)?)
+            .map_err(err)?;
     let mut nac_curve = vec![(0.0, j_norm_of(&mdp, nac.policy())?)];
     let mut evals = Vec::new();
-    let summary = nac.run(&mut rng_for(opts.seed, "sec4-nac", 0), Budget::steps(total as usize), |l, d| {
-        evals.push((d.step as f64, j_norm_of(&mdp, l.policy())));
-        true
-    });
+    let summary = Executor::new(Budget::steps(total as usize))
+        .observe_every(1, |l: &Nac<GibbsTabular, OneHotBasis>, d: &NacUpdate| {
+            evals.push((d.step as f64, j_norm_of(&mdp, l.policy())));
+            true
+        })
+        .run(&mut nac, &mdp, &mut rng_for(opts.seed, "sec4-nac", 0));
     for (s, j) in evals {
         nac_curve.push((s, j?));
     }
-    if !matches!(summary.reason, nac_algo::nac::Termination::StepBudget) {
+    if summary.reason != Termination::StepBudget {
         return Err(format!("sec4: NAC on the GARNET ended with {:?}", summary.reason));
     }
     Ok((j_star, [ac_curve, sarsa_curve, nac_curve]))

@@ -288,14 +288,6 @@ fn positive(path: &str, v: f64) -> CResult<f64> {
     if v.is_finite() && v > 0.0 { Ok(v) } else { err(path, format!("must be finite and > 0, got {v}")) }
 }
 
-fn unit(path: &str, v: f64) -> CResult<f64> {
-    if v.is_finite() && (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        err(path, format!("must lie in [0, 1], got {v}"))
-    }
-}
-
 fn discount(path: &str, v: f64) -> CResult<f64> {
     if v.is_finite() && (0.0..1.0).contains(&v) {
         Ok(v)
@@ -1018,14 +1010,6 @@ fn plan_horizon(h: &HorizonConfig, policy: &PolicyPlan) -> CResult<Horizon> {
     Ok(horizon)
 }
 
-fn angle(path: &str, e: f64) -> CResult<()> {
-    if e.is_finite() && e > 0.0 && e < std::f64::consts::PI {
-        Ok(())
-    } else {
-        err(path, format!("angle tolerance must lie in (0, pi) radians, got {e}"))
-    }
-}
-
 fn plan_limits(b: &BudgetConfig, algo: &AlgoConfig) -> CResult<Limits> {
     let kind = algo.kind();
     let need_steps =
@@ -1046,8 +1030,8 @@ fn plan_limits(b: &BudgetConfig, algo: &AlgoConfig) -> CResult<Limits> {
     if !(b.min_step_norm.is_finite() && b.min_step_norm >= 0.0) {
         return err("budget.min_step_norm", format!("must be finite and >= 0, got {}", b.min_step_norm));
     }
-    if b.min_step_norm > 0.0 && !matches!(algo, AlgoConfig::Nac { .. }) {
-        return err("budget.min_step_norm", format!("only used by nac, not {kind}"));
+    if b.min_step_norm > 0.0 && matches!(algo, AlgoConfig::ActorCritic { .. } | AlgoConfig::Sarsa { .. }) {
+        return err("budget.min_step_norm", format!("not used by {kind} (one transition is no step norm)"));
     }
     let max_steps = b.max_steps.unwrap_or(usize::MAX);
     let record_every = match b.record_every {

@@ -231,7 +231,8 @@ impl TrialLearner<DiscreteMdp> for TabularNatural<AnyPolicy> {
 impl TrialLearner<AnyEnv> for BradtkeLearner {
     /// The greedy gain's noise-free `J` (Bradtke's σ is exploration only).
     fn j(&self, oracle: &Oracle) -> Option<f64> {
-        oracle.j_gain(self.gain(), &vec![0.0; self.gain().len() / self.policy().state_dim().max(1)])
+        let p = Learner::<AnyEnv>::policy(self);
+        oracle.j_gain(self.gain(), &vec![0.0; p.action_dim()])
     }
     fn final_params(&self) -> Vec<f64> {
         self.gain().to_vec()
