@@ -112,6 +112,8 @@ impl Store {
 pub struct LstdQ {
     nv: usize,
     nw: usize,
+    /// Advantage residual features after `ψ` ([`LstdQ::with_residuals`]).
+    nr: usize,
     config: LstdQConfig,
     store: Store,
     z: Vec<f64>,
@@ -128,6 +130,16 @@ impl LstdQ {
     /// A critic over `nv` value features and `nw` compatible features (the policy's
     /// parameter count). Fails on invalid hyperparameters or zero dimensions.
     pub fn new(nv: usize, nw: usize, config: LstdQConfig) -> Result<Self, AlgoError> {
+        Self::with_residuals(nv, nw, 0, config)
+    }
+
+    /// A critic that also fits `nr` advantage residual features `χ(x, u)`
+    /// ([`nac_policy::Policy::advantage_residuals`]): `φ̂ = [φ(x); ψ(x,u); χ(x,u)]`,
+    /// `φ̃ = [φ(x'); 0; 0]`, solution `[v; w; c]`. The features are uncorrelated with `ψ`
+    /// under the policy, so `w` estimates the same natural gradient; what they remove is the
+    /// part of the advantage the compatible features cannot span, which otherwise enters `w`
+    /// as noise (with `nr = 0` this is [`LstdQ::new`]).
+    pub fn with_residuals(nv: usize, nw: usize, nr: usize, config: LstdQConfig) -> Result<Self, AlgoError> {
         check_discount("gamma", config.gamma)?;
         check_unit_interval("lambda", config.lambda)?;
         if nw == 0 {
@@ -136,7 +148,7 @@ impl LstdQ {
                 reason: "the policy has no parameters".into(),
             });
         }
-        let d = nv + nw;
+        let d = nv + nw + nr;
         let store = match config.solver {
             CriticSolver::Exact { ridge } => {
                 if !(ridge.is_finite() && ridge >= 0.0) {
@@ -164,6 +176,7 @@ impl LstdQ {
         Ok(Self {
             nv,
             nw,
+            nr,
             config,
             store,
             z: vec![0.0; d],
@@ -208,7 +221,7 @@ impl LstdQ {
 
     /// Dimension `d = dim φ + dim ψ` of the system.
     pub fn dim(&self) -> usize {
-        self.nv + self.nw
+        self.nv + self.nw + self.nr
     }
 
     /// Samples observed since construction or the last full forgetting (`β = 0`) — or,
@@ -229,7 +242,27 @@ impl LstdQ {
         reward: f64,
         next: Next<'_>,
     ) -> Result<(), AlgoError> {
-        let (nv, d) = (self.nv, self.dim());
+        self.observe_with_residuals(phi_x, psi, &[], reward, next)
+    }
+
+    /// [`LstdQ::observe`] for a critic with advantage residual features: `chi` is `χ(x_t, u_t)`
+    /// (length `nr` of [`LstdQ::with_residuals`]; empty for a plain critic).
+    pub fn observe_with_residuals(
+        &mut self,
+        phi_x: &[f64],
+        psi: &[f64],
+        chi: &[f64],
+        reward: f64,
+        next: Next<'_>,
+    ) -> Result<(), AlgoError> {
+        let (nv, nw, d) = (self.nv, self.nw, self.dim());
+        if chi.len() != self.nr {
+            return Err(AlgoError::DimensionMismatch {
+                what: "advantage residual features",
+                expected: self.nr,
+                found: chi.len(),
+            });
+        }
         if phi_x.len() != nv {
             return Err(AlgoError::DimensionMismatch {
                 what: "value features",
@@ -243,12 +276,13 @@ impl LstdQ {
         if !reward.is_finite() {
             return Err(AlgoError::NonFinite { what: "reward" });
         }
-        if phi_x.iter().chain(psi).any(|v| !v.is_finite()) {
+        if phi_x.iter().chain(psi).chain(chi).any(|v| !v.is_finite()) {
             return Err(AlgoError::NonFinite { what: "critic features" });
         }
         let g = self.config.gamma;
         self.phi_hat[..nv].copy_from_slice(phi_x);
-        self.phi_hat[nv..].copy_from_slice(psi);
+        self.phi_hat[nv..nv + nw].copy_from_slice(psi);
+        self.phi_hat[nv + nw..].copy_from_slice(chi);
         self.diff.copy_from_slice(&self.phi_hat);
         let clear = match next {
             Next::Continue(phi_next) | Next::Truncated(phi_next) => {
@@ -376,10 +410,21 @@ impl LstdQ {
     /// The natural-gradient estimate `w` (the second block of the solution, Eq. 7), in the
     /// policy's parameter layout.
     pub fn natural_gradient(&self) -> &[f64] {
-        &self.solution[self.nv..]
+        &self.solution[self.nv..self.nv + self.nw]
     }
 
-    /// The whole solution `[v; w]`.
+    /// The weights `c` of the advantage residual features (the third block; empty for a
+    /// plain critic).
+    pub fn residual_weights(&self) -> &[f64] {
+        &self.solution[self.nv + self.nw..]
+    }
+
+    /// The number of advantage residual features.
+    pub fn num_residuals(&self) -> usize {
+        self.nr
+    }
+
+    /// The whole solution `[v; w]` (`[v; w; c]` with residual features).
     pub fn solution(&self) -> &[f64] {
         &self.solution
     }

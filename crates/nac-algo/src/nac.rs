@@ -64,6 +64,13 @@ pub struct NacParams {
     /// `+∞` = off). A solve above it counts as a failed solve and the learner keeps
     /// collecting samples, as for a singular system.
     pub max_condition: f64,
+    /// Let the critic also fit the policy's advantage residual features
+    /// ([`Policy::advantage_residuals`], [`LstdQ::with_residuals`]): for a linear-Gaussian
+    /// policy with several inputs, the cross terms `ε_iε_j` of the advantage, which the
+    /// compatible features cannot span and which otherwise enter `w` as noise. The estimate
+    /// of `w` has the same population value either way; policies without such features
+    /// (one input, the tabular and Gibbs policies) are unaffected.
+    pub advantage_residuals: bool,
 }
 
 impl Default for NacParams {
@@ -81,6 +88,7 @@ impl Default for NacParams {
             rebuild_every: 100,
             max_state_norm: 1e6,
             max_condition: f64::INFINITY,
+            advantage_residuals: true,
         }
     }
 }
@@ -178,6 +186,8 @@ pub struct Nac<P, B> {
     x_next: Vec<f64>,
     u: Vec<f64>,
     psi: Vec<f64>,
+    /// The advantage residual features `χ(x, u)` (empty when the critic has none).
+    chi: Vec<f64>,
     phi_x: Vec<f64>,
     phi_next: Vec<f64>,
     /// `phi_next` holds `φ(x)` for the current `x` (set by the reset and by a completed
@@ -223,7 +233,8 @@ impl<P: Policy, B: Basis> Nac<P, B> {
         let (n, m, np, nv) = (env.state_dim(), env.action_dim(), policy.num_params(), basis.dim());
         let critic_config =
             LstdQConfig { gamma: env.discount(), lambda: params.lambda, solver: params.solver };
-        let mut critic = LstdQ::new(nv, np, critic_config)?;
+        let nr = if params.advantage_residuals { policy.num_advantage_residuals() } else { 0 };
+        let mut critic = LstdQ::with_residuals(nv, np, nr, critic_config)?;
         critic.set_max_condition(params.max_condition)?;
         let monitor = ConvergenceMonitor::new(params.convergence, np)?;
         let solve_from = match params.convergence {
@@ -246,6 +257,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             x_next: vec![0.0; n],
             u: vec![0.0; m],
             psi: vec![0.0; np],
+            chi: vec![0.0; nr],
             phi_x: vec![0.0; nv],
             phi_next: vec![0.0; nv],
             phi_next_is_current: false,
@@ -339,6 +351,9 @@ impl<P: Policy, B: Basis> Nac<P, B> {
         }
         self.policy.sample(&self.x, rng, &mut self.u);
         self.policy.score(&self.x, &self.u, &mut self.psi);
+        if !self.chi.is_empty() {
+            self.policy.advantage_residuals(&self.x, &self.u, &mut self.chi);
+        }
         let outcome = env.step(&self.x, &self.u, rng, &mut self.x_next);
         if !outcome.reward.is_finite() {
             return Err(AlgoError::NonFinite { what: "reward" });
@@ -367,7 +382,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             self.basis.eval(&self.x_next, &mut self.phi_next);
             if outcome.truncated { Next::Truncated(&self.phi_next) } else { Next::Continue(&self.phi_next) }
         };
-        self.critic.observe(&self.phi_x, &self.psi, outcome.reward, next)?;
+        self.critic.observe_with_residuals(&self.phi_x, &self.psi, &self.chi, outcome.reward, next)?;
         if !self.fisher_sum.is_empty() {
             let np = self.psi.len();
             for i in 0..np {
@@ -550,7 +565,7 @@ mod tests {
         samples: usize,
         solver: CriticSolver,
     ) -> (Vec<f64>, Vec<f64>) {
-        critic_estimate_seeded(lqr, k, sigma, samples, solver, 7)
+        critic_estimate_seeded(lqr, k, sigma, samples, solver, 7, true)
     }
 
     /// [`critic_estimate`] with the sampling stream `Pcg64::new(seed, 11)`.
@@ -561,6 +576,7 @@ mod tests {
         samples: usize,
         solver: CriticSolver,
         seed: u128,
+        advantage_residuals: bool,
     ) -> (Vec<f64>, Vec<f64>) {
         let (n, m) = (lqr.n(), lqr.m());
         let policy = LinearGaussian::new(n, m, k, sigma, SigmaParam::Direct).unwrap();
@@ -572,6 +588,7 @@ mod tests {
         let params = NacParams {
             solver,
             convergence: ConvergenceTest::Every { n: usize::MAX },
+            advantage_residuals,
             ..NacParams::fixed(0.1)
         };
         let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(n, 1.0).unwrap()).unwrap();
@@ -626,10 +643,11 @@ mod tests {
         // estimates are centred on the oracle within 4 standard errors, and the RMS error
         // falls with the sample size at the Monte Carlo rate (1/√n: 4× per 16× samples,
         // measured 4.1; asserted > 2, half the rate).
+        // (the plain compatible critic: no advantage residual features)
         let runs = |lqr: fn() -> Lqr, k: &[f64], sigma: &[f64], n: usize| -> Vec<(Vec<f64>, Vec<f64>)> {
             (0..12u128)
                 .map(|seed| {
-                    critic_estimate_seeded(lqr(), k, sigma, n, CriticSolver::Exact { ridge: 0.0 }, seed)
+                    critic_estimate_seeded(lqr(), k, sigma, n, CriticSolver::Exact { ridge: 0.0 }, seed, false)
                 })
                 .collect()
         };
@@ -658,6 +676,13 @@ mod tests {
         // samples expected, asserted > 1.4
         assert!(few > 1e-3, "two inputs: an error of {few} means the cross term vanished");
         assert!(few / many > 1.4, "two inputs: RMS error {few} -> {many} does not shrink like 1/√n");
+        // with the policy's advantage residual features ε₀ε₁/(σ₀σ₁) the cross term is in the
+        // critic's span: exact again, sample by sample, from a few hundred samples
+        for seed in 0..3u128 {
+            let (w, truth) =
+                critic_estimate_seeded(coupled(), &k2, &s2, 500, CriticSolver::Exact { ridge: 0.0 }, seed, true);
+            assert!(rel_err(&w, &truth) < 1e-8, "coupled inputs with residual features: w {w:?} vs {truth:?}");
+        }
         // with decoupled inputs (diagonal H_uu) the compatible features are exact again
         let mut p = LqrParams::new(
             Matrix::from_diag(&[1.0, 0.9]),

@@ -402,6 +402,28 @@ impl Policy for LinearGaussian {
         }
     }
 
+    /// `m(m − 1)/2` features: with several inputs, the advantage of a quadratic Q-function
+    /// (every LQR) contains the cross terms `ε_iε_j` (`i < j`, `ε = u − Kx`) of a coupled
+    /// `H_uu`, which no compatible feature spans (the scores hold `ε_i x` and `ε_i² − σ_i²`).
+    fn num_advantage_residuals(&self) -> usize {
+        self.m * (self.m - 1) / 2
+    }
+
+    /// `χ_ij = ε_iε_j/(σ_iσ_j)` for `i < j` in row order: mean zero, and uncorrelated with
+    /// every score entry (odd or mixed moments of independent Gaussians).
+    fn advantage_residuals(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        let m = self.m;
+        debug_assert_eq!(out.len(), m * (m - 1) / 2);
+        let mut k = 0;
+        for i in 0..m {
+            let ei = (u[i] - self.mean_i(x, i)) / self.sigma[i];
+            for j in i + 1..m {
+                out[k] = ei * (u[j] - self.mean_i(x, j)) / self.sigma[j];
+                k += 1;
+            }
+        }
+    }
+
     fn all_action_fisher(&self, x: &[f64], out: &mut [f64]) {
         let (n, m) = (self.n, self.m);
         let p = m * n + m;
@@ -892,5 +914,43 @@ mod tests {
     #[should_panic(expected = "LinearGaussian::sigmas: output buffer must have length m = 2, got 3")]
     fn sigmas_with_a_wrong_buffer_panics_with_a_message() {
         two_actions().sigmas(&mut [0.0; 3]);
+    }
+
+    #[test]
+    fn advantage_residuals_have_mean_zero_and_no_correlation_with_the_score() {
+        let pi = LinearGaussian::new(2, 3, &[0.3, -0.2, 0.1, 0.5, -0.4, 0.2], &[0.5, 1.5, 0.8], SigmaParam::nc2008())
+            .unwrap();
+        assert_eq!(pi.num_advantage_residuals(), 3);
+        let single = LinearGaussian::new(2, 1, &[0.3, -0.2], &[0.5], SigmaParam::Direct).unwrap();
+        assert_eq!(single.num_advantage_residuals(), 0);
+        let x = [0.7, -1.2];
+        let mut rng = Pcg64::new(3, 7);
+        let (mut u, mut psi, mut chi) = ([0.0; 3], [0.0; 9], [0.0; 3]);
+        let n = 200_000;
+        // sums of χ and of χψᵀ, and of their squares for the standard errors
+        let (mut s1, mut s2) = (vec![0.0; 3 + 27], vec![0.0; 3 + 27]);
+        for _ in 0..n {
+            pi.sample(&x, &mut rng, &mut u);
+            pi.score(&x, &u, &mut psi);
+            pi.advantage_residuals(&x, &u, &mut chi);
+            for a in 0..3 {
+                s1[a] += chi[a];
+                s2[a] += chi[a] * chi[a];
+                for b in 0..9 {
+                    let v = chi[a] * psi[b];
+                    s1[3 + a * 9 + b] += v;
+                    s2[3 + a * 9 + b] += v * v;
+                }
+            }
+        }
+        let nf = n as f64;
+        for k in 0..s1.len() {
+            let mean = s1[k] / nf;
+            let se = ((s2[k] / nf - mean * mean) / nf).sqrt();
+            assert!(mean.abs() <= 4.0 * se, "moment {k}: mean {mean} vs SE {se}");
+        }
+        // the check can fail: χ₀ correlates with the product of the first two σ-scores' ε's
+        // squared, E[χ₀²] = 1
+        assert!((s2[0] / nf - 1.0).abs() < 0.02, "E[χ²] = {}", s2[0] / nf);
     }
 }

@@ -46,6 +46,19 @@ pub trait Policy {
     /// policy, `∫ π(u|x) ψ(x,u) du = 0` (Eq. 8).
     fn score(&self, x: &[f64], u: &[f64], psi: &mut [f64]);
 
+    /// Number of *advantage residual features* `χ(x, u)` the policy offers a critic (default
+    /// 0): functions with mean zero under `π(·|x)` and uncorrelated with the score `ψ` at
+    /// every state, spanning the part of the advantage the compatible features cannot
+    /// represent. A critic that fits `A ≈ ψᵀw + χᵀc` keeps the same `w` in the population
+    /// (the blocks are orthogonal under `π`) but no longer sees that part as noise.
+    fn num_advantage_residuals(&self) -> usize {
+        0
+    }
+
+    /// Writes `χ(x, u)` into `out` (length
+    /// [`num_advantage_residuals`](Policy::num_advantage_residuals)). Never allocates.
+    fn advantage_residuals(&self, _x: &[f64], _u: &[f64], _out: &mut [f64]) {}
+
     /// The point (all-action) Fisher matrix `F(θ, x) = E_{u~π(·|x)}[ψψᵀ] = −E[∇²_θ log π]`
     /// in closed form, row-major `num_params × num_params`, written into `out`.
     ///

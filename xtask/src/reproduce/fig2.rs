@@ -82,6 +82,7 @@ pub fn nac_config(min_samples: usize) -> NacParams {
         rebuild_every: 0,
         max_state_norm: 1e6,
         max_condition: f64::INFINITY,
+        advantage_residuals: true,
     }
 }
 

@@ -122,6 +122,12 @@ impl Policy for AnyPolicy {
     fn score(&self, x: &[f64], u: &[f64], psi: &mut [f64]) {
         each_policy!(self, p => p.score(x, u, psi))
     }
+    fn num_advantage_residuals(&self) -> usize {
+        each_policy!(self, p => p.num_advantage_residuals())
+    }
+    fn advantage_residuals(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        each_policy!(self, p => p.advantage_residuals(x, u, out))
+    }
     fn all_action_fisher(&self, x: &[f64], out: &mut [f64]) {
         each_policy!(self, p => p.all_action_fisher(x, out))
     }

@@ -416,6 +416,10 @@ pub enum AlgoConfig {
         /// default: off). A solve above it counts as failed and the learner keeps sampling.
         #[serde(default)]
         max_condition: Option<f64>,
+        /// Let the critic fit the policy's advantage residual features (default true;
+        /// `NacParams::advantage_residuals`).
+        #[serde(default = "yes")]
+        advantage_residuals: bool,
     },
     /// Exact vanilla or natural gradient ascent on the LQR oracle.
     TrueGradient {

@@ -833,6 +833,7 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
             rebuild_every,
             max_state_norm,
             max_condition,
+            advantage_residuals,
         } => {
             let np = policy.num_params();
             if let ConvergenceTest::Window { h, .. } = *convergence
@@ -849,6 +850,7 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                 rebuild_every: *rebuild_every,
                 max_state_norm: *max_state_norm,
                 max_condition: max_condition.unwrap_or(f64::INFINITY),
+                advantage_residuals: *advantage_residuals,
             })
         }
         AlgoConfig::TrueGradient { direction, alpha, normalized, gradient_tol, sigma_stop } => {
