@@ -3,18 +3,18 @@
 //! be detected and reported by name (a typed error or a diagnostic), and the learner's
 //! parameters must never turn into NaN silently.
 
-use nac::algo::AlgoError;
-use nac::algo::actor_critic::{ActorCritic, ActorCriticConfig};
-use nac::algo::bradtke::{BradtkeConfig, BradtkeLearner};
+use nac::algo::actor_critic::{ActorCritic, ActorCriticParams};
+use nac::algo::bradtke::{BradtkeLearner, BradtkeParams};
 use nac::algo::convergence::ConvergenceTest;
-use nac::algo::episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacLearnerConfig};
+use nac::algo::episodic_nac::{EpisodicNac, EpisodicNacCriticConfig, EpisodicNacParams};
 use nac::algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
-use nac::algo::nac::{Budget, Nac, NacConfig, Termination};
+use nac::algo::nac::{Nac, NacParams, NacUpdate};
 use nac::algo::reinforce::{
-    Baseline, Estimator, Horizon, PolicyGradientAscent, PolicyGradientAscentConfig, PolicyGradientConfig,
+    Baseline, Estimator, Horizon, PolicyGradientAscent, PolicyGradientEstimatorConfig, PolicyGradientParams,
 };
-use nac::algo::sarsa::{Sarsa, SarsaConfig};
-use nac::algo::true_gradient::{AscentKind, AscentTermination, ExactAscent, ExactAscentConfig};
+use nac::algo::sarsa::{Sarsa, SarsaParams};
+use nac::algo::true_gradient::{AscentKind, ExactAscent, ExactAscentParams};
+use nac::algo::{AlgoError, Budget, Executor, Learner, StepRule, Termination, run};
 use nac::env::{DiscreteMdp, EnvError, Environment, Lqr, LqrParams, Step};
 use nac::linalg::{LinalgError, Matrix};
 use nac::policy::{Basis, GibbsTabular, LinearGaussian, Policy, QuadraticBasis, SigmaParam};
@@ -33,9 +33,14 @@ fn scalar_lqr() -> Lqr {
     Lqr::new(p).unwrap()
 }
 
-fn nac_config(solver: CriticSolver, convergence: ConvergenceTest) -> NacConfig {
-    NacConfig { critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver }, convergence, ..NacConfig::default() }
+/// NAC with the given critic and test, the fixed step `α = 0.1` and every other default (the
+/// critic's `γ` is the environment's, 0.9 here).
+fn nac_params(solver: CriticSolver, convergence: ConvergenceTest) -> NacParams {
+    NacParams { solver, convergence, ..NacParams::fixed(0.1) }
 }
+
+/// The learner of the scalar-LQR tests.
+type ScalarNac<B> = Nac<LinearGaussian, B>;
 
 fn gaussian(k: f64, sigma: f64, param: SigmaParam) -> LinearGaussian {
     LinearGaussian::new(1, 1, &[k], &[sigma], param).unwrap()
@@ -76,10 +81,11 @@ fn a_singular_critic_is_reported_by_name() {
 
     // inside NAC: a zero value basis never yields a solvable critic; the actor never moves
     // and the failed solves are counted, so the stall is visible
+    let lqr = scalar_lqr();
     let policy = gaussian(-0.3, 0.5, SigmaParam::Direct);
-    let config = nac_config(CriticSolver::Exact { ridge: 0.0 }, ConvergenceTest::nc2008(20));
-    let mut nac = Nac::new(scalar_lqr(), policy, ZeroBasis, config).unwrap();
-    let s = nac.run(&mut Pcg64::new(1, 1), Budget::steps(500), |_, _| true);
+    let params = nac_params(CriticSolver::Exact { ridge: 0.0 }, ConvergenceTest::nc2008(20));
+    let mut nac = Nac::new(params, &lqr, policy, ZeroBasis).unwrap();
+    let s = run(&mut nac, &lqr, &mut Pcg64::new(1, 1), Budget::steps(500));
     assert_eq!((s.reason, s.updates), (Termination::StepBudget, 0));
     assert!(nac.failed_solves() > 400, "failed solves {}", nac.failed_solves());
     assert_eq!(nac.policy().params(), &[-0.3, 0.5]);
@@ -88,28 +94,27 @@ fn a_singular_critic_is_reported_by_name() {
     // spec's warning; here σ = 1e-4 keeps them there) gives a condition estimate far above
     // 1e8 at the first update
     let policy = gaussian(-0.3, 1e-4, SigmaParam::Direct);
-    let config = nac_config(CriticSolver::Exact { ridge: 0.0 }, ConvergenceTest::Every { n: 100 });
+    let params = nac_params(CriticSolver::Exact { ridge: 0.0 }, ConvergenceTest::Every { n: 100 });
     let mut p = LqrParams::new(one(1.0), one(1.0), one(1.0), one(0.1), 0.9);
     p.s0 = Some(one(1e-8));
-    let mut nac =
-        Nac::new(Lqr::new(p).unwrap(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+    let tiny = Lqr::new(p).unwrap();
+    let mut nac = Nac::new(params, &tiny, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
     let mut condition = 0.0;
-    nac.run(&mut Pcg64::new(2, 1), Budget::steps(100), |_, d| {
-        condition = d.critic_condition;
-        true
-    });
+    Executor::new(Budget::steps(100))
+        .observe_every(1, |_: &ScalarNac<QuadraticBasis>, d: &NacUpdate| {
+            condition = d.critic_condition;
+            true
+        })
+        .run(&mut nac, &tiny, &mut Pcg64::new(2, 1));
     assert!(condition > 1e8, "condition estimate {condition:e}");
     assert_finite(nac.policy().params());
 
     // with the opt-in limit the same system is refused by name at every solve: the actor
     // never moves and the refusals are counted as failed solves
     let policy = gaussian(-0.3, 1e-4, SigmaParam::Direct);
-    let mut p = LqrParams::new(one(1.0), one(1.0), one(1.0), one(0.1), 0.9);
-    p.s0 = Some(one(1e-8));
-    let mut nac =
-        Nac::new(Lqr::new(p).unwrap(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
-    nac.set_critic_max_condition(1e6).unwrap();
-    let s = nac.run(&mut Pcg64::new(2, 1), Budget::steps(300), |_, _| true);
+    let limited = NacParams { max_condition: 1e6, ..params };
+    let mut nac = Nac::new(limited, &tiny, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
+    let s = run(&mut nac, &tiny, &mut Pcg64::new(2, 1), Budget::steps(300));
     assert_eq!((s.reason, s.updates), (Termination::StepBudget, 0));
     assert!(nac.failed_solves() >= 2, "failed solves {}", nac.failed_solves());
     assert_eq!(nac.policy().params(), &[-0.3, 1e-4]);
@@ -140,46 +145,45 @@ fn an_unstable_closed_loop_has_minus_infinite_return() {
     }
     // exact ascent from an unstable gain ends as diverged, with J = −∞
     let mut asc = ExactAscent::new(
+        ExactAscentParams::new(AscentKind::Vanilla, 0.01),
         &lqr,
         gaussian(0.5, 0.3, SigmaParam::Direct),
-        ExactAscentConfig::new(AscentKind::Vanilla, 0.01),
     )
     .unwrap();
-    let out = asc.run();
-    assert_eq!(out.reason, AscentTermination::Diverged);
-    assert_eq!(out.j, f64::NEG_INFINITY);
-    assert_finite(&out.theta);
+    let out = run(&mut asc, &lqr, &mut Pcg64::new(0, 0), Budget::updates(10_000));
+    assert!(matches!(out.reason, Termination::Diverged(_)), "{out:?}");
+    assert_eq!(asc.expected_return(&lqr).unwrap(), f64::NEG_INFINITY);
+    assert_finite(asc.policy().params());
     // and a step too large to stay stable is caught at once
     let mut asc = ExactAscent::new(
+        ExactAscentParams::new(AscentKind::Vanilla, 1e3),
         &lqr,
         gaussian(-0.5, 0.3, SigmaParam::Direct),
-        ExactAscentConfig::new(AscentKind::Vanilla, 1e3),
     )
     .unwrap();
-    let out = asc.run();
-    assert_eq!(out.reason, AscentTermination::Diverged, "{out:?}");
-    assert_finite(&out.theta);
+    let out = run(&mut asc, &lqr, &mut Pcg64::new(0, 0), Budget::updates(10_000));
+    assert!(matches!(out.reason, Termination::Diverged(_)), "{out:?}");
+    assert_finite(asc.policy().params());
 }
 
 #[test]
 fn a_sigma_at_its_bound_is_projected_and_reported() {
+    let lqr = scalar_lqr();
     let sp = SigmaParam::Bounded { sigma_min: 0.1, eta_max: 2.0 };
     let policy = gaussian(-0.3, 0.25, sp);
-    let config = NacConfig {
-        alpha: 5.0,
-        ..nac_config(CriticSolver::Recursive { delta: 1e-8 }, ConvergenceTest::Every { n: 200 })
+    let params = NacParams {
+        step: StepRule::Fixed { alpha: 5.0 },
+        ..nac_params(CriticSolver::Recursive { delta: 1e-8 }, ConvergenceTest::Every { n: 200 })
     };
-    let mut nac = Nac::new(scalar_lqr(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
+    let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
     let mut projected = 0;
-    let s = nac.run(
-        &mut Pcg64::new(3, 1),
-        Budget { max_steps: 20_000, max_updates: 40, min_step_norm: 0.0 },
-        |n, d| {
+    let s = Executor::new(Budget { max_steps: 20_000, max_updates: 40, min_step_norm: 0.0 })
+        .observe_every(1, |n: &ScalarNac<QuadraticBasis>, d: &NacUpdate| {
             projected += usize::from(d.projected);
             assert_finite(n.policy().params());
             true
-        },
-    );
+        })
+        .run(&mut nac, &lqr, &mut Pcg64::new(3, 1));
     assert_eq!(s.reason, Termination::UpdateBudget, "{s:?}");
     assert!(projected > 0, "σ never reached its bound");
     let eta = nac.policy().params()[1];
@@ -189,13 +193,14 @@ fn a_sigma_at_its_bound_is_projected_and_reported() {
 
 #[test]
 fn states_that_blow_up_end_the_run_as_diverged() {
+    let lqr = scalar_lqr();
     let policy = gaussian(2.0, 0.1, SigmaParam::Direct); // x' = 3x
-    let config = NacConfig {
+    let params = NacParams {
         max_state_norm: 1e4,
-        ..nac_config(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: usize::MAX })
+        ..nac_params(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: usize::MAX })
     };
-    let mut nac = Nac::new(scalar_lqr(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
-    let s = nac.run(&mut Pcg64::new(4, 1), Budget::steps(100_000), |_, _| true);
+    let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
+    let s = run(&mut nac, &lqr, &mut Pcg64::new(4, 1), Budget::steps(100_000));
     match &s.reason {
         Termination::Diverged(reason) => assert!(reason.contains("max_state_norm"), "{reason}"),
         other => panic!("expected Diverged, got {other:?}"),
@@ -203,13 +208,13 @@ fn states_that_blow_up_end_the_run_as_diverged() {
     assert!(s.steps < 50, "{s:?}");
     assert_finite(nac.policy().params());
     // without a norm limit the state overflows: reported as a non-finite state, not NaN
-    let config = NacConfig {
+    let params = NacParams {
         max_state_norm: f64::MAX,
-        ..nac_config(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: usize::MAX })
+        ..nac_params(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: usize::MAX })
     };
     let policy = gaussian(2.0, 0.1, SigmaParam::Direct);
-    let mut nac = Nac::new(scalar_lqr(), policy, QuadraticBasis::new(1, 1.0).unwrap(), config).unwrap();
-    let s = nac.run(&mut Pcg64::new(4, 1), Budget::steps(100_000), |_, _| true);
+    let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
+    let s = run(&mut nac, &lqr, &mut Pcg64::new(4, 1), Budget::steps(100_000));
     assert!(
         matches!(&s.reason, Termination::Error(AlgoError::NonFinite { .. }) | Termination::Diverged(_)),
         "{s:?}"
@@ -286,47 +291,57 @@ fn a_policy_that_does_not_fit_a_discrete_mdp_is_refused_by_every_learner() {
         (GibbsTabular::uniform(2, 3).unwrap(), "policy actions vs environment actions |A|"),
         (GibbsTabular::uniform(1, 2).unwrap(), "policy states vs environment states |S|"),
     ] {
-        let config = nac_config(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
-        let e =
-            Nac::new(wrapped.clone(), policy.clone(), OneHotBasis::new(2).unwrap(), config).err().unwrap();
+        let params = nac_params(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
+        let e = Nac::new(params, &wrapped, policy.clone(), OneHotBasis::new(2).unwrap()).err().unwrap();
         assert!(matches!(e, AlgoError::DimensionMismatch { what: w, .. } if w == what), "nac: {e}");
-        let cfg = PolicyGradientAscentConfig {
-            estimator: PolicyGradientConfig {
+        let params = PolicyGradientParams {
+            estimator: PolicyGradientEstimatorConfig {
                 estimator: Estimator::Reinforce,
                 baseline: Baseline::None,
                 horizon: Horizon::Fixed(10),
             },
-            learning_rate: 0.1,
+            alpha: 0.1,
             normalized: true,
             rollouts_per_update: 2,
         };
-        let e = PolicyGradientAscent::new(cfg, &wrapped, policy.clone()).err().unwrap();
+        let e = PolicyGradientAscent::new(params, &wrapped, policy.clone()).err().unwrap();
         assert!(is_mismatch(&e), "policy gradient: {e}");
-        let cfg = EpisodicNacLearnerConfig {
-            critic: EpisodicNacConfig { horizon: Horizon::Fixed(10), baseline: true },
-            learning_rate: 0.1,
-            rollouts_per_update: 10,
+        let params = EpisodicNacParams {
+            critic: EpisodicNacCriticConfig { horizon: Horizon::Fixed(10), baseline: true },
+            step: StepRule::Fixed { alpha: 0.1 },
+            rollouts_per_update: Some(10),
         };
-        let e = EpisodicNac::new(cfg, &wrapped, policy.clone()).err().unwrap();
+        let e = EpisodicNac::new(params, &wrapped, policy.clone()).err().unwrap();
         assert!(is_mismatch(&e), "episodic NAC: {e}");
     }
     // a continuous policy on a discrete MDP
-    let config = nac_config(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
-    let e =
-        Nac::new(mdp.clone(), gaussian(0.0, 1.0, SigmaParam::Direct), OneHotBasis::new(2).unwrap(), config)
-            .err()
-            .unwrap();
+    let params = nac_params(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
+    let e = Nac::new(params, &mdp, gaussian(0.0, 1.0, SigmaParam::Direct), OneHotBasis::new(2).unwrap())
+        .err()
+        .unwrap();
     assert!(matches!(e, AlgoError::DimensionMismatch { found: 0, .. }), "{e}");
-    // the tabular learners: at the first step
+    // the tabular learners take their table sizes from the environment: a policy of other
+    // sizes is refused at construction
+    let e = ActorCritic::new(ActorCriticParams::default(), &wrapped, GibbsTabular::uniform(2, 3).unwrap())
+        .err()
+        .unwrap();
+    assert!(is_mismatch(&e), "actor-critic: {e}");
+    // and a learner built for other sizes (2 × 3, 3 × 2) refuses the environment at the first step
+    let garnet = |n, m| DiscreteMdp::garnet(n, m, 2, 0.9, &mut Pcg64::new(1, 1)).unwrap();
     let mut ac =
-        ActorCritic::new(ActorCriticConfig::default(), GibbsTabular::uniform(2, 3).unwrap(), 2, 3).unwrap();
+        ActorCritic::new(ActorCriticParams::default(), &garnet(2, 3), GibbsTabular::uniform(2, 3).unwrap())
+            .unwrap();
     assert!(is_mismatch(&ac.step(&wrapped, &mut Pcg64::new(1, 1)).unwrap_err()));
-    let mut sarsa = Sarsa::new(SarsaConfig::default(), 3, 2).unwrap();
+    let mut sarsa = Sarsa::new(SarsaParams::default(), &garnet(3, 2)).unwrap();
     assert!(is_mismatch(&sarsa.step(&wrapped, &mut Pcg64::new(1, 1)).unwrap_err()));
+    // through the learner interface too
+    let mut rng = Pcg64::new(1, 1);
+    assert!(is_mismatch(&Learner::next_update(&mut ac, &wrapped, &mut rng, usize::MAX).unwrap_err()));
+    assert!(is_mismatch(&Learner::next_update(&mut sarsa, &wrapped, &mut rng, usize::MAX).unwrap_err()));
     // what fits runs
-    let config = nac_config(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
+    let params = nac_params(CriticSolver::Exact { ridge: 1e-6 }, ConvergenceTest::Every { n: 10 });
     assert!(
-        Nac::new(mdp, GibbsTabular::uniform(2, 2).unwrap(), OneHotBasis::new(2).unwrap(), config).is_ok()
+        Nac::new(params, &mdp, GibbsTabular::uniform(2, 2).unwrap(), OneHotBasis::new(2).unwrap()).is_ok()
     );
 }
 
@@ -358,11 +373,15 @@ fn a_user_environment_returning_nan_is_named_for_every_learner() {
         };
         // NAC
         let env = Faulty::new(scalar_lqr(), fault, 30);
-        let config = nac_config(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: 10 });
-        let mut nac =
-            Nac::new(env, gaussian(-0.3, 0.5, SigmaParam::Log), QuadraticBasis::new(1, 1.0).unwrap(), config)
-                .unwrap();
-        let s = nac.run(&mut Pcg64::new(5, 1), Budget::steps(1_000), |_, _| true);
+        let params = nac_params(CriticSolver::Recursive { delta: 1e-6 }, ConvergenceTest::Every { n: 10 });
+        let mut nac = Nac::new(
+            params,
+            &env,
+            gaussian(-0.3, 0.5, SigmaParam::Log),
+            QuadraticBasis::new(1, 1.0).unwrap(),
+        )
+        .unwrap();
+        let s = run(&mut nac, &env, &mut Pcg64::new(5, 1), Budget::steps(1_000));
         match &s.reason {
             Termination::Error(e) => check("nac", e),
             other => panic!("nac, {fault:?}: expected an error, got {other:?}"),
@@ -371,57 +390,73 @@ fn a_user_environment_returning_nan_is_named_for_every_learner() {
 
         // REINFORCE / GPOMDP
         let env = Faulty::new(scalar_lqr(), fault, 30);
-        let cfg = PolicyGradientAscentConfig {
-            estimator: PolicyGradientConfig {
+        let params = PolicyGradientParams {
+            estimator: PolicyGradientEstimatorConfig {
                 estimator: Estimator::Gpomdp,
                 baseline: Baseline::VarianceOptimal,
                 horizon: Horizon::Geometric { max_steps: 100 },
             },
-            learning_rate: 0.01,
+            alpha: 0.01,
             normalized: false,
             rollouts_per_update: 10,
         };
-        let mut pg = PolicyGradientAscent::new(cfg, &env, gaussian(-0.3, 0.5, SigmaParam::Log)).unwrap();
+        let mut pg = PolicyGradientAscent::new(params, &env, gaussian(-0.3, 0.5, SigmaParam::Log)).unwrap();
         let mut rng = Pcg64::new(6, 1);
-        let e =
-            (0..100).find_map(|_| pg.step(&env, &mut rng).err()).expect("policy gradient: NaN not detected");
+        let e = (0..100)
+            .find_map(|_| Learner::next_update(&mut pg, &env, &mut rng, usize::MAX).err())
+            .expect("policy gradient: NaN not detected");
         check("policy_gradient", &e);
         assert_finite(pg.policy().params());
 
         // episodic NAC
         let env = Faulty::new(scalar_lqr(), fault, 30);
-        let cfg = EpisodicNacLearnerConfig {
-            critic: EpisodicNacConfig { horizon: Horizon::Geometric { max_steps: 100 }, baseline: true },
-            learning_rate: 0.01,
-            rollouts_per_update: 10,
+        let params = EpisodicNacParams {
+            critic: EpisodicNacCriticConfig {
+                horizon: Horizon::Geometric { max_steps: 100 },
+                baseline: true,
+            },
+            step: StepRule::Fixed { alpha: 0.01 },
+            rollouts_per_update: Some(10),
         };
-        let mut en = EpisodicNac::new(cfg, &env, gaussian(-0.3, 0.5, SigmaParam::Log)).unwrap();
+        let mut en = EpisodicNac::new(params, &env, gaussian(-0.3, 0.5, SigmaParam::Log)).unwrap();
         let mut rng = Pcg64::new(7, 1);
-        let e = (0..100).find_map(|_| en.step(&env, &mut rng).err()).expect("episodic NAC: NaN not detected");
+        let e = (0..100)
+            .find_map(|_| Learner::next_update(&mut en, &env, &mut rng, usize::MAX).err())
+            .expect("episodic NAC: NaN not detected");
         check("episodic_nac", &e);
         assert_finite(en.policy().params());
 
         // Bradtke
         let env = Faulty::new(scalar_lqr(), fault, 30);
-        let cfg = BradtkeConfig { samples_per_iteration: 20, rollout_length: 10, ..BradtkeConfig::default() };
-        let mut b = BradtkeLearner::new(cfg, &env, &[-0.3]).unwrap();
+        let params =
+            BradtkeParams { samples_per_iteration: 20, rollout_length: 10, ..BradtkeParams::default() };
+        let mut b = BradtkeLearner::new(params, &env, &[-0.3]).unwrap();
         let mut rng = Pcg64::new(8, 1);
-        let e = (0..10).find_map(|_| b.iterate(&env, &mut rng).err()).expect("bradtke: NaN not detected");
+        let e = (0..10)
+            .find_map(|_| Learner::next_update(&mut b, &env, &mut rng, usize::MAX).err())
+            .expect("bradtke: NaN not detected");
         check("bradtke", &e);
         assert_finite(b.gain());
     }
 
-    // the tabular learners (a NaN reward; their states are indices)
+    // the tabular learners (a NaN reward; their states are indices): the run ends with the
+    // typed error
     let mdp = DiscreteMdp::two_state(0.9).unwrap();
     let env = Faulty::new(mdp.clone(), Fault::Reward, 30);
     let mut ac =
-        ActorCritic::new(ActorCriticConfig::default(), GibbsTabular::uniform(2, 2).unwrap(), 2, 2).unwrap();
-    let e = ac.run(&env, 1_000, &mut Pcg64::new(9, 1)).unwrap_err();
-    assert_eq!(non_finite_name(&e), "reward");
+        ActorCritic::new(ActorCriticParams::default(), &env, GibbsTabular::uniform(2, 2).unwrap()).unwrap();
+    let s = run(&mut ac, &env, &mut Pcg64::new(9, 1), Budget::steps(1_000));
+    match &s.reason {
+        Termination::Error(e) => assert_eq!(non_finite_name(e), "reward"),
+        other => panic!("actor-critic: expected an error, got {other:?}"),
+    }
     assert_finite(ac.policy().params());
     let env = Faulty::new(mdp, Fault::Reward, 30);
-    let mut sarsa = Sarsa::new(SarsaConfig::default(), 2, 2).unwrap();
-    let e = sarsa.run(&env, 1_000, &mut Pcg64::new(10, 1)).unwrap_err();
-    assert_eq!(non_finite_name(&e), "reward");
+    let mut sarsa = Sarsa::new(SarsaParams::default(), &env).unwrap();
+    let s = run(&mut sarsa, &env, &mut Pcg64::new(10, 1), Budget::steps(1_000));
+    match &s.reason {
+        Termination::Error(e) => assert_eq!(non_finite_name(e), "reward"),
+        other => panic!("SARSA: expected an error, got {other:?}"),
+    }
     assert_finite(sarsa.q());
 }

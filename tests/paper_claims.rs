@@ -4,8 +4,8 @@
 //! (The full experiments live in `cargo xtask reproduce`; these are the fast checks.)
 
 use nac::algo::convergence::ConvergenceTest;
-use nac::algo::lstd_q::{CriticSolver, LstdQConfig};
-use nac::algo::nac::{Nac, NacConfig, StepEvent};
+use nac::algo::lstd_q::CriticSolver;
+use nac::algo::nac::{Nac, NacParams, StepEvent};
 use nac::env::{CartPoleLinear, Environment, Lqr, LqrParams};
 use nac::linalg::Matrix;
 use nac::policy::{LinearGaussian, Policy, QuadraticBasis, SigmaParam};
@@ -56,15 +56,17 @@ fn lstd_q_recovers_the_oracle_natural_gradient_on_the_cartpole() {
         .unwrap()
         .natural_gradient_in_param(&[policy.dsigma_dparam(0)])
         .unwrap();
-    let config = NacConfig {
-        critic: LstdQConfig { gamma: 0.99, lambda: 0.0, solver: CriticSolver::Exact { ridge: 0.0 } },
+    // the critic's γ is the cart-pole's, 0.99
+    assert_eq!(cp.discount(), 0.99);
+    let params = NacParams {
+        solver: CriticSolver::Exact { ridge: 0.0 },
         convergence: ConvergenceTest::Every { n: usize::MAX },
-        ..NacConfig::default()
+        ..NacParams::fixed(0.1)
     };
-    let mut nac = Nac::new(cp, policy, QuadraticBasis::new(4, 0.1).unwrap(), config).unwrap();
+    let mut nac = Nac::new(params, &cp, policy, QuadraticBasis::new(4, 0.1).unwrap()).unwrap();
     let mut rng = Pcg64::new(9, 1);
     for _ in 0..500 {
-        assert_eq!(nac.step(&mut rng).unwrap(), StepEvent::Sample);
+        assert_eq!(nac.step(&cp, &mut rng).unwrap(), StepEvent::Sample);
     }
     let mut critic = nac.critic().clone();
     critic.solve().unwrap();

@@ -465,6 +465,8 @@ impl<P: Policy, B: Basis> Nac<P, B> {
         self.last_w.copy_from_slice(w);
         self.has_last_w = true;
         self.critic.forget(self.params.beta)?;
+        // read before the reset, which forgets the directions the cosine compares
+        let last_cosine = self.monitor.last_cosine();
         self.monitor.reset();
         if !self.fisher_sum.is_empty() {
             // the Fisher estimate forgets with the critic's statistics
@@ -481,7 +483,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             alpha,
             w_fisher_w,
             angle_to_previous,
-            last_cosine: self.monitor.last_cosine(),
+            last_cosine,
             critic_condition,
             estimated_j,
             projected,
@@ -713,12 +715,15 @@ mod tests {
             ..NacParams::fixed(0.5)
         };
         let mut nac = Nac::new(params, &lqr, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
-        let summary = crate::learner::run(
-            &mut nac,
-            &lqr,
-            &mut Pcg64::new(3, 5),
-            Budget { max_steps: 200_000, max_updates: 300, min_step_norm: 0.0 },
-        );
+        // the one-step test fires only when consecutive estimates are within its angle, and
+        // each update reports the cosine that fired it
+        let cos_eps = (std::f64::consts::PI / 180.0).cos() - 1e-12;
+        let summary = Executor::new(Budget { max_steps: 200_000, max_updates: 300, min_step_norm: 0.0 })
+            .observe_every(1, |_: &Nac<LinearGaussian, QuadraticBasis>, d: &NacUpdate| {
+                assert!(d.last_cosine >= cos_eps, "update {}: cosine {}", d.update, d.last_cosine);
+                true
+            })
+            .run(&mut nac, &lqr, &mut Pcg64::new(3, 5));
         assert_eq!(summary.reason, Termination::UpdateBudget, "{summary:?}");
         let k = nac.policy().gain()[0];
         assert!((k - k_star).abs() <= 0.01 * k_star.abs(), "k = {k}, k* = {k_star}");
