@@ -11,11 +11,14 @@
 //! their condition estimate, projection, `set_params` and forgetting) fell inside the counted
 //! window, so it cannot pass by never reaching the update code. The batch learners
 //! (REINFORCE, GPOMDP, episodic NAC, Bradtke) return fresh vectors once per update; for them
-//! the count of one update must not depend on the number of steps in it.
+//! the count of one update must not depend on the number of steps in it. A whole run of NAC
+//! through the [`Executor`](nac::algo::Executor) allocates only a constant (its boxed
+//! observers), whatever the number of steps.
 
 use nac::algo::convergence::{ConvergenceMonitor, ConvergenceTest};
 use nac::algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
-use nac::algo::nac::{Nac, NacConfig, StepEvent};
+use nac::algo::nac::{Nac, NacParams, NacUpdate, StepEvent};
+use nac::algo::{Budget, Executor, Learner, StepRule, Termination};
 use nac::env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, LqrParams, Restarting};
 use nac::linalg::lstsq::MinNormWorkspace;
 use nac::linalg::{Matrix, RecursiveInverse, lu_invert_in_place, lu_solve_in_place};
@@ -106,8 +109,12 @@ fn the_counter_sees_an_allocation() {
     assert_eq!(n, 0);
 }
 
-/// The Fig. 2 learner of the performance target (d = 16), with NC-2008's one-step test.
-fn cartpole_nac(solver: CriticSolver, noise_sd: f64) -> Nac<CartPoleLinear, LinearGaussian, QuadraticBasis> {
+/// The Fig. 2 learner of the performance target (d = 16) on its cart-pole, with NC-2008's
+/// one-step test.
+fn cartpole_nac(
+    solver: CriticSolver,
+    noise_sd: f64,
+) -> (CartPoleLinear, Nac<LinearGaussian, QuadraticBasis>) {
     // with noise the critic needs ≈2 000 samples per update (reproduction spec)
     cartpole_nac_with(solver, noise_sd, ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }))
 }
@@ -117,27 +124,24 @@ fn cartpole_nac_with(
     solver: CriticSolver,
     noise_sd: f64,
     convergence: ConvergenceTest,
-) -> Nac<CartPoleLinear, LinearGaussian, QuadraticBasis> {
+) -> (CartPoleLinear, Nac<LinearGaussian, QuadraticBasis>) {
     let env = CartPoleLinear::peters2003().with_noise_sd(noise_sd).unwrap();
     let k_star = env.lqr().optimal().unwrap().k;
     let k0: Vec<f64> = k_star.as_slice().iter().zip([1.3, 0.8, 1.2, 0.7]).map(|(k, f)| k * f).collect();
     let policy = LinearGaussian::new(4, 1, &k0, &[0.7], SigmaParam::nc2008()).unwrap();
-    let config = NacConfig {
-        alpha: 30.0,
-        beta: 0.0,
-        critic: LstdQConfig { gamma: env.discount(), lambda: 0.0, solver },
-        convergence,
-        ..NacConfig::default()
-    };
-    Nac::new(env, policy, QuadraticBasis::new(4, 0.1).unwrap(), config).unwrap()
+    // the fixed step α = 30 (the old default rule); the critic's γ is the environment's
+    let params = NacParams { beta: 0.0, lambda: 0.0, solver, convergence, ..NacParams::fixed(30.0) };
+    let nac = Nac::new(params, &env, policy, QuadraticBasis::new(4, 0.1).unwrap()).unwrap();
+    (env, nac)
 }
 
-/// Steps `nac` `steps` times from its current state with the counter armed; asserts that
-/// nothing was allocated and that at least `min_updates` actor updates happened in the
+/// Steps `nac` on `env` `steps` times from its current state with the counter armed; asserts
+/// that nothing was allocated and that at least `min_updates` actor updates happened in the
 /// counted window.
 fn assert_nac_allocation_free<E: Environment, P: Policy, B: Basis>(
     what: &str,
-    nac: &mut Nac<E, P, B>,
+    nac: &mut Nac<P, B>,
+    env: &E,
     seed: u128,
     steps: usize,
     min_updates: usize,
@@ -147,7 +151,7 @@ fn assert_nac_allocation_free<E: Environment, P: Policy, B: Basis>(
     let (n, events) = allocations_in(|| {
         let mut updates = 0;
         for _ in 0..steps {
-            match nac.step(&mut rng) {
+            match nac.step(env, &mut rng) {
                 Ok(StepEvent::Update(_)) => updates += 1,
                 Ok(StepEvent::Sample) => {}
                 Err(e) => return Err(e),
@@ -175,9 +179,9 @@ fn nac_on_the_cartpole_never_allocates_with_either_critic() {
         ("NAC (exact critic)", CriticSolver::Exact { ridge: 1e-9 }),
     ] {
         for noise in [0.0, 0.001] {
-            let mut nac = cartpole_nac(solver, noise);
+            let (env, mut nac) = cartpole_nac(solver, noise);
             let min = if noise > 0.0 { 3 } else { 10 };
-            assert_nac_allocation_free(what, &mut nac, 42, 20_000, min);
+            assert_nac_allocation_free(what, &mut nac, &env, 42, 20_000, min);
         }
     }
 }
@@ -187,20 +191,22 @@ fn nac_with_the_window_convergence_test_never_allocates() {
     let deg = std::f64::consts::PI / 180.0;
     let window = ConvergenceTest::Window { epsilon: deg, h: 10, min_samples: 200 };
     for solver in [CriticSolver::Recursive { delta: 1e-12 }, CriticSolver::Exact { ridge: 1e-9 }] {
-        let mut nac = cartpole_nac_with(solver, 0.0, window);
-        assert_nac_allocation_free("NAC (window test, h = 10)", &mut nac, 42, 20_000, 5);
+        let (env, mut nac) = cartpole_nac_with(solver, 0.0, window);
+        assert_nac_allocation_free("NAC (window test, h = 10)", &mut nac, &env, 42, 20_000, 5);
     }
 }
 
-/// A GARNET MDP and a NAC config with the minimum-norm critic: Section 4's tabular setup.
-fn min_norm_config(convergence: ConvergenceTest) -> NacConfig {
-    NacConfig {
-        alpha: 0.5,
+/// NAC's params with the minimum-norm critic: Section 4's tabular setup (the critic's `γ` is
+/// the MDP's, 0.9).
+fn min_norm_params(convergence: ConvergenceTest) -> NacParams {
+    NacParams {
         beta: 0.0,
-        critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+        lambda: 0.0,
+        solver: CriticSolver::MinNorm { rcond: 1e-10 },
         convergence,
         rebuild_every: 0,
         max_state_norm: 1e9,
+        ..NacParams::fixed(0.5)
     }
 }
 
@@ -213,19 +219,27 @@ fn nac_with_the_min_norm_critic_never_allocates_on_discrete_mdps() {
     let uniform = || GibbsTabular::uniform(n, m).unwrap();
     let one_hot = || OneHotBasis::new(n).unwrap();
     let every = |n| ConvergenceTest::Every { n };
-    let mut nac = Nac::new(mdp.clone(), uniform(), one_hot(), min_norm_config(every(2_000))).unwrap();
-    assert_nac_allocation_free("NAC (min-norm critic), GARNET as in sec4", &mut nac, 8, 20_000, 10);
+    let mut nac = Nac::new(min_norm_params(every(2_000)), &mdp, uniform(), one_hot()).unwrap();
+    assert_nac_allocation_free("NAC (min-norm critic), GARNET as in sec4", &mut nac, &mdp, 8, 20_000, 10);
     // the same on the `Restarting` wrapper (restart with probability 1 − γ, truncations)
     let restarting = Restarting::discounted(mdp.clone()).unwrap();
-    let mut nac = Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(every(500))).unwrap();
-    assert_nac_allocation_free("NAC (min-norm critic), Restarting GARNET", &mut nac, 9, 10_000, 20);
+    let mut nac = Nac::new(min_norm_params(every(500)), &restarting, uniform(), one_hot()).unwrap();
+    assert_nac_allocation_free(
+        "NAC (min-norm critic), Restarting GARNET",
+        &mut nac,
+        &restarting,
+        9,
+        10_000,
+        20,
+    );
     // the window test instead of the fixed batch: the critic then solves (an SVD) at every
     // step from 21 samples before the test is armed
     let window = ConvergenceTest::Window { epsilon: std::f64::consts::PI / 180.0, h: 20, min_samples: 300 };
-    let mut nac = Nac::new(restarting.clone(), uniform(), one_hot(), min_norm_config(window)).unwrap();
+    let mut nac = Nac::new(min_norm_params(window), &restarting, uniform(), one_hot()).unwrap();
     assert_nac_allocation_free(
         "NAC (min-norm critic, solving every step), Restarting GARNET",
         &mut nac,
+        &restarting,
         9,
         10_000,
         5,
@@ -233,12 +247,26 @@ fn nac_with_the_min_norm_critic_never_allocates_on_discrete_mdps() {
     // the linear Gibbs policy over one-hot action features of the one-hot basis (the tabular
     // softmax, action-major) and of a polynomial basis of the state index
     let tabular = GibbsLinear::zeros(OneHotActionFeatures::new(one_hot(), m).unwrap()).unwrap();
-    let mut nac = Nac::new(restarting.clone(), tabular, one_hot(), min_norm_config(every(500))).unwrap();
-    assert_nac_allocation_free("NAC (min-norm critic), GibbsLinear/one-hot", &mut nac, 10, 10_000, 20);
+    let mut nac = Nac::new(min_norm_params(every(500)), &restarting, tabular, one_hot()).unwrap();
+    assert_nac_allocation_free(
+        "NAC (min-norm critic), GibbsLinear/one-hot",
+        &mut nac,
+        &restarting,
+        10,
+        10_000,
+        20,
+    );
     let poly = || PolynomialBasis::new(1, 2, n as f64).unwrap();
     let linear = GibbsLinear::zeros(OneHotActionFeatures::new(poly(), m).unwrap()).unwrap();
-    let mut nac = Nac::new(restarting, linear, poly(), min_norm_config(every(500))).unwrap();
-    assert_nac_allocation_free("NAC (min-norm critic), GibbsLinear/polynomial", &mut nac, 11, 10_000, 20);
+    let mut nac = Nac::new(min_norm_params(every(500)), &restarting, linear, poly()).unwrap();
+    assert_nac_allocation_free(
+        "NAC (min-norm critic), GibbsLinear/polynomial",
+        &mut nac,
+        &restarting,
+        11,
+        10_000,
+        20,
+    );
 }
 
 /// The cart-pole's quadratic basis (11 features).
@@ -262,10 +290,9 @@ fn nac_on_the_nonlinear_cartpole_never_allocates_with_any_basis() {
     let k0 = setup::initial_gain(env.inner());
     let policy = || LinearGaussian::new(4, 1, &k0, &[0.7], SigmaParam::nc2008()).unwrap();
     let run = |what: &str, basis: &dyn Basis, ridge: f64| {
-        let mut config = setup::nac_config();
-        config.critic.solver = CriticSolver::Exact { ridge };
-        let mut nac = Nac::new(env.clone(), policy(), basis, config).unwrap();
-        assert_nac_allocation_free(what, &mut nac, 1, 6_000, 5);
+        let params = NacParams { solver: CriticSolver::Exact { ridge }, ..setup::nac_params() };
+        let mut nac = Nac::new(params, &env, policy(), basis).unwrap();
+        assert_nac_allocation_free(what, &mut nac, &env, 1, 6_000, 5);
     };
     // the quadratic basis plus 3 × 3 RBFs over (θ, θ̇): Concat + Select + RBF, boxed
     let rbf = setup::value_basis(setup::ValueBasis::QuadraticPlusRbf);
@@ -511,23 +538,68 @@ fn policies_and_bases_never_allocate() {
 
 #[test]
 fn tabular_learners_never_allocate_per_step() {
-    use nac::algo::actor_critic::{ActorCritic, ActorCriticConfig};
-    use nac::algo::sarsa::{Sarsa, SarsaConfig};
+    use nac::algo::actor_critic::{ActorCritic, ActorCriticParams};
+    use nac::algo::sarsa::{Sarsa, SarsaParams};
     let mdp = DiscreteMdp::garnet(20, 3, 4, 0.9, &mut Pcg64::new(8, 8)).unwrap();
     let mut ac =
-        ActorCritic::new(ActorCriticConfig::default(), GibbsTabular::uniform(20, 3).unwrap(), 20, 3).unwrap();
+        ActorCritic::new(ActorCriticParams::default(), &mdp, GibbsTabular::uniform(20, 3).unwrap()).unwrap();
     let mut rng = Pcg64::new(9, 9);
     assert_no_allocation("Sutton's actor-critic", || {
         for _ in 0..10_000 {
             black_box(ac.step(&mdp, &mut rng).unwrap());
         }
     });
-    let mut sarsa = Sarsa::new(SarsaConfig::default(), 20, 3).unwrap();
+    let mut sarsa = Sarsa::new(SarsaParams::default(), &mdp).unwrap();
     assert_no_allocation("epsilon-soft SARSA", || {
         for _ in 0..10_000 {
             black_box(sarsa.step(&mdp, &mut rng).unwrap());
         }
     });
+    // and as learners, one transition per update, through the executor (no observer)
+    let s = assert_no_allocation("Sutton's actor-critic, executor run", || {
+        nac::algo::run(&mut ac, &mdp, &mut rng, Budget::steps(20_000))
+    });
+    assert_eq!((s.reason, s.steps), (Termination::StepBudget, 20_000));
+    let s = assert_no_allocation("epsilon-soft SARSA, executor run", || {
+        nac::algo::run(&mut sarsa, &mdp, &mut rng, Budget::steps(20_000))
+    });
+    assert_eq!((s.reason, s.steps), (Termination::StepBudget, 20_000));
+}
+
+/// A whole run of NAC through the executor: the loop itself allocates nothing (no observer:
+/// zero allocations), and an observer costs a constant (its box and the executor's list of
+/// observers), the same for 2 000 steps as for 20 000 with their actor updates.
+#[test]
+fn an_executor_run_of_nac_allocates_a_constant_not_per_step() {
+    let solver = CriticSolver::Recursive { delta: 1e-12 };
+    let (env, mut nac) = cartpole_nac(solver, 0.0);
+    let s = assert_no_allocation("NAC executor run, no observer", || {
+        nac::algo::run(&mut nac, &env, &mut Pcg64::new(42, 1), Budget::steps(20_000))
+    });
+    assert_eq!((s.reason, s.steps), (Termination::StepBudget, 20_000));
+    assert!(s.updates >= 10, "only {} actor updates in the counted run: vacuous", s.updates);
+    let observed = |steps: usize| {
+        let (env, mut nac) = cartpole_nac(solver, 0.0);
+        let mut seen = 0;
+        let (n, s) = allocations_in(|| {
+            Executor::new(Budget::steps(steps))
+                .observe_every(1, |_: &Nac<LinearGaussian, QuadraticBasis>, d: &NacUpdate| {
+                    seen += 1;
+                    black_box(d.w_norm).is_finite()
+                })
+                .run(&mut nac, &env, &mut Pcg64::new(42, 1))
+        });
+        assert_eq!((s.reason, s.steps, s.updates), (Termination::StepBudget, steps, seen));
+        (n, seen)
+    };
+    let ((short, short_updates), (long, long_updates)) = (observed(2_000), observed(20_000));
+    eprintln!(
+        "NAC executor run with an observer: {short} allocations in 2 000 steps ({short_updates} updates), \
+         {long} in 20 000 ({long_updates} updates)"
+    );
+    assert!(long_updates >= 10 && long_updates > short_updates, "{short_updates} vs {long_updates}: vacuous");
+    assert_eq!(short, long, "the executor's allocations grow with the steps");
+    assert!(long <= 2, "{long} allocations: more than the observer's box and list");
 }
 
 /// The batch learners (REINFORCE/GPOMDP ascent, episodic NAC) return their estimate in
@@ -537,29 +609,30 @@ fn tabular_learners_never_allocate_per_step() {
 /// rollouts.
 #[test]
 fn batch_learners_allocate_per_update_not_per_step() {
-    use nac::algo::episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacLearnerConfig};
+    use nac::algo::episodic_nac::{EpisodicNac, EpisodicNacCriticConfig, EpisodicNacParams};
     use nac::algo::reinforce::{
-        Baseline, Estimator, Horizon, PolicyGradientAscent, PolicyGradientAscentConfig, PolicyGradientConfig,
+        Baseline, Estimator, Horizon, PolicyGradientAscent, PolicyGradientEstimatorConfig,
+        PolicyGradientParams,
     };
     let cp = CartPoleLinear::peters2003();
     let k = cp.lqr().optimal().unwrap().k.into_vec();
     let policy = || LinearGaussian::new(4, 1, &k, &[0.3], SigmaParam::nc2008()).unwrap();
     // allocations of each of 5 updates after the warm-up (all equal), and the steps they took
     let vanilla = |estimator, baseline, horizon, rollouts| {
-        let config = PolicyGradientAscentConfig {
-            estimator: PolicyGradientConfig { estimator, baseline, horizon },
-            learning_rate: 1e-6,
+        let params = PolicyGradientParams {
+            estimator: PolicyGradientEstimatorConfig { estimator, baseline, horizon },
+            alpha: 1e-6,
             normalized: false,
             rollouts_per_update: rollouts,
         };
-        let mut learner = PolicyGradientAscent::new(config, &cp, policy()).unwrap();
+        let mut learner = PolicyGradientAscent::new(params, &cp, policy()).unwrap();
         let mut rng = Pcg64::new(10, 10);
-        learner.step(&cp, &mut rng).unwrap(); // warm-up: buffers kept across calls, if any
+        learner.next_update(&cp, &mut rng, usize::MAX).unwrap(); // warm-up: buffers kept across calls, if any
         let (mut counts, mut steps) = (Vec::new(), 0);
         for _ in 0..5 {
-            let (n, update) = allocations_in(|| learner.step(&cp, &mut rng).unwrap());
+            let (n, it) = allocations_in(|| learner.next_update(&cp, &mut rng, usize::MAX).unwrap());
             counts.push(n);
-            steps += update.estimate.steps;
+            steps += it.update.expect("a batch learner updates at every call").estimate.steps;
         }
         assert_eq!(learner.updates(), 6);
         assert!(counts.iter().all(|&c| c == counts[0]), "{estimator:?}/{baseline:?}/{horizon:?}: {counts:?}");
@@ -594,18 +667,20 @@ fn batch_learners_allocate_per_update_not_per_step() {
     let episodic = |steps: usize, rollouts| {
         let mut rng = Pcg64::new(10, 10);
         let mut learner = EpisodicNac::new(
-            EpisodicNacLearnerConfig {
-                critic: EpisodicNacConfig { horizon: Horizon::Fixed(steps), baseline: true },
-                learning_rate: 1e-6,
-                rollouts_per_update: rollouts,
+            EpisodicNacParams {
+                critic: EpisodicNacCriticConfig { horizon: Horizon::Fixed(steps), baseline: true },
+                step: StepRule::Fixed { alpha: 1e-6 },
+                rollouts_per_update: Some(rollouts),
             },
             &cp,
             policy(),
         )
         .unwrap();
-        learner.step(&cp, &mut rng).unwrap();
-        let counts: Vec<usize> =
-            (0..3).map(|_| allocations_in(|| learner.step(&cp, &mut rng).unwrap()).0).collect();
+        learner.next_update(&cp, &mut rng, usize::MAX).unwrap();
+        let counts: Vec<usize> = (0..3)
+            .map(|_| allocations_in(|| learner.next_update(&cp, &mut rng, usize::MAX).unwrap()).0)
+            .collect();
+        assert_eq!(learner.steps(), 4 * rollouts * steps);
         assert!(counts.iter().all(|&c| c == counts[0]), "episodic NAC: {counts:?}");
         counts[0]
     };
@@ -619,19 +694,20 @@ fn batch_learners_allocate_per_update_not_per_step() {
 /// grow with the number of samples per iteration.
 #[test]
 fn bradtke_allocates_per_iteration_not_per_step() {
-    use nac::algo::bradtke::{BradtkeConfig, BradtkeLearner};
+    use nac::algo::bradtke::{BradtkeLearner, BradtkeParams};
     let cp = CartPoleLinear::peters2003();
     let k = cp.lqr().optimal().unwrap().k.into_vec();
     let per_iteration = |samples: usize| {
-        let config = BradtkeConfig {
+        let params = BradtkeParams {
             samples_per_iteration: samples,
             feature_scales: Some(vec![0.1, 0.1, 0.1, 0.1, 1.0]),
-            ..BradtkeConfig::default()
+            ..BradtkeParams::default()
         };
-        let mut learner = BradtkeLearner::new(config, &cp, &k).unwrap();
+        let mut learner = BradtkeLearner::new(params, &cp, &k).unwrap();
         let mut rng = Pcg64::new(12, 12);
-        learner.iterate(&cp, &mut rng).unwrap(); // first iteration: lazily sized buffers, if any
-        allocations_in(|| learner.iterate(&cp, &mut rng).unwrap()).0
+        // first iteration: lazily sized buffers, if any
+        learner.next_update(&cp, &mut rng, usize::MAX).unwrap();
+        allocations_in(|| learner.next_update(&cp, &mut rng, usize::MAX).unwrap()).0
     };
     let (short, long) = (per_iteration(200), per_iteration(2_000));
     assert_eq!(short, long, "allocations per iteration grow with the samples per iteration");

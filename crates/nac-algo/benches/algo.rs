@@ -19,8 +19,9 @@
 use divan::{Bencher, black_box};
 use nac_algo::convergence::{ConvergenceMonitor, ConvergenceTest};
 use nac_algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
-use nac_algo::nac::{Nac, NacConfig};
-use nac_env::{CartPoleLinear, Environment};
+use nac_algo::nac::{Nac, NacParams};
+use nac_algo::{Learner, StepRule};
+use nac_env::CartPoleLinear;
 use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
 use rand::RngExt;
 use rand_pcg::Pcg64;
@@ -73,25 +74,26 @@ fn lstd_q_min_norm(bencher: Bencher, d: usize) {
 
 /// The Fig. 2 learner: peters2003 (noise-free), 11 + 5 features, α = 30, NC-2008's test
 /// after 200 samples, λ = β = 0, from `K = K*·[1.3, 0.8, 1.2, 0.7]`, `σ = 0.7`.
-fn cartpole_nac(solver: CriticSolver) -> Nac<CartPoleLinear, LinearGaussian, QuadraticBasis> {
+fn cartpole_nac(solver: CriticSolver) -> (CartPoleLinear, Nac<LinearGaussian, QuadraticBasis>) {
     let env = CartPoleLinear::peters2003();
     let k_star = env.lqr().optimal().unwrap().k;
     let k0: Vec<f64> = k_star.as_slice().iter().zip([1.3, 0.8, 1.2, 0.7]).map(|(k, f)| k * f).collect();
     let policy = LinearGaussian::new(4, 1, &k0, &[0.7], SigmaParam::nc2008()).unwrap();
-    let config = NacConfig {
-        alpha: 30.0,
+    let params = NacParams {
         beta: 0.0,
-        critic: LstdQConfig { gamma: env.discount(), lambda: 0.0, solver },
+        lambda: 0.0,
+        solver,
         convergence: ConvergenceTest::nc2008(200),
-        ..NacConfig::default()
+        ..NacParams::fixed(30.0)
     };
-    Nac::new(env, policy, QuadraticBasis::new(4, 0.1).unwrap(), config).unwrap()
+    let nac = Nac::new(params, &env, policy, QuadraticBasis::new(4, 0.1).unwrap()).unwrap();
+    (env, nac)
 }
 
 fn bench_nac(bencher: Bencher, solver: CriticSolver) {
-    let mut nac = cartpole_nac(solver);
+    let (env, mut nac) = cartpole_nac(solver);
     let mut rng = Pcg64::new(42, 1);
-    bencher.bench_local(move || black_box(nac.step(&mut rng).is_ok()));
+    bencher.bench_local(move || black_box(nac.step(&env, &mut rng).is_ok()));
 }
 
 /// One NAC step with the recursive critic `Recursive { delta: 1e-12 }` (the target).
@@ -126,13 +128,12 @@ fn garnet() -> nac_env::DiscreteMdp {
 
 #[divan::bench]
 fn actor_critic_step(bencher: Bencher) {
-    use nac_algo::actor_critic::{ActorCritic, ActorCriticConfig};
+    use nac_algo::actor_critic::{ActorCritic, ActorCriticParams};
     let mdp = garnet();
     let mut ac = ActorCritic::new(
-        ActorCriticConfig::default(),
+        ActorCriticParams::default(),
+        &mdp,
         nac_policy::GibbsTabular::uniform(20, 3).unwrap(),
-        20,
-        3,
     )
     .unwrap();
     let mut rng = Pcg64::new(9, 9);
@@ -141,9 +142,9 @@ fn actor_critic_step(bencher: Bencher) {
 
 #[divan::bench]
 fn sarsa_step(bencher: Bencher) {
-    use nac_algo::sarsa::{Sarsa, SarsaConfig};
+    use nac_algo::sarsa::{Sarsa, SarsaParams};
     let mdp = garnet();
-    let mut sarsa = Sarsa::new(SarsaConfig::default(), 20, 3).unwrap();
+    let mut sarsa = Sarsa::new(SarsaParams::default(), &mdp).unwrap();
     let mut rng = Pcg64::new(9, 9);
     bencher.bench_local(|| black_box(sarsa.step(&mdp, &mut rng).unwrap()));
 }
@@ -158,13 +159,13 @@ fn cartpole_policy() -> (CartPoleLinear, LinearGaussian, Vec<f64>) {
 
 #[divan::bench]
 fn exact_vanilla_ascent_update(bencher: Bencher) {
-    use nac_algo::true_gradient::{AscentKind, ExactAscent, ExactAscentConfig};
+    use nac_algo::true_gradient::{AscentKind, ExactAscent, ExactAscentParams};
     let (cp, policy, _) = cartpole_policy();
-    let mut cfg = ExactAscentConfig::new(AscentKind::Vanilla, 1e-4);
-    cfg.normalized = false;
-    cfg.max_updates = usize::MAX;
-    let mut asc = ExactAscent::new(cp.lqr(), policy, cfg).unwrap();
-    bencher.bench_local(|| black_box(asc.step().unwrap()));
+    let mut params = ExactAscentParams::new(AscentKind::Vanilla, 1e-4);
+    params.normalized = false;
+    let mut asc = ExactAscent::new(params, cp.lqr(), policy).unwrap();
+    let mut rng = Pcg64::new(0, 0); // unused: the exact ascent does not sample
+    bencher.bench_local(|| black_box(asc.next_update(cp.lqr(), &mut rng, usize::MAX).unwrap()));
 }
 
 /// One GPOMDP update with the variance-optimal baseline from 10 rollouts of 100 steps.
@@ -199,17 +200,17 @@ fn bench_vanilla(
     baseline: nac_algo::reinforce::Baseline,
     horizon: nac_algo::reinforce::Horizon,
 ) {
-    use nac_algo::reinforce::{PolicyGradientAscent, PolicyGradientAscentConfig, PolicyGradientConfig};
+    use nac_algo::reinforce::{PolicyGradientAscent, PolicyGradientEstimatorConfig, PolicyGradientParams};
     let (cp, policy, _) = cartpole_policy();
-    let config = PolicyGradientAscentConfig {
-        estimator: PolicyGradientConfig { estimator, baseline, horizon },
-        learning_rate: 1e-9,
+    let params = PolicyGradientParams {
+        estimator: PolicyGradientEstimatorConfig { estimator, baseline, horizon },
+        alpha: 1e-9,
         normalized: false,
         rollouts_per_update: 10,
     };
-    let mut learner = PolicyGradientAscent::new(config, &cp, policy).unwrap();
+    let mut learner = PolicyGradientAscent::new(params, &cp, policy).unwrap();
     let mut rng = Pcg64::new(10, 10);
-    bencher.bench_local(|| black_box(learner.step(&cp, &mut rng).unwrap()));
+    bencher.bench_local(|| black_box(learner.next_update(&cp, &mut rng, usize::MAX).unwrap()));
 }
 
 /// One update of the exact natural-gradient ascent of the tabular Gibbs policy on a
@@ -217,23 +218,18 @@ fn bench_vanilla(
 /// minimum-norm SVD), then `θ ← θ + αw`.
 #[divan::bench(args = ["reference_action", "minimum_norm"])]
 fn tabular_natural_gradient_update(bencher: Bencher, solve: &str) {
-    use nac_algo::tabular_natural::{DEFAULT_RCOND, TabularSolve, natural_gradient};
-    use nac_policy::Policy;
+    use nac_algo::tabular_natural::{DEFAULT_RCOND, TabularNatural, TabularNaturalParams, TabularSolve};
     let solve = match solve {
         "reference_action" => TabularSolve::ReferenceAction(0),
         _ => TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND },
     };
     let mdp = garnet();
-    let mut policy = nac_policy::GibbsTabular::uniform(20, 3).unwrap();
-    let mut theta = policy.params().to_vec();
+    let policy = nac_policy::GibbsTabular::uniform(20, 3).unwrap();
+    let mut learner = TabularNatural::new(TabularNaturalParams { alpha: 0.1, solve }, &mdp, policy).unwrap();
+    let mut rng = Pcg64::new(0, 0); // unused: the exact ascent does not sample
     bencher.bench_local(|| {
-        let ng = natural_gradient(&mdp, &policy, solve).unwrap();
-        theta.copy_from_slice(policy.params());
-        for (t, w) in theta.iter_mut().zip(&ng.w) {
-            *t += 0.1 * w;
-        }
-        policy.set_params(&theta).unwrap();
-        black_box(ng.rank)
+        let it = learner.next_update(&mdp, &mut rng, usize::MAX).unwrap();
+        black_box(it.update.map(|u| u.rank))
     });
 }
 
@@ -245,47 +241,48 @@ fn tabular_natural_gradient_update(bencher: Bencher, solve: &str) {
 #[divan::bench]
 fn nac_step_min_norm_tabular(bencher: Bencher) {
     let mdp = nac_env::Restarting::discounted(garnet()).unwrap();
-    let config = NacConfig {
-        alpha: 0.5,
+    let params = NacParams {
         beta: 0.0,
-        critic: LstdQConfig { gamma: 0.9, lambda: 0.0, solver: CriticSolver::MinNorm { rcond: 1e-10 } },
+        lambda: 0.0,
+        solver: CriticSolver::MinNorm { rcond: 1e-10 },
         convergence: ConvergenceTest::OneStep { epsilon: 1e-9, min_samples: 0 },
         rebuild_every: 0,
         max_state_norm: 1e9,
+        ..NacParams::fixed(0.5)
     };
     let policy = nac_policy::GibbsTabular::uniform(20, 3).unwrap();
-    let mut nac = Nac::new(mdp, policy, nac_policy::OneHotBasis::new(20).unwrap(), config).unwrap();
+    let mut nac = Nac::new(params, &mdp, policy, nac_policy::OneHotBasis::new(20).unwrap()).unwrap();
     let mut rng = Pcg64::new(8, 2);
-    bencher.bench_local(move || black_box(nac.step(&mut rng).is_ok()));
+    bencher.bench_local(move || black_box(nac.step(&mdp, &mut rng).is_ok()));
 }
 
 #[divan::bench]
 fn episodic_nac_update_20_rollouts(bencher: Bencher) {
-    use nac_algo::episodic_nac::{EpisodicNac, EpisodicNacConfig, EpisodicNacLearnerConfig};
+    use nac_algo::episodic_nac::{EpisodicNac, EpisodicNacCriticConfig, EpisodicNacParams};
     use nac_algo::reinforce::Horizon;
     let (cp, policy, _) = cartpole_policy();
-    let config = EpisodicNacLearnerConfig {
-        critic: EpisodicNacConfig { horizon: Horizon::Fixed(100), baseline: true },
-        learning_rate: 1e-9,
-        rollouts_per_update: 20,
+    let params = EpisodicNacParams {
+        critic: EpisodicNacCriticConfig { horizon: Horizon::Fixed(100), baseline: true },
+        step: StepRule::Fixed { alpha: 1e-9 },
+        rollouts_per_update: Some(20),
     };
-    let mut learner = EpisodicNac::new(config, &cp, policy).unwrap();
+    let mut learner = EpisodicNac::new(params, &cp, policy).unwrap();
     let mut rng = Pcg64::new(11, 11);
-    bencher.bench_local(|| black_box(learner.step(&cp, &mut rng).unwrap()));
+    bencher.bench_local(|| black_box(learner.next_update(&cp, &mut rng, usize::MAX).unwrap()));
 }
 
 #[divan::bench]
 fn bradtke_iteration_200_samples(bencher: Bencher) {
-    use nac_algo::bradtke::{BradtkeConfig, BradtkeLearner};
+    use nac_algo::bradtke::{BradtkeLearner, BradtkeParams};
     let (cp, _, k) = cartpole_policy();
-    let config = BradtkeConfig {
+    let params = BradtkeParams {
         samples_per_iteration: 200,
         feature_scales: Some(vec![0.1, 0.1, 0.1, 0.1, 1.0]),
-        ..BradtkeConfig::default()
+        ..BradtkeParams::default()
     };
     let mut rng = Pcg64::new(12, 12);
     bencher.bench_local(|| {
-        let mut learner = BradtkeLearner::new(config.clone(), &cp, &k).unwrap();
-        black_box(learner.iterate(&cp, &mut rng).unwrap())
+        let mut learner = BradtkeLearner::new(params.clone(), &cp, &k).unwrap();
+        black_box(learner.next_update(&cp, &mut rng, usize::MAX).unwrap())
     });
 }

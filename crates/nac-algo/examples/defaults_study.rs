@@ -66,8 +66,11 @@ fn main() {
     if let Some(w) = get("--window") {
         // "h,degrees,min_samples"
         let v: Vec<f64> = w.split(',').map(|x| x.parse().unwrap()).collect();
-        params.convergence =
-            ConvergenceTest::Window { h: v[0] as usize, epsilon: v[1].to_radians(), min_samples: v[2] as usize };
+        params.convergence = ConvergenceTest::Window {
+            h: v[0] as usize,
+            epsilon: v[1].to_radians(),
+            min_samples: v[2] as usize,
+        };
     }
     if let Some(b) = get("--beta") {
         params.beta = b.parse().unwrap();
@@ -96,7 +99,9 @@ fn main() {
     let per_unknown: Option<f64> = get("--per-unknown").map(|s| s.parse().unwrap());
 
     println!("params: {params:?}");
-    println!("sigma: {sigma_param:?}, basis scale {scale} (cart-pole {cp_scale}), {steps} steps, seed {seed}/{run_seed}");
+    println!(
+        "sigma: {sigma_param:?}, basis scale {scale} (cart-pole {cp_scale}), {steps} steps, seed {seed}/{run_seed}"
+    );
     let t0 = std::time::Instant::now();
     let cases = all_cases(seed, random, cartpoles);
     let mut gaps = Vec::new();
@@ -113,8 +118,12 @@ fn main() {
             let d = QuadraticBasis::new(n, 1.0).unwrap().dim() + m * n + m;
             let ms = (c * d as f64).round() as usize;
             params.convergence = match params.convergence {
-                ConvergenceTest::OneStep { epsilon, .. } => ConvergenceTest::OneStep { epsilon, min_samples: ms },
-                ConvergenceTest::Window { epsilon, h, .. } => ConvergenceTest::Window { epsilon, h, min_samples: ms },
+                ConvergenceTest::OneStep { epsilon, .. } => {
+                    ConvergenceTest::OneStep { epsilon, min_samples: ms }
+                }
+                ConvergenceTest::Window { epsilon, h, .. } => {
+                    ConvergenceTest::Window { epsilon, h, min_samples: ms }
+                }
                 o => o,
             };
         }

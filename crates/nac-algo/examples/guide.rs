@@ -93,6 +93,8 @@ pub struct Point {
     pub gap: f64,
     /// The exploration σ.
     pub sigma: f64,
+    /// The critic's condition estimate at the update.
+    pub condition: f64,
 }
 
 /// What [`train`] found.
@@ -118,7 +120,7 @@ pub struct Outcome {
     pub j_start: f64,
     /// The first step at which the mean policy was within 1% of `J*` (checked every update).
     pub first_within_1pct: Option<usize>,
-    /// The learning curve, one point every `every` updates.
+    /// The learning curve, one point every [`Config::curve_every`] updates.
     pub curve: Vec<Point>,
 }
 
@@ -135,39 +137,72 @@ fn mean_return(lqr: &Lqr, policy: &LinearGaussian) -> Result<f64, Box<dyn std::e
     Ok(lqr.expected_return(&k, &[0.0])?)
 }
 
-/// Trains NAC on [`PointMass`] from `K = 0`, σ = 1 for `max_steps` steps with the given
-/// hyperparameters and RNG seed, recording the exact gap every `every` updates.
-pub fn train(
-    params: NacParams,
-    seed: u128,
-    max_steps: usize,
-    every: usize,
-) -> Result<Outcome, Box<dyn std::error::Error>> {
+/// What to train with; [`Config::default`] is the guide's choice.
+#[derive(Debug, Clone, Copy)]
+pub struct Config {
+    /// NAC's hyperparameters (step rule, critic, convergence test).
+    pub params: NacParams,
+    /// How θ holds the exploration σ.
+    pub sigma_param: SigmaParam,
+    /// The value basis' scale: the size of the states.
+    pub basis_scale: f64,
+    /// The RNG seed (stream 1).
+    pub seed: u128,
+    /// Environment steps.
+    pub steps: usize,
+    /// Record the learning curve every this many updates.
+    pub curve_every: usize,
+}
+
+impl Default for Config {
+    /// `NacParams::default()`, `SigmaParam::nc2008()`, basis scale 0.1, seed 1, 20 000 steps.
+    fn default() -> Self {
+        Self {
+            params: NacParams::default(),
+            sigma_param: SigmaParam::nc2008(),
+            basis_scale: 0.1,
+            seed: 1,
+            steps: 20_000,
+            curve_every: 10,
+        }
+    }
+}
+
+/// Trains NAC on [`PointMass`] from `K = 0`, σ = 1, and checks every update against the
+/// exact oracle of [`point_mass_lqr`].
+pub fn train(config: &Config) -> Result<Outcome, Box<dyn std::error::Error>> {
     let env = PointMass;
-    // the policy u ~ N(Kx, σ²), σ = 0.1 + 1/(1 + e^η) (a floor at σ = 0.1), from K = 0, σ = 1
-    let policy = LinearGaussian::new(2, 1, &[0.0, 0.0], &[1.0], SigmaParam::nc2008())?;
-    // the critic's value basis: the quadratic monomials of x/1 and a constant
-    let basis = QuadraticBasis::new(2, 1.0)?;
-    let mut nac = Nac::new(params, &env, policy, basis)?;
+    // the policy u ~ N(Kx, σ²) from K = 0, σ = 1; with nc2008(), σ = 0.1 + 1/(1 + e^η)
+    let policy = LinearGaussian::new(2, 1, &[0.0, 0.0], &[1.0], config.sigma_param)?;
+    // the critic's value basis: the monomials of x/scale of degree 2, and a constant
+    let basis = QuadraticBasis::new(2, config.basis_scale)?;
+    let mut nac = Nac::new(config.params, &env, policy, basis)?;
 
     let lqr = point_mass_lqr()?;
     let optimum = lqr.optimal()?;
     let j_start = mean_return(&lqr, nac.policy())?;
     let mut curve = Vec::new();
     let mut first_within_1pct = None;
-    let summary = Executor::new(Budget::steps(max_steps))
+    let summary = Executor::new(Budget::steps(config.steps))
         .observe_every(1, |nac: &Nac<LinearGaussian, QuadraticBasis>, u: &NacUpdate| {
             let Ok(j) = mean_return(&lqr, nac.policy()) else { return false };
             let gap = (optimum.j - j) / optimum.j.abs();
             if gap <= 0.01 && first_within_1pct.is_none() {
                 first_within_1pct = Some(u.step);
             }
-            if u.update.is_multiple_of(every) {
-                curve.push(Point { step: u.step, update: u.update, gap, sigma: nac.policy().sigma(0) });
+            if u.update.is_multiple_of(config.curve_every) {
+                let sigma = nac.policy().sigma(0);
+                curve.push(Point {
+                    step: u.step,
+                    update: u.update,
+                    gap,
+                    sigma,
+                    condition: u.critic_condition,
+                });
             }
             true // keep going
         })
-        .run(&mut nac, &env, &mut Pcg64::new(seed, 1));
+        .run(&mut nac, &env, &mut Pcg64::new(config.seed, 1));
 
     let policy = nac.policy();
     Ok(Outcome {
@@ -186,33 +221,33 @@ pub fn train(
 }
 
 fn report(name: &str, o: &Outcome) {
-    println!("{name}");
-    println!("  ended: {} after {} steps, {} updates", o.reason.name(), o.steps, o.updates);
-    println!("  K  = [{:+.6}, {:+.6}]   σ = {:.4}", o.k[0], o.k[1], o.sigma);
-    println!("  K* = [{:+.6}, {:+.6}]", o.k_star[0], o.k_star[1]);
-    println!("  J(K, 0) = {:.6}   J* = {:.6}   J(0, 0) = {:.6}", o.j, o.j_star, o.j_start);
-    println!("  gap (J* − J)/|J*| = {:.2e}", o.gap());
-    match o.first_within_1pct {
-        Some(s) => println!("  first within 1% of J* after {s} steps"),
-        None => println!("  never within 1% of J*"),
-    }
+    let first = o.first_within_1pct.map_or("never".to_string(), |s| format!("after {s} steps"));
+    println!("{name}: {} after {} steps, {} updates", o.reason.name(), o.steps, o.updates);
+    println!("  K = [{:+.6}, {:+.6}], σ = {:.3e}; J(K, 0) = {:.6}", o.k[0], o.k[1], o.sigma, o.j);
+    println!("  gap (J* − J)/|J*| = {:.1e}; first within 1% of J*: {first}", o.gap());
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     // the defaults: KL-bounded step (ε = 0.01 nats per update), recursive LSTD-Q critic
-    let o = train(NacParams::default(), 1, 20_000, 10)?;
-    println!("{:>7} {:>7} {:>10} {:>7}", "step", "update", "gap", "σ");
+    let o = train(&Config::default())?;
+    println!(
+        "K* = [{:+.6}, {:+.6}], J* = {:.6}, J(0, 0) = {:.6}",
+        o.k_star[0], o.k_star[1], o.j_star, o.j_start
+    );
+    println!("{:>7} {:>7} {:>10} {:>9} {:>9}", "step", "update", "gap", "σ", "cond");
     for p in &o.curve {
-        println!("{:>7} {:>7} {:>10.2e} {:>7.4}", p.step, p.update, p.gap, p.sigma);
+        println!("{:>7} {:>7} {:>10.1e} {:>9.3e} {:>9.1e}", p.step, p.update, p.gap, p.sigma, p.condition);
     }
-    report("NAC, NacParams::default() (KL-bounded step)", &o);
+    report("NacParams::default()", &o);
 
     // the paper's fixed step θ ← θ + αw: α is the system's own and has to be tuned
+    report("NacParams::fixed(1.0)", &train(&Config { params: NacParams::fixed(1.0), ..Config::default() })?);
+    // too large an α: the run ends normally, and only the oracle shows that the gain is unstable
     report(
-        "NAC, NacParams::fixed(1.0) (the paper's θ ← θ + αw)",
-        &train(NacParams::fixed(1.0), 1, 20_000, 10)?,
+        "NacParams::fixed(30.0)",
+        &train(&Config { params: NacParams::fixed(30.0), ..Config::default() })?,
     );
-    // too large an α: the run ends normally, but only the oracle shows the gain is unstable
-    report("NAC, NacParams::fixed(30.0)", &train(NacParams::fixed(30.0), 1, 20_000, 10)?);
+    // σ without a floor: the KL-bounded step shrinks it by a constant ratio per update
+    report("SigmaParam::Log", &train(&Config { sigma_param: SigmaParam::Log, ..Config::default() })?);
     Ok(())
 }

@@ -251,6 +251,12 @@ impl EpisodicNacCritic {
     }
 }
 
+/// The default number of rollouts per update, as a multiple of the least number
+/// ([`EpisodicNacCritic::min_rollouts`]): with twice the least number, the regression's `w`
+/// on a scalar LQR with random starts was noise-dominated (`‖w‖` up to 6·10⁴ against an
+/// exact 1) and the gain walked off into instability; ten times keeps it near `K*`.
+pub const DEFAULT_ROLLOUTS_PER_REGRESSOR: usize = 10;
+
 /// Hyperparameters of an [`EpisodicNac`] learner, checked by [`EpisodicNac::new`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -259,15 +265,16 @@ pub struct EpisodicNacParams {
     pub critic: EpisodicNacCriticConfig,
     /// How `w` becomes the actor step `θ ← θ + αw` (Eq. 7).
     pub step: StepRule,
-    /// Rollouts per update (at least [`EpisodicNacCritic::min_rollouts`]); `None`: twice that
-    /// minimum, `2(dim θ + 2)` with the baseline.
+    /// Rollouts per update (at least [`EpisodicNacCritic::min_rollouts`]); `None`:
+    /// [`DEFAULT_ROLLOUTS_PER_REGRESSOR`] times that minimum, `10(dim θ + 2)` with the
+    /// baseline.
     pub rollouts_per_update: Option<usize>,
 }
 
 impl Default for EpisodicNacParams {
     /// Geometric rollouts capped at 10⁴ steps (for which `w` is exactly `F⁻¹∇J_norm`, module
     /// docs), the baseline, the KL-bounded step of [`StepRule::default`], and
-    /// `2(dim θ + 2)` rollouts per update.
+    /// `10(dim θ + 2)` rollouts per update.
     fn default() -> Self {
         Self {
             critic: EpisodicNacCriticConfig {
@@ -333,7 +340,8 @@ impl<P: Policy> EpisodicNac<P> {
     ) -> Result<Self, AlgoError> {
         params.step.validate()?;
         let critic = EpisodicNacCritic::new(params.critic, env, &policy)?;
-        let rollouts_per_update = params.rollouts_per_update.unwrap_or(2 * critic.min_rollouts());
+        let rollouts_per_update =
+            params.rollouts_per_update.unwrap_or(DEFAULT_ROLLOUTS_PER_REGRESSOR * critic.min_rollouts());
         check_rollouts_per_update(rollouts_per_update, critic.min_rollouts())?;
         let theta = vec![0.0; policy.num_params()];
         Ok(Self { policy, critic, params, rollouts_per_update, updates: 0, steps: 0, theta })
@@ -681,7 +689,7 @@ mod tests {
         ));
         // the defaults fit: rollouts per update from dim θ
         let l = EpisodicNac::new(EpisodicNacParams::default(), &lqr, pi).unwrap();
-        assert_eq!(l.rollouts_per_update(), 2 * (3 + 2));
+        assert_eq!(l.rollouts_per_update(), DEFAULT_ROLLOUTS_PER_REGRESSOR * (3 + 2));
     }
 
     /// The KL-bounded step's `wᵀF̂w` is the batch's estimate of the exact `wᵀFw` (the

@@ -76,9 +76,10 @@ pub use bradtke::{BradtkeIteration, BradtkeLearner, BradtkeParams, QCritic, Targ
 pub mod prelude {
     pub use crate::{
         AlgoError, AscentKind, Baseline, BradtkeLearner, BradtkeParams, Budget, Conclusion, ConvergenceTest,
-        CriticSolver, EpisodicNac, EpisodicNacParams, Estimator, ExactAscent, ExactAscentParams, Executor,
-        Horizon, Iteration, Learner, Nac, NacParams, NacUpdate, Pcg64, PolicyGradientAscent,
-        PolicyGradientParams, Progress, RunSummary, StepRule, Termination, UpdateReport, run,
+        CriticSolver, EpisodicNac, EpisodicNacCriticConfig, EpisodicNacParams, Estimator, ExactAscent,
+        ExactAscentParams, Executor, Horizon, Iteration, Learner, Nac, NacParams, NacUpdate, Pcg64,
+        PolicyGradientAscent, PolicyGradientParams, Progress, RunSummary, StepRule, Termination,
+        UpdateReport, run,
     };
     // Section 4.1: the tabular learners
     pub use crate::{

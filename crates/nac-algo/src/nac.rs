@@ -649,7 +649,15 @@ mod tests {
         let runs = |lqr: fn() -> Lqr, k: &[f64], sigma: &[f64], n: usize| -> Vec<(Vec<f64>, Vec<f64>)> {
             (0..12u128)
                 .map(|seed| {
-                    critic_estimate_seeded(lqr(), k, sigma, n, CriticSolver::Exact { ridge: 0.0 }, seed, false)
+                    critic_estimate_seeded(
+                        lqr(),
+                        k,
+                        sigma,
+                        n,
+                        CriticSolver::Exact { ridge: 0.0 },
+                        seed,
+                        false,
+                    )
                 })
                 .collect()
         };
@@ -681,9 +689,19 @@ mod tests {
         // with the policy's advantage residual features ε₀ε₁/(σ₀σ₁) the cross term is in the
         // critic's span: exact again, sample by sample, from a few hundred samples
         for seed in 0..3u128 {
-            let (w, truth) =
-                critic_estimate_seeded(coupled(), &k2, &s2, 500, CriticSolver::Exact { ridge: 0.0 }, seed, true);
-            assert!(rel_err(&w, &truth) < 1e-8, "coupled inputs with residual features: w {w:?} vs {truth:?}");
+            let (w, truth) = critic_estimate_seeded(
+                coupled(),
+                &k2,
+                &s2,
+                500,
+                CriticSolver::Exact { ridge: 0.0 },
+                seed,
+                true,
+            );
+            assert!(
+                rel_err(&w, &truth) < 1e-8,
+                "coupled inputs with residual features: w {w:?} vs {truth:?}"
+            );
         }
         // with decoupled inputs (diagonal H_uu) the compatible features are exact again
         let mut p = LqrParams::new(

@@ -28,7 +28,11 @@ fn failures(params: NacParams) -> Vec<(String, f64)> {
         }
     }
     gaps.sort_by(f64::total_cmp);
-    eprintln!("gaps: median {:.2e}, max {:.2e}; failures {out:?}", gaps[gaps.len() / 2], gaps[gaps.len() - 1]);
+    eprintln!(
+        "gaps: median {:.2e}, max {:.2e}; failures {out:?}",
+        gaps[gaps.len() / 2],
+        gaps[gaps.len() - 1]
+    );
     out
 }
 

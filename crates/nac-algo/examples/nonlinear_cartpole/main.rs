@@ -32,13 +32,14 @@
 //!   × `θ ∈ {±0.175, ±0.35}` at rest, and 12 fixed-seed draws with `|x|, |ẋ|, |θ̇| ≤ 0.5`,
 //!   `|θ| ≤ 0.35`), each for 36 000 steps.
 
-use nac_algo::nac::{Budget, Nac, Termination};
+use nac_algo::nac::{Nac, NacUpdate};
+use nac_algo::{Budget, Executor, Termination};
 use nac_env::{CartPoleNonlinear, Restarting};
-use nac_policy::{LinearGaussian, SigmaParam};
+use nac_policy::{Basis, LinearGaussian, SigmaParam};
 use rand_pcg::Pcg64;
 
 mod setup;
-use setup::{HORIZON, ValueBasis, eval_states, initial_gain, nac_config, rollout, value_basis};
+use setup::{HORIZON, ValueBasis, eval_states, initial_gain, nac_params, rollout, value_basis};
 
 /// Number of evaluation states the mean policy fails from, and the mean discounted return.
 fn evaluate(env: &CartPoleNonlinear, k: &[f64], states: &[[f64; 4]]) -> (usize, f64) {
@@ -61,26 +62,28 @@ fn train(kind: ValueBasis, seed: u128, verbose: bool) -> Outcome {
     let states = eval_states();
     let policy = LinearGaussian::new(4, 1, &initial_gain(&env), &[0.7], SigmaParam::nc2008()).expect("valid");
     let learner_env = Restarting::discounted(env.clone()).expect("gamma < 1");
-    let mut nac = Nac::new(learner_env, policy, value_basis(kind), nac_config()).expect("valid");
-    let summary = nac.run(&mut Pcg64::new(seed, 1), Budget::steps(HORIZON), |n, d| {
-        if verbose && (d.update <= 3 || d.update % 20 == 0) {
-            let p = n.policy();
-            let (fails, ret) = evaluate(&env, p.gain(), &states);
-            println!(
-                "{:>6} {:>6} {:>8.2?} {:>6.3} {:>9.2e} {:>9.1e} {:>6}/{} {:>9.3}",
-                d.update,
-                d.step,
-                p.gain(),
-                p.sigma(0),
-                d.w_norm,
-                d.critic_condition,
-                fails,
-                states.len(),
-                ret
-            );
-        }
-        true
-    });
+    let mut nac = Nac::new(nac_params(), &learner_env, policy, value_basis(kind)).expect("valid");
+    let summary = Executor::new(Budget::steps(HORIZON))
+        .observe_every(1, |n: &Nac<LinearGaussian, Box<dyn Basis>>, d: &NacUpdate| {
+            if verbose && (d.update <= 3 || d.update.is_multiple_of(20)) {
+                let p = n.policy();
+                let (fails, ret) = evaluate(&env, p.gain(), &states);
+                println!(
+                    "{:>6} {:>6} {:>8.2?} {:>6.3} {:>9.2e} {:>9.1e} {:>6}/{} {:>9.3}",
+                    d.update,
+                    d.step,
+                    p.gain(),
+                    p.sigma(0),
+                    d.w_norm,
+                    d.critic_condition,
+                    fails,
+                    states.len(),
+                    ret
+                );
+            }
+            true
+        })
+        .run(&mut nac, &learner_env, &mut Pcg64::new(seed, 1));
     let gain = nac.policy().gain().to_vec();
     let (fails, mean_return) = evaluate(&env, &gain, &states);
     Outcome {

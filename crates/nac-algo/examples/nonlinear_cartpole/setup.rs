@@ -5,9 +5,10 @@
 
 #![allow(dead_code)]
 
+use nac_algo::StepRule;
 use nac_algo::convergence::ConvergenceTest;
-use nac_algo::lstd_q::{CriticSolver, LstdQConfig};
-use nac_algo::nac::NacConfig;
+use nac_algo::lstd_q::CriticSolver;
+use nac_algo::nac::NacParams;
 use nac_env::{CartPoleNonlinear, Environment};
 use nac_policy::{Basis, ConcatBasis, GaussianRbfBasis, QuadraticBasis, SelectBasis};
 use rand::RngExt;
@@ -40,15 +41,18 @@ pub fn value_basis(kind: ValueBasis) -> Box<dyn Basis> {
     }
 }
 
-/// The linear cart-pole's NAC settings: α = 30, β = λ = 0, exact critic, 1° test after 200 samples.
-pub fn nac_config() -> NacConfig {
-    NacConfig {
-        alpha: 30.0,
+/// The linear cart-pole's NAC settings: the fixed step α = 30, β = λ = 0, exact critic with
+/// no ridge, 1° test after 200 samples (the critic's γ is the environment's, 0.99).
+pub fn nac_params() -> NacParams {
+    NacParams {
+        step: StepRule::Fixed { alpha: 30.0 },
         beta: 0.0,
-        critic: LstdQConfig { gamma: 0.99, lambda: 0.0, solver: CriticSolver::Exact { ridge: 0.0 } },
+        lambda: 0.0,
+        solver: CriticSolver::Exact { ridge: 0.0 },
         convergence: ConvergenceTest::nc2008(200),
         rebuild_every: 0,
         max_state_norm: 1e6,
+        ..NacParams::default()
     }
 }
 

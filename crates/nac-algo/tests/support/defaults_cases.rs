@@ -52,13 +52,15 @@ pub fn random_lqr(rng: &mut Pcg64, n: usize, m: usize) -> Lqr {
     loop {
         let a = Matrix::from_row_major(n, n, (0..n * n).map(|_| normal(rng)).collect()).unwrap();
         let b = Matrix::from_row_major(n, m, (0..n * m).map(|_| normal(rng)).collect()).unwrap();
-        let c = Matrix::from_row_major(m, m, (0..m * m).map(|_| rng.random_range(-0.5..0.5)).collect()).unwrap();
+        let c =
+            Matrix::from_row_major(m, m, (0..m * m).map(|_| rng.random_range(-0.5..0.5)).collect()).unwrap();
         let r = Matrix::identity(m).scaled(0.1).add(&c.matmul(&c.transpose()).unwrap()).unwrap();
         let r = r.add(&r.transpose()).unwrap().scaled(0.5);
         let gamma = rng.random_range(0.9..0.99);
         let rho_target = rng.random_range(0.5..0.95);
         // ρ(A) through the public oracle: √γ ρ(A + B·0)
-        let probe = Lqr::new(LqrParams::new(a.clone(), b.clone(), Matrix::identity(n), r.clone(), gamma)).unwrap();
+        let probe =
+            Lqr::new(LqrParams::new(a.clone(), b.clone(), Matrix::identity(n), r.clone(), gamma)).unwrap();
         let rho = probe.scaled_radius(&Matrix::zeros(m, n)).unwrap() / gamma.sqrt();
         if !(rho > 1e-6) {
             continue;
@@ -141,13 +143,21 @@ pub struct Outcome {
 
 /// `(J* − J(K, σ)) / |J*|`.
 pub fn gap(lqr: &Lqr, j_star: f64, k: &[f64], sigma: &[f64]) -> f64 {
-    let j = lqr.expected_return(&Matrix::from_row_major(lqr.m(), lqr.n(), k.to_vec()).unwrap(), sigma).unwrap();
+    let j =
+        lqr.expected_return(&Matrix::from_row_major(lqr.m(), lqr.n(), k.to_vec()).unwrap(), sigma).unwrap();
     (j_star - j) / j_star.abs()
 }
 
 /// Trains NAC with `params` on `case` from `LinearGaussian::new(n, m, k0, σ0, sigma_param)`
 /// and `QuadraticBasis::new(n, basis_scale)` for `steps` environment steps.
-pub fn train(case: &Case, params: NacParams, sigma_param: SigmaParam, basis_scale: f64, steps: usize, seed: u64) -> Outcome {
+pub fn train(
+    case: &Case,
+    params: NacParams,
+    sigma_param: SigmaParam,
+    basis_scale: f64,
+    steps: usize,
+    seed: u64,
+) -> Outcome {
     let (n, m) = (case.lqr.n(), case.lqr.m());
     let policy = LinearGaussian::new(n, m, &case.k0, &case.sigma0, sigma_param).unwrap();
     let basis = QuadraticBasis::new(n, basis_scale).unwrap();
