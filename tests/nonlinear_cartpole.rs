@@ -3,14 +3,14 @@
 //! `docs/nonlinear-cartpole.md`; the same setup, with progress output and a seed sweep, is the
 //! example `cargo run --release -p nac-algo --example nonlinear_cartpole`.
 
-use nac::algo::nac::{Budget, Nac, Termination};
+use nac::algo::{Budget, Nac, Termination};
 use nac::env::{CartPoleNonlinear, Restarting};
 use nac::policy::{LinearGaussian, SigmaParam};
 use rand_pcg::Pcg64;
 
 #[path = "../crates/nac-algo/examples/nonlinear_cartpole/setup.rs"]
 mod setup;
-use setup::{HORIZON, ValueBasis, eval_states, initial_gain, nac_config, rollout, value_basis};
+use setup::{HORIZON, ValueBasis, eval_states, initial_gain, nac_params, rollout, value_basis};
 
 /// The first step at which the mean policy `u = Kx` leaves the admissible region from `x0`,
 /// or `None` if it stays inside for `HORIZON` steps.
@@ -36,10 +36,10 @@ fn nac_with_an_rbf_value_basis_balances_the_nonlinear_cartpole_from_a_spread_of_
     let basis = value_basis(ValueBasis::QuadraticPlusRbf);
     assert_eq!(basis.dim(), 20);
     let policy = LinearGaussian::new(4, 1, &k0, &[0.7], SigmaParam::nc2008()).unwrap();
-    let config = nac_config();
+    let config = nac_params();
     let learner_env = Restarting::discounted(env.clone()).unwrap();
-    let mut nac = Nac::new(learner_env, policy, basis, config).unwrap();
-    let summary = nac.run(&mut Pcg64::new(1, 1), Budget::steps(HORIZON), |_, _| true);
+    let mut nac = Nac::new(config, &learner_env, policy, basis).unwrap();
+    let summary = nac::algo::run(&mut nac, &learner_env, &mut Pcg64::new(1, 1), Budget::steps(HORIZON));
     let k = nac.policy().gain().to_vec();
     eprintln!("after {summary:?}: K = {k:.3?}, σ = {:.3}", nac.policy().sigma(0));
     assert_eq!(summary.reason, Termination::StepBudget, "{summary:?}");

@@ -28,17 +28,17 @@ pub use environment::{Environment, Step};
 pub use error::EnvError;
 pub use lqr::{Lqr, LqrParams};
 pub use lqr_oracle::{LqrEvaluation, LqrOptimum};
-pub use restart::Restarting;
 /// The kernel's dense matrix, taken by [`LqrParams`] and returned by the LQR oracle.
 pub use nac_linalg::Matrix;
 /// The random generator the workspace's tests and examples use (any `rand::Rng` works):
 /// `Pcg64::new(seed, stream)`.
 pub use rand_pcg::Pcg64;
+pub use restart::Restarting;
 
 /// Everything a first program needs: `use nac_env::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrEvaluation, LqrOptimum,
-        LqrParams, Matrix, Pcg64, Restarting, Step,
+        CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrEvaluation,
+        LqrOptimum, LqrParams, Matrix, Pcg64, Restarting, Step,
     };
 }

@@ -69,7 +69,8 @@ pub use policy::Policy;
 /// Everything a first program needs: `use nac_policy::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        Basis, ConcatBasis, ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear, GibbsTabular,
-        LinearGaussian, OneHotBasis, Policy, PolicyError, PolynomialBasis, QuadraticBasis, SelectBasis, SigmaParam,
+        Basis, ConcatBasis, ConstantBasis, EpsilonSoft, FourierBasis, GaussianRbfBasis, GibbsLinear,
+        GibbsTabular, LinearGaussian, OneHotBasis, Policy, PolicyError, PolynomialBasis, QuadraticBasis,
+        SelectBasis, SigmaParam,
     };
 }

@@ -918,8 +918,14 @@ mod tests {
 
     #[test]
     fn advantage_residuals_have_mean_zero_and_no_correlation_with_the_score() {
-        let pi = LinearGaussian::new(2, 3, &[0.3, -0.2, 0.1, 0.5, -0.4, 0.2], &[0.5, 0.9, 0.8], SigmaParam::nc2008())
-            .unwrap();
+        let pi = LinearGaussian::new(
+            2,
+            3,
+            &[0.3, -0.2, 0.1, 0.5, -0.4, 0.2],
+            &[0.5, 0.9, 0.8],
+            SigmaParam::nc2008(),
+        )
+        .unwrap();
         assert_eq!(pi.num_advantage_residuals(), 3);
         let single = LinearGaussian::new(2, 1, &[0.3, -0.2], &[0.5], SigmaParam::Direct).unwrap();
         assert_eq!(single.num_advantage_residuals(), 0);

@@ -11,7 +11,9 @@
 
 use super::output::{Csv, FieldPlot, Series, fmt_num, write_field_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options};
-use nac_algo::{AscentKind, Budget, ExactAscent, ExactAscentParams, ExactAscentUpdate, Executor, Pcg64, Termination};
+use nac_algo::{
+    AscentKind, Budget, ExactAscent, ExactAscentParams, ExactAscentUpdate, Executor, Pcg64, Termination,
+};
 use nac_env::{Lqr, LqrParams};
 use nac_linalg::Matrix;
 use nac_policy::{LinearGaussian, SigmaParam};

@@ -12,8 +12,8 @@
 use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, median_opt, progress, rng_for};
 use nac_algo::{
-    AscentKind, Budget, ConvergenceTest, CriticSolver, ExactAscent, ExactAscentParams, ExactAscentUpdate, Executor,
-    Nac, NacParams, NacUpdate, Pcg64, StepRule, Termination,
+    AscentKind, Budget, ConvergenceTest, CriticSolver, ExactAscent, ExactAscentParams, ExactAscentUpdate,
+    Executor, Nac, NacParams, NacUpdate, Pcg64, StepRule, Termination,
 };
 use nac_env::{CartPoleLinear, Lqr};
 use nac_linalg::Matrix;
@@ -148,7 +148,14 @@ impl<'a> VanillaRun<'a> {
         params.normalized = false;
         let mut asc = ExactAscent::new(params, lqr, policy_of(p)?).map_err(|e| e.to_string())?;
         let j0 = asc.expected_return(lqr).map_err(|e| e.to_string())?;
-        Ok(Self { lqr, asc, budget: max_updates, curve: vec![(0, j0)], reached_update: None, diverged: false })
+        Ok(Self {
+            lqr,
+            asc,
+            budget: max_updates,
+            curve: vec![(0, j0)],
+            reached_update: None,
+            diverged: false,
+        })
     }
 
     /// Advances up to `block` updates through the library's executor (stopping at a

@@ -14,15 +14,15 @@
 use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, rng_for};
 use nac_algo::bradtke::{bradtke_step_from_natural_gradient, greedy_gain};
-use nac_algo::{
-    ActorCritic, ActorCriticParams, BradtkeIteration, BradtkeLearner, BradtkeParams, Budget, Executor, Nac, NacParams,
-    NacUpdate, Sarsa, SarsaParams, Schedule, Termination,
-};
 use nac_algo::convergence::ConvergenceTest;
 use nac_algo::lstd_q::CriticSolver;
 use nac_algo::tabular_natural::{
     Centering, DEFAULT_RCOND, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient,
     policy_table,
+};
+use nac_algo::{
+    ActorCritic, ActorCriticParams, BradtkeIteration, BradtkeLearner, BradtkeParams, Budget, Executor, Nac,
+    NacParams, NacUpdate, Sarsa, SarsaParams, Schedule, Termination,
 };
 use nac_env::{CartPoleLinear, DiscreteMdp, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;

@@ -5,10 +5,10 @@ use super::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
 use super::config::*;
 use super::locate::{line_col, path_at, refine, span_of};
 use nac_algo::{
-    ActorCriticParams, AlgoError, AscentKind, Baseline, BradtkeParams, ConvergenceTest, EpisodicNacCriticConfig,
-    EpisodicNacParams, Estimator, ExactAscentParams, Horizon, NacParams, PolicyGradientEstimatorConfig,
-    PolicyGradientParams, QCritic, SarsaParams, Schedule, StepRule, TabularNaturalParams, TabularSolve,
-    TargetAction,
+    ActorCriticParams, AlgoError, AscentKind, Baseline, BradtkeParams, ConvergenceTest,
+    EpisodicNacCriticConfig, EpisodicNacParams, Estimator, ExactAscentParams, Horizon, NacParams,
+    PolicyGradientEstimatorConfig, PolicyGradientParams, QCritic, SarsaParams, Schedule, StepRule,
+    TabularNaturalParams, TabularSolve, TargetAction,
 };
 use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;
@@ -869,27 +869,35 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                 sigma_stop: *sigma_stop,
             })
         }
-        AlgoConfig::PolicyGradient { estimator, baseline, horizon, alpha, normalized, rollouts_per_update } => {
-            AlgoPlan::PolicyGradient(PolicyGradientParams {
-                estimator: PolicyGradientEstimatorConfig {
-                    estimator: match estimator {
-                        EstimatorKind::Reinforce => Estimator::Reinforce,
-                        EstimatorKind::Gpomdp => Estimator::Gpomdp,
-                    },
-                    baseline: match baseline {
-                        BaselineKind::None => Baseline::None,
-                        BaselineKind::VarianceOptimal => Baseline::VarianceOptimal,
-                    },
-                    horizon: plan_horizon(horizon, policy)?,
+        AlgoConfig::PolicyGradient {
+            estimator,
+            baseline,
+            horizon,
+            alpha,
+            normalized,
+            rollouts_per_update,
+        } => AlgoPlan::PolicyGradient(PolicyGradientParams {
+            estimator: PolicyGradientEstimatorConfig {
+                estimator: match estimator {
+                    EstimatorKind::Reinforce => Estimator::Reinforce,
+                    EstimatorKind::Gpomdp => Estimator::Gpomdp,
                 },
-                alpha: *alpha,
-                normalized: *normalized,
-                rollouts_per_update: *rollouts_per_update,
-            })
-        }
+                baseline: match baseline {
+                    BaselineKind::None => Baseline::None,
+                    BaselineKind::VarianceOptimal => Baseline::VarianceOptimal,
+                },
+                horizon: plan_horizon(horizon, policy)?,
+            },
+            alpha: *alpha,
+            normalized: *normalized,
+            rollouts_per_update: *rollouts_per_update,
+        }),
         AlgoConfig::EpisodicNac { horizon, baseline, alpha, step, rollouts_per_update } => {
             AlgoPlan::EpisodicNac(EpisodicNacParams {
-                critic: EpisodicNacCriticConfig { horizon: plan_horizon(horizon, policy)?, baseline: *baseline },
+                critic: EpisodicNacCriticConfig {
+                    horizon: plan_horizon(horizon, policy)?,
+                    baseline: *baseline,
+                },
                 step: plan_step(*alpha, *step, EpisodicNacParams::default().step)?,
                 rollouts_per_update: *rollouts_per_update,
             })

@@ -321,7 +321,8 @@ fn build_and_drive(
     run: bool,
 ) -> Result<Option<Driven>, AlgoError> {
     let lim = p.limits;
-    let budget = Budget { max_steps: lim.max_steps, max_updates: lim.max_updates, min_step_norm: lim.min_step_norm };
+    let budget =
+        Budget { max_steps: lim.max_steps, max_updates: lim.max_updates, min_step_norm: lim.min_step_norm };
     macro_rules! go {
         ($learner:expr, $env:expr) => {{
             let mut l = $learner;

@@ -62,7 +62,7 @@ pub fn random_lqr(rng: &mut Pcg64, n: usize, m: usize) -> Lqr {
         let probe =
             Lqr::new(LqrParams::new(a.clone(), b.clone(), Matrix::identity(n), r.clone(), gamma)).unwrap();
         let rho = probe.scaled_radius(&Matrix::zeros(m, n)).unwrap() / gamma.sqrt();
-        if !(rho > 1e-6) {
+        if rho.is_nan() || rho <= 1e-6 {
             continue;
         }
         let mut p = LqrParams::new(a.scaled(rho_target / rho), b, Matrix::identity(n), r, gamma);
