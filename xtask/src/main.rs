@@ -65,7 +65,7 @@ enum Command {
     Run {
         /// Path of the TOML config.
         file: PathBuf,
-        /// Output folder (default: target/run/<file stem>).
+        /// Output folder (default: `target/run/<file stem>`).
         #[arg(long)]
         out: Option<PathBuf>,
     },

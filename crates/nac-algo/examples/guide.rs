@@ -12,7 +12,6 @@
 use nac_algo::prelude::*;
 use nac_env::prelude::*;
 use nac_policy::prelude::*;
-use rand::{Rng, RngExt};
 
 // --- 1. The system ------------------------------------------------------------------------
 

@@ -470,7 +470,7 @@ impl LstdQ {
     /// The critic's condition estimate `‖A‖₁‖A⁻¹‖₁`. Recursive mode: from the kept matrices
     /// (O(d²)). Dense modes: the exact 1-norm condition number of the accumulated `A` (the
     /// ridge is not included), with `A⁻¹` from the in-place LU
-    /// ([`lu_invert_in_place`]) on the preallocated scratch, O(d³); `inf` when `A` is
+    /// ([`nac_linalg::lu_invert_in_place`]) on the preallocated scratch, O(d³); `inf` when `A` is
     /// singular to working precision (a pivot below `d·ε·max|aᵢⱼ|`, a non-finite inverse,
     /// or `κ·ε ≥ 1`). Allocation-free in every mode; meant for per-update diagnostics
     /// rather than per step. Takes `&mut self` only for the scratch: the statistics and the

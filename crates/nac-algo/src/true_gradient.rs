@@ -22,7 +22,7 @@
 //! from the policy. After each step the parameters are projected into the policy's
 //! admissible set ([`nac_policy::Policy::project_params`]: e.g. `|η| ≤ η_max`).
 //!
-//! The learner runs under the crate's [`Executor`](crate::Executor) like every other; the
+//! The learner runs under the crate's [`Executor`] like every other; the
 //! update budget is the executor's [`Budget`], and the learner's own stopping rules
 //! (direction norm below `gradient_tol`, every σ below `sigma_stop`, a gain that left the
 //! discounted-stable set) are its [`Conclusion`]s.

@@ -23,7 +23,7 @@ fn failures(params: NacParams) -> Vec<(String, f64)> {
         let scale = if case.cartpole.is_some() { CARTPOLE_SCALE } else { LQR_SCALE };
         let o = train(case, params, SigmaParam::nc2008(), scale, STEPS, 1 + i as u64);
         gaps.push(o.gap);
-        if !(o.gap <= TARGET_GAP) {
+        if o.gap.is_nan() || o.gap > TARGET_GAP {
             out.push((case.name.clone(), o.gap));
         }
     }

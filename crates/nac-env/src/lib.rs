@@ -41,4 +41,8 @@ pub mod prelude {
         CartPoleLinear, CartPoleNonlinear, DiscreteMdp, EnvError, Environment, Lqr, LqrEvaluation,
         LqrOptimum, LqrParams, Matrix, Pcg64, Restarting, Step,
     };
+    /// The generator trait of [`Environment::reset`] and [`Environment::step`], and its
+    /// extension trait (`random_range`, …): a user-written environment needs no `rand`
+    /// dependency of its own.
+    pub use rand::{Rng, RngExt};
 }

@@ -6,11 +6,11 @@
 //!
 //! | need | item | file |
 //! |---|---|---|
-//! | square solve (LU, partial pivoting) with condition check | [`solve`], [`Lu`] | `solve.rs` |
+//! | square solve (LU, partial pivoting) with condition check | [`solve()`], [`Lu`] | `solve.rs` |
 //! | allocation-free in-place LU solve for hot loops | [`lu_solve_in_place`] | `dense_lu.rs` |
 //! | SPD solve (Cholesky) with condition check | [`solve_spd`], [`solve_spd_with`] | `solve.rs` |
 //! | ridge solve `(A + δI)x = b`, δ explicit | [`solve_ridge`] | `solve.rs` |
-//! | least squares, minimum-norm least squares | [`lstsq`], [`lstsq_min_norm`] | `lstsq.rs` |
+//! | least squares, minimum-norm least squares | [`lstsq()`], [`lstsq_min_norm`] | `lstsq.rs` |
 //! | recursive inverse under `A ← βA + uvᵀ` | [`RecursiveInverse`] | `sherman_morrison.rs` |
 //! | `X = Q + γFᵀXF` | [`discounted_lyapunov`] | `lyapunov.rs` |
 //! | discounted DARE | [`discounted_dare`] | `riccati.rs` |

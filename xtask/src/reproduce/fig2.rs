@@ -171,7 +171,7 @@ impl<'a> VanillaRun<'a> {
                 let u = info.update;
                 // keep the CSV small: every update up to 100, then about 100 per decade
                 let first_reach = reached.is_none() && info.j >= target;
-                if u <= 100 || u % (u / 100).max(1) == 0 || first_reach {
+                if u <= 100 || u.is_multiple_of((u / 100).max(1)) || first_reach {
                     curve.push((u, info.j));
                 }
                 if first_reach {

@@ -386,8 +386,9 @@ pub enum AlgoConfig {
     /// The Natural Actor-Critic with an LSTD-Q(λ) critic (Table 1).
     Nac {
         /// The paper's fixed actor learning rate `α > 0` (shorthand for
-        /// `step = { kind = "fixed", alpha = ... }`; exclusive with `step`).
-        #[serde(default)]
+        /// `step = { kind = "fixed", alpha = ... }`; exclusive with `step`; `learning_rate`
+        /// is accepted as an alias).
+        #[serde(default, alias = "learning_rate")]
         alpha: Option<f64>,
         /// The step rule (`fixed` with `alpha`, `kl_bounded` with `epsilon`); default: the
         /// library's `NacParams::default()` step.
@@ -471,7 +472,7 @@ pub enum AlgoConfig {
         #[serde(default)]
         step: Option<StepRule>,
         /// Rollouts per update, at least `dim θ + 2` (with the baseline); default
-        /// `2(dim θ + 2)`.
+        /// `10(dim θ + 2)` (`EpisodicNacParams::rollouts_per_update`).
         #[serde(default)]
         rollouts_per_update: Option<usize>,
     },
@@ -580,7 +581,8 @@ pub struct BudgetConfig {
     /// policy_gradient, episodic_nac, tabular_natural and bradtke; a cap for nac).
     #[serde(default)]
     pub max_updates: Option<usize>,
-    /// NAC: converged when `‖αw‖` falls below this (0 = never).
+    /// Converged when a parameter step (`‖αw‖` for NAC) falls below this (0 = never; not
+    /// for actor_critic and sarsa).
     #[serde(default)]
     pub min_step_norm: f64,
     /// Record every k-th update in the curve (every k-th step for actor_critic and sarsa;

@@ -176,7 +176,7 @@ pub struct Limits {
     pub max_steps: usize,
     /// Update cap (`usize::MAX` when not given).
     pub max_updates: usize,
-    /// NAC's convergence threshold.
+    /// The executor's convergence threshold on a parameter step.
     pub min_step_norm: f64,
     /// Curve resolution (updates, or steps for step-wise learners).
     pub record_every: usize,
