@@ -225,7 +225,12 @@ fn tabular_natural_gradient_update(bencher: Bencher, solve: &str) {
     };
     let mdp = garnet();
     let policy = nac_policy::GibbsTabular::uniform(20, 3).unwrap();
-    let mut learner = TabularNatural::new(TabularNaturalParams { alpha: 0.1, solve }, &mdp, policy).unwrap();
+    let mut learner = TabularNatural::new(
+        TabularNaturalParams { step: StepRule::Fixed { alpha: 0.1 }, solve },
+        &mdp,
+        policy,
+    )
+    .unwrap();
     let mut rng = Pcg64::new(0, 0); // unused: the exact ascent does not sample
     bencher.bench_local(|| {
         let it = learner.next_update(&mdp, &mut rng, usize::MAX).unwrap();

@@ -126,14 +126,12 @@ impl ExactAscentUpdate {
     }
 }
 
+/// No [`UpdateReport::estimated_j`]: the learner estimates nothing, its `J` is the oracle's
+/// ([`ExactAscentUpdate::j`]).
 impl UpdateReport for ExactAscentUpdate {
     /// `‖θ_new − θ_old‖` ([`step_norm`](ExactAscentUpdate::step_norm)).
     fn step_norm(&self) -> Option<f64> {
         Some(self.step_norm)
-    }
-    /// The exact `J` after the update ([`j`](ExactAscentUpdate::j)).
-    fn estimated_j(&self) -> Option<f64> {
-        Some(self.j)
     }
     fn projected(&self) -> bool {
         self.projected
@@ -614,7 +612,8 @@ mod tests {
                     let taken = norm2(&[info.theta[0] - theta0[0], info.theta[1] - theta0[1]]);
                     assert_eq!(info.step_norm().unwrap(), taken);
                     assert!((taken - 1e-3 * info.direction_norm).abs() <= 1e-12 * taken);
-                    assert_eq!(info.estimated_j(), Some(info.j));
+                    // exact, not estimated: the update carries it as `j`
+                    assert_eq!(info.estimated_j(), None);
                     assert_eq!(asc.progress(), Progress { steps: 0, updates: 1 });
                 }
             }

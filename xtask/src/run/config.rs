@@ -512,9 +512,14 @@ pub enum AlgoConfig {
     },
     /// Exact natural gradient ascent of a tabular policy on the discrete oracle.
     TabularNatural {
-        /// Step size `α > 0` (`learning_rate` is accepted as an alias).
-        #[serde(alias = "learning_rate")]
-        alpha: f64,
+        /// Fixed step size `α > 0` (`learning_rate` is accepted as an alias; exclusive with
+        /// `step`).
+        #[serde(default, alias = "learning_rate")]
+        alpha: Option<f64>,
+        /// The step rule (`fixed` or `kl_bounded` with the exact `wᵀFw`); default the
+        /// library's (a fixed `α = 1`).
+        #[serde(default)]
+        step: Option<StepRule>,
         /// How the free per-state constant is fixed.
         #[serde(default)]
         solve: TabularSolveConfig,

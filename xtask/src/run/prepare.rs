@@ -955,7 +955,7 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                 greedy_stable_steps: *greedy_stable_steps,
             })
         }
-        AlgoConfig::TabularNatural { alpha, solve } => {
+        AlgoConfig::TabularNatural { alpha, step, solve } => {
             need_tabular(policy, env, "tabular_natural")?;
             if policy.num_params() > MAX_SYSTEM_DIM {
                 return err(
@@ -968,7 +968,10 @@ fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoP
                 TabularSolveConfig::MostProbable {} => TabularSolve::MostProbableReference,
                 TabularSolveConfig::MinNorm { rcond } => TabularSolve::MinimumNorm { rcond },
             };
-            AlgoPlan::TabularNatural(TabularNaturalParams { alpha: *alpha, solve })
+            AlgoPlan::TabularNatural(TabularNaturalParams {
+                step: plan_step(*alpha, *step, TabularNaturalParams::default().step)?,
+                solve,
+            })
         }
         AlgoConfig::Bradtke {
             sigma_explore,
