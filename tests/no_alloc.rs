@@ -187,6 +187,31 @@ fn nac_on_the_cartpole_never_allocates_with_either_critic() {
 }
 
 #[test]
+fn nac_with_the_default_params_never_allocates() {
+    // the defaults: the KL-bounded step (its Fisher estimate every step), and on a two-input
+    // system the advantage residual features in the critic
+    let (env, _) = cartpole_nac(CriticSolver::Recursive { delta: 1e-12 }, 0.0);
+    let k_star = env.lqr().optimal().unwrap().k;
+    let policy = LinearGaussian::new(4, 1, k_star.as_slice(), &[0.7], SigmaParam::nc2008()).unwrap();
+    let mut nac = Nac::new(NacParams::default(), &env, policy, QuadraticBasis::new(4, 0.1).unwrap()).unwrap();
+    assert_nac_allocation_free("NAC defaults on the cart-pole", &mut nac, &env, 5, 5_000, 5);
+    let mut p = LqrParams::new(
+        Matrix::from_rows(&[vec![0.9, 0.1], vec![0.0, 0.8]]).unwrap(),
+        Matrix::from_rows(&[vec![0.3, 0.1], vec![0.2, 0.5]]).unwrap(),
+        Matrix::identity(2),
+        Matrix::from_rows(&[vec![0.2, 0.05], vec![0.05, 0.1]]).unwrap(),
+        0.9,
+    );
+    p.s0 = Some(Matrix::identity(2));
+    let lqr = Lqr::new(p).unwrap();
+    let policy = LinearGaussian::new(2, 2, &[0.0; 4], &[1.0, 1.0], SigmaParam::nc2008()).unwrap();
+    assert_eq!(policy.num_advantage_residuals(), 1);
+    let mut nac = Nac::new(NacParams::default(), &lqr, policy, QuadraticBasis::new(2, 1.0).unwrap()).unwrap();
+    assert_eq!(nac.critic().num_residuals(), 1);
+    assert_nac_allocation_free("NAC defaults on a two-input LQR", &mut nac, &lqr, 6, 5_000, 5);
+}
+
+#[test]
 fn nac_with_the_window_convergence_test_never_allocates() {
     let deg = std::f64::consts::PI / 180.0;
     let window = ConvergenceTest::Window { epsilon: deg, h: 10, min_samples: 200 };

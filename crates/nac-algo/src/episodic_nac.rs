@@ -90,7 +90,8 @@ pub struct EpisodicNacEstimate {
     /// Geometric rollouts cut by `max_steps`.
     pub capped_rollouts: usize,
     /// `wᵀF̂w`, `F̂` the mean of `ψψᵀ` over every step of the batch (the mean squared
-    /// compatible advantage `(ψᵀw)²`): what the KL-bounded [`StepRule`] divides by.
+    /// compatible advantage `(ψᵀw)²`): what the KL-bounded [`StepRule`] divides by; NaN when
+    /// the critic's estimate is off ([`EpisodicNacCritic::set_fisher_estimate`]).
     pub w_fisher_w: f64,
 }
 
@@ -123,7 +124,7 @@ pub struct EpisodicNacCritic {
     /// The design matrix's storage, row-major `N × p`, reused across calls.
     design: Vec<f64>,
     returns: Vec<f64>,
-    /// `Σ ψψᵀ` over the batch's steps, row-major `dim θ × dim θ`.
+    /// `Σ ψψᵀ` over the batch's steps, row-major `dim θ × dim θ` (empty when off).
     fisher_sum: Vec<f64>,
 }
 
@@ -144,6 +145,14 @@ impl EpisodicNacCritic {
             returns: Vec::new(),
             fisher_sum: vec![0.0; d * d],
         })
+    }
+
+    /// Whether [`estimate`](Self::estimate) computes [`EpisodicNacEstimate::w_fisher_w`]
+    /// (on by default; `O(dim θ²)` per step). [`EpisodicNac`] turns it off unless its step
+    /// rule needs it ([`StepRule::needs_fisher`]).
+    pub fn set_fisher_estimate(&mut self, on: bool) {
+        let d = self.batch.num_params();
+        self.fisher_sum = if on { vec![0.0; d * d] } else { Vec::new() };
     }
 
     /// The config.
@@ -203,6 +212,7 @@ impl EpisodicNacCritic {
             let fisher = &mut self.fisher_sum;
             let (ret, _) = self.batch.rollout(env, policy, rng, |_, w, psi, _| {
                 phi.iter_mut().zip(psi).for_each(|(a, p)| *a += w * p);
+                // (no rows when the estimate is off)
                 for (row, &pi) in fisher.chunks_exact_mut(d).zip(psi) {
                     row.iter_mut().zip(psi).for_each(|(f, &pj)| *f += pi * pj);
                 }
@@ -230,13 +240,16 @@ impl EpisodicNacCritic {
         let mut w = sol.x;
         let j = if self.config.baseline { w.pop() } else { None };
         let mean_return = self.returns.iter().sum::<f64>() / n_rollouts as f64;
-        let w_fisher_w = self
-            .fisher_sum
-            .chunks_exact(d)
-            .zip(&w)
-            .map(|(row, wi)| wi * row.iter().zip(&w).map(|(f, wj)| f * wj).sum::<f64>())
-            .sum::<f64>()
-            / self.batch.steps.max(1) as f64;
+        let w_fisher_w = if self.fisher_sum.is_empty() {
+            f64::NAN
+        } else {
+            self.fisher_sum
+                .chunks_exact(d)
+                .zip(&w)
+                .map(|(row, wi)| wi * row.iter().zip(&w).map(|(f, wj)| f * wj).sum::<f64>())
+                .sum::<f64>()
+                / self.batch.steps.max(1) as f64
+        };
         Ok(EpisodicNacEstimate {
             w,
             j,
@@ -339,7 +352,8 @@ impl<P: Policy> EpisodicNac<P> {
         policy: P,
     ) -> Result<Self, AlgoError> {
         params.step.validate()?;
-        let critic = EpisodicNacCritic::new(params.critic, env, &policy)?;
+        let mut critic = EpisodicNacCritic::new(params.critic, env, &policy)?;
+        critic.set_fisher_estimate(params.step.needs_fisher());
         let rollouts_per_update =
             params.rollouts_per_update.unwrap_or(DEFAULT_ROLLOUTS_PER_REGRESSOR * critic.min_rollouts());
         check_rollouts_per_update(rollouts_per_update, critic.min_rollouts())?;

@@ -126,6 +126,12 @@ pub trait Learner<E: ?Sized> {
 
     /// The current policy.
     fn policy(&self) -> &Self::Policy;
+
+    /// Whether an update takes environment steps (`false` for the exact, sample-free
+    /// learners: their step count stays 0, so only an update budget can end their run).
+    fn samples_environment(&self) -> bool {
+        true
+    }
 }
 
 /// Limits of a run, counted over the learner's life (a second run continues the count).
@@ -137,7 +143,9 @@ pub struct Budget {
     /// Maximum updates.
     pub max_updates: usize,
     /// The run ends [`Termination::Converged`] when a parameter step
-    /// ([`UpdateReport::step_norm`]) falls below this (0 = never).
+    /// ([`UpdateReport::step_norm`]) falls below this (0 = never). A test for fixed step
+    /// sizes: a KL-bounded step ([`StepRule::KlBounded`](crate::StepRule::KlBounded)) has
+    /// `α‖w‖ = sqrt(2ε)‖w‖/sqrt(wᵀF̂w)`, which does not shrink with `w`.
     pub min_step_norm: f64,
 }
 
@@ -253,6 +261,9 @@ type ObserverFn<'o, L, U> = Box<dyn FnMut(&L, &U) -> bool + 'o>;
 
 /// Owns the outer loop of every learner: budgets, observers and the termination.
 ///
+/// A sample-free learner ([`Learner::samples_environment`] `false`) needs an update budget:
+/// without one the run ends at once with [`Termination::Error`] naming `max_updates`.
+///
 /// Per iteration: stop at the step or update budget; otherwise one
 /// [`Learner::next_update`]; after an update, every observer whose period divides the
 /// learner's update count is called with the learner and the update (returning `false`
@@ -292,6 +303,16 @@ impl<'o, L, U> Executor<'o, L, U> {
         R: Rng + ?Sized,
     {
         let budget = self.budget;
+        if !learner.samples_environment() && budget.max_updates == usize::MAX {
+            let reason = Termination::Error(AlgoError::InvalidHyperparameter {
+                name: "max_updates",
+                reason: "the learner takes no environment step, so a step budget cannot end its run: \
+                         give an update budget"
+                    .into(),
+            });
+            let Progress { steps, updates } = learner.progress();
+            return RunSummary { reason, steps, updates };
+        }
         let reason = loop {
             let Progress { steps, updates } = learner.progress();
             if steps >= budget.max_steps {
@@ -486,6 +507,25 @@ mod tests {
             .run(&mut enac(), &env, &mut rng);
         assert_eq!((s.reason, s.updates), (Termination::UpdateBudget, 7));
         assert_eq!((every1, every3), ((1..=7).collect::<Vec<_>>(), vec![3, 6]));
+    }
+
+    #[test]
+    fn a_sample_free_learner_needs_an_update_budget() {
+        use crate::true_gradient::{AscentKind, ExactAscent, ExactAscentParams};
+        let env = lqr();
+        let mut asc =
+            ExactAscent::new(ExactAscentParams::new(AscentKind::Natural, 0.1), &env, policy()).unwrap();
+        let s = go(&mut asc, &env, &mut Pcg64::new(1, 1), Budget::steps(10));
+        assert!(
+            matches!(
+                s.reason,
+                Termination::Error(AlgoError::InvalidHyperparameter { name: "max_updates", .. })
+            ),
+            "{s:?}"
+        );
+        assert_eq!(s.updates, 0);
+        let s = go(&mut asc, &env, &mut Pcg64::new(1, 1), Budget::steps(10).with_max_updates(3));
+        assert_eq!((s.reason, s.updates, s.steps), (Termination::UpdateBudget, 3, 0));
     }
 
     #[test]

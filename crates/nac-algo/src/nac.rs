@@ -201,7 +201,9 @@ pub struct Nac<P, B> {
     /// `Σ ψψᵀ` (row-major `dim θ × dim θ`) over the samples since the last update, for the
     /// KL-bounded step; empty for a fixed step.
     fisher_sum: Vec<f64>,
-    fisher_samples: usize,
+    /// The weight of `fisher_sum` (samples since the last update, discounted by `β` at each
+    /// update like the critic's statistics).
+    fisher_samples: f64,
     needs_reset: bool,
     steps: usize,
     updates: usize,
@@ -267,7 +269,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             last_w: vec![0.0; np],
             has_last_w: false,
             fisher_sum,
-            fisher_samples: 0,
+            fisher_samples: 0.0,
             needs_reset: true,
             steps: 0,
             updates: 0,
@@ -327,13 +329,24 @@ impl<P: Policy, B: Basis> Nac<P, B> {
     /// allocate (e.g. the message of [`AlgoError::Diverged`]).
     ///
     /// Errors: as [`Learner::next_update`]; an environment of other dimensions than at
-    /// construction is an [`AlgoError::DimensionMismatch`].
+    /// construction is an [`AlgoError::DimensionMismatch`], one with another discount an
+    /// [`AlgoError::InvalidHyperparameter`] named `gamma`.
     pub fn step<E: Environment + ?Sized, R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
     ) -> Result<StepEvent, AlgoError> {
         check_env_dims(env, self.n, self.m)?;
+        if env.discount() != self.critic.config().gamma {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "gamma",
+                reason: format!(
+                    "the environment's discount {} is not the {} the critic was built for",
+                    env.discount(),
+                    self.critic.config().gamma
+                ),
+            });
+        }
         if self.needs_reset {
             env.reset(rng, &mut self.x);
             if self.x.iter().any(|v| !v.is_finite()) {
@@ -391,7 +404,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
                     *f += pi * pj;
                 }
             }
-            self.fisher_samples += 1;
+            self.fisher_samples += 1.0;
         }
         std::mem::swap(&mut self.x, &mut self.x_next);
         self.phi_next_is_current = !outcome.terminated;
@@ -438,7 +451,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             let row: f64 = self.fisher_sum[i * np..(i + 1) * np].iter().zip(w).map(|(f, wj)| f * wj).sum();
             q += w[i] * row;
         }
-        q / self.fisher_samples.max(1) as f64
+        q / self.fisher_samples.max(1.0)
     }
 
     /// Table 1, step 4: `θ ← θ + αw`, projection, forgetting.
@@ -472,7 +485,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             // the Fisher estimate forgets with the critic's statistics
             let beta = self.params.beta;
             self.fisher_sum.iter_mut().for_each(|f| *f *= beta);
-            self.fisher_samples = (self.fisher_samples as f64 * beta) as usize;
+            self.fisher_samples *= beta;
         }
         self.updates += 1;
         let diag = NacUpdate {
@@ -712,12 +725,15 @@ mod tests {
             0.9,
         );
         p.s0 = Some(Matrix::identity(2));
-        let (w, truth) = critic_estimate(
+        // (the plain compatible critic, as the claim is about the compatible features alone)
+        let (w, truth) = critic_estimate_seeded(
             Lqr::new(p).unwrap(),
             &[-0.5, 0.0, 0.0, -0.6],
             &[0.3, 0.4],
             500,
             CriticSolver::Exact { ridge: 0.0 },
+            7,
+            false,
         );
         assert!(rel_err(&w, &truth) < 1e-8, "decoupled multi-input: w {w:?} vs {truth:?}");
     }
@@ -813,6 +829,27 @@ mod tests {
                 other => panic!("{bad:?}: {other:?}"),
             }
         }
+    }
+
+    #[test]
+    fn an_environment_with_another_discount_is_refused() {
+        // built for γ = 0.9; stepping a γ = 0.5 system would silently learn the wrong
+        // objective (K* differs: −0.908 against −0.844)
+        let policy = LinearGaussian::new(1, 1, &[-0.2], &[0.6], SigmaParam::Direct).unwrap();
+        let basis = QuadraticBasis::new(1, 1.0).unwrap();
+        let mut nac = Nac::new(NacParams::default(), &scalar_lqr(0.9), policy, basis).unwrap();
+        let other = scalar_lqr(0.5);
+        match nac.step(&other, &mut Pcg64::new(1, 1)) {
+            Err(AlgoError::InvalidHyperparameter { name: "gamma", .. }) => {}
+            e => panic!("{e:?}"),
+        }
+        let s = crate::learner::run(&mut nac, &other, &mut Pcg64::new(1, 1), Budget::steps(100));
+        assert!(matches!(
+            s.reason,
+            Termination::Error(AlgoError::InvalidHyperparameter { name: "gamma", .. })
+        ));
+        assert_eq!(s.steps, 0);
+        assert!(nac.step(&scalar_lqr(0.9), &mut Pcg64::new(1, 1)).is_ok());
     }
 
     #[test]

@@ -469,8 +469,12 @@ pub struct TabularNaturalParams {
 impl Default for TabularNaturalParams {
     /// A fixed `α = 1` and [`TabularSolve::MostProbableReference`], valid for any MDP: with
     /// the Gibbs table `w` is the advantage, so `α = 1` is a soft policy-iteration step
-    /// `θ_sa += A^π(s,a)` (the return increases monotonically, see the tests), and the
-    /// most probable reference keeps the solve well conditioned as the policy sharpens.
+    /// `θ_sa += A^π(s,a)` (the return increases monotonically, see the tests). The policy
+    /// sharpens towards a deterministic one, whose all-action matrix is singular: after a
+    /// few dozen updates the solve is too ill-conditioned and the run ends with
+    /// [`AlgoError::Critic`] (measured: after 24 updates on `chain(6)`, 40 on an 8×3 GARNET,
+    /// 150 on `two_state`, by then within 0.3% of `J*` on the GARNET); give an update budget
+    /// below that, or stop on the return.
     fn default() -> Self {
         Self { step: StepRule::Fixed { alpha: 1.0 }, solve: TabularSolve::MostProbableReference }
     }
@@ -636,6 +640,11 @@ impl<P: Policy> Learner<DiscreteMdp> for TabularNatural<P> {
     }
 
     /// `steps = 0` (sample-free), `updates` so far.
+    /// `false`: sample-free, the executor asks for an update budget.
+    fn samples_environment(&self) -> bool {
+        false
+    }
+
     fn progress(&self) -> Progress {
         Progress { steps: 0, updates: self.updates }
     }

@@ -366,6 +366,11 @@ impl Learner<Lqr> for ExactAscent {
     }
 
     /// `steps = 0` (sample-free), `updates` so far.
+    /// `false`: sample-free, the executor asks for an update budget.
+    fn samples_environment(&self) -> bool {
+        false
+    }
+
     fn progress(&self) -> Progress {
         Progress { steps: 0, updates: self.updates }
     }
