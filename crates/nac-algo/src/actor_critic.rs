@@ -473,8 +473,7 @@ impl<E: Environment + ?Sized, P: Policy> Learner<E> for ActorCritic<P> {
 
     /// `steps = updates =` transitions so far.
     fn progress(&self) -> Progress {
-        let t = self.core.t as usize;
-        Progress { steps: t, updates: t }
+        self.core.progress()
     }
 
     fn policy(&self) -> &P {

@@ -55,7 +55,7 @@ use crate::error::AlgoError;
 use crate::reinforce::{Horizon, RolloutBatch, ascend, check_rollouts_per_update};
 use crate::step_rule::StepRule;
 use nac_env::Environment;
-use nac_linalg::{Matrix, inverse, lstsq, norm2};
+use nac_linalg::{Matrix, add_outer, inverse, lstsq, norm2, quadratic_form};
 use nac_policy::Policy;
 use rand::Rng;
 
@@ -205,17 +205,14 @@ impl EpisodicNacCritic {
         design.clear();
         self.returns.clear();
         self.fisher_sum.fill(0.0);
-        let d = self.batch.num_params();
         for _ in 0..n_rollouts {
             self.phi.fill(0.0);
             let phi = &mut self.phi;
             let fisher = &mut self.fisher_sum;
             let (ret, _) = self.batch.rollout(env, policy, rng, |_, w, psi, _| {
                 phi.iter_mut().zip(psi).for_each(|(a, p)| *a += w * p);
-                // (no rows when the estimate is off)
-                for (row, &pi) in fisher.chunks_exact_mut(d).zip(psi) {
-                    row.iter_mut().zip(psi).for_each(|(f, &pj)| *f += pi * pj);
-                }
+                // a no-op on the empty buffer when the estimate is off
+                add_outer(fisher, psi);
             })?;
             design.extend_from_slice(&self.phi);
             if self.config.baseline {
@@ -243,12 +240,7 @@ impl EpisodicNacCritic {
         let w_fisher_w = if self.fisher_sum.is_empty() {
             f64::NAN
         } else {
-            self.fisher_sum
-                .chunks_exact(d)
-                .zip(&w)
-                .map(|(row, wi)| wi * row.iter().zip(&w).map(|(f, wj)| f * wj).sum::<f64>())
-                .sum::<f64>()
-                / self.batch.steps.max(1) as f64
+            quadratic_form(&self.fisher_sum, &w) / self.batch.steps.max(1) as f64
         };
         Ok(EpisodicNacEstimate {
             w,

@@ -32,7 +32,7 @@ use crate::learner::{Iteration, Learner, Progress, UpdateReport, check_env_dims}
 use crate::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
 use crate::step_rule::StepRule;
 use nac_env::Environment;
-use nac_linalg::LinalgError;
+use nac_linalg::{LinalgError, add_outer, quadratic_form};
 use nac_policy::{Basis, Policy};
 use rand::Rng;
 
@@ -178,8 +178,6 @@ pub struct Nac<P, B> {
     policy: P,
     basis: B,
     params: NacParams,
-    n: usize,
-    m: usize,
     critic: LstdQ,
     monitor: ConvergenceMonitor,
     x: Vec<f64>,
@@ -251,8 +249,6 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             policy,
             basis,
             params,
-            n,
-            m,
             critic,
             monitor,
             x: vec![0.0; n],
@@ -336,7 +332,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
         env: &E,
         rng: &mut R,
     ) -> Result<StepEvent, AlgoError> {
-        check_env_dims(env, self.n, self.m)?;
+        check_env_dims(env, self.x.len(), self.u.len())?;
         if env.discount() != self.critic.config().gamma {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "gamma",
@@ -397,13 +393,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
         };
         self.critic.observe_with_residuals(&self.phi_x, &self.psi, &self.chi, outcome.reward, next)?;
         if !self.fisher_sum.is_empty() {
-            let np = self.psi.len();
-            for i in 0..np {
-                let pi = self.psi[i];
-                for (f, &pj) in self.fisher_sum[i * np..(i + 1) * np].iter_mut().zip(&self.psi) {
-                    *f += pi * pj;
-                }
-            }
+            add_outer(&mut self.fisher_sum, &self.psi);
             self.fisher_samples += 1.0;
         }
         std::mem::swap(&mut self.x, &mut self.x_next);
@@ -445,13 +435,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
 
     /// `wᵀ(Σψψᵀ/n)w` over the samples since the last update.
     fn w_fisher_w(&self, w: &[f64]) -> f64 {
-        let np = w.len();
-        let mut q = 0.0;
-        for i in 0..np {
-            let row: f64 = self.fisher_sum[i * np..(i + 1) * np].iter().zip(w).map(|(f, wj)| f * wj).sum();
-            q += w[i] * row;
-        }
-        q / self.fisher_samples.max(1.0)
+        quadratic_form(&self.fisher_sum, w) / self.fisher_samples.max(1.0)
     }
 
     /// Table 1, step 4: `θ ← θ + αw`, projection, forgetting.

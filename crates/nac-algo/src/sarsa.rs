@@ -320,8 +320,7 @@ impl<E: Environment + ?Sized> Learner<E> for Sarsa {
 
     /// `steps = updates =` transitions so far.
     fn progress(&self) -> Progress {
-        let t = self.core.t as usize;
-        Progress { steps: t, updates: t }
+        self.core.progress()
     }
 
     fn policy(&self) -> &EpsilonSoft {

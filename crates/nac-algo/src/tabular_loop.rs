@@ -14,7 +14,7 @@
 
 use crate::actor_critic::{RunStats, Transition};
 use crate::error::{AlgoError, check_dim};
-use crate::learner::{Conclusion, Iteration};
+use crate::learner::{Conclusion, Iteration, Progress};
 use crate::tabular_natural::argmax;
 use nac_env::{Environment, Step};
 use rand::{Rng, RngExt};
@@ -106,6 +106,12 @@ impl TabularCore {
             since_greedy_change: 0,
             stats: RunStats::default(),
         }
+    }
+
+    /// `steps = updates =` transitions so far (one update per transition).
+    pub(crate) fn progress(&self) -> Progress {
+        let t = self.t as usize;
+        Progress { steps: t, updates: t }
     }
 
     /// The statistics over the learner's life.

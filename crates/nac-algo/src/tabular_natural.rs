@@ -53,7 +53,7 @@ use crate::error::{Against, AlgoError, check_dim, check_policy_sizes};
 use crate::learner::{Iteration, Learner, Progress, UpdateReport};
 use crate::step_rule::StepRule;
 use nac_env::{DiscreteEvaluation, DiscreteMdp};
-use nac_linalg::{LinalgError, Lu, Matrix, SolveOptions, lstsq_min_norm};
+use nac_linalg::{LinalgError, Lu, Matrix, SolveOptions, lstsq_min_norm, quadratic_form};
 use nac_policy::Policy;
 use rand::Rng;
 
@@ -614,10 +614,7 @@ impl<P: Policy> Learner<DiscreteMdp> for TabularNatural<P> {
         check_dim("MDP actions (vs construction)", self.n_actions, mdp.n_actions())?;
         let ng = natural_gradient(mdp, &self.policy, self.params.solve)?;
         let w_fisher_w = if self.params.step.needs_fisher() {
-            let f = &ng.fisher;
-            (0..ng.w.len())
-                .map(|i| ng.w[i] * (0..ng.w.len()).map(|j| f.get(i, j) * ng.w[j]).sum::<f64>())
-                .sum()
+            quadratic_form(ng.fisher.as_slice(), &ng.w)
         } else {
             f64::NAN
         };
@@ -639,12 +636,12 @@ impl<P: Policy> Learner<DiscreteMdp> for TabularNatural<P> {
         }))
     }
 
-    /// `steps = 0` (sample-free), `updates` so far.
     /// `false`: sample-free, the executor asks for an update budget.
     fn samples_environment(&self) -> bool {
         false
     }
 
+    /// `steps = 0` (sample-free), `updates` so far.
     fn progress(&self) -> Progress {
         Progress { steps: 0, updates: self.updates }
     }

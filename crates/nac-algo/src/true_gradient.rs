@@ -175,18 +175,19 @@ const LEFT_STABLE_SET: &str = "the gain left the discounted-stable set";
 pub struct ExactAscent {
     policy: LinearGaussian,
     params: ExactAscentParams,
-    n: usize,
-    m: usize,
+    /// The system the learner was built for: its dimensions are checked at every update,
+    /// and it tags the cached evaluation.
+    built_for: Lqr,
     updates: usize,
     gain: Matrix,
     sigma: Vec<f64>,
     dsigma: Vec<f64>,
     theta: Vec<f64>,
-    /// The oracle's evaluation at the current parameters, kept from the end of the last
-    /// update so the next direction does not evaluate twice, with a copy of the `Lqr` it was
-    /// computed on: it is reused only for an equal system (compared in `O(n²)`, against the
+    /// The oracle's evaluation at the current parameters on `built_for`, kept from the end
+    /// of the last update so the next direction does not evaluate twice. It is reused only
+    /// when the system passed in equals `built_for` (compared in `O(n²)`, against the
     /// oracle's `O(n⁶)`), so no other system can ever see it.
-    cached: Option<(Lqr, Result<LqrEvaluation, EnvError>)>,
+    cached: Option<Result<LqrEvaluation, EnvError>>,
 }
 
 fn check_fits(lqr: &Lqr, policy: &LinearGaussian) -> Result<(), AlgoError> {
@@ -207,8 +208,7 @@ impl ExactAscent {
         Ok(Self {
             policy,
             params,
-            n,
-            m,
+            built_for: lqr.clone(),
             updates: 0,
             gain: Matrix::zeros(m, n),
             sigma: vec![0.0; m],
@@ -234,7 +234,7 @@ impl ExactAscent {
     }
 
     fn check_env(&self, lqr: &Lqr) -> Result<(), AlgoError> {
-        crate::learner::check_env_dims(lqr, self.n, self.m)
+        crate::learner::check_env_dims(lqr, self.built_for.n(), self.built_for.m())
     }
 
     fn load_policy(&mut self) {
@@ -269,7 +269,7 @@ impl ExactAscent {
         self.load_policy();
         let gamma = lqr.gamma();
         let evaluated = match self.cached.take() {
-            Some((tag, cached)) if tag == *lqr => cached,
+            Some(cached) if *lqr == self.built_for => cached,
             _ => lqr.evaluate(&self.gain, &self.sigma),
         };
         let ev = match evaluated {
@@ -317,7 +317,8 @@ impl ExactAscent {
             Err(EnvError::UnstablePolicy { .. }) => f64::NEG_INFINITY,
             Err(e) => return Err(e.clone().into()),
         };
-        self.cached = Some((lqr.clone(), evaluated));
+        // cached only for the system it was built for: another one is evaluated afresh
+        self.cached = (*lqr == self.built_for).then_some(evaluated);
         Ok(ExactAscentUpdate {
             update: self.updates,
             j_before,
@@ -365,12 +366,12 @@ impl Learner<Lqr> for ExactAscent {
         Ok(Iteration { update: Some(info), conclusion })
     }
 
-    /// `steps = 0` (sample-free), `updates` so far.
     /// `false`: sample-free, the executor asks for an update budget.
     fn samples_environment(&self) -> bool {
         false
     }
 
+    /// `steps = 0` (sample-free), `updates` so far.
     fn progress(&self) -> Progress {
         Progress { steps: 0, updates: self.updates }
     }

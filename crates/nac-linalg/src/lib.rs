@@ -37,7 +37,7 @@ pub use helpers::{
 };
 pub use lstsq::{LstsqSolution, MinNormWorkspace, lstsq, lstsq_min_norm};
 pub use lyapunov::{discounted_lyapunov, discounted_spectral_radius, lyapunov_residual};
-pub use matrix::{Matrix, dot, norm2};
+pub use matrix::{Matrix, add_outer, dot, norm2, quadratic_form};
 pub use riccati::{RiccatiSolution, discounted_dare, optimal_gain, riccati_residual};
 pub use sherman_morrison::RecursiveInverse;
 pub use solve::{

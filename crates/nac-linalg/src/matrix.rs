@@ -365,9 +365,44 @@ pub fn norm2(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
 }
 
+/// The quadratic form `xᵀMx` of a row-major `n × n` slice `m`, `n = x.len()` (extra entries
+/// of `m` are ignored, as by [`dot`]). `O(n²)`, allocation-free: for the hot paths that keep
+/// a matrix as a flat buffer (a Fisher estimate `Σψψᵀ`, say).
+#[inline]
+pub fn quadratic_form(m: &[f64], x: &[f64]) -> f64 {
+    m.chunks_exact(x.len().max(1)).zip(x).map(|(row, xi)| xi * dot(row, x)).sum()
+}
+
+/// `M ← M + xxᵀ` for a row-major `n × n` slice `m`, `n = x.len()`. `O(n²)`,
+/// allocation-free.
+#[inline]
+pub fn add_outer(m: &mut [f64], x: &[f64]) {
+    for (row, &xi) in m.chunks_exact_mut(x.len().max(1)).zip(x) {
+        row.iter_mut().zip(x).for_each(|(mij, &xj)| *mij += xi * xj);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quadratic_form_and_outer_product_agree_with_the_matrix_route() {
+        let x = [1.5, -2.0, 0.25];
+        let mut m = vec![0.0; 9];
+        add_outer(&mut m, &x);
+        add_outer(&mut m, &[0.0, 1.0, -1.0]);
+        // against Matrix::matvec and dot, entry by entry
+        let mm = Matrix::from_row_major(3, 3, m.clone()).unwrap();
+        let y = [0.3, 0.7, -1.1];
+        let via_matrix = dot(&y, &mm.matvec(&y).unwrap());
+        assert!((quadratic_form(&m, &y) - via_matrix).abs() < 1e-15);
+        // (xᵀy)² + (y₁ − y₂)² by hand
+        let by_hand = dot(&x, &y).powi(2) + (y[1] - y[2]).powi(2);
+        assert!((quadratic_form(&m, &y) - by_hand).abs() < 1e-14);
+        assert_eq!(mm.get(0, 2), 1.5 * 0.25);
+        assert_eq!(quadratic_form(&[], &[]), 0.0);
+    }
 
     fn two_by_three() -> Matrix {
         Matrix::from_row_major(2, 3, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap()

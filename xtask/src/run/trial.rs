@@ -276,8 +276,15 @@ fn drive<E: ?Sized, L: TrialLearner<E>>(
                 !L::STOP_WHEN_UNSTABLE || l.j(oracle) != Some(f64::NEG_INFINITY)
             })
             .observe_every(every, move |l: &L, u: &L::Update| {
+                // one call per update: each update index is pushed once
                 let p = l.progress();
-                push_point(points, p.updates, p.steps as u64, l.j(oracle), u.estimated_j());
+                let point = Point {
+                    update: p.updates,
+                    steps: p.steps as u64,
+                    j: l.j(oracle),
+                    j_estimate: u.estimated_j(),
+                };
+                points.push(point);
                 true
             })
             .run(learner, env, rng)
@@ -290,13 +297,6 @@ fn drive<E: ?Sized, L: TrialLearner<E>>(
         updates: summary.updates,
         final_params: learner.final_params(),
     }
-}
-
-fn push_point(points: &mut Vec<Point>, update: usize, steps: u64, j: Option<f64>, j_estimate: Option<f64>) {
-    if points.last().is_some_and(|p| p.update == update) {
-        points.pop();
-    }
-    points.push(Point { update, steps, j, j_estimate });
 }
 
 fn missing(what: &'static str) -> AlgoError {

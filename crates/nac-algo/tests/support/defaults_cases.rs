@@ -58,10 +58,7 @@ pub fn random_lqr(rng: &mut Pcg64, n: usize, m: usize) -> Lqr {
         let r = r.add(&r.transpose()).unwrap().scaled(0.5);
         let gamma = rng.random_range(0.9..0.99);
         let rho_target = rng.random_range(0.5..0.95);
-        // ρ(A) through the public oracle: √γ ρ(A + B·0)
-        let probe =
-            Lqr::new(LqrParams::new(a.clone(), b.clone(), Matrix::identity(n), r.clone(), gamma)).unwrap();
-        let rho = probe.scaled_radius(&Matrix::zeros(m, n)).unwrap() / gamma.sqrt();
+        let Ok(rho) = nac_linalg::spectral_radius(&a) else { continue };
         if rho.is_nan() || rho <= 1e-6 {
             continue;
         }
