@@ -107,21 +107,9 @@ pub struct ExperimentOutput {
     pub report: String,
 }
 
-/// Derives the seed of stream `index` of experiment `tag` from the master seed.
-pub fn stream_seed(master: u64, tag: &str, index: u64) -> (u64, u64) {
-    // FNV-1a of the tag keeps experiments' streams apart; the index selects the PCG stream
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in tag.bytes() {
-        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-    }
-    (master ^ h, index)
-}
-
-/// A seeded generator for stream `index` of experiment `tag`.
-pub fn rng_for(master: u64, tag: &str, index: u64) -> rand_pcg::Pcg64 {
-    let (s, i) = stream_seed(master, tag, index);
-    rand_pcg::Pcg64::new(s as u128 | ((s as u128) << 64), i as u128)
-}
+pub use nac_experiment::rng_for;
+#[cfg(test)]
+use nac_experiment::stream_seed;
 
 /// A progress bar over `n` items (hidden when stderr is not a terminal).
 pub fn progress(n: usize, what: &str) -> indicatif::ProgressBar {
@@ -279,12 +267,7 @@ fn relink_figures(o: &ExperimentOutput, prefix: &str) -> String {
     section
 }
 
-/// Serializes `value` as pretty JSON and writes it atomically.
-pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), String> {
-    let mut s = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
-    s.push('\n');
-    write_atomic(path, s.as_bytes())
-}
+pub use nac_experiment::output::write_json;
 
 /// The command: runs, writes, and returns whether every paper claim passed.
 pub fn run(which: &[Experiment], opts: &Options) -> Result<bool, String> {

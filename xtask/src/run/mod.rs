@@ -1,6 +1,7 @@
 //! `cargo xtask run FILE.toml [--out DIR]`: trains any algorithm on any built-in environment
 //! with any fitting policy and basis, from a TOML config that fully determines the run
-//! (schema in `config.rs`, user guide in `docs/configs.md`).
+//! (schema in `nac_experiment::config`, user guide in `docs/configs.md`; the parsing,
+//! validation, trial driver and output writer are the `nac_experiment` library).
 //!
 //! Outputs in `DIR`: `curve.csv` (the learning curve of every trial), `summary.json` (final
 //! parameters and returns, the oracle's `J` where one exists, with `J*`), `curve.svg`,
@@ -11,30 +12,12 @@
 //! and the trial index, and are gathered in trial order: every output except the manifest
 //! is byte-identical whatever the thread count.
 
-pub mod build;
-pub mod config;
-pub mod locate;
-pub mod prepare;
-pub mod trial;
-
 #[cfg(test)]
 mod tests;
 
-use crate::reproduce::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_atomic, write_line_plot};
-use crate::reproduce::write_json;
-use prepare::{Overrides, Prepared};
-use rayon::prelude::*;
-use serde_json::{Value, json};
+use nac_experiment::prepare::{self, Overrides};
+pub use nac_experiment::run_source;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
-use trial::{TrialOutcome, num};
-
-/// Files every run writes, besides `manifest.json`.
-#[cfg(test)]
-pub const OUTPUT_FILES: [&str; 4] = ["config.toml", "curve.csv", "summary.json", "curve.svg"];
-
-/// At most this many trials are drawn in the plot.
-const PLOTTED_TRIALS: usize = 10;
 
 /// `ROOT/target/run/<stem of file>`.
 pub fn default_out(root: &Path, file: &Path) -> PathBuf {
@@ -72,195 +55,4 @@ pub fn run_file(file: &Path, out: &Path) -> Result<String, String> {
         ));
     }
     Ok(report.text)
-}
-
-/// What a finished run reports.
-#[derive(Debug, Clone)]
-pub struct RunReport {
-    /// A few lines for the terminal.
-    pub text: String,
-    /// The trials.
-    pub outcomes: Vec<TrialOutcome>,
-}
-
-/// Validates, runs and writes one config given as text. `label` names the file in error
-/// messages; every error is one line.
-pub fn run_source(
-    src: &str,
-    label: &str,
-    default_name: &str,
-    out: &Path,
-    ov: Overrides,
-) -> Result<RunReport, String> {
-    let p = prepare::prepare(src, default_name, ov).map_err(|e| e.render(label, src))?;
-    let t = Instant::now();
-    let outcomes = execute(&p);
-    let seconds = t.elapsed().as_secs_f64();
-    write_outputs(&p, &outcomes, src, out)?;
-    let manifest = json!({
-        "command": std::env::args().collect::<Vec<_>>(),
-        "config": label,
-        "threads": rayon::current_num_threads(),
-        "seconds": seconds,
-        "nac_version": env!("CARGO_PKG_VERSION"),
-    });
-    write_json(&out.join("manifest.json"), &manifest)?;
-    for o in outcomes.iter().filter(|o| matches!(o.termination, "error" | "diverged")) {
-        eprintln!("trial {}: {}: {}", o.trial, o.termination, o.detail.as_deref().unwrap_or(""));
-    }
-    let finals: Vec<f64> = outcomes.iter().filter_map(TrialOutcome::final_j).collect();
-    let mut text = format!(
-        "{}: {} trial(s) of {} on {} in {seconds:.1} s",
-        p.name,
-        outcomes.len(),
-        p.config.algorithm.kind(),
-        p.config.environment.kind()
-    );
-    if let Some(m) = median(&finals) {
-        text.push_str(&format!("; median final J = {}", fmt_num(m)));
-    }
-    if let Some(js) = p.j_star {
-        text.push_str(&format!(" (J* = {})", fmt_num(js)));
-    }
-    text.push_str(&format!("\nwrote {}", out.display()));
-    Ok(RunReport { text, outcomes })
-}
-
-/// Runs every trial in parallel; the result is in trial order.
-pub fn execute(p: &Prepared) -> Vec<TrialOutcome> {
-    (0..p.trials).into_par_iter().map(|t| trial::run_trial(p, t)).collect()
-}
-
-fn median(v: &[f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    Some(if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) })
-}
-
-fn opt_num(v: Option<f64>) -> Value {
-    v.map_or(Value::Null, num)
-}
-
-fn cell(v: Option<f64>) -> String {
-    v.map(fmt_num).unwrap_or_default()
-}
-
-fn write_outputs(p: &Prepared, outcomes: &[TrialOutcome], src: &str, out: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    write_atomic(&out.join("config.toml"), src.as_bytes())?;
-
-    let mut csv = Csv::new(&["trial", "update", "steps", "j", "j_estimate"]);
-    for o in outcomes {
-        for pt in &o.curve {
-            csv.row(&[
-                o.trial.to_string(),
-                pt.update.to_string(),
-                pt.steps.to_string(),
-                cell(pt.j),
-                cell(pt.j_estimate),
-            ]);
-        }
-    }
-    csv.write(&out.join("curve.csv"))?;
-
-    let j_star = p.j_star;
-    let ratio = |j: Option<f64>| match (j, j_star) {
-        (Some(j), Some(s)) if s != 0.0 => Some(j / s),
-        _ => None,
-    };
-    let finals: Vec<f64> = outcomes.iter().filter_map(TrialOutcome::final_j).collect();
-    let count = |t: &str| outcomes.iter().filter(|o| o.termination == t).count();
-    let trials: Vec<Value> = outcomes
-        .iter()
-        .map(|o| {
-            let fj = o.final_j();
-            json!({
-                "trial": o.trial,
-                "termination": o.termination,
-                "detail": o.detail,
-                "steps": o.steps,
-                "updates": o.updates,
-                "initial_params": o.initial_params.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-                "final_params": o.final_params.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-                "initial_j": opt_num(o.curve.first().and_then(|p| p.j)),
-                "final_j": opt_num(fj),
-                "final_j_over_j_star": opt_num(ratio(fj)),
-                "diagnostics": Value::Object(o.diagnostics.clone()),
-            })
-        })
-        .collect();
-    let mut terminations = serde_json::Map::new();
-    for t in outcomes.iter().map(|o| o.termination) {
-        terminations.entry(t.to_string()).or_insert_with(|| Value::from(count(t)));
-    }
-    let summary = json!({
-        "name": p.name,
-        "algorithm": p.config.algorithm.kind(),
-        "environment": p.config.environment.kind(),
-        "seed": p.config.seed,
-        "trials": outcomes.len(),
-        "j_star": opt_num(j_star),
-        "j_is": if matches!(p.oracle, build::Oracle::None) { "none (no oracle for this environment)" }
-                else if matches!(p.algo, prepare::AlgoPlan::Bradtke(_)) { "the oracle's J of the greedy gain with sigma = 0" }
-                else { "the oracle's J (unnormalized) of the current policy" },
-        "aggregate": {
-            "final_j_median": opt_num(median(&finals)),
-            "final_j_min": opt_num(finals.iter().copied().reduce(f64::min)),
-            "final_j_max": opt_num(finals.iter().copied().reduce(f64::max)),
-            "final_j_over_j_star_median": opt_num(ratio(median(&finals))),
-            "terminations": terminations,
-        },
-        "results": trials,
-        "config": serde_json::to_value(&p.config).map_err(|e| e.to_string())?,
-    });
-    write_json(&out.join("summary.json"), &summary)?;
-    plot(p, outcomes, &out.join("curve.svg"))
-}
-
-fn plot(p: &Prepared, outcomes: &[TrialOutcome], path: &Path) -> Result<(), String> {
-    let by_steps = p.config.algorithm.samples();
-    let gap = p.j_star.filter(|s| s.is_finite() && *s != 0.0);
-    let series: Vec<Series> = outcomes
-        .iter()
-        .take(PLOTTED_TRIALS)
-        .map(|o| Series {
-            name: format!("trial {}", o.trial),
-            points: o
-                .curve
-                .iter()
-                .filter_map(|pt| {
-                    let x = if by_steps { pt.steps as f64 } else { pt.update as f64 };
-                    let y = match gap {
-                        Some(s) => pt.j.map(|j| (s - j) / s.abs()),
-                        None => pt.j.or(pt.j_estimate),
-                    }?;
-                    Some((x, y))
-                })
-                .collect(),
-            color: o.trial,
-        })
-        .collect();
-    let shown = if outcomes.len() > PLOTTED_TRIALS {
-        format!(" (first {PLOTTED_TRIALS} of {} trials)", outcomes.len())
-    } else {
-        String::new()
-    };
-    let title =
-        format!("{}: {} on {}{shown}", p.name, p.config.algorithm.kind(), p.config.environment.kind());
-    let spec = PlotSpec {
-        title: &title,
-        x_label: if by_steps { "environment steps" } else { "updates" },
-        y_label: match (gap, matches!(p.oracle, build::Oracle::None)) {
-            (Some(_), _) => "(J* - J) / |J*|",
-            (None, true) => "estimated J",
-            (None, false) => "J",
-        },
-        x_scale: Scale::Linear,
-        y_scale: if gap.is_some() { Scale::Log } else { Scale::Linear },
-    };
-    write_line_plot(path, &spec, &series)
 }

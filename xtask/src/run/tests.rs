@@ -1,30 +1,9 @@
-//! Tests of `cargo xtask run`: every shipped config runs, bad input gives located one-line
-//! errors, hostile input never panics (property tests, also for `analyze`), and outputs are
-//! byte-identical across repeats and thread counts.
+//! Tests of `cargo xtask run` (the command line over `nac_experiment`; the library's own
+//! tests are in `crates/nac-experiment/src/tests.rs`) and property tests of `analyze`, and
+//! the byte-identity of `cargo xtask reproduce --quick` across repeats and thread counts.
 
-use super::prepare::{Overrides, prepare};
 use super::*;
 use proptest::prelude::*;
-use std::path::PathBuf;
-
-fn configs_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/configs")
-}
-
-fn shipped() -> Vec<(String, String)> {
-    let mut v: Vec<(String, String)> = std::fs::read_dir(configs_dir())
-        .expect("docs/configs exists")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .map(|p| {
-            (p.file_stem().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).unwrap())
-        })
-        .collect();
-    v.sort();
-    v
-}
-
-const TINY: Overrides = Overrides { max_steps: Some(1_500), max_updates: Some(15), trials: Some(2) };
 
 fn tmp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("nac-run-test-{}-{name}", std::process::id()));
@@ -32,97 +11,7 @@ fn tmp_dir(name: &str) -> PathBuf {
     d
 }
 
-#[test]
-fn every_shipped_config_parses_and_runs_with_a_tiny_budget() {
-    let configs = shipped();
-    assert!(configs.len() >= 8, "expected one config per algorithm, found {}", configs.len());
-    let mut kinds = std::collections::BTreeSet::new();
-    for (stem, src) in &configs {
-        let out = tmp_dir(stem);
-        let report = run_source(src, stem, stem, &out, TINY).unwrap_or_else(|e| panic!("{stem}: {e}"));
-        for f in OUTPUT_FILES.iter().chain(&["manifest.json"]) {
-            assert!(out.join(f).is_file(), "{stem}: {f} missing");
-        }
-        let summary: Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-        kinds.insert(summary["algorithm"].as_str().unwrap().to_string());
-        for o in &report.outcomes {
-            assert_ne!(o.termination, "error", "{stem} trial {}: {:?}", o.trial, o.detail);
-            assert!(o.final_params.iter().all(|v| v.is_finite()), "{stem}: non-finite parameters");
-            assert!(o.curve.len() >= 2, "{stem}: curve has {} points", o.curve.len());
-        }
-        // the oracle's J of the final policy is reported wherever there is an oracle
-        if summary["j_star"].is_number() {
-            assert!(summary["results"][0]["final_j"].is_number(), "{stem}: {}", summary["results"][0]);
-        }
-        let csv = std::fs::read_to_string(out.join("curve.csv")).unwrap();
-        assert!(csv.starts_with("trial,update,steps,j,j_estimate\n"));
-        assert!(std::fs::read_to_string(out.join("curve.svg")).unwrap().contains("<svg"));
-        let _ = std::fs::remove_dir_all(&out);
-    }
-    for k in [
-        "nac",
-        "true_gradient",
-        "policy_gradient",
-        "episodic_nac",
-        "actor_critic",
-        "sarsa",
-        "tabular_natural",
-        "bradtke",
-    ] {
-        assert!(kinds.contains(k), "no shipped config for {k}");
-    }
-}
-
-/// The shipped configs' results are meaningful, not just produced: the Fig. 1 natural
-/// ascent reaches k ≈ −0.903 (the spec's independent implementations).
-#[test]
-fn the_fig1_config_reproduces_the_spec() {
-    let src = std::fs::read_to_string(configs_dir().join("true-gradient-fig1.toml")).unwrap();
-    let p = prepare(&src, "fig1", Overrides::default()).unwrap();
-    let o = &execute(&p)[0];
-    assert_eq!(o.termination, "sigma_below");
-    assert_eq!(o.updates, 3445);
-    assert!((o.final_params[0] + 0.903).abs() < 5e-4, "k = {}", o.final_params[0]);
-}
-
-/// NAC with a `gibbs_linear` policy learns the 2-state MDP: every trial ends within 1% of
-/// `J*` (0.1–0.2% measured), and the tabular learners refuse that policy by name.
-#[test]
-fn the_gibbs_linear_config_learns_and_tabular_learners_refuse_it() {
-    let src = std::fs::read_to_string(configs_dir().join("nac-gibbs-linear-two-state.toml")).unwrap();
-    let p = prepare(&src, "gl", Overrides::default()).unwrap();
-    let j_star = p.j_star.expect("the discrete oracle has J*");
-    let outcomes = execute(&p);
-    assert_eq!(outcomes.len(), 4);
-    for o in &outcomes {
-        let j = o.final_j().expect("oracle J");
-        assert!((j_star - j) <= 0.01 * j_star.abs(), "trial {}: J = {j}, J* = {j_star}", o.trial);
-        let j0 = o.curve[0].j.unwrap();
-        assert!(j > j0, "trial {}: no improvement from {j0}", o.trial);
-    }
-    let ac = src.split("[algorithm]").next().unwrap().replace("[basis]\nkind = \"one_hot\"\n", "")
-        + "[algorithm]\nkind = \"actor_critic\"\nactor_step = { kind = \"constant\", value = 0.1 }\ncritic_step = { kind = \"constant\", value = 0.1 }\n[budget]\nmax_steps = 100\n";
-    let e = error_of(&ac);
-    assert!(e.contains("policy.kind") && e.contains("gibbs_linear"), "{e}");
-}
-
-/// `algorithm.max_condition` reaches the critic: a limit of 1 refuses every solve (the actor
-/// never moves, the refusals are counted), a value below 1 is a located config error.
-#[test]
-fn the_critic_conditioning_limit_is_applied_and_validated() {
-    let limited = good_with("min_samples = 50 }", "min_samples = 50 }\nmax_condition = 1.0");
-    let p = prepare(&limited, "t", Overrides::default()).unwrap();
-    let o = &execute(&p)[0];
-    assert_eq!((o.termination, o.updates), ("step_budget", 0));
-    assert!(o.diagnostics["failed_critic_solves"].as_u64().unwrap() > 1000, "{:?}", o.diagnostics);
-    assert_eq!(o.final_params, o.initial_params);
-    let free = prepare(GOOD, "t", Overrides::default()).unwrap();
-    assert!(execute(&free)[0].updates > 0);
-    let e = error_of(&good_with("min_samples = 50 }", "min_samples = 50 }\nmax_condition = 0.5"));
-    assert!(e.contains("algorithm.max_condition") && e.contains(">= 1"), "{e}");
-}
-
+/// A valid config with `gamma = 0.9` on line 9.
 const GOOD: &str = r#"
 seed = 1
 [environment]
@@ -148,78 +37,10 @@ convergence = { kind = "one_step", epsilon = 0.0175, min_samples = 50 }
 max_steps = 2000
 "#;
 
-fn error_of(src: &str) -> String {
-    prepare(src, "t", Overrides::default()).map(|_| ()).unwrap_err().render("t.toml", src)
-}
-
 /// Replaces the first occurrence of `from` in [`GOOD`].
 fn good_with(from: &str, to: &str) -> String {
     assert!(GOOD.contains(from), "{from}");
     GOOD.replacen(from, to, 1)
-}
-
-#[test]
-fn the_good_config_is_accepted() {
-    let p = prepare(GOOD, "t", Overrides::default()).unwrap();
-    assert_eq!(p.trials, 1);
-    assert!(p.j_star.is_some_and(|j| j < 0.0));
-}
-
-#[test]
-fn bad_input_gives_one_located_line_naming_the_field() {
-    // (edit, expected path, expected line, words the message must contain)
-    let cases: &[(&str, &str, &str, usize, &str)] = &[
-        ("alpha = 0.1", "alpha = 0.1\nalph = 2", "algorithm.alph", 20, "unknown field"),
-        ("alpha = 0.1", "alpha = \"fast\"", "algorithm.alpha", 19, "invalid type"),
-        ("alpha = 0.1", "alpha = 0.0", "algorithm.alpha", 19, "> 0"),
-        ("alpha = 0.1", "alpha = -3", "algorithm.alpha", 19, "> 0"),
-        ("alpha = 0.1", "alpha = nan", "algorithm.alpha", 19, "finite"),
-        ("alpha = 0.1", "alpha = 0.1\nlambda = 1.5", "algorithm.lambda", 20, "[0, 1]"),
-        ("alpha = 0.1", "alpha = 0.1\nbeta = -0.1", "algorithm.beta", 20, "[0, 1]"),
-        ("gamma = 0.9", "gamma = 1.0", "environment.gamma", 9, "[0, 1)"),
-        ("gamma = 0.9", "gamma = inf", "environment.gamma", 9, "[0, 1)"),
-        ("sigma = [0.5]", "sigma = [-0.5]", "policy.sigma[0]", 14, "> 0"),
-        ("sigma = [0.5]", "sigma = [0.5, 0.2]", "policy.sigma", 14, "length m = 1"),
-        ("gain = [[-0.3]]", "gain = [[-0.3, 1.0]]", "policy.gain", 13, "1x1"),
-        ("r = [[0.1]]", "r = [[-0.1]]", "environment.r", 8, "positive definite"),
-        ("b = [[1.0]]", "b = [[1.0], [2.0]]", "environment.b", 6, "rows"),
-        ("delta = 1e-6", "delta = 0.0", "algorithm.solver.delta", 20, "> 0"),
-        ("epsilon = 0.0175", "epsilon = 4.0", "algorithm.convergence.epsilon", 21, "(0, pi)"),
-        ("kind = \"quadratic\"", "kind = \"cubic\"", "basis.kind", 16, "unknown variant"),
-        ("max_steps = 2000", "max_steps = -5", "budget.max_steps", 23, "invalid value"),
-        ("max_steps = 2000", "max_steps = 0", "budget.max_steps", 23, "at least 1"),
-        ("seed = 1", "seed = 1\ntrials = 0", "trials", 3, "[1, 10000]"),
-    ];
-    for &(from, to, path, line, words) in cases {
-        let src = good_with(from, to);
-        let e = error_of(&src);
-        assert!(!e.contains('\n'), "multi-line error: {e}");
-        let prefix = format!("t.toml:{line}:");
-        assert!(e.starts_with(&prefix), "{to:?}: expected {prefix}…, got {e}");
-        assert!(e.contains(&format!(": {path}: ")), "{to:?}: expected path {path} in {e}");
-        assert!(e.contains(words), "{to:?}: expected {words:?} in {e}");
-    }
-    // missing fields and tables, wrong combinations
-    for (src, path, words) in [
-        (GOOD.replacen("seed = 1", "", 1), "", "missing field `seed`"),
-        (good_with("[basis]\nkind = \"quadratic\"\n", ""), "basis", "missing table"),
-        (good_with("sigma = [0.5]", ""), "policy", "sigma"),
-        (good_with("kind = \"lqr\"", "kind = \"two_state\""), "environment", "unknown field"),
-        (good_with("kind = \"nac\"", "kind = \"actor_critic\""), "algorithm", "unknown field"),
-        (good_with("max_steps = 2000", "max_updates = 5"), "budget", "max_steps"),
-        (good_with("sigma = [0.5]", "sigma = [0.5]\nsigma_min = 0.1"), "policy.sigma_min", "bounded"),
-    ] {
-        let e = error_of(&src);
-        assert!(!e.contains('\n'), "{e}");
-        assert!(e.contains(words), "expected {words:?} in {e}");
-        if !path.is_empty() {
-            assert!(e.contains(&format!(": {path}")), "expected {path} in {e}");
-        }
-    }
-    // a syntax error is located too
-    let e = error_of("seed = \n[environment");
-    assert!(e.starts_with("t.toml:2:13:") && e.contains("unclosed table"), "{e}");
-    assert!(!e.contains('\n'));
 }
 
 #[test]
@@ -238,63 +59,6 @@ fn the_cli_reports_bad_files_in_one_line() {
     assert!(e.starts_with(&format!("{}:9:", bad.display())) && e.contains("environment.gamma"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
-
-fn read_outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    OUTPUT_FILES.iter().map(|f| (f.to_string(), std::fs::read(dir.join(f)).unwrap())).collect()
-}
-
-fn run_in_pool(threads: usize, src: &str, out: &Path) -> Vec<(String, Vec<u8>)> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    pool.install(|| run_source(src, "det", "det", out, Overrides::default())).unwrap();
-    read_outputs(out)
-}
-
-/// The same experiment twice, and with 1 and 2 threads: byte-identical outputs (the manifest,
-/// which holds the timings, is excluded). Four trials with random initial policies make any
-/// dependence on scheduling visible.
-#[test]
-fn outputs_are_byte_identical_across_repeats_and_thread_counts() {
-    let src = r#"
-seed = 99
-trials = 4
-[environment]
-kind = "cartpole_linear"
-[policy]
-kind = "linear_gaussian"
-gain_spread = 0.4
-sigma_range = [0.5, 1.0]
-sigma_param = "bounded"
-[basis]
-kind = "quadratic"
-scale = 0.1
-[algorithm]
-kind = "nac"
-alpha = 30.0
-solver = { kind = "recursive", delta = 1e-12 }
-convergence = { kind = "one_step", epsilon = 0.0175, min_samples = 200 }
-[budget]
-max_steps = 3000
-"#;
-    let (a, b, c) = (tmp_dir("det-a"), tmp_dir("det-b"), tmp_dir("det-c"));
-    let one = run_in_pool(1, src, &a);
-    let again = run_in_pool(1, src, &b);
-    let two = run_in_pool(2, src, &c);
-    for ((name, x), ((_, y), (_, z))) in one.iter().zip(again.iter().zip(&two)) {
-        assert!(x == y, "{name} differs between two runs");
-        assert!(x == z, "{name} differs between 1 and 2 threads");
-    }
-    // the trials really differ (their own streams), so the comparison means something
-    let csv = String::from_utf8(one[1].1.clone()).unwrap();
-    let finals: Vec<&str> = csv.lines().filter(|l| l.starts_with("0,") || l.starts_with("1,")).collect();
-    assert!(finals.len() > 2);
-    let summary: Value = serde_json::from_slice(&one[2].1).unwrap();
-    assert_ne!(summary["results"][0]["initial_params"], summary["results"][1]["initial_params"]);
-    for d in [a, b, c] {
-        let _ = std::fs::remove_dir_all(d);
-    }
-}
-
-// ---------- property tests: hostile input never panics ----------
 
 const HOSTILE_NUMBERS: &[&str] = &[
     "0",
@@ -321,72 +85,8 @@ const HOSTILE_NUMBERS: &[&str] = &[
     "[[1.0, 2.0], [3.0]]",
 ];
 
-fn any_shipped() -> impl Strategy<Value = String> {
-    let all: Vec<String> = shipped().into_iter().map(|(_, s)| s).chain([GOOD.to_string()]).collect();
-    proptest::sample::select(all)
-}
-
-/// Every parser entry point: must return, never panic.
-fn feed(src: &str) {
-    let _ = super::prepare::parse(src);
-    if let Err(e) = prepare(src, "p", TINY) {
-        let line = e.render("p.toml", src);
-        assert!(!line.contains('\n'), "multi-line error {line:?}");
-    }
-}
-
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
-
-    #[test]
-    fn random_text_never_panics(s in "\\PC{0,300}") {
-        feed(&s);
-    }
-
-    #[test]
-    fn random_toml_like_text_never_panics(s in "([a-z_]{1,12} = (-?[0-9.e]{1,8}|\"[a-z]{0,6}\"|\\[[0-9., \\[\\]-]{0,20}\\]|nan|inf|true)\n|\\[[a-z_.]{1,20}\\]\n){0,25}") {
-        feed(&s);
-    }
-
-    #[test]
-    fn mutated_configs_never_panic(base in any_shipped(), cut in 0usize..4000, len in 0usize..40, insert in "\\PC{0,12}") {
-        let mut chars: Vec<char> = base.chars().collect();
-        let at = cut % (chars.len() + 1);
-        let end = (at + len).min(chars.len());
-        chars.splice(at..end, insert.chars());
-        feed(&chars.into_iter().collect::<String>());
-    }
-
-    #[test]
-    fn hostile_values_never_panic(base in any_shipped(), which in 0usize..200, value in proptest::sample::select(HOSTILE_NUMBERS)) {
-        // replace the value of the `which`-th `key = value` line
-        let lines: Vec<&str> = base.lines().collect();
-        let assigns: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ")).collect();
-        prop_assume!(!assigns.is_empty());
-        let i = assigns[which % assigns.len()];
-        let key = lines[i].split(" = ").next().unwrap();
-        let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
-        out[i] = format!("{key} = {value}");
-        feed(&out.join("\n"));
-    }
-
-    #[test]
-    fn hostile_sizes_never_panic_or_exhaust_memory(n in 0usize..5_000_000, k in 0usize..5_000_000) {
-        for src in [
-            format!("seed = 1\n[environment]\nkind = \"garnet\"\nn_states = {n}\nn_actions = {k}\nbranching = 2\ngamma = 0.9\nseed = 1\n[policy]\nkind = \"gibbs_tabular\"\n[algorithm]\nkind = \"tabular_natural\"\nlearning_rate = 1.0\n[budget]\nmax_updates = 1\n"),
-            good_with("kind = \"quadratic\"", &format!("kind = \"polynomial\"\ndegree = {}", n % 100_000)),
-            good_with("kind = \"quadratic\"", &format!("kind = \"fourier\"\nlo = [-1.0]\nhi = [1.0]\norder = {n}")),
-            good_with("kind = \"quadratic\"", &format!("kind = \"rbf_grid\"\nlo = [-1.0]\nhi = [1.0]\ncounts = [{n}]")),
-            good_with("min_samples = 50 }", &format!("min_samples = 50 }}\nrebuild_every = {k}")).replace("one_step", "window").replace("min_samples = 50", &format!("min_samples = 50, h = {n}")),
-            good_with("kind = \"nac\"", "kind = \"policy_gradient\"\nestimator = \"gpomdp\"\nlearning_rate = 0.1\nrollouts_per_update = 2")
-                .replace("solver = { kind = \"recursive\", delta = 1e-6 }\n", &format!("horizon = {{ kind = \"fixed\", steps = {n} }}\n"))
-                .replace("convergence = { kind = \"one_step\", epsilon = 0.0175, min_samples = 50 }\n", "")
-                .replace("[basis]\nkind = \"quadratic\"\n", "")
-                .replace("max_steps = 2000", "max_updates = 1"),
-        ] {
-            feed(&src);
-        }
-    }
 
     #[test]
     fn analyze_never_panics_on_random_or_mutated_json(

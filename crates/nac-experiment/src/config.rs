@@ -1,7 +1,7 @@
 //! The TOML schema of `cargo xtask run` (documented for users in `docs/configs.md`).
 //!
 //! Every table rejects unknown fields. Tagged tables choose their variant by `kind`.
-//! Numbers are checked after parsing by [`super::prepare`], which names the field's dotted
+//! Numbers are checked after parsing by [`crate::prepare`], which names the field's dotted
 //! path and its line and column in the file.
 
 use nac_algo::{ConvergenceTest, CriticSolver, NacParams, StepRule};

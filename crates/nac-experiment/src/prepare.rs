@@ -1,9 +1,9 @@
 //! From TOML text to a validated, ready-to-run experiment, or a one-line error naming the
 //! field and its line and column.
 
-use super::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
-use super::config::*;
-use super::locate::{line_col, path_at, refine, span_of};
+use crate::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
+use crate::config::*;
+use crate::locate::{line_col, path_at, refine, span_of};
 use nac_algo::{
     ActorCriticParams, AlgoError, AscentKind, Baseline, BradtkeParams, ConvergenceTest,
     EpisodicNacCriticConfig, EpisodicNacParams, Estimator, ExactAscentParams, Horizon, NacParams,
@@ -37,8 +37,10 @@ pub const MAX_SYSTEM_DIM: usize = 2_048;
 pub const MAX_BUFFER: usize = 10_000_000;
 
 /// A problem with the configuration, located by its dotted path (and, for parse errors, the
-/// byte span that `toml` reported).
-#[derive(Debug, Clone, PartialEq)]
+/// byte span that `toml` reported). Its `Display` is `PATH: MESSAGE`; [`ConfigError::locate`]
+/// adds the file and the line and column.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", if self.path.is_empty() { one_line(&self.message) } else { format!("{}: {}", self.path, one_line(&self.message)) })]
 pub struct ConfigError {
     /// Dotted path of the field, e.g. `algorithm.alpha` (empty for the whole file).
     pub path: String,
@@ -51,19 +53,52 @@ pub struct ConfigError {
 impl ConfigError {
     /// The one-line message `LABEL:LINE:COL: PATH: MESSAGE`.
     pub fn render(&self, label: &str, src: &str) -> String {
+        self.locate(label, src).to_string()
+    }
+
+    /// The error placed in the file `label` whose text is `src`: the line and column of the
+    /// field (or of its deepest existing ancestor), when the text holds it.
+    pub fn locate(&self, label: &str, src: &str) -> InvalidConfig {
         let span = self.span.clone().or_else(|| span_of(src, &self.path));
-        let place = match span {
-            Some(s) => {
-                let (l, c) = line_col(src, s.start);
-                format!("{label}:{l}:{c}")
-            }
-            None => label.to_string(),
+        let (line, column) = span.map(|s| line_col(src, s.start)).unzip();
+        InvalidConfig {
+            label: label.to_string(),
+            line,
+            column,
+            path: self.path.clone(),
+            message: one_line(&self.message),
+        }
+    }
+}
+
+/// A config refused before anything runs, placed in its source: `Display` is the one line
+/// `LABEL:LINE:COL: PATH: MESSAGE` (`LABEL: PATH: MESSAGE` when the place is unknown, e.g.
+/// for a config given as a JSON value; no `PATH: ` for a problem of the whole file).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}", self.render())]
+pub struct InvalidConfig {
+    /// The source's name (a file name, or what the caller called it).
+    pub label: String,
+    /// 1-based line of the field in the source, when known.
+    pub line: Option<usize>,
+    /// 1-based column (in characters), when known.
+    pub column: Option<usize>,
+    /// Dotted path of the field, e.g. `algorithm.alpha` (empty for the whole file).
+    pub path: String,
+    /// What is wrong, on one line.
+    pub message: String,
+}
+
+impl InvalidConfig {
+    fn render(&self) -> String {
+        let place = match (self.line, self.column) {
+            (Some(l), Some(c)) => format!("{}:{l}:{c}", self.label),
+            _ => self.label.clone(),
         };
-        let msg = one_line(&self.message);
         if self.path.is_empty() {
-            format!("{place}: {msg}")
+            format!("{place}: {}", self.message)
         } else {
-            format!("{place}: {}: {msg}", self.path)
+            format!("{place}: {}: {}", self.path, self.message)
         }
     }
 }
@@ -276,7 +311,7 @@ pub fn prepare(src: &str, default_name: &str, ov: Overrides) -> CResult<Prepared
     let trials = ov.trials.map_or(config.trials, |t| config.trials.min(t.max(1)));
     let prepared = Prepared { config, name, env, oracle, j_star, basis, policy, algo, limits, trials };
     // build every learner once with trial 0's policy: the library's own checks, located
-    super::trial::dry_run(&prepared)?;
+    crate::trial::dry_run(&prepared)?;
     Ok(prepared)
 }
 
@@ -817,7 +852,7 @@ fn plan_step(alpha: Option<f64>, step: Option<StepRule>, default: StepRule) -> C
 }
 
 /// Maps the TOML onto the library's parameter types. The numbers are checked by the library
-/// when [`super::trial::dry_run`] builds the learner (errors located by [`algo_error`]); only
+/// when [`crate::trial::dry_run`] builds the learner (errors located by [`algo_error`]); only
 /// what the library cannot know is checked here: which policies and environments an
 /// algorithm needs, and this tool's memory caps.
 fn plan_algo(c: &AlgoConfig, env: &AnyEnv, policy: &PolicyPlan) -> CResult<AlgoPlan> {

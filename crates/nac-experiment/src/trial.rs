@@ -1,9 +1,9 @@
 //! One trial of each algorithm: build the learner, run it within the limits, record the
 //! learning curve with the oracle's `J` after every recorded update.
 
-use super::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
-use super::prepare::{AlgoPlan, ConfigError, Prepared, algo_error};
-use crate::reproduce::rng_for;
+use crate::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
+use crate::prepare::{AlgoPlan, ConfigError, Prepared, algo_error};
+use crate::seed::rng_for;
 use nac_algo::prelude::*;
 use nac_algo::{
     ActorCritic, BradtkeIteration, BradtkeLearner, ExactAscent, ExactAscentUpdate, Sarsa, TabularNatural,
@@ -17,9 +17,10 @@ use serde_json::{Map, Value};
 const INIT_TAG: &str = "xtask-run/init";
 const LEARN_TAG: &str = "xtask-run/learn";
 
-/// One point of a learning curve.
+/// One row of a learning curve: the state after a recorded update (row `update = 0` is the
+/// initial policy). The rows of `curve.csv`, and what a trial's observer is shown.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Point {
+pub struct UpdateRow {
     /// Updates so far (steps for the step-wise actor-critic).
     pub update: usize,
     /// Environment steps so far (0 for the exact, sample-free learners).
@@ -28,6 +29,9 @@ pub struct Point {
     pub j: Option<f64>,
     /// The learner's own estimate of `J`, when it has one.
     pub j_estimate: Option<f64>,
+    /// The norm of the parameter step of this update (`‖αw‖` for NAC), when the learner
+    /// reports one (`None` for the initial row and a final row that is no update).
+    pub step_norm: Option<f64>,
 }
 
 /// What one trial produced.
@@ -49,7 +53,7 @@ pub struct TrialOutcome {
     /// Final parameters θ.
     pub final_params: Vec<f64>,
     /// The learning curve (the initial policy first).
-    pub curve: Vec<Point>,
+    pub curve: Vec<UpdateRow>,
     /// Algorithm-specific diagnostics (a JSON object).
     pub diagnostics: Map<String, Value>,
 }
@@ -77,26 +81,46 @@ impl TrialOutcome {
 
 /// A JSON number, or the strings `"inf"`, `"-inf"`, `"nan"` (JSON has no non-finite numbers).
 pub fn num(v: f64) -> Value {
-    serde_json::Number::from_f64(v)
-        .map_or_else(|| Value::String(crate::reproduce::output::fmt_num(v)), Value::Number)
+    serde_json::Number::from_f64(v).map_or_else(|| Value::String(crate::output::fmt_num(v)), Value::Number)
 }
 
-/// Records every `every`-th update, and always the last one.
-struct Curve<'a> {
-    points: Vec<Point>,
+/// A caller's per-row callback: sees every row as it is recorded and returns `false` to
+/// stop the trial (which then ends with termination `stopped`).
+pub type Observer<'a> = &'a mut dyn FnMut(&UpdateRow) -> bool;
+
+/// Records every `every`-th update, and always the last one, showing each row to the
+/// caller's observer.
+struct Curve<'a, 'o> {
+    points: Vec<UpdateRow>,
     every: usize,
     oracle: &'a Oracle,
+    observer: Option<Observer<'o>>,
+    /// Whether the observer asked to stop.
+    stopped: bool,
 }
 
-impl<'a> Curve<'a> {
-    fn new(oracle: &'a Oracle, every: usize, j0: Option<f64>) -> Self {
-        Self { points: vec![Point { update: 0, steps: 0, j: j0, j_estimate: None }], every, oracle }
+impl<'a, 'o> Curve<'a, 'o> {
+    fn new(oracle: &'a Oracle, every: usize, j0: Option<f64>, observer: Option<Observer<'o>>) -> Self {
+        let mut c = Self { points: Vec::new(), every, oracle, observer, stopped: false };
+        c.push(UpdateRow { update: 0, steps: 0, j: j0, j_estimate: None, step_norm: None });
+        c
+    }
+
+    /// Records `row` and shows it to the observer; `false` when the observer asks to stop.
+    fn push(&mut self, row: UpdateRow) -> bool {
+        let go = self.observer.as_mut().is_none_or(|f| f(&row));
+        self.points.push(row);
+        self.stopped |= !go;
+        go
     }
 
     /// Adds the final state unless the last recorded point already is it.
     fn finish(&mut self, update: usize, steps: u64, j: Option<f64>) {
         if self.points.last().is_none_or(|p| p.update != update) {
-            self.points.push(Point { update, steps, j, j_estimate: None });
+            // the trial has ended: the observer's answer no longer matters
+            let stopped = self.stopped;
+            self.push(UpdateRow { update, steps, j, j_estimate: None, step_norm: None });
+            self.stopped = stopped;
         }
     }
 }
@@ -261,15 +285,15 @@ fn drive<E: ?Sized, L: TrialLearner<E>>(
     env: &E,
     rng: &mut Pcg64,
     budget: Budget,
-    curve: &mut Curve<'_>,
+    curve: &mut Curve<'_, '_>,
     diag: &mut Map<String, Value>,
 ) -> Driven {
     let oracle = curve.oracle;
     let every = curve.every;
     let mut tally = Tally { projected: 0, failed_solves: 0, condition: f64::NAN };
     let summary = {
-        let points = &mut curve.points;
         let tally = &mut tally;
+        let curve = &mut *curve;
         Executor::new(budget)
             .observe_every(1, move |l: &L, u: &L::Update| {
                 L::tally(u, tally);
@@ -278,14 +302,13 @@ fn drive<E: ?Sized, L: TrialLearner<E>>(
             .observe_every(every, move |l: &L, u: &L::Update| {
                 // one call per update: each update index is pushed once
                 let p = l.progress();
-                let point = Point {
+                curve.push(UpdateRow {
                     update: p.updates,
                     steps: p.steps as u64,
                     j: l.j(oracle),
                     j_estimate: u.estimated_j(),
-                };
-                points.push(point);
-                true
+                    step_norm: u.step_norm(),
+                })
             })
             .run(learner, env, rng)
     };
@@ -316,7 +339,7 @@ fn build_and_drive(
     p: &Prepared,
     policy: AnyPolicy,
     rng: &mut Pcg64,
-    curve: &mut Curve<'_>,
+    curve: &mut Curve<'_, '_>,
     diag: &mut Map<String, Value>,
     run: bool,
 ) -> Result<Option<Driven>, AlgoError> {
@@ -362,7 +385,7 @@ pub fn dry_run(p: &Prepared) -> Result<(), ConfigError> {
         message,
         span: None,
     })?;
-    let mut curve = Curve::new(&p.oracle, 1, None);
+    let mut curve = Curve::new(&p.oracle, 1, None, None);
     build_and_drive(p, policy, &mut rng, &mut curve, &mut Map::new(), false)
         .map(|_| ())
         .map_err(|e| algo_error(&e, &p.config.algorithm))
@@ -380,9 +403,20 @@ fn reason(t: &Termination) -> (&'static str, Option<String>) {
     }
 }
 
+/// Why a trial that its observer stopped ended.
+const STOPPED_BY_OBSERVER: &str = "the caller's observer stopped the trial";
+
 /// Runs trial `trial` of the prepared experiment. Never panics on a numerical failure: it
 /// ends the trial with `termination = "error"` or `"diverged"` and the reason.
 pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
+    run_trial_observed(p, trial, None)
+}
+
+/// [`run_trial`], showing every recorded row of the curve to `observer` as it is recorded
+/// (the initial policy's row first, the final state last); when the observer returns
+/// `false` the trial stops there with termination `stopped`. The observer only watches: the
+/// trial's numbers are the same bits with or without it.
+pub fn run_trial_observed(p: &Prepared, trial: usize, observer: Option<Observer<'_>>) -> TrialOutcome {
     let (mut init, mut rng) = trial_rngs(p, trial);
     let policy = match p.policy.initial(&p.oracle, &mut init) {
         Ok(pol) => pol,
@@ -394,14 +428,30 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
         AlgoPlan::Bradtke(_) => oracle.j_gain(&gain_of(&policy), &vec![0.0; p.env.action_dim()]),
         _ => oracle.j(&policy),
     };
-    let mut curve = Curve::new(oracle, p.limits.record_every, j0);
+    let mut curve = Curve::new(oracle, p.limits.record_every, j0, observer);
+    if curve.stopped {
+        return TrialOutcome {
+            trial,
+            termination: "stopped",
+            detail: Some(STOPPED_BY_OBSERVER.into()),
+            steps: 0,
+            updates: 0,
+            final_params: initial_params.clone(),
+            initial_params,
+            curve: curve.points,
+            diagnostics: Map::new(),
+        };
+    }
     let mut diag = Map::new();
     let driven = match build_and_drive(p, policy, &mut rng, &mut curve, &mut diag, true) {
         Ok(Some(d)) => d,
         Ok(None) => return TrialOutcome::failed(trial, "internal: the learner did not run".into()),
         Err(e) => return TrialOutcome::failed(trial, e.to_string()),
     };
-    let (termination, detail) = reason(&driven.reason);
+    let (termination, detail) = match driven.reason {
+        Termination::Stopped if curve.stopped => ("stopped", Some(STOPPED_BY_OBSERVER.to_string())),
+        ref t => reason(t),
+    };
     TrialOutcome {
         trial,
         termination,
