@@ -2,7 +2,8 @@
 //!
 //! Subcommands: `reproduce [NAME…]` (the paper's figures and claims, `docs/reproduction.md`),
 //! `analyze FILE` (an LQR question answered by the exact oracle, `docs/environments-lqr.md`),
-//! `run FILE.toml` (an experiment from a config, `docs/configs.md`) and `bench` (the
+//! `run FILE.toml` (an experiment from a config, `docs/configs.md`), `sweep FILE.toml` and
+//! `aggregate DIR` (grids × seeds and their statistics, `docs/sweeps.md`) and `bench` (the
 //! headline performance figures, `docs/performance.md`).
 
 use clap::{Parser, Subcommand};
@@ -13,6 +14,7 @@ mod analyze;
 mod bench;
 mod reproduce;
 mod run;
+mod sweep;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "nac: Natural Actor-Critic reproduction and tools")]
@@ -69,6 +71,34 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Run a sweep (a config plus `[sweep]` axes and seeds), resumable and shardable (docs/sweeps.md).
+    Sweep {
+        /// Path of the sweep file.
+        file: PathBuf,
+        /// Output folder (default: `target/sweep/<file stem>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run only the trials k with k mod N = I (e.g. `--shard $SLURM_ARRAY_TASK_ID/8`).
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Worker threads (default: all cores, or RAYON_NUM_THREADS).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Fault injection for the tests: abort just before publishing a trial once this many are.
+        #[arg(long, hide = true)]
+        abort_before_rename_after: Option<usize>,
+    },
+    /// Statistics across seeds of a sweep's trials: CSV, Markdown ranking, SVG curves (docs/sweeps.md).
+    Aggregate {
+        /// The sweep's output folder.
+        dir: PathBuf,
+        /// Where to write (default: DIR/aggregate).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Bootstrap resamples per interval.
+        #[arg(long, default_value_t = 2000)]
+        resamples: usize,
+    },
 }
 
 /// The repository root (the parent of this crate's folder).
@@ -102,6 +132,14 @@ fn main() -> ExitCode {
         Command::Run { file, out } => {
             let out = out.unwrap_or_else(|| run::default_out(&project_root(), &file));
             run::run_file(&file, &out).map(|s| println!("{s}"))
+        }
+        Command::Sweep { file, out, shard, threads, abort_before_rename_after } => {
+            let out = out.unwrap_or_else(|| sweep::default_out(&project_root(), &file));
+            let opts = nac_experiment::sweep::RunOptions { abort_before_rename_after };
+            sweep::run(&file, &out, shard.as_deref(), threads, opts).map(|s| println!("{s}"))
+        }
+        Command::Aggregate { dir, out, resamples } => {
+            sweep::aggregate_dir(&dir, out.as_deref(), resamples).map(|s| println!("{s}"))
         }
     };
     match result {

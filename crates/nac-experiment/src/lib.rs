@@ -64,6 +64,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod aggregate;
 pub mod build;
 pub mod config;
 pub mod locate;
@@ -71,8 +72,12 @@ pub mod output;
 pub mod prepare;
 pub mod run;
 pub mod seed;
+pub mod stats;
+pub mod sweep;
 pub mod trial;
 
+#[cfg(test)]
+mod sweep_tests;
 #[cfg(test)]
 mod tests;
 
@@ -157,6 +162,11 @@ fn strip_nulls(v: &Value) -> Value {
 }
 
 impl Experiment {
+    /// An experiment from its validated parts (the sweeps' trials).
+    pub(crate) fn from_parts(prepared: Prepared, source: String, label: String) -> Self {
+        Self { prepared, source, label }
+    }
+
     /// Parses and validates TOML text (the schema of [`RunConfig`]); `label` names the source
     /// in errors (a file name) and gives the default run name (its stem).
     ///

@@ -226,3 +226,103 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), String> {
     s.push('\n');
     write_atomic(path, s.as_bytes())
 }
+
+/// One line of a band plot: a central curve and a shaded band around it.
+#[derive(Debug, Clone)]
+pub struct Band {
+    /// Legend entry.
+    pub name: String,
+    /// Points `(x, lo, mid, hi)`; a point with a non-finite (or, on a log axis, non-positive)
+    /// member is skipped.
+    pub points: Vec<(f64, f64, f64, f64)>,
+    /// Colour index into [`PALETTE`].
+    pub color: usize,
+}
+
+/// Draws lines with shaded bands (e.g. a median over seeds with its confidence interval)
+/// into an SVG string; the x axis is linear.
+pub fn band_plot_svg(spec: &PlotSpec<'_>, bands: &[Band]) -> Result<String, String> {
+    let log = spec.y_scale == Scale::Log;
+    let ok = |v: f64| v.is_finite() && (!log || v > 0.0);
+    let kept: Vec<Vec<(f64, f64, f64, f64)>> = bands
+        .iter()
+        .map(|b| {
+            b.points
+                .iter()
+                .copied()
+                .filter(|&(x, l, m, h)| x.is_finite() && ok(l) && ok(m) && ok(h))
+                .collect()
+        })
+        .collect();
+    // the bounds cover the bands, not only the lines
+    let outline: Vec<Series> = kept
+        .iter()
+        .map(|pts| Series {
+            name: String::new(),
+            points: pts.iter().flat_map(|&(x, l, _, h)| [(x, l), (x, h)]).collect(),
+            color: 0,
+        })
+        .collect();
+    let ((x0, x1), (y0, y1)) = bounds(&outline, Scale::Linear, spec.y_scale);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (800, 520)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(spec.title, ("sans-serif", 18))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70);
+        macro_rules! draw {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(spec.x_label)
+                    .y_desc(spec.y_label)
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+                for (b, pts) in bands.iter().zip(&kept) {
+                    let color = PALETTE[b.color % PALETTE.len()];
+                    if pts.len() >= 2 {
+                        let mut poly: Vec<(f64, f64)> = pts.iter().map(|&(x, l, _, _)| (x, l)).collect();
+                        poly.extend(pts.iter().rev().map(|&(x, _, _, h)| (x, h)));
+                        chart
+                            .draw_series(std::iter::once(Polygon::new(poly, color.mix(0.18).filled())))
+                            .map_err(|e| e.to_string())?;
+                    }
+                    chart
+                        .draw_series(LineSeries::new(
+                            pts.iter().map(|&(x, _, m, _)| (x, m)),
+                            color.stroke_width(2),
+                        ))
+                        .map_err(|e| e.to_string())?
+                        .label(b.name.clone())
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                        });
+                }
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+            }};
+        }
+        if log {
+            draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(|e| e.to_string())?)
+        } else {
+            draw!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| e.to_string())?)
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// Draws a band plot and writes it atomically.
+pub fn write_band_plot(path: &Path, spec: &PlotSpec<'_>, bands: &[Band]) -> Result<(), String> {
+    let svg = band_plot_svg(spec, bands)?;
+    write_atomic(path, svg.as_bytes())
+}

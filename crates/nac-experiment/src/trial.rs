@@ -40,7 +40,8 @@ pub struct TrialOutcome {
     /// The trial's index.
     pub trial: usize,
     /// Why it ended (`step_budget`, `update_budget`, `converged`, `sigma_below`,
-    /// `gain_settled`, `greedy_stable`, `diverged`, `error`).
+    /// `gain_settled`, `greedy_stable`, `diverged`, `error`; `stopped` when the caller's
+    /// observer stopped it).
     pub termination: &'static str,
     /// The reason of a divergence or the message of an error.
     pub detail: Option<String>,
@@ -64,7 +65,8 @@ impl TrialOutcome {
         self.curve.last().and_then(|p| p.j)
     }
 
-    fn failed(trial: usize, message: String) -> Self {
+    /// A trial that ended with an error before it could run (`termination = "error"`).
+    pub(crate) fn failed(trial: usize, message: String) -> Self {
         Self {
             trial,
             termination: "error",
