@@ -1,4 +1,4 @@
-//! `cargo xtask bench [--out DIR] [--repeats N] [--only nac|env|critic] [--quick]`: the headline performance figures of
+//! `cargo xtask bench [--out DIR] [--repeats N] [--only nac|env|critic|sweep] [--quick]`: the headline performance figures of
 //! issue 7, written to `DIR/bench.json` (default `target/bench/`).
 //!
 //! Every figure is the **median over `N` repeats** (default 7) of one timed, single-threaded
@@ -104,6 +104,9 @@ pub enum Only {
     Env,
     /// The critic update at d = 16, 64, 256 only.
     Critic,
+    /// Sweep throughput (trials/s) of docs/sweeps/fig2-alpha.toml at 1 and 2 threads, into
+    /// `DIR/sweep-bench.json`.
+    Sweep,
 }
 
 /// Runs the measurements, writes `out/bench.json` and returns a human-readable summary.
@@ -125,6 +128,7 @@ pub fn run(out: &Path, repeats: usize, only: Option<Only>, quick: bool) -> Resul
             let s = Spread::of(rep(repeats, || env_steps_per_sec(ENV_STEPS / scale))?);
             return Ok(format!("env (peters2003, noise 0.001): {:.3e} steps/s", s.median));
         }
+        Some(Only::Sweep) => return sweep_throughput(out, repeats, quick),
         Some(Only::Critic) => {
             let mut line = String::from("critic observe+solve:");
             for d in CRITIC_DIMS {
@@ -190,6 +194,92 @@ pub fn run(out: &Path, repeats: usize, only: Option<Only>, quick: bool) -> Resul
         critic[2].median,
         critic[1].median / critic[0].median,
         critic[2].median / critic[1].median,
+        path.display()
+    ))
+}
+
+/// The sweep of the throughput benchmark.
+const SWEEP_FILE: &str = "docs/sweeps/fig2-alpha.toml";
+
+/// Sweep throughput at 1 and 2 threads (wall clock: the work is spread over threads): the
+/// whole `Sweep::run` into a fresh directory (trials and their directories, files synced),
+/// and the trials alone in memory. Repeats alternate 1 and 2 threads so that a change of the
+/// machine's load affects both alike; medians are reported with min and max.
+fn sweep_throughput(out: &Path, repeats: usize, quick: bool) -> Result<String, String> {
+    use nac_experiment::sweep::{RunOptions, Shard, Sweep};
+    use rayon::prelude::*;
+    let file = crate::project_root().join(SWEEP_FILE);
+    let mut src =
+        std::fs::read_to_string(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))?;
+    if quick {
+        src = src.replace("max_steps = 36000", "max_steps = 1800").replace("seeds = 10", "seeds = 2");
+    }
+    let sweep = Sweep::from_toml(&src, SWEEP_FILE).map_err(|e| e.to_string())?;
+    let n = sweep.trials().len();
+    let scratch = out.join("sweep-bench-scratch");
+    let pools: Vec<rayon::ThreadPool> = [1, 2]
+        .iter()
+        .map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| e.to_string()))
+        .collect::<Result<_, _>>()?;
+    let (mut full, mut mem) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
+    for r in 0..=repeats {
+        for (i, pool) in pools.iter().enumerate() {
+            let _ = std::fs::remove_dir_all(&scratch);
+            let t = Instant::now();
+            let report = pool.install(|| sweep.run(&scratch, Shard::ALL, &RunOptions::default()));
+            let secs = t.elapsed().as_secs_f64();
+            let report = report.map_err(|e| e.to_string())?;
+            if report.ran != n || report.errors != 0 {
+                return Err(format!(
+                    "the benchmark sweep ran {} of {n} trials, {} errors",
+                    report.ran, report.errors
+                ));
+            }
+            let t = Instant::now();
+            let ok = pool.install(|| {
+                (0..n)
+                    .into_par_iter()
+                    .map(|k| sweep.run_trial(k, None).map(|o| o.updates))
+                    .collect::<Result<Vec<_>, _>>()
+            });
+            let secs_mem = t.elapsed().as_secs_f64();
+            ok.map_err(|e| e.to_string())?;
+            if r > 0 {
+                // repeat 0 is the warm-up
+                full[i].push(n as f64 / secs);
+                mem[i].push(n as f64 / secs_mem);
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&scratch);
+    let [f1, f2] = full.map(Spread::of);
+    let [m1, m2] = mem.map(Spread::of);
+    let mut m = machine();
+    m.threads_used = 2;
+    let report = serde_json::json!({
+        "sweep": SWEEP_FILE,
+        "trials": n,
+        "quick": quick,
+        "repeats": repeats,
+        "timing": "wall clock",
+        "sweep_trials_per_sec": { "1": f1, "2": f2, "ratio_2_over_1": f2.median / f1.median },
+        "in_memory_trials_per_sec": { "1": m1, "2": m2, "ratio_2_over_1": m2.median / m1.median },
+        "target_ratio": 1.8,
+        "machine": m,
+    });
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let path = out.join("sweep-bench.json");
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    crate::reproduce::output::write_atomic(&path, (json + "\n").as_bytes())?;
+    Ok(format!(
+        "sweep {SWEEP_FILE} ({n} trials): {:.1} trials/s on 1 thread, {:.1} on 2 (ratio {:.2}); \
+         trials alone in memory: {:.1} / {:.1} (ratio {:.2})\nmedians of {repeats} repeats; wrote {}",
+        f1.median,
+        f2.median,
+        f2.median / f1.median,
+        m1.median,
+        m2.median,
+        m2.median / m1.median,
         path.display()
     ))
 }

@@ -102,7 +102,7 @@ enum Command {
 }
 
 /// The repository root (the parent of this crate's folder).
-fn project_root() -> PathBuf {
+pub(crate) fn project_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .map(Path::to_path_buf)

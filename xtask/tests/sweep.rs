@@ -189,7 +189,10 @@ fn bad_sweep_input_is_one_line_before_anything_runs() {
     std::fs::write(&bad, SWEEP.replace("\"algorithm.alpha\"", "\"algorithm.alpah\"")).unwrap();
     one_line_error(
         &["sweep", bad.to_str().unwrap(), "--out", o],
-        &format!("{}:24:22: sweep.axes.\"algorithm.alpah\"[0]: algorithm.alpah: unknown field", bad.display()),
+        &format!(
+            "{}:24:22: sweep.axes.\"algorithm.alpah\"[0]: algorithm.alpah: unknown field",
+            bad.display()
+        ),
     );
     assert!(!out.exists(), "a refused sweep wrote {}", out.display());
     one_line_error(&["aggregate", o], "not a sweep directory");
@@ -202,5 +205,39 @@ fn bad_sweep_input_is_one_line_before_anything_runs() {
     .unwrap();
     ok(&["sweep", other.to_str().unwrap(), "--out", o]);
     one_line_error(&["sweep", f, "--out", o, "--shard", "1/5"], "holds the trials of another sweep");
+    let _ = std::fs::remove_dir_all(root);
+}
+
+/// The Slurm array script of docs/sweeps/ runs as the array's tasks would (the environment
+/// Slurm sets): two tasks, then one aggregate, equal to the unsharded sweep.
+#[test]
+fn the_slurm_array_script_runs_the_shards() {
+    let root = tmp("slurm");
+    let file = write_sweep(&root);
+    let small = SWEEP.replace("seeds = 12", "seeds = 3").replace("max_steps = 20000", "max_steps = 2000");
+    std::fs::write(&file, small).unwrap();
+    let f = file.to_str().unwrap();
+    let (whole, array) = (root.join("whole"), root.join("array"));
+    ok(&["sweep", f, "--out", whole.to_str().unwrap()]);
+    ok(&["aggregate", whole.to_str().unwrap(), "--resamples", "300"]);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/sweeps/slurm-array.sh");
+    for task in ["0", "1"] {
+        let out = Command::new("bash")
+            .arg(&script)
+            .env("SWEEP", f)
+            .env("OUT", &array)
+            .env("NAC_XTASK", env!("CARGO_BIN_EXE_xtask"))
+            .env("SLURM_ARRAY_TASK_ID", task)
+            .env("SLURM_ARRAY_TASK_MIN", "0")
+            .env("SLURM_ARRAY_TASK_MAX", "1")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "task {task}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains(&format!("shard {task}/2 has 3 trial(s): ran 3")), "{text}");
+    }
+    ok(&["aggregate", array.to_str().unwrap(), "--resamples", "300"]);
+    assert!(tree(&array) == tree(&whole), "the array's sweep differs from the unsharded one");
     let _ = std::fs::remove_dir_all(root);
 }

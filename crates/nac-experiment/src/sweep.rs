@@ -20,6 +20,52 @@
 //! trial and recomputes the others; a shard `I/N` runs the trials with `k mod N = I`.
 //! `DIR/sweep.json` names the sweep (its id hashes every trial key), so a directory holding
 //! another sweep's trials is refused before anything runs.
+//!
+//! ```
+//! use nac_experiment::aggregate::{aggregate, AggregateOptions};
+//! use nac_experiment::sweep::{RunOptions, Shard, Sweep};
+//!
+//! let src = r#"
+//! seed = 1
+//! [environment]
+//! kind = "lqr"
+//! a = [[1.0]]
+//! b = [[1.0]]
+//! q = [[1.0]]
+//! r = [[0.1]]
+//! gamma = 0.9
+//! s0 = [[1.0]]
+//! [policy]
+//! kind = "linear_gaussian"
+//! gain = [[-0.3]]
+//! sigma_range = [0.3, 0.8]
+//! [algorithm]
+//! kind = "true_gradient"
+//! direction = "natural"
+//! alpha = 0.1
+//! [budget]
+//! max_updates = 40
+//! [sweep]
+//! seeds = 3
+//! [sweep.axes]
+//! "algorithm.alpha" = [0.05, 0.2]
+//! "#;
+//! let sweep = Sweep::from_toml(src, "example.toml")?;
+//! assert_eq!(sweep.trials().len(), 6);
+//! let dir = std::env::temp_dir().join(format!("nac-sweep-doc-{}", std::process::id()));
+//! // two shards (e.g. two machines sharing `dir`), then one aggregate
+//! for i in 0..2 {
+//!     let report = sweep.run(&dir, Shard { index: i, count: 2 }, &RunOptions::default())?;
+//!     assert_eq!(report.ran, 3);
+//! }
+//! // a rerun has nothing left to do
+//! assert_eq!(sweep.run(&dir, Shard::ALL, &RunOptions::default())?.skipped, 6);
+//! let agg = aggregate(&dir, &dir.join("aggregate"), &AggregateOptions::default())?;
+//! let median_ratio = agg.points[1].ratio[0].value; // α = 0.2: median final J/J*
+//! assert!(median_ratio >= 1.0 && agg.points[1].finished == 3);
+//! std::fs::remove_dir_all(&dir).ok();
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use crate::locate::{line_col, span_of};
 use crate::output::{write_atomic, write_json};

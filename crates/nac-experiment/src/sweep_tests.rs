@@ -420,3 +420,27 @@ fn the_shipped_sweep_is_valid_and_a_reduced_copy_runs() {
     assert!(svg.contains("<polygon") || svg.contains("<path"), "no band drawn");
     let _ = std::fs::remove_dir_all(d);
 }
+
+/// The shipped sweep's full run (120 trials, seconds in a release build) gives exactly the
+/// table and figures published in docs/sweeps/fig2-alpha/ (and quoted in docs/sweeps.md).
+#[test]
+fn the_published_aggregate_of_the_shipped_sweep_is_reproduced() {
+    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/sweeps");
+    let src = std::fs::read_to_string(docs.join("fig2-alpha.toml")).unwrap();
+    let s = Sweep::from_toml(&src, "docs/sweeps/fig2-alpha.toml").unwrap();
+    let d = tmp_dir("published");
+    let r = s.run(&d, Shard::ALL, &RunOptions::default()).unwrap();
+    assert_eq!((r.ran, r.errors), (120, 0));
+    let a = aggregate(&d, &d.join("aggregate"), &AggregateOptions::default()).unwrap();
+    for f in &a.files {
+        let got = std::fs::read(d.join("aggregate").join(f)).unwrap();
+        let published = std::fs::read(docs.join("fig2-alpha").join(f)).unwrap();
+        assert!(got == published, "docs/sweeps/fig2-alpha/{f} is not what the sweep gives");
+    }
+    // the guide quotes the table's rows
+    let guide = std::fs::read_to_string(docs.join("../sweeps.md")).unwrap();
+    for row in a.markdown.lines().filter(|l| l.starts_with("| 1 |") || l.starts_with("| 12 |")) {
+        assert!(guide.contains(row), "docs/sweeps.md lacks the row {row}");
+    }
+    let _ = std::fs::remove_dir_all(d);
+}
