@@ -16,6 +16,8 @@
 //! - `critic_update_ns`: one [`LstdQ::observe`] + [`LstdQ::solve`] of the recursive critic
 //!   (Sherman–Morrison) at d = 16, 64, 256 (d/2 value + d/2 compatible features, drawn once
 //!   from `U(−1, 1)` into a pool of 64 transitions that is cycled), in nanoseconds.
+//! - `--only sweep`: trials/s of the shipped sweep `docs/sweeps/fig2-alpha.toml` at 1 and 2
+//!   threads, by the wall clock, into `DIR/sweep-bench.json` (not part of `bench.json`).
 
 use nac_algo::convergence::ConvergenceTest;
 use nac_algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
@@ -216,6 +218,9 @@ fn sweep_throughput(out: &Path, repeats: usize, quick: bool) -> Result<String, S
     }
     let sweep = Sweep::from_toml(&src, SWEEP_FILE).map_err(|e| e.to_string())?;
     let n = sweep.trials().len();
+    // the machine's load (other processes competing for the cores) before and after
+    let load = || std::fs::read_to_string("/proc/loadavg").map(|s| s.trim().to_string()).unwrap_or_default();
+    let load_before = load();
     let scratch = out.join("sweep-bench-scratch");
     let pools: Vec<rayon::ThreadPool> = [1, 2]
         .iter()
@@ -265,6 +270,8 @@ fn sweep_throughput(out: &Path, repeats: usize, quick: bool) -> Result<String, S
         "sweep_trials_per_sec": { "1": f1, "2": f2, "ratio_2_over_1": f2.median / f1.median },
         "in_memory_trials_per_sec": { "1": m1, "2": m2, "ratio_2_over_1": m2.median / m1.median },
         "target_ratio": 1.8,
+        "loadavg_before": load_before,
+        "loadavg_after": load(),
         "machine": m,
     });
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
