@@ -1,0 +1,44 @@
+"""nac — the Natural Actor-Critic (Peters, Vijayakumar & Schaal 2003) from Python.
+
+* exact oracles: :class:`Lqr` (J, ∇J, the Fisher matrix, the natural gradient, P, K*, a
+  Fisher-vector-product checker) and :class:`Mdp` (V, Q, A, d^π, the optimum, the Gibbs
+  policy's natural gradient);
+* Gymnasium environments under ``nac/`` (registered on import) and a native vector
+  environment (:class:`nac.vector.NacVectorEnv`);
+* the Rust learners on any Gymnasium environment with ``Box`` spaces (:func:`train`), and
+  ``cargo xtask run`` configs (:func:`run`).
+
+Errors are :class:`NacError` (a ``ValueError``) and its subclasses; wrong types raise
+``TypeError``. The user guide is ``docs/python.md``.
+"""
+
+from ._native import (
+    ConfigError,
+    LearnerError,
+    NacError,
+    NotStabilizableError,
+    SingularError,
+    UnstablePolicyError,
+    __version__,
+)
+from .oracles import (
+    FisherVectorCheck,
+    GibbsNaturalGradient,
+    Lqr,
+    LqrEvaluation,
+    LqrOptimum,
+    Mdp,
+    MdpEvaluation,
+    MdpOptimum,
+    gibbs_policy,
+)
+from .learn import TrainResult, train
+from . import envs, vector
+
+envs.register()
+
+__all__ = [
+    "ConfigError", "LearnerError", "NacError", "NotStabilizableError", "SingularError", "UnstablePolicyError",
+    "FisherVectorCheck", "GibbsNaturalGradient", "Lqr", "LqrEvaluation", "LqrOptimum", "Mdp", "MdpEvaluation",
+    "MdpOptimum", "gibbs_policy", "TrainResult", "train", "envs", "vector", "__version__",
+]
