@@ -2,8 +2,10 @@
 //!
 //! Subcommands: `reproduce [NAME…]` (the paper's figures and claims, `docs/reproduction.md`),
 //! `analyze FILE` (an LQR question answered by the exact oracle, `docs/environments-lqr.md`),
-//! `run FILE.toml` (an experiment from a config, `docs/configs.md`) and `bench` (the
-//! headline performance figures, `docs/performance.md`).
+//! `run FILE.toml` (an experiment from a config, `docs/configs.md`), `bench` (the
+//! headline performance figures, `docs/performance.md`), `test` (every test, Rust and
+//! Python: the README's test command) and `python ARGS…` (the project's Python environment,
+//! `docs/python.md`).
 
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -11,6 +13,7 @@ use std::process::ExitCode;
 
 mod analyze;
 mod bench;
+mod python;
 mod reproduce;
 mod run;
 
@@ -69,6 +72,22 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Run every test: `cargo test --workspace --release`, then the Python package's pytest
+    /// suite in a virtual environment under target/ (created and filled on first use).
+    Test {
+        /// Only the Rust tests.
+        #[arg(long, conflicts_with = "python_only")]
+        rust_only: bool,
+        /// Only the Python tests.
+        #[arg(long)]
+        python_only: bool,
+    },
+    /// Run the project's Python (target/py-venv, with the package installed) with ARGS.
+    Python {
+        /// Arguments for python (a script and its options).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 /// The repository root (the parent of this crate's folder).
@@ -103,6 +122,8 @@ fn main() -> ExitCode {
             let out = out.unwrap_or_else(|| run::default_out(&project_root(), &file));
             run::run_file(&file, &out).map(|s| println!("{s}"))
         }
+        Command::Test { rust_only, python_only } => python::test(&project_root(), !python_only, !rust_only),
+        Command::Python { args } => python::run(&project_root(), &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

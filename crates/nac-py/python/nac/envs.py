@@ -47,12 +47,13 @@ class _RustEnv(gym.Env):
             return _check.seed("seed", seed)
         if not self._seeded:
             self._seeded = True
-            return int(self.np_random.integers(0, 2**63))
+            return int(np.random.default_rng().integers(0, 2**63))
         return None
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        rust_seed = self._rust_seed(seed)
         super().reset(seed=seed)
-        x = self._native.reset(self._rust_seed(seed))
+        x = self._native.reset(rust_seed)
         return x, {}
 
     def _action(self, action) -> np.ndarray:
@@ -128,8 +129,9 @@ class TabularEnv(gym.Env):
     _rust_seed = _RustEnv._rust_seed
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        rust_seed = self._rust_seed(seed)
         super().reset(seed=seed)
-        x = self._native.reset(self._rust_seed(seed))
+        x = self._native.reset(rust_seed)
         return int(x[0]), {}
 
     def step(self, action):
