@@ -9,6 +9,7 @@
 pub mod convert;
 pub mod env;
 pub mod errors;
+pub mod experiment;
 pub mod learn;
 pub mod oracle;
 
@@ -23,6 +24,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<env::NativeVectorEnv>()?;
     learn::register(m)?;
+    m.add_function(wrap_pyfunction!(experiment::run_config, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

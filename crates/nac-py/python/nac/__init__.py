@@ -33,6 +33,7 @@ from .oracles import (
     gibbs_policy,
 )
 from .learn import TrainResult, train
+from .experiment import RunResult, Trial, run
 from . import envs, vector
 
 envs.register()
@@ -40,5 +41,5 @@ envs.register()
 __all__ = [
     "ConfigError", "LearnerError", "NacError", "NotStabilizableError", "SingularError", "UnstablePolicyError",
     "FisherVectorCheck", "GibbsNaturalGradient", "Lqr", "LqrEvaluation", "LqrOptimum", "Mdp", "MdpEvaluation",
-    "MdpOptimum", "gibbs_policy", "TrainResult", "train", "envs", "vector", "__version__",
+    "MdpOptimum", "gibbs_policy", "TrainResult", "train", "RunResult", "Trial", "run", "envs", "vector", "__version__",
 ]
