@@ -47,7 +47,9 @@ pub fn run_config<'py>(
     out: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let exp = match (toml, json) {
-        (Some(src), None) => Experiment::from_toml(src, label).map_err(|e| ConfigError::new_err(e.to_string()))?,
+        (Some(src), None) => {
+            Experiment::from_toml(src, label).map_err(|e| ConfigError::new_err(e.to_string()))?
+        }
         (None, Some(text)) => {
             let value: serde_json::Value =
                 serde_json::from_str(text).map_err(|e| ConfigError::new_err(format!("{label}: {e}")))?;

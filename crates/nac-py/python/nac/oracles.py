@@ -96,7 +96,7 @@ class Lqr:
 
     >>> import nac, numpy as np
     >>> lqr = nac.Lqr(A=[[1.0]], B=[[1.0]], Q=[[0.5]], R=[[0.05]], gamma=0.95, S0=[[0.09]])
-    >>> round(lqr.optimal().K[0, 0], 6)
+    >>> round(float(lqr.optimal().K[0, 0]), 6)
     -0.912022
     """
 
