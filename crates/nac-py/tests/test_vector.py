@@ -58,3 +58,31 @@ def test_vector_environment_rejects_bad_actions_by_name():
         venv.step(np.array([["a"], ["b"], ["c"]]))
     with pytest.raises(nac.NacError, match="num_envs"):
         NacVectorEnv("nac/CartPolePeters2003-v0", 0)
+
+
+def test_the_gil_is_released_while_rust_steps_the_copies():
+    import threading
+    import time
+
+    n = 2_000_000  # one vector step takes a good fraction of a second
+    venv = NacVectorEnv("nac/CartPolePeters2003-v0", n)
+    venv.reset(seed=0)
+    actions = np.zeros((n, 1))
+    span = {}
+
+    def work():
+        span["start"] = time.perf_counter()
+        for _ in range(3):
+            venv.step(actions)
+        span["end"] = time.perf_counter()
+
+    t = threading.Thread(target=work)
+    ticks = []
+    t.start()
+    while t.is_alive():
+        ticks.append(time.perf_counter())
+        time.sleep(0.001)
+    t.join()
+    inside = [x for x in ticks if span["start"] < x < span["end"]]
+    # the Python work of a step (array conversion) holds the GIL; the Rust loop must not
+    assert len(inside) > 20, (span["end"] - span["start"], len(inside))
