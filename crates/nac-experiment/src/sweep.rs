@@ -514,6 +514,11 @@ impl Sweep {
         &self.label
     }
 
+    /// The sweep file's text.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
     /// The id: a hash of every trial key, in order (16 hex digits).
     pub fn id(&self) -> &str {
         &self.id

@@ -12,6 +12,7 @@ pub mod errors;
 pub mod experiment;
 pub mod learn;
 pub mod oracle;
+pub mod sweep;
 
 use pyo3::prelude::*;
 
@@ -25,6 +26,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::NativeVectorEnv>()?;
     learn::register(m)?;
     m.add_function(wrap_pyfunction!(experiment::run_config, m)?)?;
+    sweep::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
