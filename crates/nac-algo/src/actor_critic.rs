@@ -73,15 +73,20 @@ pub enum Schedule {
 
 impl Schedule {
     /// Checks the schedule once, at construction: all values finite, `c(t) > 0` for every
-    /// `t` if `positive_floor` (temperatures), `c(t) ≥ 0` otherwise, `τ, κ > 0`.
+    /// `t` if `positive_floor` (temperatures), `c(t) ≥ 0` otherwise, `τ, κ > 0`. A step size
+    /// may be `Constant(0.0)`: a zero actor step freezes the policy, and the actor-critic's
+    /// critic then evaluates that fixed policy by TD(0) (Section 4.1's advantage check).
     ///
     /// Errors: [`AlgoError::InvalidHyperparameter`] naming the schedule.
     pub fn validate(&self, name: &'static str, positive_floor: bool) -> Result<(), AlgoError> {
         let bad = |reason: String| Err(AlgoError::InvalidHyperparameter { name, reason });
         match *self {
             Schedule::Constant(c) => {
-                if !(c.is_finite() && c > 0.0) {
+                if positive_floor && !(c.is_finite() && c > 0.0) {
                     return bad(format!("constant value must be finite and > 0, got {c}"));
+                }
+                if !(c.is_finite() && c >= 0.0) {
+                    return bad(format!("constant value must be finite and >= 0, got {c}"));
                 }
             }
             Schedule::Decaying { initial, tau, power, floor } => {
@@ -672,7 +677,7 @@ pub(crate) mod tests {
         let pi = GibbsTabular::uniform(2, 2).unwrap();
         let env = DiscreteMdp::two_state(0.9).unwrap();
         let bad = [
-            ActorCriticParams { actor_step: Schedule::Constant(0.0), ..Default::default() },
+            ActorCriticParams { actor_step: Schedule::Constant(-0.1), ..Default::default() },
             ActorCriticParams { critic_step: Schedule::Constant(f64::NAN), ..Default::default() },
             ActorCriticParams {
                 actor_step: Schedule::Decaying { initial: 1.0, tau: 0.0, power: 1.0, floor: 0.0 },

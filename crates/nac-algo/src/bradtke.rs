@@ -1212,18 +1212,26 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(256))]
-        /// Section 4.2: `k + αw_k` with `α = 1/(2σ²h)` equals `−h⁻¹γbᵀPA` to rounding on random
-        /// stable single-input systems.
+        /// **An identity of the LQR oracle**, not a measurement: `k + αw_k` with
+        /// `α = 1/(2σ²h)` and the oracle's `w_k = −2σ²(γAᵀPb + hk)` equals the oracle's greedy
+        /// gain `−h⁻¹γbᵀPA` by algebra (both are built from the same `P`), so this checks the
+        /// two code paths agree to rounding on random stable single-input systems. The
+        /// measured Section 4.2 claim compares *sampled* estimates (`sec4.bradtke_step` of
+        /// `cargo xtask reproduce`).
         #[test]
-        fn nac_step_equals_greedy_gain((lqr, k, sigma) in random_system()) {
-            let ev = lqr.evaluate(&Matrix::from_row_major(1, k.len(), k).unwrap(), &[sigma]).unwrap();
+        fn identity_nac_step_equals_greedy_gain_in_the_oracle((lqr, k, sigma) in random_system()) {
+            let km = Matrix::from_row_major(1, k.len(), k.clone()).unwrap();
+            let ev = lqr.evaluate(&km, &[sigma]).unwrap();
             let nac = bradtke_step_from_natural_gradient(&ev).unwrap();
             let greedy = greedy_gain(&lqr, &ev).unwrap();
             let diff = max_abs_diff(nac.as_slice(), greedy.as_slice());
             prop_assert!(diff <= 1e-8, "diff {diff:e}: {:?} vs {:?}", nac, greedy);
-            // and the step is not trivial: the greedy gain differs from k unless k is optimal
-            let alpha = bradtke_step_size(&ev).unwrap();
-            prop_assert!(alpha > 0.0 && alpha.is_finite());
+            // the step is not trivial: it moves k by as much as k's distance to the optimum's
+            // greedy improvement, unless k is already (nearly) optimal
+            let k_star = lqr.optimal().unwrap().k;
+            let off = max_abs_diff(&k, k_star.as_slice());
+            let moved = max_abs_diff(&k, nac.as_slice());
+            prop_assert!(off < 1e-6 || moved > 1e-3 * off, "moved {moved:e} with k {off:e} from k*");
         }
     }
 }

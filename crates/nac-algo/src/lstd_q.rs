@@ -117,6 +117,8 @@ pub struct LstdQ {
     config: LstdQConfig,
     store: Store,
     z: Vec<f64>,
+    /// The next trace, built here first so that a failed recursive update leaves `z` as it was.
+    z_next: Vec<f64>,
     b: Vec<f64>,
     phi_hat: Vec<f64>,
     diff: Vec<f64>,
@@ -124,6 +126,10 @@ pub struct LstdQ {
     samples: usize,
     solved: bool,
     max_condition: f64,
+    /// Min-norm mode: the rank the last solve kept (`dim` in the other modes once solved).
+    rank: usize,
+    /// Min-norm mode: the smallest rank a solve may keep ([`LstdQ::set_min_rank`]).
+    min_rank: usize,
 }
 
 impl LstdQ {
@@ -180,6 +186,7 @@ impl LstdQ {
             config,
             store,
             z: vec![0.0; d],
+            z_next: vec![0.0; d],
             b: vec![0.0; d],
             phi_hat: vec![0.0; d],
             diff: vec![0.0; d],
@@ -187,6 +194,8 @@ impl LstdQ {
             samples: 0,
             solved: false,
             max_condition: f64::INFINITY,
+            rank: 0,
+            min_rank: 1,
         })
     }
 
@@ -233,8 +242,9 @@ impl LstdQ {
     /// Table 1, step 2: absorbs one transition `(x_t, u_t, r_t, x_{t+1})` given `φ(x_t)`,
     /// `ψ(x_t, u_t)` and how the transition ended. Allocation-free, O(d²).
     ///
-    /// Fails on wrong lengths or non-finite inputs (the statistics are left unchanged), and
-    /// in recursive mode when the update would make `A` singular.
+    /// Fails on wrong lengths or non-finite inputs, and in recursive mode when the update
+    /// would make `A` singular; after a failure the statistics — `A` (or its inverse), `b`,
+    /// the trace `z` and the sample count — are left unchanged.
     pub fn observe(
         &mut self,
         phi_x: &[f64],
@@ -304,13 +314,13 @@ impl LstdQ {
             Next::Terminated => true,
         };
         let decay = g * self.config.lambda;
-        for (zi, &p) in self.z.iter_mut().zip(&self.phi_hat) {
-            *zi = decay * *zi + p;
+        for ((zn, &zi), &p) in self.z_next.iter_mut().zip(&self.z).zip(&self.phi_hat) {
+            *zn = decay * zi + p;
         }
         match &mut self.store {
             Store::Dense { a, .. } => {
                 for i in 0..d {
-                    let zi = self.z[i];
+                    let zi = self.z_next[i];
                     if zi != 0.0 {
                         for (aij, &dj) in a[i * d..(i + 1) * d].iter_mut().zip(&self.diff) {
                             *aij += zi * dj;
@@ -318,8 +328,10 @@ impl LstdQ {
                     }
                 }
             }
-            Store::Recursive(inv) => inv.rank_one_update(&self.z, &self.diff)?,
+            // a failed update leaves the inverse, the trace and `b` unchanged
+            Store::Recursive(inv) => inv.rank_one_update(&self.z_next, &self.diff)?,
         }
+        std::mem::swap(&mut self.z, &mut self.z_next);
         for (bi, &zi) in self.b.iter_mut().zip(&self.z) {
             *bi += zi * reward;
         }
@@ -384,6 +396,15 @@ impl LstdQ {
                     if limit.is_finite() && (info.condition.is_nan() || info.condition > limit) {
                         return Err(ill(info.condition));
                     }
+                    if info.rank < self.min_rank {
+                        // the solve would silently zero the dropped directions of [v; w]
+                        return Err(AlgoError::Critic(LinalgError::Singular {
+                            what: "LSTD-Q critic (min-norm): the SVD kept fewer singular values than \
+                                   the minimum rank",
+                            condition: info.condition,
+                        }));
+                    }
+                    self.rank = info.rank;
                     self.solution.copy_from_slice(&self.diff);
                 }
                 CriticSolver::Recursive { .. } => unreachable!("dense store is never recursive"),
@@ -393,8 +414,36 @@ impl LstdQ {
             self.solved = false;
             return Err(AlgoError::NonFinite { what: "critic solution" });
         }
+        if !matches!(self.config.solver, CriticSolver::MinNorm { .. }) {
+            self.rank = d;
+        }
         self.solved = true;
         Ok(())
+    }
+
+    /// Min-norm mode: the smallest number of singular values a [`solve`](Self::solve) may
+    /// keep (default 1). A solve whose SVD keeps fewer fails with [`AlgoError::Critic`]
+    /// (`LinalgError::Singular`) and keeps the previous solution, instead of silently
+    /// zeroing the dropped directions. Set it to the rank the features should have, e.g.
+    /// `dim − |S|` for one-hot values with the tabular Gibbs scores (one null direction per
+    /// state). Ignored by the other modes, which need full rank anyway.
+    ///
+    /// Errors: [`AlgoError::InvalidHyperparameter`] for `0` or more than [`dim`](Self::dim).
+    pub fn set_min_rank(&mut self, rank: usize) -> Result<(), AlgoError> {
+        if rank == 0 || rank > self.dim() {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "min_rank",
+                reason: format!("must lie in 1..={}, got {rank}", self.dim()),
+            });
+        }
+        self.min_rank = rank;
+        Ok(())
+    }
+
+    /// The rank of the last successful solve: the singular values the min-norm SVD kept, or
+    /// `dim` in the other modes (0 before any solve).
+    pub fn rank(&self) -> usize {
+        self.rank
     }
 
     /// `true` when the current solution reflects every observed sample.
@@ -501,6 +550,46 @@ mod tests {
 
     fn cfg(solver: CriticSolver) -> LstdQConfig {
         LstdQConfig { gamma: 0.5, lambda: 0.0, solver }
+    }
+
+    /// A recursive update that would make `A` singular fails and leaves the trace, `b` and
+    /// the sample count as they were (the docs promise unchanged statistics).
+    #[test]
+    fn a_failed_recursive_update_leaves_the_trace_unchanged() {
+        let config = LstdQConfig { gamma: 0.5, lambda: 0.5, solver: CriticSolver::Recursive { delta: 1.0 } };
+        let mut t = LstdQ::new(1, 1, config).unwrap();
+        t.observe(&[1.0], &[1.0], 1.0, Next::Continue(&[0.0])).unwrap();
+        let (z, b, n) = (t.z.clone(), t.b.clone(), t.samples());
+        assert!(z.iter().any(|v| *v != 0.0));
+        // A = [[2, 1], [1, 2]] after the first sample (δ = 1); with φ̂ = [1, 0] the new trace
+        // is [1.25, 0.25], and φ(x') = 14/3 makes 1 + diffᵀA⁻¹z vanish
+        let err = t.observe(&[1.0], &[0.0], 3.0, Next::Continue(&[14.0 / 3.0])).unwrap_err();
+        assert!(matches!(err, AlgoError::Critic(LinalgError::Singular { .. })), "{err:?}");
+        assert_eq!((&t.z, &t.b, t.samples()), (&z, &b, n));
+        // and the critic goes on from there
+        t.observe(&[1.0], &[0.0], 3.0, Next::Continue(&[1.0])).unwrap();
+        assert_eq!(t.samples(), n + 1);
+    }
+
+    /// The min-norm critic reports the rank its SVD kept and, with a minimum rank, refuses a
+    /// solve that keeps fewer singular values instead of silently zeroing directions.
+    #[test]
+    fn the_min_norm_critic_checks_the_rank_it_keeps() {
+        let mut t = LstdQ::new(1, 2, cfg(CriticSolver::MinNorm { rcond: 1e-10 })).unwrap();
+        // ψ₂ = 2ψ₁ always: the system has rank 2 of 3
+        for (phi, psi, r) in [(1.0, 1.0, 1.0), (0.5, -1.0, 2.0), (2.0, 0.3, -1.0), (1.5, 0.7, 0.5)] {
+            t.observe(&[phi], &[psi, 2.0 * psi], r, Next::Terminated).unwrap();
+        }
+        t.solve().unwrap();
+        assert_eq!(t.rank(), 2);
+        let kept = t.solution().to_vec();
+        t.set_min_rank(3).unwrap();
+        match t.solve() {
+            Err(AlgoError::Critic(LinalgError::Singular { what, .. })) => assert!(what.contains("min-norm")),
+            other => panic!("expected a rank failure, got {other:?}"),
+        }
+        assert_eq!(t.solution(), &kept[..], "a failed solve keeps the previous solution");
+        assert!(t.set_min_rank(0).is_err() && t.set_min_rank(4).is_err());
     }
 
     /// A nearly singular system: two samples whose features are almost parallel.

@@ -5,8 +5,12 @@
 //! each step (a geometric horizon). Then `Ĝ = (1 − γ) · mean[(Σ_t ψ_t)(Σ_t ψ_t)ᵀ]`, the
 //! scaled outer product of the *summed* scores (the trajectory Fisher information), is an
 //! unbiased estimate of the normalized all-action matrix `F` of the LQR oracle, because the
-//! cross terms `E[ψ_s ψ_tᵀ]`, `s ≠ t`, vanish. The two are compared by the relative
-//! Frobenius error `‖Ĝ − F‖_F / ‖F‖_F`.
+//! cross terms `E[ψ_s ψ_tᵀ]`, `s ≠ t`, vanish. The two are compared block by block, since
+//! one relative Frobenius error over the whole matrix is dominated by the σ block (`2/σ²`
+//! per input) and would hide a large error in the gain block: the gain block
+//! `‖Ĝ_KK − F_KK‖_F/‖F_KK‖_F`, the σ block likewise, and the cross terms (zero in `F`)
+//! relative to the geometric mean of the two diagonal blocks' norms,
+//! `‖Ĝ_Kσ‖_F/√(‖F_KK‖_F‖F_σσ‖_F)`. Each must be within tolerance.
 
 use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, rng_for};
@@ -20,6 +24,32 @@ use std::path::Path;
 
 /// Trajectories per parallel chunk (each chunk has its own random stream).
 const CHUNK: usize = 2_000;
+/// The tolerance of each block's relative error.
+pub const BLOCK_TOLERANCE: f64 = 0.05;
+
+/// Relative errors of the estimate `g` against the oracle `f` by block, for parameters
+/// `θ = [vec(K) (first `nk`); σ (the rest)]`: `(gain block, σ block, cross terms)` (see the
+/// module documentation).
+pub fn block_errors(g: &[f64], f: &[f64], np: usize, nk: usize) -> (f64, f64, f64) {
+    let mut sums = [0.0f64; 3]; // squared differences: KK, σσ, cross
+    let mut norms = [0.0f64; 2]; // squared norms of F_KK, F_σσ
+    for i in 0..np {
+        for j in 0..np {
+            let (d, fv) = (g[i * np + j] - f[i * np + j], f[i * np + j]);
+            let block = match (i < nk, j < nk) {
+                (true, true) => 0,
+                (false, false) => 1,
+                _ => 2,
+            };
+            sums[block] += d * d;
+            if block < 2 {
+                norms[block] += fv * fv;
+            }
+        }
+    }
+    let (nkk, nss) = (norms[0].sqrt(), norms[1].sqrt());
+    (sums[0].sqrt() / nkk, sums[1].sqrt() / nss, sums[2].sqrt() / (nkk * nss).sqrt())
+}
 
 struct Case {
     name: &'static str,
@@ -87,9 +117,12 @@ fn chunk_sum(case: &Case, policy: &LinearGaussian, count: usize, seed: u64, inde
 /// Runs the Endnote 1 check.
 pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     let n_traj = if opts.quick { 40_000 } else { 400_000 };
-    let mut case_lines =
-        String::from("| case | dim θ | trajectories | relative Frobenius error |\n|---|---|---|---|\n");
+    let mut case_lines = String::from(
+        "| case | dim θ | trajectories | relative Frobenius error | gain block | σ block | cross terms |\n|---|---|---|---|---|---|---|\n",
+    );
     let mut worst: f64 = 0.0;
+    let mut worst_blocks = [0.0f64; 3];
+    let mut per_case = Vec::new();
     let mut entries = Csv::new(&["case", "row", "col", "oracle_F", "monte_carlo_G"]);
     let mut conv = Csv::new(&["case", "trajectories", "relative_frobenius_error"]);
     let mut series = Vec::new();
@@ -137,6 +170,14 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
             pts.push((count, err));
         }
         let count = (chunks * CHUNK) as f64;
+        let g: Vec<f64> = acc.iter().map(|a| (1.0 - gamma) * a / count).collect();
+        let (e_kk, e_ss, e_x) = block_errors(&g, f.as_slice(), np, n * m);
+        for (w, e) in worst_blocks.iter_mut().zip([e_kk, e_ss, e_x]) {
+            *w = w.max(e);
+        }
+        per_case
+            .push(json!({ "case": case.name, "gain_block": e_kk, "sigma_block": e_ss, "cross_terms": e_x,
+                              "frobenius": err }));
         for i in 0..np {
             for j in 0..np {
                 entries.row(&[
@@ -150,7 +191,11 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         }
         series.push(Series { name: format!("{} (dim θ = {np})", case.name), points: pts, color: ci });
         worst = worst.max(err);
-        case_lines.push_str(&format!("| {} | {np} | {} | {err:.4} |\n", case.name, chunks * CHUNK));
+        case_lines.push_str(&format!(
+            "| {} | {np} | {} | {err:.4} | {e_kk:.4} | {e_ss:.4} | {e_x:.4} |\n",
+            case.name,
+            chunks * CHUNK
+        ));
     }
     entries.write(&dir.join("fisher_entries.csv"))?;
     conv.write(&dir.join("convergence.csv"))?;
@@ -176,12 +221,16 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     )?;
     let claim = Claim {
         id: "endnote1.fisher".into(),
-        description:
-            "The all-action matrix F (Eq. 6) equals the Fisher information of the trajectory distribution"
-                .into(),
-        target: "relative Frobenius error <= 0.05 on every case".into(),
-        measured: json!({ "max_rel_diff": worst, "trajectories_per_case": n_traj }),
-        pass: worst <= 0.05,
+        description: "The Monte Carlo trajectory Fisher information (1 - gamma) mean[(sum psi)(sum psi)^T] over \
+                      geometric-horizon trajectories compared with the LQR oracle's all-action matrix F (Eq. 6), \
+                      block by block"
+            .into(),
+        target: format!(
+            "on every case: gain-block, sigma-block and cross-term relative errors each <= {BLOCK_TOLERANCE}"
+        ),
+        measured: json!({ "gain_block": worst_blocks[0], "sigma_block": worst_blocks[1], "cross_terms": worst_blocks[2],
+                          "max_rel_frobenius": worst, "per_case": per_case, "trajectories_per_case": n_traj }),
+        pass: worst_blocks.iter().all(|e| *e <= BLOCK_TOLERANCE),
         kind: ClaimKind::Paper,
     };
     Ok(ExperimentOutput {
@@ -196,7 +245,30 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
                           "estimator": "(1 - gamma) * mean of outer products of summed scores" }),
         report: format!(
             "![convergence](convergence.svg)\n\n{case_lines}\nLargest relative Frobenius error over the cases: \
-             {worst:.4} with {n_traj} trajectories each; the error falls like 1/√N, as a Monte Carlo error should."
+             {worst:.4} with {n_traj} trajectories each; the error falls like 1/√N, as a Monte Carlo error should. \
+             Largest block errors: gain {:.4}, σ {:.4}, cross terms {:.4} (each must be ≤ {BLOCK_TOLERANCE}).",
+            worst_blocks[0], worst_blocks[1], worst_blocks[2]
         ),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 32% error in the gain block of a Fig. 1-like F (F_kk small, F_σσ = 2/σ² large)
+    /// passes a whole-matrix Frobenius rule at 5% but fails the per-block rule.
+    #[test]
+    fn a_gain_block_error_fails_even_when_the_whole_matrix_looks_close() {
+        let f = [0.36, 0.0, 0.0, 8.0];
+        let g = [0.36 * 1.32, 0.0, 0.0, 8.0];
+        let whole = ((g[0] - f[0]) as f64).abs() / (f[0] * f[0] + f[3] * f[3] as f64).sqrt();
+        assert!(whole < BLOCK_TOLERANCE);
+        let (kk, ss, x) = block_errors(&g, &f, 2, 1);
+        assert!((kk - 0.32).abs() < 1e-12 && ss == 0.0 && x == 0.0);
+        // a cross term the size of 10% of the geometric mean fails too
+        let g = [0.36, 0.17, 0.17, 8.0];
+        let (_, _, x) = block_errors(&g, &f, 2, 1);
+        assert!(x > BLOCK_TOLERANCE);
+    }
 }

@@ -311,16 +311,24 @@ pub fn run(which: &[Experiment], opts: &Options) -> Result<bool, String> {
     }
 }
 
-/// Median of a slice (NaN when empty); `None` entries count as +∞ (beyond the budget).
-pub fn median_opt(values: &[Option<f64>]) -> Option<f64> {
+/// Median of a sample in which `None` counts as +∞ (beyond the budget): `Ok(None)` when the
+/// sample is empty or the median is +∞.
+///
+/// Errors: `Err(())` when an entry is NaN (a NaN has no place in an order, and would
+/// otherwise sort above +∞ and pass for "beyond the budget").
+#[allow(clippy::result_unit_err)]
+pub fn median_opt(values: &[Option<f64>]) -> Result<Option<f64>, ()> {
     if values.is_empty() {
-        return None;
+        return Ok(None);
     }
     let mut v: Vec<f64> = values.iter().map(|x| x.unwrap_or(f64::INFINITY)).collect();
+    if v.iter().any(|x| x.is_nan()) {
+        return Err(());
+    }
     v.sort_by(f64::total_cmp);
     let n = v.len();
     let m = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
-    m.is_finite().then_some(m)
+    Ok(m.is_finite().then_some(m))
 }
 
 #[cfg(test)]
@@ -345,6 +353,7 @@ mod tests {
             "fig2noise.nac_vs_vanilla",
             "sec4.bradtke_step",
             "sec4.bradtke_learning",
+            "sec4.natural_gradient",
             "sec4.actor_critic",
             "endnote1.fisher",
         ] {
@@ -371,6 +380,22 @@ mod tests {
         for l in links {
             assert!(out.join(l).is_file(), "report.md links {l}, which does not exist");
         }
+        // docs/results.md names every current claim with its current pass rule (regenerate it
+        // with `cargo xtask reproduce --publish-docs` when a claim changes)
+        let results =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/results.md"))
+                .unwrap();
+        for c in summary["claims"].as_array().unwrap() {
+            let (id, target) = (c["id"].as_str().unwrap(), c["target"].as_str().unwrap());
+            let row = results
+                .lines()
+                .find(|l| l.starts_with(&format!("| `{id}` |")))
+                .unwrap_or_else(|| panic!("docs/results.md has no row for the claim {id}"));
+            assert!(
+                row.contains(&target.replace('|', "\\|")),
+                "docs/results.md states another target for {id} than the code: {target}"
+            );
+        }
         std::fs::remove_dir_all(&out).ok();
     }
 
@@ -378,7 +403,8 @@ mod tests {
     fn stream_seeds_differ_between_experiments_and_trials() {
         assert_ne!(stream_seed(1, "fig2-nac", 0), stream_seed(1, "fig2noise-nac", 0));
         assert_ne!(stream_seed(1, "fig2-nac", 0), stream_seed(1, "fig2-nac", 1));
-        assert_eq!(median_opt(&[Some(1.0), None, Some(3.0)]), Some(3.0));
-        assert_eq!(median_opt(&[Some(1.0), None, None]), None);
+        assert_eq!(median_opt(&[Some(1.0), None, Some(3.0)]), Ok(Some(3.0)));
+        assert_eq!(median_opt(&[Some(1.0), None, None]), Ok(None));
+        assert_eq!(median_opt(&[Some(1.0), Some(f64::NAN), None]), Err(()));
     }
 }

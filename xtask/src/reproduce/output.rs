@@ -48,6 +48,16 @@ impl Csv {
         self.text.push('\n');
     }
 
+    /// Data rows so far (the header not counted).
+    pub fn len(&self) -> usize {
+        self.text.lines().count() - 1
+    }
+
+    /// Whether the table has no data row.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Writes the table atomically.
     pub fn write(&self, path: &Path) -> Result<(), String> {
         write_atomic(path, self.text.as_bytes())

@@ -1,33 +1,39 @@
 //! Section 4: earlier algorithms as special cases of the natural actor-critic.
 //!
-//! - **Bradtke (4.2):** one step along the exact natural gradient with `α = 1/(2σ²h)`,
-//!   `h = R + γbᵀPb`, lands exactly on Bradtke's greedy gain `−(R + γbᵀPb)⁻¹γbᵀPA`
-//!   (single input), checked on the cart-pole and on random stable systems; and Bradtke's
-//!   Q-learning itself converges to the Riccati gain on the cart-pole.
-//! - **Sutton's actor-critic (4.1):** for the tabular Gibbs policy the natural gradient is
-//!   the advantage table modulo a per-state constant (checked exactly on random GARNET
-//!   MDPs), so the actor-critic's update `θ_xu += αδ` (with `E[δ|x,u] = A(x,u)`) follows the
-//!   natural gradient in expectation. On a GARNET MDP, Sutton's actor-critic, ε-soft SARSA
-//!   and NAC (LSTD-Q with the explicit minimum-norm solve) are compared by the oracle's
-//!   return of their learned policies.
+//! Every claim compares two quantities computed by different routes; the algebraic
+//! identities inside one oracle (the oracle's natural-gradient step equals its greedy gain;
+//! `F⁺F·A` is the centred `A`) are unit tests of the oracle in `nac-algo`, not claims.
+//!
+//! - **Bradtke (4.2):** one NAC step `k + αw_k`, `α = 1/(2σ²h)`, with `w` from NAC's
+//!   *sampled* LSTD-Q critic, against the greedy gain `BradtkeLearner` computes from its
+//!   *own* sampled Q-function for the same policy ([`bradtke_step`]), on the cart-pole and
+//!   random single-input systems; and Bradtke's Q-learning converges to the Riccati gain.
+//! - **Sutton's actor-critic (4.1):** the natural gradient of the tabular Gibbs policy
+//!   estimated from samples — NAC's LSTD-Q `w`, and the mean TD error per `(x, u)` of the
+//!   actor-critic's TD(0) critic (`E[δ|x,u] = A(x,u)`) — against the advantage of the discrete
+//!   oracle's Bellman solve, in Monte Carlo standard errors, plus the oracle's `∇J_norm`
+//!   against finite differences of `J_norm` ([`tabular_check`]). On a GARNET MDP, Sutton's
+//!   actor-critic, ε-soft SARSA and NAC are compared by the oracle's return of their
+//!   learned policies.
+//!
+//! [`Fault`] injects a wrong advantage, a wrong γ in the tabular oracle or a wrong greedy
+//! gain; the tests below show each makes its claim fail.
 
 use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
 use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, rng_for};
-use nac_algo::bradtke::{bradtke_step_from_natural_gradient, greedy_gain};
+use nac_algo::bradtke::bradtke_step_size;
 use nac_algo::convergence::ConvergenceTest;
 use nac_algo::lstd_q::CriticSolver;
-use nac_algo::tabular_natural::{
-    Centering, DEFAULT_RCOND, TabularSolve, max_abs_diff_modulo_state_constant, natural_gradient,
-    policy_table,
-};
+use nac_algo::tabular_natural::{Centering, center_per_state, exact_gradient, policy_table};
 use nac_algo::{
     ActorCritic, ActorCriticParams, BradtkeIteration, BradtkeLearner, BradtkeParams, Budget, Executor, Nac,
     NacParams, NacUpdate, Sarsa, SarsaParams, Schedule, Termination,
 };
 use nac_env::{CartPoleLinear, DiscreteMdp, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;
-use nac_policy::{GibbsTabular, OneHotBasis, Policy};
+use nac_policy::{GibbsTabular, LinearGaussian, OneHotBasis, Policy, QuadraticBasis, SigmaParam};
 use rand::RngExt;
+use rayon::prelude::*;
 use serde_json::json;
 use std::path::Path;
 
@@ -38,29 +44,288 @@ fn err<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
-/// Max |NAC step − greedy gain| over the cart-pole and random single-input systems.
-fn bradtke_step(opts: &Options, csv: &mut Csv) -> Result<f64, String> {
+/// A fault injected into a Section 4 check, to show that its claim can fail.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// No fault: the check as reported.
+    None,
+    /// 4.1: the exact advantage handed to the comparison is scaled by 1.25 (and so is the
+    /// oracle's `∇J_norm` built from it).
+    WrongAdvantage,
+    /// 4.1: the tabular oracle evaluates the policy with `γ − 0.1` instead of the MDP's `γ`.
+    WrongGamma,
+    /// 4.2: Bradtke's greedy gain is off by 1% in its first component.
+    WrongGreedyGain,
+}
+
+/// Sampled-vs-exact agreement of one estimator over replicas: per entry, the replica mean of
+/// the centred estimate against the centred exact table, in units of its Monte Carlo
+/// standard error.
+#[derive(Debug, Clone, Default)]
+pub struct SampledVsExact {
+    /// Largest `|mean − exact|` over entries (and GARNETs).
+    pub max_abs_error: f64,
+    /// Its Monte Carlo standard error (replica spread / √replicas).
+    pub se_at_max: f64,
+    /// Largest `|mean − exact| / SE` over entries.
+    pub max_z: f64,
+    /// Largest `|exact|` (the scale of the advantage).
+    pub max_abs_exact: f64,
+}
+
+impl SampledVsExact {
+    fn absorb(&mut self, replicas: &[Vec<f64>], exact: &[f64]) {
+        let r = replicas.len() as f64;
+        for (e, &ex) in exact.iter().enumerate() {
+            let mean = replicas.iter().map(|v| v[e]).sum::<f64>() / r;
+            let var = replicas.iter().map(|v| (v[e] - mean).powi(2)).sum::<f64>() / (r - 1.0);
+            let se = (var / r).sqrt();
+            let err = (mean - ex).abs();
+            // an entry with SE 0 and any error is infinitely many SE off
+            let z = if err == 0.0 { 0.0 } else { err / se };
+            if z > self.max_z {
+                self.max_z = z;
+            }
+            if err > self.max_abs_error {
+                self.max_abs_error = err;
+                self.se_at_max = se;
+            }
+            self.max_abs_exact = self.max_abs_exact.max(ex.abs());
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        json!({ "max_abs_error": self.max_abs_error, "mc_standard_error": self.se_at_max,
+                "max_z": self.max_z, "max_abs_advantage": self.max_abs_exact })
+    }
+}
+
+/// The largest `|mean − exact|/SE` a Section 4.1 estimate may show: 5 standard errors (with
+/// 20 replicas the t-distribution with 19 degrees of freedom puts < 10⁻⁴ beyond 5 per entry).
+pub const MAX_Z: f64 = 5.0;
+/// Largest relative `max|∇J − FD|/max|∇J|` of the finite-difference check (step 10⁻⁵: the
+/// truncation error is O(h²) ≈ 10⁻¹⁰, rounding ≈ 10⁻¹¹).
+pub const FD_TOLERANCE: f64 = 1e-6;
+
+/// What Section 4.1's check measured.
+#[derive(Debug, Clone, Default)]
+pub struct TabularCheck {
+    /// NAC's LSTD-Q critic `w` (tabular Gibbs, one-hot values, min-norm) vs the oracle's `A`.
+    pub nac: SampledVsExact,
+    /// Sutton's actor-critic: the mean TD error per `(s, a)` of its TD(0) critic vs the oracle's `A`.
+    pub actor_critic: SampledVsExact,
+    /// Largest relative difference of the oracle's `∇J_norm` and central differences of `J_norm`.
+    pub fd_rel_error: f64,
+    /// GARNETs checked.
+    pub garnets: usize,
+    /// Replicas per estimator and GARNET.
+    pub replicas: usize,
+    /// Samples per replica (NAC; the actor-critic uses twice as many).
+    pub samples: usize,
+}
+
+impl TabularCheck {
+    /// The pass rule of `sec4.natural_gradient`.
+    pub fn pass(&self) -> bool {
+        self.nac.max_z <= MAX_Z && self.actor_critic.max_z <= MAX_Z && self.fd_rel_error <= FD_TOLERANCE
+    }
+}
+
+/// `mdp` with another discount (the same transitions, rewards and start).
+fn with_gamma(mdp: &DiscreteMdp, gamma: f64) -> Result<DiscreteMdp, String> {
+    DiscreteMdp::new(mdp.n_states(), mdp.n_actions(), mdp.transitions(), mdp.rewards(), mdp.start(), gamma)
+        .map_err(err)
+}
+
+fn centred(t: &[f64], m: usize) -> Result<Vec<f64>, String> {
+    center_per_state(t, m, Centering::Uniform).map_err(err)
+}
+
+/// Section 4.1 measured: on several GARNETs and random Gibbs tables, the natural gradient
+/// *estimated from samples* — NAC's LSTD-Q `w` and the mean TD error of Sutton's
+/// actor-critic per `(s, a)` — against the advantage the discrete oracle computes from its
+/// Bellman solve (`A = Q − V`), both modulo a per-state constant; and the oracle's
+/// `∇J_norm` (policy-gradient theorem) against central finite differences of its `J_norm`.
+pub fn tabular_check(seed: u64, quick: bool, fault: Fault) -> Result<TabularCheck, String> {
+    let garnets = if quick { 2 } else { 4 };
+    let replicas = 20;
+    let samples = if quick { 8_000 } else { 20_000 };
+    let mut out = TabularCheck { garnets, replicas, samples, ..TabularCheck::default() };
+    for g in 0..garnets {
+        let mut rng = rng_for(seed, "sec4-natural-gradient", g as u64);
+        let (n, m) = (rng.random_range(3..=6usize), rng.random_range(2..=3usize));
+        let mdp = DiscreteMdp::garnet(n, m, m.min(n), 0.9, &mut rng).map_err(err)?;
+        let theta: Vec<f64> = (0..n * m).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let pi = GibbsTabular::new(n, m, &theta).map_err(err)?;
+        // the oracle (or its injected fault)
+        let oracle_mdp =
+            if fault == Fault::WrongGamma { with_gamma(&mdp, mdp.discount() - 0.1)? } else { mdp.clone() };
+        let j_norm = |th: &[f64]| -> Result<f64, String> {
+            let p = GibbsTabular::new(n, m, th).map_err(err)?;
+            Ok(oracle_mdp.evaluate(&policy_table(&p, n, m).map_err(err)?).map_err(err)?.j_norm)
+        };
+        let mut evaluation = oracle_mdp.evaluate(&policy_table(&pi, n, m).map_err(err)?).map_err(err)?;
+        if fault == Fault::WrongAdvantage {
+            evaluation.advantage.iter_mut().for_each(|a| *a *= 1.25);
+        }
+        let exact = centred(&evaluation.advantage, m)?;
+
+        // ∇J_norm (Eq. 4 from d^π and A) against central differences of J_norm
+        let grad = exact_gradient(&pi, &evaluation).map_err(err)?;
+        let h = 1e-5;
+        let scale = grad.iter().fold(0.0f64, |a, g| a.max(g.abs()));
+        for i in 0..n * m {
+            let (mut up, mut down) = (theta.clone(), theta.clone());
+            up[i] += h;
+            down[i] -= h;
+            let fd = (j_norm(&up)? - j_norm(&down)?) / (2.0 * h);
+            out.fd_rel_error = out.fd_rel_error.max((fd - grad[i]).abs() / scale);
+        }
+
+        // NAC's critic: LSTD-Q over one-hot values and the Gibbs scores, fixed policy
+        let nac_w: Vec<Vec<f64>> = (0..replicas)
+            .into_par_iter()
+            .map(|r| -> Result<Vec<f64>, String> {
+                let params = NacParams {
+                    solver: CriticSolver::MinNorm { rcond: 1e-10 },
+                    convergence: ConvergenceTest::Every { n: usize::MAX },
+                    ..NacParams::fixed(0.1)
+                };
+                let mut nac =
+                    Nac::new(params, &mdp, pi.clone(), OneHotBasis::new(n).map_err(err)?).map_err(err)?;
+                let mut rng = rng_for(seed, &format!("sec4-ng-nac-{g}"), r as u64);
+                for _ in 0..samples {
+                    nac.step(&mdp, &mut rng).map_err(err)?;
+                }
+                let mut critic = nac.critic().clone();
+                // one null direction per state (the Gibbs scores sum to zero over actions)
+                critic.set_min_rank(n + n * (m - 1)).map_err(err)?;
+                critic.solve().map_err(err)?;
+                centred(critic.natural_gradient(), m)
+            })
+            .collect::<Result<_, _>>()?;
+        out.nac.absorb(&nac_w, &exact);
+
+        // Sutton's actor-critic with its actor frozen (step 0): its TD(0) critic learns V over
+        // `samples` steps; then, with the critic frozen too, the TD errors δ = r + γV(x') − V(x)
+        // of `samples` more steps are averaged per (s, a), estimating E[δ|s,a] = A(s,a)
+        let ac_a: Vec<Vec<f64>> = (0..replicas)
+            .into_par_iter()
+            .map(|r| -> Result<Vec<f64>, String> {
+                let learn = ActorCriticParams {
+                    actor_step: Schedule::Constant(0.0),
+                    critic_step: Schedule::Decaying { initial: 0.5, tau: 1e3, power: 0.7, floor: 0.0 },
+                    restart_probability: 1.0 - mdp.discount(),
+                    ..ActorCriticParams::default()
+                };
+                let mut ac = ActorCritic::new(learn, &mdp, pi.clone()).map_err(err)?;
+                let mut rng = rng_for(seed, &format!("sec4-ng-ac-{g}"), r as u64);
+                for _ in 0..samples {
+                    ac.step(&mdp, &mut rng).map_err(err)?;
+                }
+                let frozen = ActorCriticParams { critic_step: Schedule::Constant(0.0), ..learn };
+                let mut probe = ActorCritic::new(frozen, &mdp, pi.clone()).map_err(err)?;
+                probe.set_values(ac.values()).map_err(err)?;
+                let (mut sum, mut count) = (vec![0.0; n * m], vec![0usize; n * m]);
+                for _ in 0..samples {
+                    let tr = probe.step(&mdp, &mut rng).map_err(err)?;
+                    sum[tr.state * m + tr.action] += tr.td_error;
+                    count[tr.state * m + tr.action] += 1;
+                }
+                if let Some(e) = count.iter().position(|&c| c == 0) {
+                    return Err(format!(
+                        "sec4: the actor-critic never visited (s, a) = ({}, {})",
+                        e / m,
+                        e % m
+                    ));
+                }
+                let mean: Vec<f64> = sum.iter().zip(&count).map(|(s, &c)| s / c as f64).collect();
+                centred(&mean, m)
+            })
+            .collect::<Result<_, _>>()?;
+        out.actor_critic.absorb(&ac_a, &exact);
+    }
+    Ok(out)
+}
+
+/// Largest relative difference `max|K_NAC − K_Bradtke| / max|K_Bradtke|` Section 4.2 allows.
+/// Both estimators are exact for deterministic transitions once their systems have full
+/// rank (every sample satisfies the Bellman equation of the quadratic Q exactly); what
+/// remains is rounding amplified by the critics' conditioning, observed ≲ 10⁻¹¹.
+pub const BRADTKE_TOLERANCE: f64 = 1e-8;
+
+/// Section 4.2 measured: for the same policy `(k, σ)`, one NAC step `k + αw_k` with the
+/// *sampled* LSTD-Q natural gradient and `α = 1/(2σ²h)` (`h = R + γbᵀPb` from the oracle, the
+/// step size only) against the greedy gain `BradtkeLearner` computes from its *own* sampled
+/// Q-function (one policy-iteration step), on the cart-pole and random single-input LQRs.
+/// Returns the largest relative difference and writes one row per system.
+pub fn bradtke_step(seed: u64, quick: bool, fault: Fault, csv: &mut Csv) -> Result<f64, String> {
     let mut worst: f64 = 0.0;
-    let mut check = |name: String, lqr: &Lqr, k: &[f64], sigma: f64| -> Result<(), String> {
-        let n = lqr.n();
-        let ev =
-            lqr.evaluate(&Matrix::from_row_major(1, n, k.to_vec()).map_err(err)?, &[sigma]).map_err(err)?;
-        let step = bradtke_step_from_natural_gradient(&ev).map_err(err)?;
-        let greedy = greedy_gain(lqr, &ev).map_err(err)?;
-        let d = step.sub(&greedy).map_err(err)?.max_abs();
-        worst = worst.max(d);
-        csv.row(&[name, fmt_num(sigma), fmt_num(d)]);
-        Ok(())
-    };
+    let mut check =
+        |name: String, lqr: &Lqr, k: &[f64], sigma: f64, scales: Option<f64>, i: u64| -> Result<(), String> {
+            let n = lqr.n();
+            let km = Matrix::from_row_major(1, n, k.to_vec()).map_err(err)?;
+            let ev = lqr.evaluate(&km, &[sigma]).map_err(err)?;
+            let alpha = bradtke_step_size(&ev).map_err(err)?;
+            // NAC's critic on the noise-free system (restarts with probability 0.05 keep the
+            // states near the start distribution; a truncation, so the critic stays exact)
+            let env = nac_env::Restarting::new(lqr.clone(), 0.05).map_err(err)?;
+            let policy = LinearGaussian::new(n, 1, k, &[sigma], SigmaParam::Direct).map_err(err)?;
+            let params = NacParams {
+                solver: CriticSolver::Exact { ridge: 0.0 },
+                convergence: ConvergenceTest::Every { n: usize::MAX },
+                ..NacParams::fixed(0.1)
+            };
+            let basis = QuadraticBasis::new(n, scales.unwrap_or(1.0)).map_err(err)?;
+            let mut nac = Nac::new(params, &env, policy, basis).map_err(err)?;
+            let mut rng = rng_for(seed, "sec4-bradtke-nac", i);
+            for _ in 0..600 {
+                nac.step(&env, &mut rng).map_err(err)?;
+            }
+            let mut critic = nac.critic().clone();
+            critic.solve().map_err(err)?;
+            let w = critic.natural_gradient();
+            let k_nac: Vec<f64> = k.iter().zip(w).map(|(k, w)| k + alpha * w).collect();
+            // Bradtke's Q-learning: one policy evaluation from its own samples, then greedy
+            let bp = BradtkeParams {
+                sigma_explore: 0.5,
+                samples_per_iteration: 300,
+                rollout_length: 100,
+                feature_scales: scales.map(|s| {
+                    let mut v = vec![s; n];
+                    v.push(1.0);
+                    v
+                }),
+                ..BradtkeParams::default()
+            };
+            let mut bradtke = BradtkeLearner::new(bp, lqr, k).map_err(err)?;
+            let summary =
+                nac_algo::run(&mut bradtke, lqr, &mut rng_for(seed, "sec4-bradtke-q", i), Budget::updates(1));
+            if summary.updates != 1 {
+                return Err(format!(
+                    "sec4: Bradtke on {name} made no policy improvement ({:?})",
+                    summary.reason
+                ));
+            }
+            let mut k_greedy = bradtke.gain().to_vec();
+            if fault == Fault::WrongGreedyGain {
+                k_greedy[0] *= 1.01;
+            }
+            let scale = k_greedy.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let d = k_nac.iter().zip(&k_greedy).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / scale;
+            worst = worst.max(d);
+            csv.row(&[name, fmt_num(sigma), fmt_num(d)]);
+            Ok(())
+        };
     let cp = CartPoleLinear::peters2003();
     let k_star = cp.lqr().optimal().map_err(err)?.k.into_vec();
     for (i, (f, sigma)) in [(1.0, 0.1), (1.2, 0.5), (0.8, 1.0)].into_iter().enumerate() {
         let k: Vec<f64> = k_star.iter().map(|v| v * f).collect();
-        check(format!("cartpole-{i}"), cp.lqr(), &k, sigma)?;
+        check(format!("cartpole-{i}"), cp.lqr(), &k, sigma, Some(0.1), i as u64)?;
     }
-    let mut rng = rng_for(opts.seed, "sec4-bradtke-systems", 0);
+    let mut rng = rng_for(seed, "sec4-bradtke-systems", 0);
     let mut made = 0;
-    while made < if opts.quick { 20 } else { 200 } {
+    while made < if quick { 5 } else { 40 } {
         let n = rng.random_range(1..=4usize);
         let a = Matrix::from_row_major(n, n, (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect())
             .map_err(err)?;
@@ -75,7 +340,8 @@ fn bradtke_step(opts: &Options, csv: &mut Csv) -> Result<f64, String> {
         if !lqr.scaled_radius(&km).is_ok_and(|r| r < 0.98) {
             continue;
         }
-        check(format!("random-{made}"), &lqr, &k, rng.random_range(0.1..1.0))?;
+        let sigma = rng.random_range(0.1..1.0);
+        check(format!("random-{made}"), &lqr, &k, sigma, None, 100 + made as u64)?;
         made += 1;
     }
     Ok(worst)
@@ -108,24 +374,6 @@ fn bradtke_learning(opts: &Options) -> Result<(f64, usize, Curve), String> {
     };
     let curve = history.iter().enumerate().map(|(i, g)| ((i + 1) as f64, rel(g))).collect();
     Ok((rel(learner.gain()), history.len(), curve))
-}
-
-/// Max over random GARNETs and Gibbs tables of |w − A| modulo a per-state constant.
-fn natural_gradient_is_advantage(opts: &Options) -> Result<f64, String> {
-    let mut worst: f64 = 0.0;
-    for i in 0..if opts.quick { 5 } else { 50 } {
-        let mut rng = rng_for(opts.seed, "sec4-garnet-check", i);
-        let (n, m) = (rng.random_range(2..=10usize), rng.random_range(2..=4usize));
-        let mdp = DiscreteMdp::garnet(n, m, m.min(n), 0.9, &mut rng).map_err(err)?;
-        let theta: Vec<f64> = (0..n * m).map(|_| rng.random_range(-2.0..2.0)).collect();
-        let pi = GibbsTabular::new(n, m, &theta).map_err(err)?;
-        let ng =
-            natural_gradient(&mdp, &pi, TabularSolve::MinimumNorm { rcond: DEFAULT_RCOND }).map_err(err)?;
-        let d = max_abs_diff_modulo_state_constant(&ng.w, &ng.evaluation.advantage, m, Centering::Uniform)
-            .map_err(err)?;
-        worst = worst.max(d);
-    }
-    Ok(worst)
 }
 
 fn j_norm_of<P: Policy>(mdp: &DiscreteMdp, policy: &P) -> Result<f64, String> {
@@ -214,8 +462,11 @@ fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
 
 /// Runs Section 4.
 pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
-    let mut step_csv = Csv::new(&["system", "sigma", "max_abs_diff"]);
-    let step_diff = bradtke_step(opts, &mut step_csv)?;
+    let mut step_csv = Csv::new(&["system", "sigma", "relative_diff"]);
+    let step_diff = bradtke_step(opts.seed, opts.quick, Fault::None, &mut step_csv)?;
+    if step_csv.is_empty() {
+        return Err("sec4: the Bradtke comparison checked no system".into());
+    }
     step_csv.write(&dir.join("bradtke_step.csv"))?;
     let (gain_err, iterations, gain_curve) = bradtke_learning(opts)?;
     let mut gcsv = Csv::new(&["iteration", "relative_gain_error"]);
@@ -234,7 +485,7 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         },
         &[Series { name: "Bradtke (LSTD on quadratic Q features)".into(), points: gain_curve, color: 0 }],
     )?;
-    let ng_diff = natural_gradient_is_advantage(opts)?;
+    let ng = tabular_check(opts.seed, opts.quick, Fault::None)?;
     let (j_star, curves) = tabular_learning(opts)?;
     let names = ["Sutton's actor-critic", "epsilon-soft SARSA", "NAC (LSTD-Q, min-norm)"];
     let mut lcsv = Csv::new(&["method", "steps", "J_norm", "relative_gap"]);
@@ -263,36 +514,72 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     let claims = vec![
         Claim {
             id: "sec4.bradtke_step".into(),
-            description: "One NAC step along the exact natural gradient with alpha = 1/(2 sigma^2 h) equals Bradtke's greedy gain".into(),
-            target: "max_abs_diff <= 1e-8".into(),
-            measured: json!({ "max_abs_diff": step_diff }),
-            pass: step_diff <= 1e-8,
+            description: "Section 4.2 from samples: one NAC step k + alpha w_k with the sampled LSTD-Q natural gradient \
+                          and alpha = 1/(2 sigma^2 h) compared with the greedy gain BradtkeLearner computes from its own \
+                          sampled Q-function, same policy, on the cart-pole and random single-input LQRs"
+                .into(),
+            target: format!("max relative difference <= {BRADTKE_TOLERANCE:e}"),
+            measured: json!({ "max_rel_diff": step_diff, "systems": step_csv.len() }),
+            pass: step_diff <= BRADTKE_TOLERANCE,
             kind: ClaimKind::Paper,
         },
         Claim {
             id: "sec4.bradtke_learning".into(),
-            description: "Bradtke's Q-learning converges to the Riccati gain on the cart-pole".into(),
+            description: "Bradtke's Q-learning (sampled) compared with the Riccati gain of the cart-pole (discounted DARE)".into(),
             target: "gain_rel_error <= 1e-3".into(),
             measured: json!({ "gain_rel_error": gain_err, "iterations": iterations }),
             pass: gain_err <= 1e-3,
             kind: ClaimKind::Paper,
         },
         Claim {
+            id: "sec4.natural_gradient".into(),
+            description: "Section 4.1 from samples: on random GARNETs, the natural gradient of the tabular Gibbs policy \
+                          estimated by NAC's LSTD-Q critic, and the mean TD error per (s, a) of Sutton's actor-critic, \
+                          each compared (modulo a per-state constant) with the advantage the discrete oracle computes by \
+                          its Bellman solve, in Monte Carlo standard errors over replicas; and the oracle's grad J_norm \
+                          (policy-gradient theorem) compared with central finite differences of its J_norm"
+                .into(),
+            target: format!("max |mean - exact| / SE <= {MAX_Z} for both estimators, finite-difference rel. error <= {FD_TOLERANCE:e}"),
+            measured: json!({ "nac": ng.nac.json(), "actor_critic": ng.actor_critic.json(),
+                              "fd_rel_error": ng.fd_rel_error, "garnets": ng.garnets, "replicas": ng.replicas,
+                              "samples_per_replica": ng.samples }),
+            pass: ng.pass(),
+            kind: ClaimKind::Paper,
+        },
+        Claim {
             id: "sec4.actor_critic".into(),
-            description: "For the tabular Gibbs policy the natural gradient is the advantage (mod a per-state constant); Sutton's actor-critic learns a policy within 2% of the optimum".into(),
-            target: "max_abs_diff <= 1e-8, final_return_gap <= 0.02".into(),
-            measured: json!({ "max_abs_diff": ng_diff, "final_return_gap": gaps[0],
-                              "sarsa_return_gap": gaps[1], "nac_return_gap": gaps[2] }),
-            pass: ng_diff <= 1e-8 && gaps[0] <= 0.02,
+            description: "The return of the policy Sutton's actor-critic learns (oracle evaluation) compared with the \
+                          optimum J* (policy iteration) on a GARNET(8, 3)"
+                .into(),
+            target: "final_return_gap <= 0.02".into(),
+            measured: json!({ "final_return_gap": gaps[0], "sarsa_return_gap": gaps[1], "nac_return_gap": gaps[2] }),
+            pass: gaps[0] <= 0.02,
             kind: ClaimKind::Paper,
         },
     ];
     let report = format!(
         "![Bradtke](bradtke_learning.svg)\n\n![tabular](tabular_learning.svg)\n\n\
-         NAC step vs Bradtke's greedy gain: max |difference| {step_diff:.2e}. Bradtke's Q-learning: relative gain \
-         error {gain_err:.2e} after {iterations} policy-iteration steps. Natural gradient vs advantage (mod per-state \
-         constant): {ng_diff:.2e}. Final relative return gaps: actor-critic {:.4}, SARSA {:.4}, NAC {:.4}.",
-        gaps[0], gaps[1], gaps[2]
+         Sampled NAC step vs Bradtke's greedy gain from its own sampled Q: max relative difference {step_diff:.2e} \
+         over {} systems. Bradtke's Q-learning: relative gain error {gain_err:.2e} after {iterations} policy-iteration \
+         steps. Section 4.1 on {} GARNETs, {} replicas of {} samples: NAC's LSTD-Q w vs the oracle's advantage \
+         (mod per-state constant) max error {:.2e} (SE {:.1e}, max z {:.2}); the actor-critic's mean TD error max \
+         error {:.2e} (SE {:.1e}, max z {:.2}); the advantages reach {:.2}. Oracle gradient vs finite differences: \
+         {:.1e}. Final relative return gaps: actor-critic {:.4}, SARSA {:.4}, NAC {:.4}.",
+        step_csv.len(),
+        ng.garnets,
+        ng.replicas,
+        ng.samples,
+        ng.nac.max_abs_error,
+        ng.nac.se_at_max,
+        ng.nac.max_z,
+        ng.actor_critic.max_abs_error,
+        ng.actor_critic.se_at_max,
+        ng.actor_critic.max_z,
+        ng.nac.max_abs_exact,
+        ng.fd_rel_error,
+        gaps[0],
+        gaps[1],
+        gaps[2]
     );
     Ok(ExperimentOutput {
         experiment: Experiment::Sec4,
@@ -316,4 +603,36 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         }),
         report,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Section 4.1 check passes as reported and fails when the exact advantage is wrong
+    /// (scaled by 1.25) or the tabular oracle uses a wrong γ.
+    #[test]
+    fn section_4_1_fails_on_a_wrong_advantage_or_gamma() {
+        let good = tabular_check(2003, true, Fault::None).unwrap();
+        assert!(good.pass(), "{good:?}");
+        let wrong_a = tabular_check(2003, true, Fault::WrongAdvantage).unwrap();
+        assert!(!wrong_a.pass(), "a wrong advantage passed: {wrong_a:?}");
+        // both the sampled comparison and the finite differences catch it
+        assert!(wrong_a.nac.max_z > MAX_Z && wrong_a.actor_critic.max_z > MAX_Z, "{wrong_a:?}");
+        assert!(wrong_a.fd_rel_error > FD_TOLERANCE, "{wrong_a:?}");
+        let wrong_g = tabular_check(2003, true, Fault::WrongGamma).unwrap();
+        assert!(!wrong_g.pass(), "a wrong gamma passed: {wrong_g:?}");
+        assert!(wrong_g.nac.max_z > MAX_Z && wrong_g.actor_critic.max_z > MAX_Z, "{wrong_g:?}");
+    }
+
+    /// The Section 4.2 check passes as reported and fails when Bradtke's greedy gain is off
+    /// by 1%.
+    #[test]
+    fn section_4_2_fails_on_a_wrong_greedy_gain() {
+        let mut csv = Csv::new(&["system", "sigma", "relative_diff"]);
+        let good = bradtke_step(2003, true, Fault::None, &mut csv).unwrap();
+        assert!(good <= BRADTKE_TOLERANCE, "{good:e}");
+        let bad = bradtke_step(2003, true, Fault::WrongGreedyGain, &mut csv).unwrap();
+        assert!(bad > BRADTKE_TOLERANCE, "a wrong greedy gain passed: {bad:e}");
+    }
 }
