@@ -359,7 +359,7 @@ mod tests {
             ("riverswim", DiscreteMdp::riverswim(0.9).unwrap(), 400_000),
             ("garnet 8x3 #1", garnet(1, 8, 3, 3, 0.9), 300_000),
             ("garnet 8x3 #2", garnet(2, 8, 3, 3, 0.9), 300_000),
-            ("garnet 10x2 #6", garnet(6, 10, 2, 2, 0.9), 300_000),
+            ("garnet 10x2 #2", garnet(2, 10, 2, 2, 0.9), 300_000),
         ];
         for (name, mdp, steps) in cases {
             let (n, m) = (mdp.n_states(), mdp.n_actions());

@@ -677,11 +677,15 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
-        /// Section 4.1: for the Gibbs table, w = F⁻¹∇J_norm is the advantage table modulo a
-        /// per-state constant, with either null-space handling; the two solutions differ by
-        /// exactly such a constant.
+        /// **An identity of the solver**, not a measurement: `∇J_norm` is built from the
+        /// oracle's advantage, and for the Gibbs table `∇J = F·A` holds for *any* table `A`,
+        /// so `F⁺∇J` is `A` modulo a per-state constant whatever `A` is. This checks that the
+        /// three null-space handlings solve that system to rounding (and how they pick the
+        /// constant); the measured Section 4.1 claim compares *sampled* natural gradients with
+        /// the oracle's advantage (`sec4.natural_gradient` of `cargo xtask reproduce`), and
+        /// the finite-difference test below checks the gradient itself.
         #[test]
-        fn natural_gradient_is_the_advantage((seed, n, m, b, g) in case()) {
+        fn identity_natural_gradient_solves_recover_the_advantage((seed, n, m, b, g) in case()) {
             let mdp = garnet(seed, n, m, b, g);
             let pi = random_gibbs(seed, n, m, 2.0);
             let reference = (seed % m as u64) as usize;

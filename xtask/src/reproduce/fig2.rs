@@ -36,6 +36,11 @@ pub const NAC_STEP_TARGET: usize = 36_000;
 /// The learning-rate grid that brackets the vanilla baseline's rate (on the unnormalized
 /// `J`) before the bisection.
 pub const VANILLA_RATE_GRID: [f64; 9] = [0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0];
+/// A vanilla run whose parameter step `‖Δθ‖` falls below this has converged (its `J` then
+/// differs from its limit by far less than the plots resolve); it stops there and its
+/// curve holds its last `J` (before, every run went on to the update budget, most of the
+/// experiment's time).
+pub const CONVERGED_STEP_NORM: f64 = 1e-9;
 /// The bisection of the vanilla rate stops when `(hi − lo)/lo ≤` this.
 pub const RATE_RELATIVE_WIDTH: f64 = 0.02;
 
@@ -208,6 +213,8 @@ struct VanillaRun<'a> {
     diverged: bool,
     /// Stop at the first update that reaches the target (the rate trials need no more).
     stop_at_target: bool,
+    /// The run converged (a step below [`CONVERGED_STEP_NORM`]); its curve holds its last `J`.
+    converged: bool,
     /// An oracle failure (the claim then fails).
     failure: Option<Fig2Error>,
 }
@@ -232,6 +239,7 @@ impl<'a> VanillaRun<'a> {
             reached_update: None,
             diverged: false,
             stop_at_target,
+            converged: false,
             failure: None,
         })
     }
@@ -240,6 +248,7 @@ impl<'a> VanillaRun<'a> {
     /// when asked to stop there, or at its budget).
     fn finished(&self) -> bool {
         self.diverged
+            || self.converged
             || self.failure.is_some()
             || (self.stop_at_target && self.reached_update.is_some())
             || self.asc.updates() >= self.budget
@@ -254,7 +263,7 @@ impl<'a> VanillaRun<'a> {
         let limit = (self.asc.updates() + block).min(self.budget);
         let stop_at_target = self.stop_at_target;
         let (curve, reached) = (&mut self.curve, &mut self.reached_update);
-        let summary = Executor::new(Budget::updates(limit))
+        let summary = Executor::new(Budget::updates(limit).with_min_step_norm(CONVERGED_STEP_NORM))
             .observe_every(1, |_: &ExactAscent, info: &ExactAscentUpdate| {
                 let u = info.update;
                 // keep the CSV small: every update up to 100, then about 100 per decade
@@ -271,6 +280,15 @@ impl<'a> VanillaRun<'a> {
             .run(&mut self.asc, self.lqr, &mut Pcg64::new(0, 0));
         match summary.reason {
             Termination::Diverged(_) => self.diverged = true,
+            Termination::Converged => {
+                self.converged = true;
+                // the converged point closes the curve
+                if self.curve.last().map(|c| c.0) != Some(self.asc.updates()) {
+                    if let Ok(j) = self.asc.expected_return(self.lqr) {
+                        self.curve.push((self.asc.updates(), j));
+                    }
+                }
+            }
             Termination::Error(e) => {
                 self.failure =
                     Some(Fig2Error::Oracle { what: "vanilla ascent".into(), message: e.to_string() })
@@ -531,7 +549,7 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
 
     // the noisy extension also runs the poster's window test (h > 0), which then decides
     // when to update, on the first `window_policies` policies
-    let window_policies = if noise { if opts.quick { 3 } else { 40 } } else { 0 };
+    let window_policies = if noise { if opts.quick { 3 } else { 100 } } else { 0 };
     let window = ConvergenceTest::Window {
         epsilon: std::f64::consts::PI / 180.0,
         h: WINDOW_H,
