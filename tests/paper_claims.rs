@@ -235,6 +235,7 @@ fn at_lambda_one_w_does_not_depend_on_the_value_basis() {
         (mean_se(&constant), mean_se(&quadratic), mean_se(&paired))
     };
     let (constant, quadratic, paired) = run(1.0);
+    eprintln!("lambda = 1: oracle {truth:?}, constant basis {constant:?}, quadratic basis {quadratic:?}, paired {paired:?}");
     for i in 0..2 {
         let (d, se) = paired[i];
         assert!(d.abs() <= 4.0 * se, "lambda = 1, w[{i}]: constant - quadratic = {d} ± {se}");
@@ -250,6 +251,7 @@ fn at_lambda_one_w_does_not_depend_on_the_value_basis() {
     }
     // the power of the check: at λ = 0 the constant basis misses V and biases w
     let (constant0, _, paired0) = run(0.0);
+    eprintln!("lambda = 0: constant basis {constant0:?}, paired {paired0:?}");
     let z = (0..2).map(|i| paired0[i].0.abs() / paired0[i].1).fold(0.0, f64::max);
     let off = (0..2).map(|i| (constant0[i].0 - truth[i]).abs() / constant0[i].1).fold(0.0, f64::max);
     assert!(
