@@ -1140,10 +1140,11 @@ mod tests {
         assert!(matches!(run.reason, Termination::Error(AlgoError::Critic(_))), "{:?}", run.reason);
     }
 
-    /// Section 4.2 on the cart-pole: one step along the oracle's exact natural gradient with
-    /// `α = 1/(2σ²h)` is Bradtke's greedy gain.
+    /// **An identity of the LQR oracle** on the cart-pole (see the proptest below): one step
+    /// along the oracle's exact natural gradient with `α = 1/(2σ²h)` is the oracle's greedy
+    /// gain, both built from the same `P`.
     #[test]
-    fn nac_step_equals_greedy_gain_cartpole() {
+    fn identity_nac_step_equals_greedy_gain_cartpole() {
         let cp = CartPoleLinear::peters2003();
         let mut worst = 0.0f64;
         for (factors, sigma) in [([0.3, -0.3, 0.3, 0.3], 0.5), ([-0.2, 0.1, 0.4, -0.1], 0.1), ([0.0; 4], 1.0)]
