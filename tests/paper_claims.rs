@@ -235,7 +235,9 @@ fn at_lambda_one_w_does_not_depend_on_the_value_basis() {
         (mean_se(&constant), mean_se(&quadratic), mean_se(&paired))
     };
     let (constant, quadratic, paired) = run(1.0);
-    eprintln!("lambda = 1: oracle {truth:?}, constant basis {constant:?}, quadratic basis {quadratic:?}, paired {paired:?}");
+    eprintln!(
+        "lambda = 1: oracle {truth:?}, constant basis {constant:?}, quadratic basis {quadratic:?}, paired {paired:?}"
+    );
     for i in 0..2 {
         let (d, se) = paired[i];
         assert!(d.abs() <= 4.0 * se, "lambda = 1, w[{i}]: constant - quadratic = {d} ± {se}");

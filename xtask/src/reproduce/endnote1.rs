@@ -260,9 +260,9 @@ mod tests {
     /// passes a whole-matrix Frobenius rule at 5% but fails the per-block rule.
     #[test]
     fn a_gain_block_error_fails_even_when_the_whole_matrix_looks_close() {
-        let f = [0.36, 0.0, 0.0, 8.0];
-        let g = [0.36 * 1.32, 0.0, 0.0, 8.0];
-        let whole = ((g[0] - f[0]) as f64).abs() / (f[0] * f[0] + f[3] * f[3] as f64).sqrt();
+        let f: [f64; 4] = [0.36, 0.0, 0.0, 8.0];
+        let g: [f64; 4] = [0.36 * 1.32, 0.0, 0.0, 8.0];
+        let whole = (g[0] - f[0]).abs() / (f[0] * f[0] + f[3] * f[3]).sqrt();
         assert!(whole < BLOCK_TOLERANCE);
         let (kk, ss, x) = block_errors(&g, &f, 2, 1);
         assert!((kk - 0.32).abs() < 1e-12 && ss == 0.0 && x == 0.0);

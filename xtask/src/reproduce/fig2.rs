@@ -283,10 +283,10 @@ impl<'a> VanillaRun<'a> {
             Termination::Converged => {
                 self.converged = true;
                 // the converged point closes the curve
-                if self.curve.last().map(|c| c.0) != Some(self.asc.updates()) {
-                    if let Ok(j) = self.asc.expected_return(self.lqr) {
-                        self.curve.push((self.asc.updates(), j));
-                    }
+                if self.curve.last().map(|c| c.0) != Some(self.asc.updates())
+                    && let Ok(j) = self.asc.expected_return(self.lqr)
+                {
+                    self.curve.push((self.asc.updates(), j));
                 }
             }
             Termination::Error(e) => {
@@ -408,7 +408,11 @@ where
     F: FnMut(f64) -> Result<bool, Fig2Error>,
 {
     let mut rates = grid.to_vec();
-    if rates.is_empty() || rates.iter().any(|r| !(r.is_finite() && *r > 0.0)) || !(rel_width > 0.0) {
+    if rates.is_empty()
+        || rates.iter().any(|r| !(r.is_finite() && *r > 0.0))
+        || rel_width.is_nan()
+        || rel_width <= 0.0
+    {
         return Err(Fig2Error::NoPassingRate { grid: grid.to_vec() });
     }
     rates.sort_by(|a, b| b.total_cmp(a));
