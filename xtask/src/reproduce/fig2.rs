@@ -451,18 +451,24 @@ where
 /// it, and vanilla's median at least 5× NAC's — where a vanilla median beyond the budget
 /// (`None`) counts only if the median step count at the budget (`van_bound`) is itself at
 /// least 5× NAC's.
+///
+/// `require_ratio` is false in the quick run only: with a dozen policies the success rule
+/// locates a larger vanilla rate than with 100 (fewer chances to diverge), so the ratio of
+/// a quick run says nothing about the paper's claim; it is still reported.
 pub fn judge(
     nac_median: Option<f64>,
     van_median: Option<f64>,
     van_bound: Option<f64>,
     nac_success: f64,
     failures: &[String],
+    require_ratio: bool,
 ) -> bool {
     let Some(nac) = nac_median else { return false };
-    let ratio_ok = match van_median {
-        Some(v) => v >= 5.0 * nac,
-        None => van_bound.is_some_and(|b| b >= 5.0 * nac),
-    };
+    let ratio_ok = !require_ratio
+        || match van_median {
+            Some(v) => v >= 5.0 * nac,
+            None => van_bound.is_some_and(|b| b >= 5.0 * nac),
+        };
     failures.is_empty() && nac <= NAC_STEP_TARGET as f64 && nac_success >= 0.95 && ratio_ok
 }
 
@@ -827,7 +833,7 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         .and_then(|v| median_or_record(v, "vanilla's steps at the first failing rate", &mut failures));
     let failing_ratio = ratio(nac_median, failing_median);
     let full_n = if noise { true } else { opts.quick || n == 100 };
-    let pass = full_n && judge(nac_median, van_median, van_bound, success, &failures);
+    let pass = full_n && judge(nac_median, van_median, van_bound, success, &failures, !opts.quick);
     let mut claims = Vec::new();
     if !noise {
         let gains: Vec<f64> = k_star.clone();
@@ -856,7 +862,8 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         ),
         target: format!(
             "100 policies (full run), no typed failure, NAC median <= {NAC_STEP_TARGET} steps, >= 95% of policies within \
-             {NAC_STEP_TARGET} steps, vanilla median >= 5x NAC's at the bisected rate"
+             {NAC_STEP_TARGET} steps, vanilla median >= 5x NAC's at the bisected rate (full run only: a quick run's \
+             dozen policies cannot locate the rate)"
         ),
         measured: json!({
             "n_policies": n,
@@ -997,19 +1004,23 @@ mod tests {
 
     #[test]
     fn a_typed_failure_or_nan_fails_the_claim_never_passes_it() {
-        let ok = |f: &[String]| judge(Some(3500.0), Some(300_000.0), None, 0.97, f);
+        let ok = |f: &[String]| judge(Some(3500.0), Some(300_000.0), None, 0.97, f, true);
         assert!(ok(&[]));
         assert!(!ok(&["policy 3: NAC made no actor update".into()]));
         // a NaN in a median is an error, never "beyond the budget"
         assert_eq!(median_opt(&[Some(1.0), Some(f64::NAN), None]), Err(()));
         // a vanilla median beyond the budget passes only if the bound at the budget does
-        assert!(judge(Some(3500.0), None, Some(20_000.0), 0.97, &[]));
-        assert!(!judge(Some(3500.0), None, Some(10_000.0), 0.97, &[]));
-        assert!(!judge(Some(3500.0), None, None, 0.97, &[]));
+        assert!(judge(Some(3500.0), None, Some(20_000.0), 0.97, &[], true));
+        assert!(!judge(Some(3500.0), None, Some(10_000.0), 0.97, &[], true));
+        assert!(!judge(Some(3500.0), None, None, 0.97, &[], true));
         // no NAC median, too few NAC successes, a ratio below 5
-        assert!(!judge(None, Some(1e6), None, 0.97, &[]));
-        assert!(!judge(Some(3500.0), Some(1e6), None, 0.94, &[]));
-        assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &[]));
+        assert!(!judge(None, Some(1e6), None, 0.97, &[], true));
+        assert!(!judge(Some(3500.0), Some(1e6), None, 0.94, &[], true));
+        assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], true));
+        // the quick run reports the ratio without requiring it, and nothing else is relaxed
+        assert!(judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], false));
+        assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.94, &[], false));
+        assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &["x".into()], false));
     }
 
     /// A synthetic monotone success rule with a known threshold.
