@@ -8,9 +8,9 @@
 //! x')`, … with that generator. Copy `i` of a vector environment reset with `seed` is the
 //! single environment reset with `seed + i`.
 
-use crate::convert::{check_len, finite, matrix, opt_matrix, slice_to_py2, to_py1, vector};
+use crate::convert::{check_len, finite, slice_to_py2, to_py1};
 use crate::errors::{IntoPy, NacError};
-use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, LqrParams, Step};
+use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, Step};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use rand::Rng;
@@ -103,7 +103,7 @@ impl AnyEnv {
     }
 }
 
-fn cartpole_linear(dt: Option<f64>, noise_sd: f64) -> PyResult<CartPoleLinear> {
+pub(crate) fn cartpole_linear(dt: Option<f64>, noise_sd: f64) -> PyResult<CartPoleLinear> {
     let mut cp = CartPoleLinear::peters2003();
     if let Some(dt) = dt {
         cp = cp.with_dt(dt).py_err("cartpole: dt")?;
@@ -117,23 +117,6 @@ fn cartpole_nonlinear(dt: Option<f64>, noise_sd: f64) -> PyResult<CartPoleNonlin
         cp = cp.with_dt(dt).py_err("cartpole: dt")?;
     }
     cp.with_noise_sd(noise_sd).py_err("cartpole: noise_sd")
-}
-
-fn build_lqr(
-    a: PyReadonlyArray2<'_, f64>,
-    b: PyReadonlyArray2<'_, f64>,
-    q: PyReadonlyArray2<'_, f64>,
-    r: PyReadonlyArray2<'_, f64>,
-    gamma: f64,
-    w: Option<PyReadonlyArray2<'_, f64>>,
-    mu0: Option<PyReadonlyArray1<'_, f64>>,
-    s0: Option<PyReadonlyArray2<'_, f64>>,
-) -> PyResult<Lqr> {
-    let mut p = LqrParams::new(matrix("A", &a)?, matrix("B", &b)?, matrix("Q", &q)?, matrix("R", &r)?, gamma);
-    p.w = opt_matrix("W", w.as_ref())?;
-    p.s0 = opt_matrix("S0", s0.as_ref())?;
-    p.mu0 = mu0.as_ref().map(|m| vector("mu0", m)).transpose()?;
-    Lqr::new(p).py_err("LQR")
 }
 
 /// One environment with its state and generator.
@@ -174,20 +157,10 @@ impl NativeEnv {
         }))
     }
 
-    /// A general LQR.
+    /// The LQR of an [`LqrSystem`](crate::oracle::LqrSystem) (validated there, once).
     #[staticmethod]
-    #[pyo3(signature = (a, b, q, r, gamma, w = None, mu0 = None, s0 = None))]
-    fn lqr(
-        a: PyReadonlyArray2<'_, f64>,
-        b: PyReadonlyArray2<'_, f64>,
-        q: PyReadonlyArray2<'_, f64>,
-        r: PyReadonlyArray2<'_, f64>,
-        gamma: f64,
-        w: Option<PyReadonlyArray2<'_, f64>>,
-        mu0: Option<PyReadonlyArray1<'_, f64>>,
-        s0: Option<PyReadonlyArray2<'_, f64>>,
-    ) -> PyResult<Self> {
-        Ok(Self::from_env(AnyEnv::Lqr(build_lqr(a, b, q, r, gamma, w, mu0, s0)?)))
+    fn from_lqr(system: PyRef<'_, crate::oracle::LqrSystem>) -> Self {
+        Self::from_env(AnyEnv::Lqr(system.lqr.clone()))
     }
 
     /// A finite MDP (from an [`MdpSystem`](crate::oracle::MdpSystem)).

@@ -154,6 +154,17 @@ impl Curve {
     }
 }
 
+/// A policy's gain `K` (`m × n`) and σ, as numpy arrays.
+type PolicyArrays<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// The policy's gain and σ as numpy arrays.
+fn policy_arrays<'py>(py: Python<'py>, policy: &LinearGaussian) -> PyResult<PolicyArrays<'py>> {
+    let (n, m) = (policy.state_dim(), policy.action_dim());
+    let k = Matrix::from_row_major(m, n, policy.gain().to_vec()).py_err("policy gain")?;
+    let s: Vec<f64> = (0..m).map(|i| policy.sigma(i)).collect();
+    Ok((to_py2(py, &k)?, to_py1(py, &s)))
+}
+
 fn drive<'py, L>(
     py: Python<'py>,
     mut learner: L,
@@ -222,10 +233,9 @@ where
     let rows = curve.estimated_j.len();
     d.set_item("gains", PyArray1::from_slice(py, &curve.gains).reshape([rows, m, n])?)?;
     d.set_item("sigmas", PyArray1::from_slice(py, &curve.sigmas).reshape([rows, m])?)?;
-    let k = Matrix::from_row_major(m, n, policy.gain().to_vec()).py_err("train")?;
-    d.set_item("gain", to_py2(py, &k)?)?;
-    let s: Vec<f64> = (0..m).map(|i| policy.sigma(i)).collect();
-    d.set_item("sigma", to_py1(py, &s))?;
+    let (gain, sigma) = policy_arrays(py, policy)?;
+    d.set_item("gain", gain)?;
+    d.set_item("sigma", sigma)?;
     Ok(d)
 }
 

@@ -7,7 +7,7 @@ use crate::convert::{check_len, finite, matrix, opt_matrix, shape2, slice_to_py2
 use crate::errors::{IntoPy, NacError};
 use nac_algo::TabularSolve;
 use nac_algo::tabular_natural::{self, DEFAULT_RCOND};
-use nac_env::{CartPoleLinear, DiscreteMdp, Environment, Lqr, LqrParams};
+use nac_env::{DiscreteMdp, Environment, Lqr, LqrParams};
 use nac_linalg::Matrix;
 use nac_policy::GibbsTabular;
 use numpy::{
@@ -75,12 +75,7 @@ impl LqrSystem {
     #[staticmethod]
     #[pyo3(signature = (dt = None, noise_sd = 0.0))]
     fn cartpole(dt: Option<f64>, noise_sd: f64) -> PyResult<Self> {
-        let mut cp = CartPoleLinear::peters2003();
-        if let Some(dt) = dt {
-            cp = cp.with_dt(dt).py_err("cartpole")?;
-        }
-        cp = cp.with_noise_sd(noise_sd).py_err("cartpole")?;
-        Ok(Self { lqr: cp.lqr().clone() })
+        Ok(Self { lqr: crate::env::cartpole_linear(dt, noise_sd)?.lqr().clone() })
     }
 
     /// `n`, the state dimension.

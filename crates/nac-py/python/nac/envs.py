@@ -102,11 +102,7 @@ class LqrEnv(_RustEnv):
 
     def __init__(self, A, B, Q, R, gamma, W=None, mu0=None, S0=None):
         oracle = Lqr(A, B, Q, R, gamma, W, mu0, S0)
-        m = _check.matrix
-        native = NativeEnv.lqr(
-            m("A", A), m("B", B), m("Q", Q), m("R", R), float(gamma),
-            _check.optional_matrix("W", W), _check.optional_vector("mu0", mu0), _check.optional_matrix("S0", S0),
-        )
+        native = NativeEnv.from_lqr(oracle._sys)
         super().__init__(native, oracle)
         self.spec_kwargs = {"A": A, "B": B, "Q": Q, "R": R, "gamma": gamma, "W": W, "mu0": mu0, "S0": S0}
 
