@@ -107,6 +107,126 @@ impl Store {
     }
 }
 
+/// Which finiteness checks of [`Prepare`] passed.
+struct Finite {
+    /// `φ(x)`, `ψ` and `χ`.
+    features: bool,
+    /// `φ(x')` (true without one).
+    next: bool,
+}
+
+/// LSTD-Q's per-step vectors before the matrix update: for each part `f` of
+/// `φ̂ = [φ(x); ψ; χ]`, `diff = f − γ·φ(x')` (value part with a next state) or `f`, and
+/// `z_next = decay·z + f`, element by element; and whether the inputs are finite (checked
+/// without early exit, so the loops vectorize). Compiled per instruction set by `pulp`.
+struct Prepare<'a> {
+    diff: &'a mut [f64],
+    z_next: &'a mut [f64],
+    z: &'a [f64],
+    parts: [&'a [f64]; 3],
+    phi_next: Option<&'a [f64]>,
+    gamma: f64,
+    decay: f64,
+}
+
+impl pulp::WithSimd for Prepare<'_> {
+    type Output = Finite;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Finite {
+        let Prepare { diff, z_next, z, parts: [phi_x, psi, chi], phi_next, gamma, decay } = self;
+        let (nv, nw) = (phi_x.len(), psi.len());
+        let (d_v, d_rest) = diff.split_at_mut(nv);
+        let (zn_v, zn_rest) = z_next.split_at_mut(nv);
+        let (z_v, z_rest) = z.split_at(nv);
+        let (d_w, d_r) = d_rest.split_at_mut(nw);
+        let (zn_w, zn_r) = zn_rest.split_at_mut(nw);
+        let (z_w, z_r) = z_rest.split_at(nw);
+        // finiteness without a branch per entry: `x·0` is ±0 for finite `x` and NaN
+        // otherwise, so the sum of those products is zero exactly when every entry is finite
+        let mut features = [0.0f64; 4];
+        let mut next = [0.0f64; 4];
+        match phi_next {
+            Some(q) => part(d_v, zn_v, z_v, phi_x, Some((gamma, q)), decay, &mut features, &mut next),
+            None => part(d_v, zn_v, z_v, phi_x, None, decay, &mut features, &mut next),
+        }
+        part(d_w, zn_w, z_w, psi, None, decay, &mut features, &mut next);
+        if !chi.is_empty() {
+            part(d_r, zn_r, z_r, chi, None, decay, &mut features, &mut next);
+        }
+        let zero = |acc: [f64; 4]| (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0;
+        Finite { features: zero(features), next: zero(next) }
+    }
+}
+
+/// One part of [`Prepare`]: `diff = f − γ·q` (or `f`), `z_next = decay·z + f`, and the
+/// finiteness sums `Σ f·0`, `Σ q·0`, in blocks of four (so the loops vectorize at the
+/// critic's small lengths) and a scalar tail; every element gets the same operations.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn part(
+    diff: &mut [f64],
+    z_next: &mut [f64],
+    z: &[f64],
+    f: &[f64],
+    next: Option<(f64, &[f64])>,
+    decay: f64,
+    fin_f: &mut [f64; 4],
+    fin_q: &mut [f64; 4],
+) {
+    let n = f.len();
+    let (diff, z_next, z) = (&mut diff[..n], &mut z_next[..n], &z[..n]);
+    let blocks = n / 4 * 4;
+    match next {
+        Some((g, q)) => {
+            let q = &q[..n];
+            for i in (0..blocks).step_by(4) {
+                // loads first, then the arithmetic on registers, then the store (so the
+                // four lanes become one vector operation each)
+                let fb: [f64; 4] = f[i..i + 4].try_into().expect("block of four");
+                let qb: [f64; 4] = q[i..i + 4].try_into().expect("block of four");
+                let db: [f64; 4] = std::array::from_fn(|l| fb[l] - g * qb[l]);
+                *fin_q = std::array::from_fn(|l| fin_q[l] + qb[l] * 0.0);
+                diff[i..i + 4].copy_from_slice(&db);
+            }
+            for i in blocks..n {
+                diff[i] = f[i] - g * q[i];
+                fin_q[0] += q[i] * 0.0;
+            }
+        }
+        None => diff.copy_from_slice(f),
+    }
+    for i in (0..blocks).step_by(4) {
+        let fb: [f64; 4] = f[i..i + 4].try_into().expect("block of four");
+        let zb: [f64; 4] = z[i..i + 4].try_into().expect("block of four");
+        let nb: [f64; 4] = std::array::from_fn(|l| decay * zb[l] + fb[l]);
+        *fin_f = std::array::from_fn(|l| fin_f[l] + fb[l] * 0.0);
+        z_next[i..i + 4].copy_from_slice(&nb);
+    }
+    for i in blocks..n {
+        z_next[i] = decay * z[i] + f[i];
+        fin_f[0] += f[i] * 0.0;
+    }
+}
+
+/// `y += a·x`, element by element, compiled per instruction set by `pulp`.
+struct AddScaled<'a> {
+    y: &'a mut [f64],
+    x: &'a [f64],
+    a: f64,
+}
+
+impl pulp::WithSimd for AddScaled<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for (yi, &xi) in self.y.iter_mut().zip(self.x) {
+            *yi += xi * self.a;
+        }
+    }
+}
+
 /// The LSTD-Q(λ) critic: estimates the value weights `v` and the natural gradient `w`.
 #[derive(Debug, Clone)]
 pub struct LstdQ {
@@ -120,8 +240,9 @@ pub struct LstdQ {
     /// The next trace, built here first so that a failed recursive update leaves `z` as it was.
     z_next: Vec<f64>,
     b: Vec<f64>,
-    phi_hat: Vec<f64>,
     diff: Vec<f64>,
+    /// The instruction set the per-step loops run on (`nac_linalg::simd::default_path`).
+    arch: pulp::Arch,
     solution: Vec<f64>,
     samples: usize,
     solved: bool,
@@ -188,8 +309,11 @@ impl LstdQ {
             z: vec![0.0; d],
             z_next: vec![0.0; d],
             b: vec![0.0; d],
-            phi_hat: vec![0.0; d],
             diff: vec![0.0; d],
+            arch: match nac_linalg::simd::default_path() {
+                nac_linalg::simd::KernelPath::Portable => pulp::Arch::Scalar,
+                nac_linalg::simd::KernelPath::Native => pulp::Arch::new(),
+            },
             solution: vec![0.0; d],
             samples: 0,
             solved: false,
@@ -265,7 +389,7 @@ impl LstdQ {
         reward: f64,
         next: Next<'_>,
     ) -> Result<(), AlgoError> {
-        let (nv, nw) = (self.nv, self.nw);
+        let nv = self.nv;
         if chi.len() != self.nr {
             return Err(AlgoError::DimensionMismatch {
                 what: "advantage residual features",
@@ -286,15 +410,7 @@ impl LstdQ {
         if !reward.is_finite() {
             return Err(AlgoError::NonFinite { what: "reward" });
         }
-        if phi_x.iter().chain(psi).chain(chi).any(|v| !v.is_finite()) {
-            return Err(AlgoError::NonFinite { what: "critic features" });
-        }
-        let g = self.config.gamma;
-        self.phi_hat[..nv].copy_from_slice(phi_x);
-        self.phi_hat[nv..nv + nw].copy_from_slice(psi);
-        self.phi_hat[nv + nw..].copy_from_slice(chi);
-        self.diff.copy_from_slice(&self.phi_hat);
-        let clear = match next {
+        let phi_next = match next {
             Next::Continue(phi_next) | Next::Truncated(phi_next) => {
                 if phi_next.len() != nv {
                     return Err(AlgoError::DimensionMismatch {
@@ -303,19 +419,28 @@ impl LstdQ {
                         found: phi_next.len(),
                     });
                 }
-                if phi_next.iter().any(|v| !v.is_finite()) {
-                    return Err(AlgoError::NonFinite { what: "next value features" });
-                }
-                for (dv, &p) in self.diff[..nv].iter_mut().zip(phi_next) {
-                    *dv -= g * p;
-                }
-                matches!(next, Next::Truncated(_))
+                Some(phi_next)
             }
-            Next::Terminated => true,
+            Next::Terminated => None,
         };
-        let decay = g * self.config.lambda;
-        for ((zn, &zi), &p) in self.z_next.iter_mut().zip(&self.z).zip(&self.phi_hat) {
-            *zn = decay * zi + p;
+        let clear = !matches!(next, Next::Continue(_));
+        // `φ̂ = [φ(x); ψ; χ]` is never stored: one pass per part writes the difference
+        // `φ̂ − γφ̃` and the next trace `decay·z + φ̂` (the same operations, element by
+        // element, as building `φ̂` first), compiled for this CPU (`nac_linalg::simd`)
+        let finite = self.arch.dispatch(Prepare {
+            diff: &mut self.diff,
+            z_next: &mut self.z_next,
+            z: &self.z,
+            parts: [phi_x, psi, chi],
+            phi_next,
+            gamma: self.config.gamma,
+            decay: self.config.gamma * self.config.lambda,
+        });
+        if !finite.features {
+            return Err(AlgoError::NonFinite { what: "critic features" });
+        }
+        if !finite.next {
+            return Err(AlgoError::NonFinite { what: "next value features" });
         }
         match &mut self.store {
             // `A += z dᵀ` by rows, skipping zero `zᵢ`, compiled for this CPU (same bits on
@@ -325,9 +450,7 @@ impl LstdQ {
             Store::Recursive(inv) => inv.rank_one_update(&self.z_next, &self.diff)?,
         }
         std::mem::swap(&mut self.z, &mut self.z_next);
-        for (bi, &zi) in self.b.iter_mut().zip(&self.z) {
-            *bi += zi * reward;
-        }
+        self.arch.dispatch(AddScaled { y: &mut self.b, x: &self.z, a: reward });
         if clear {
             self.z.fill(0.0);
         }
@@ -719,6 +842,47 @@ mod tests {
             assert!((estimate - reference).abs() <= 1e-10 * reference, "{estimate} vs {reference}");
             assert_eq!(c.matrix(), &before[..], "the estimate must not touch A");
         }
+    }
+
+    /// The branch-free finiteness check (`Σ x·0`) finds a non-finite entry wherever it is —
+    /// in a block of four or in the tail of every part, and in `φ(x')` — names the right
+    /// input, leaves the critic unchanged, and accepts the largest finite values.
+    #[test]
+    fn every_non_finite_feature_is_found_and_named() {
+        let (nv, nw, nr) = (11, 5, 2);
+        let config = LstdQConfig { gamma: 0.9, lambda: 0.5, solver: CriticSolver::Recursive { delta: 1.0 } };
+        let fresh = || {
+            let mut c = LstdQ::with_residuals(nv, nw, nr, config).unwrap();
+            let (phi, psi, chi) = (vec![0.5; nv], vec![0.25; nw], vec![0.1; nr]);
+            c.observe_with_residuals(&phi, &psi, &chi, 1.0, Next::Continue(&phi)).unwrap();
+            c
+        };
+        let (phi, psi, chi, next) = (vec![0.5; nv], vec![0.25; nw], vec![0.1; nr], vec![0.3; nv]);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for part in 0..4 {
+                let len = [nv, nw, nr, nv][part];
+                for k in 0..len {
+                    let mut v = [phi.clone(), psi.clone(), chi.clone(), next.clone()];
+                    v[part][k] = bad;
+                    let mut c = fresh();
+                    let before = (c.samples(), c.b.clone(), c.z.clone());
+                    let e = c.observe_with_residuals(&v[0], &v[1], &v[2], 1.0, Next::Continue(&v[3]));
+                    let want = if part == 3 { "next value features" } else { "critic features" };
+                    assert!(
+                        matches!(e, Err(AlgoError::NonFinite { what }) if what == want),
+                        "{bad} in part {part} at {k}: {e:?}"
+                    );
+                    assert_eq!((c.samples(), c.b.clone(), c.z.clone()), before);
+                }
+            }
+        }
+        let huge = [vec![f64::MAX; nv], vec![-f64::MAX; nw], vec![f64::MIN_POSITIVE; nr]];
+        let mut c = LstdQ::with_residuals(nv, nw, nr, config).unwrap();
+        let e = c.observe_with_residuals(&huge[0], &huge[1], &huge[2], 0.0, Next::Truncated(&huge[0]));
+        assert!(
+            !matches!(e, Err(AlgoError::NonFinite { what: "critic features" | "next value features" })),
+            "{e:?}"
+        );
     }
 
     #[test]

@@ -370,6 +370,14 @@ impl Policy for LinearGaussian {
     fn sample<R: rand::Rng + ?Sized>(&self, x: &[f64], rng: &mut R, u: &mut [f64]) {
         debug_assert_eq!(x.len(), self.n);
         debug_assert_eq!(u.len(), self.m);
+        // a single input over a small state (the cart-pole, the paper's LQRs) gets
+        // unrolled code: the same sums in the same order, so the same bits
+        if let (1, Ok(x), [u0]) = (self.m, <&[f64; 4]>::try_from(x), &mut *u) {
+            let z: f64 = StandardNormal.sample(rng);
+            let k: &[f64; 4] = self.theta[..4].try_into().expect("gain of length n");
+            *u0 = k.iter().zip(x).map(|(k, x)| k * x).sum::<f64>() + self.sigma[0] * z;
+            return;
+        }
         for (i, ui) in u.iter_mut().enumerate() {
             let z: f64 = StandardNormal.sample(rng);
             *ui = self.mean_i(x, i) + self.sigma[i] * z;
@@ -392,6 +400,19 @@ impl Policy for LinearGaussian {
         debug_assert_eq!(x.len(), n);
         debug_assert_eq!(u.len(), m);
         debug_assert_eq!(psi.len(), m * n + m);
+        if let (1, Ok(x), [u0], Ok(psi)) =
+            (m, <&[f64; 4]>::try_from(x), u, <&mut [f64; 5]>::try_from(&mut *psi))
+        {
+            // the unrolled single-input form of the loop below (same operations, same order)
+            let k: &[f64; 4] = self.theta[..4].try_into().expect("gain of length n");
+            let e = u0 - k.iter().zip(x).map(|(k, x)| k * x).sum::<f64>();
+            let c = e * self.inv_var[0];
+            for j in 0..4 {
+                psi[j] = c * x[j];
+            }
+            psi[4] = (e * c - 1.0) / self.sigma[0] * self.dsigma[0];
+            return;
+        }
         for i in 0..m {
             let e = u[i] - self.mean_i(x, i);
             let c = e * self.inv_var[i];
@@ -478,6 +499,37 @@ mod tests {
         SigmaParam::Log,
         SigmaParam::Bounded { sigma_min: NC2008_SIGMA_MIN, eta_max: DEFAULT_ETA_MAX },
     ];
+
+    proptest! {
+        /// The unrolled single-input, four-state `sample` and `score` give the bits of the
+        /// general loops (written out here as the reference), for every σ-parameterization.
+        #[test]
+        fn unrolled_single_input_path_gives_the_general_bits(
+            k in proptest::collection::vec(-3.0f64..3.0, 4),
+            x in proptest::collection::vec(-2.0f64..2.0, 4),
+            sigma in 0.2f64..1.0,
+            seed in 0u64..1000,
+        ) {
+            use rand::SeedableRng;
+            for param in PARAMS {
+                let pi = LinearGaussian::new(4, 1, &k, &[sigma], param).unwrap();
+                let mut rng = Pcg64::seed_from_u64(seed);
+                let mut reference_rng = rng.clone();
+                let mut u = [0.0];
+                pi.sample(&x, &mut rng, &mut u);
+                let z: f64 = StandardNormal.sample(&mut reference_rng);
+                let mean: f64 = k.iter().zip(&x).map(|(k, x)| k * x).sum();
+                prop_assert_eq!(u[0].to_bits(), (mean + pi.sigma[0] * z).to_bits());
+                let mut psi = [0.0; 5];
+                pi.score(&x, &u, &mut psi);
+                let e = u[0] - mean;
+                let c = e * pi.inv_var[0];
+                let mut want: Vec<f64> = x.iter().map(|xj| c * xj).collect();
+                want.push((e * c - 1.0) / pi.sigma[0] * pi.dsigma[0]);
+                prop_assert_eq!(psi.map(f64::to_bits).to_vec(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            }
+        }
+    }
 
     /// A σ-parameter value well inside the admissible set, from `t ∈ [0, 1]`.
     fn param_value(param: SigmaParam, t: f64) -> f64 {

@@ -59,16 +59,51 @@ impl Basis for QuadraticBasis {
         let n = self.inv_scales.len();
         debug_assert_eq!(x.len(), n);
         debug_assert_eq!(out.len(), self.dim());
-        let mut k = 0;
-        for i in 0..n {
-            let yi = x[i] * self.inv_scales[i];
-            for j in i..n {
-                out[k] = yi * x[j] * self.inv_scales[j];
-                k += 1;
-            }
+        // the common small state dimensions get fully unrolled code (the same products in
+        // the same order, so the same bits as the general loop)
+        match n {
+            1 => eval_fixed::<1>(&self.inv_scales, x, out),
+            2 => eval_fixed::<2>(&self.inv_scales, x, out),
+            3 => eval_fixed::<3>(&self.inv_scales, x, out),
+            4 => eval_fixed::<4>(&self.inv_scales, x, out),
+            _ => eval_general(&self.inv_scales, x, out),
         }
-        out[k] = 1.0;
     }
+}
+
+/// [`QuadraticBasis::eval`] for any `n`: `out[k] = (y_i·x_j)·(1/scale_j)` in row order.
+fn eval_general(inv_scales: &[f64], x: &[f64], out: &mut [f64]) {
+    let n = inv_scales.len();
+    let mut k = 0;
+    for i in 0..n {
+        let yi = x[i] * inv_scales[i];
+        for j in i..n {
+            out[k] = yi * x[j] * inv_scales[j];
+            k += 1;
+        }
+    }
+    out[k] = 1.0;
+}
+
+/// [`eval_general`] for `n = N` known at compile time (fully unrolled, no bounds checks
+/// left in the loop); the same operations in the same order.
+#[inline(always)]
+fn eval_fixed<const N: usize>(inv_scales: &[f64], x: &[f64], out: &mut [f64]) {
+    let (Ok(s), Ok(x)) = (<&[f64; N]>::try_from(inv_scales), <&[f64; N]>::try_from(x)) else {
+        return eval_general(inv_scales, x, out);
+    };
+    let Some(out) = out.get_mut(..N * (N + 1) / 2 + 1) else {
+        return eval_general(inv_scales, x, out);
+    };
+    let mut k = 0;
+    for i in 0..N {
+        let yi = x[i] * s[i];
+        for j in i..N {
+            out[k] = yi * x[j] * s[j];
+            k += 1;
+        }
+    }
+    out[k] = 1.0;
 }
 
 #[cfg(test)]
@@ -103,6 +138,25 @@ mod tests {
             QuadraticBasis::with_scales(&[1.0, f64::INFINITY]),
             Err(PolicyError::NonFinite { what: "scales", index: 1 })
         );
+    }
+
+    proptest! {
+        /// The unrolled small-`n` code gives the bits of the general loop (per-coordinate
+        /// scales, so a swapped scale index would show).
+        #[test]
+        fn unrolled_eval_gives_the_general_bits(
+            xs in proptest::collection::vec(-3.0f64..3.0, 4),
+            scales in proptest::collection::vec(0.05f64..3.0, 4),
+        ) {
+            for n in 1..=4 {
+                let b = QuadraticBasis::with_scales(&scales[..n]).unwrap();
+                let (mut fast, mut general) = (vec![0.0; b.dim()], vec![0.0; b.dim()]);
+                b.eval(&xs[..n], &mut fast);
+                eval_general(&b.inv_scales, &xs[..n], &mut general);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                prop_assert_eq!(bits(&fast), bits(&general));
+            }
+        }
     }
 
     proptest! {
