@@ -133,7 +133,7 @@ impl pulp::WithSimd for Prepare<'_> {
     type Output = Finite;
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Finite {
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> Finite {
         let Prepare { diff, z_next, z, parts: [phi_x, psi, chi], phi_next, gamma, decay } = self;
         let (nv, nw) = (phi_x.len(), psi.len());
         let (d_v, d_rest) = diff.split_at_mut(nv);
@@ -144,68 +144,72 @@ impl pulp::WithSimd for Prepare<'_> {
         let (z_w, z_r) = z_rest.split_at(nw);
         // finiteness without a branch per entry: `x·0` is ±0 for finite `x` and NaN
         // otherwise, so the sum of those products is zero exactly when every entry is finite
-        let mut features = [0.0f64; 4];
-        let mut next = [0.0f64; 4];
-        match phi_next {
-            Some(q) => part(d_v, zn_v, z_v, phi_x, Some((gamma, q)), decay, &mut features, &mut next),
-            None => part(d_v, zn_v, z_v, phi_x, None, decay, &mut features, &mut next),
-        }
-        part(d_w, zn_w, z_w, psi, None, decay, &mut features, &mut next);
+        let mut fin = Fin { f: simd.splat_f64s(0.0), q: simd.splat_f64s(0.0), f_tail: 0.0, q_tail: 0.0 };
+        let next = phi_next.map(|q| (gamma, q));
+        part(simd, d_v, zn_v, z_v, phi_x, next, decay, &mut fin);
+        part(simd, d_w, zn_w, z_w, psi, None, decay, &mut fin);
         if !chi.is_empty() {
-            part(d_r, zn_r, z_r, chi, None, decay, &mut features, &mut next);
+            part(simd, d_r, zn_r, z_r, chi, None, decay, &mut fin);
         }
-        let zero = |acc: [f64; 4]| (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0;
-        Finite { features: zero(features), next: zero(next) }
+        let zero = |v: S::f64s, tail: f64| simd.reduce_sum_f64s(v) + tail == 0.0;
+        Finite { features: zero(fin.f, fin.f_tail), next: zero(fin.q, fin.q_tail) }
     }
 }
 
-/// One part of [`Prepare`]: `diff = f − γ·q` (or `f`), `z_next = decay·z + f`, and the
-/// finiteness sums `Σ f·0`, `Σ q·0`, in blocks of four (so the loops vectorize at the
-/// critic's small lengths) and a scalar tail; every element gets the same operations.
+/// The finiteness sums `Σ f·0` and `Σ q·0` of [`Prepare`], by lane and for the tails.
+struct Fin<V> {
+    f: V,
+    q: V,
+    f_tail: f64,
+    q_tail: f64,
+}
+
+/// One part of [`Prepare`] in the instruction set's vectors and a scalar tail:
+/// `diff = f − γ·q` (or `f`), `z_next = decay·z + f`, and the finiteness sums. Every element
+/// gets the same two roundings in every lane width (no fused multiply-add).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn part(
+fn part<S: pulp::Simd>(
+    simd: S,
     diff: &mut [f64],
     z_next: &mut [f64],
     z: &[f64],
     f: &[f64],
     next: Option<(f64, &[f64])>,
     decay: f64,
-    fin_f: &mut [f64; 4],
-    fin_q: &mut [f64; 4],
+    fin: &mut Fin<S::f64s>,
 ) {
     let n = f.len();
-    let (diff, z_next, z) = (&mut diff[..n], &mut z_next[..n], &z[..n]);
-    let blocks = n / 4 * 4;
+    let (f_h, f_t) = S::as_simd_f64s(f);
+    let (z_h, z_t) = S::as_simd_f64s(&z[..n]);
+    let (d_h, d_t) = S::as_mut_simd_f64s(&mut diff[..n]);
+    let (zn_h, zn_t) = S::as_mut_simd_f64s(&mut z_next[..n]);
+    let (dec, zero) = (simd.splat_f64s(decay), simd.splat_f64s(0.0));
+    for ((zn, &fv), &zv) in zn_h.iter_mut().zip(f_h).zip(z_h) {
+        *zn = simd.add_f64s(simd.mul_f64s(dec, zv), fv);
+        fin.f = simd.add_f64s(fin.f, simd.mul_f64s(fv, zero));
+    }
+    for ((zn, &fv), &zv) in zn_t.iter_mut().zip(f_t).zip(z_t) {
+        *zn = decay * zv + fv;
+        fin.f_tail += fv * 0.0;
+    }
     match next {
         Some((g, q)) => {
-            let q = &q[..n];
-            for i in (0..blocks).step_by(4) {
-                // loads first, then the arithmetic on registers, then the store (so the
-                // four lanes become one vector operation each)
-                let fb: [f64; 4] = f[i..i + 4].try_into().expect("block of four");
-                let qb: [f64; 4] = q[i..i + 4].try_into().expect("block of four");
-                let db: [f64; 4] = std::array::from_fn(|l| fb[l] - g * qb[l]);
-                *fin_q = std::array::from_fn(|l| fin_q[l] + qb[l] * 0.0);
-                diff[i..i + 4].copy_from_slice(&db);
+            let (q_h, q_t) = S::as_simd_f64s(&q[..n]);
+            let gs = simd.splat_f64s(g);
+            for ((d, &fv), &qv) in d_h.iter_mut().zip(f_h).zip(q_h) {
+                *d = simd.sub_f64s(fv, simd.mul_f64s(gs, qv));
+                fin.q = simd.add_f64s(fin.q, simd.mul_f64s(qv, zero));
             }
-            for i in blocks..n {
-                diff[i] = f[i] - g * q[i];
-                fin_q[0] += q[i] * 0.0;
+            for ((d, &fv), &qv) in d_t.iter_mut().zip(f_t).zip(q_t) {
+                *d = fv - g * qv;
+                fin.q_tail += qv * 0.0;
             }
         }
-        None => diff.copy_from_slice(f),
-    }
-    for i in (0..blocks).step_by(4) {
-        let fb: [f64; 4] = f[i..i + 4].try_into().expect("block of four");
-        let zb: [f64; 4] = z[i..i + 4].try_into().expect("block of four");
-        let nb: [f64; 4] = std::array::from_fn(|l| decay * zb[l] + fb[l]);
-        *fin_f = std::array::from_fn(|l| fin_f[l] + fb[l] * 0.0);
-        z_next[i..i + 4].copy_from_slice(&nb);
-    }
-    for i in blocks..n {
-        z_next[i] = decay * z[i] + f[i];
-        fin_f[0] += f[i] * 0.0;
+        None => {
+            d_h.copy_from_slice(f_h);
+            d_t.copy_from_slice(f_t);
+        }
     }
 }
 
@@ -220,9 +224,16 @@ impl pulp::WithSimd for AddScaled<'_> {
     type Output = ();
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        for (yi, &xi) in self.y.iter_mut().zip(self.x) {
-            *yi += xi * self.a;
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let n = self.y.len();
+        let (y_h, y_t) = S::as_mut_simd_f64s(self.y);
+        let (x_h, x_t) = S::as_simd_f64s(&self.x[..n]);
+        let a = simd.splat_f64s(self.a);
+        for (y, &x) in y_h.iter_mut().zip(x_h) {
+            *y = simd.add_f64s(*y, simd.mul_f64s(x, a));
+        }
+        for (y, &x) in y_t.iter_mut().zip(x_t) {
+            *y += x * self.a;
         }
     }
 }

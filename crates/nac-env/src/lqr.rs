@@ -79,6 +79,11 @@ pub struct Lqr {
     w_factor: Option<Matrix>,
     /// `n × r_S` factor of `S0` (`None` when `S0 = 0`).
     s0_factor: Option<Matrix>,
+    /// `Aᵀ` and `Qᵀ` row-major (the columns of `A` and `Q`, contiguous), so the unrolled
+    /// step accumulates every row of `Ax` and `Qx` at once, lane by lane, in the order of the
+    /// row-by-row sums.
+    a_t: Vec<f64>,
+    q_t: Vec<f64>,
 }
 
 fn check_shape(m: &Matrix, what: &'static str, rows: usize, cols: usize) -> Result<(), EnvError> {
@@ -292,7 +297,8 @@ impl Lqr {
         psd_factor(&q, "Q")?;
         let w_factor = psd_factor(&w, "W")?;
         let s0_factor = psd_factor(&s0, "S0")?;
-        Ok(Self { a, b, q, r, gamma, w, mu0, s0, w_factor, s0_factor })
+        let (a_t, q_t) = (a.transpose().as_slice().to_vec(), q.transpose().as_slice().to_vec());
+        Ok(Self { a, b, q, r, gamma, w, mu0, s0, w_factor, s0_factor, a_t, q_t })
     }
 
     /// State dimension `n`.
@@ -475,18 +481,22 @@ impl Lqr {
         let x: &[f64; N] = x.try_into().expect("state buffer of length n");
         let u: &[f64; M] = u.try_into().expect("action buffer of length m");
         let x_next: &mut [f64; N] = x_next.try_into().expect("next-state buffer of length n");
-        let a = &self.a.as_slice()[..N * N];
+        // `x'_i = Σ_j a_ij x_j + Σ_j b_ij u_j` from 0.0, left to right, for all `i` at once
+        // (column by column of `A`: each lane gets the additions of its row's sum in order)
+        let a_t = &self.a_t[..N * N];
         let b = &self.b.as_slice()[..N * M];
-        for i in 0..N {
-            let mut s = 0.0;
-            for j in 0..N {
-                s += a[i * N + j] * x[j];
+        let mut s = [0.0; N];
+        for j in 0..N {
+            for i in 0..N {
+                s[i] += a_t[j * N + i] * x[j];
             }
-            for j in 0..M {
-                s += b[i * M + j] * u[j];
-            }
-            x_next[i] = s;
         }
+        for i in 0..N {
+            for j in 0..M {
+                s[i] += b[i * M + j] * u[j];
+            }
+        }
+        *x_next = s;
         if let Some(l) = &self.w_factor {
             let cols = l.cols();
             let data = &l.as_slice()[..N * cols];
@@ -497,10 +507,28 @@ impl Lqr {
                 }
             }
         }
-        let reward =
-            -(quad_form_fixed::<N>(self.q.as_slice(), x) + quad_form_fixed::<M>(self.r.as_slice(), u));
+        let reward = -(quad_form_columns::<N>(&self.q_t, x) + quad_form_fixed::<M>(self.r.as_slice(), u));
         Step { reward, terminated: false, truncated: false }
     }
+}
+
+/// [`quad_form`] for a compile-time size from `Mᵀ` (row-major `m_t`): the inner sums
+/// `t_i = Σ_j m_ij v_j` for all `i` at once, column by column, then `Σ_i v_i t_i`; the same
+/// sums in the same order as [`quad_form_fixed`].
+#[inline(always)]
+fn quad_form_columns<const N: usize>(m_t: &[f64], v: &[f64; N]) -> f64 {
+    let m_t = &m_t[..N * N];
+    let mut t = [0.0; N];
+    for j in 0..N {
+        for i in 0..N {
+            t[i] += m_t[j * N + i] * v[j];
+        }
+    }
+    let mut s = 0.0;
+    for i in 0..N {
+        s += v[i] * t[i];
+    }
+    s
 }
 
 /// [`quad_form`] for a compile-time size (same sums, same order).
@@ -525,6 +553,57 @@ mod tests {
 
     fn m(rows: &[&[f64]]) -> Matrix {
         Matrix::from_rows(&rows.iter().map(|r| r.to_vec()).collect::<Vec<_>>()).unwrap()
+    }
+
+    /// The unrolled step of every small shape gives the bits of the general path
+    /// (`mean_next`, the noise draws of `add_gaussian` from the same stream, `reward`), with a
+    /// non-symmetric `A` and `Q` symmetric only to the validation tolerance (so a step that
+    /// read `Q` for `Qᵀ`, or `A` for `Aᵀ`, would show).
+    #[test]
+    fn the_unrolled_step_gives_the_general_bits() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = Pcg64::seed_from_u64(16);
+        for (n, mi) in [(1usize, 1usize), (2, 1), (2, 2), (4, 1)] {
+            for noisy in [false, true] {
+                let mut draw = |r: usize, c: usize| {
+                    let mut v = Matrix::zeros(r, c);
+                    for i in 0..r {
+                        for j in 0..c {
+                            v[(i, j)] = rng.random_range(-1.0..1.0);
+                        }
+                    }
+                    v
+                };
+                let (a, b, g) = (draw(n, n), draw(n, mi), draw(n, n));
+                let mut q = g.transpose().matmul(&g).unwrap();
+                for i in 0..n {
+                    q[(i, i)] += 0.5;
+                    for j in 0..i {
+                        q[(i, j)] += 1e-13; // within the symmetry tolerance, not bitwise
+                    }
+                }
+                let mut p = LqrParams::new(a, b, q, Matrix::identity(mi).scaled(0.3), 0.95);
+                if noisy {
+                    p.w = Some(Matrix::identity(n).scaled(0.01));
+                }
+                let lqr = Lqr::new(p).unwrap();
+                for _ in 0..50 {
+                    let x: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+                    let u: Vec<f64> = (0..mi).map(|_| rng.random_range(-2.0..2.0)).collect();
+                    let mut stream = Pcg64::seed_from_u64(rng.random());
+                    let mut reference_stream = stream.clone();
+                    let (mut fast, mut general) = (vec![0.0; n], vec![0.0; n]);
+                    let st = lqr.step(&x, &u, &mut stream, &mut fast);
+                    lqr.mean_next(&x, &u, &mut general);
+                    if let Some(l) = &lqr.w_factor {
+                        add_gaussian(l, &mut reference_stream, &mut general);
+                    }
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&fast), bits(&general), "x' for n {n}, m {mi}, noise {noisy}");
+                    assert_eq!(st.reward.to_bits(), lqr.reward(&x, &u).to_bits(), "reward for n {n}, m {mi}");
+                }
+            }
+        }
     }
 
     fn base() -> LqrParams {
