@@ -79,11 +79,10 @@ pub struct Lqr {
     w_factor: Option<Matrix>,
     /// `n × r_S` factor of `S0` (`None` when `S0 = 0`).
     s0_factor: Option<Matrix>,
-    /// `Aᵀ` and `Qᵀ` row-major (the columns of `A` and `Q`, contiguous), so the unrolled
+    /// `Aᵀ` then `Qᵀ`, row-major (the columns of `A` and `Q`, contiguous), so the unrolled
     /// step accumulates every row of `Ax` and `Qx` at once, lane by lane, in the order of the
     /// row-by-row sums.
-    a_t: Vec<f64>,
-    q_t: Vec<f64>,
+    transposed: Box<[f64]>,
 }
 
 fn check_shape(m: &Matrix, what: &'static str, rows: usize, cols: usize) -> Result<(), EnvError> {
@@ -297,8 +296,8 @@ impl Lqr {
         psd_factor(&q, "Q")?;
         let w_factor = psd_factor(&w, "W")?;
         let s0_factor = psd_factor(&s0, "S0")?;
-        let (a_t, q_t) = (a.transpose().as_slice().to_vec(), q.transpose().as_slice().to_vec());
-        Ok(Self { a, b, q, r, gamma, w, mu0, s0, w_factor, s0_factor, a_t, q_t })
+        let transposed = [a.transpose().as_slice(), q.transpose().as_slice()].concat().into_boxed_slice();
+        Ok(Self { a, b, q, r, gamma, w, mu0, s0, w_factor, s0_factor, transposed })
     }
 
     /// State dimension `n`.
@@ -483,7 +482,7 @@ impl Lqr {
         let x_next: &mut [f64; N] = x_next.try_into().expect("next-state buffer of length n");
         // `x'_i = Σ_j a_ij x_j + Σ_j b_ij u_j` from 0.0, left to right, for all `i` at once
         // (column by column of `A`: each lane gets the additions of its row's sum in order)
-        let a_t = &self.a_t[..N * N];
+        let (a_t, q_t) = self.transposed.split_at(N * N);
         let b = &self.b.as_slice()[..N * M];
         let mut s = [0.0; N];
         for j in 0..N {
@@ -507,7 +506,7 @@ impl Lqr {
                 }
             }
         }
-        let reward = -(quad_form_columns::<N>(&self.q_t, x) + quad_form_fixed::<M>(self.r.as_slice(), u));
+        let reward = -(quad_form_columns::<N>(q_t, x) + quad_form_fixed::<M>(self.r.as_slice(), u));
         Step { reward, terminated: false, truncated: false }
     }
 }
