@@ -133,6 +133,9 @@ pub enum Only {
     /// Sweep throughput (trials/s) of docs/sweeps/fig2-alpha.toml at 1 and 2 threads, into
     /// `DIR/sweep-bench.json`.
     Sweep,
+    /// The recursive critic's drift against a fresh inverse for rebuild intervals 25 … never,
+    /// into `DIR/drift.json` (`xtask/src/drift.rs`).
+    Drift,
 }
 
 /// `cargo xtask bench --instructions [--quick]`: instructions per NAC step (d = 16, recursive
@@ -211,6 +214,7 @@ pub fn run(out: &Path, repeats: usize, only: Option<Only>, quick: bool) -> Resul
             return Ok(format!("env (peters2003, noise 0.001): {:.3e} steps/s", s.median));
         }
         Some(Only::Sweep) => return sweep_throughput(out, repeats, quick),
+        Some(Only::Drift) => return crate::drift::run(out, quick),
         Some(Only::Arm) => {
             let mut line = String::from("arm episodes (reaching, K = 10):");
             for n in ARM_LINKS {
@@ -440,9 +444,9 @@ fn rep(repeats: usize, mut f: impl FnMut() -> Result<f64, String>) -> Result<Vec
 }
 
 /// The initial gain of the NAC workload, `K* ∘ K0_FACTORS` (the one of nac.rs's cart-pole test).
-const K0_FACTORS: [f64; 4] = [1.3, 0.8, 1.2, 0.7];
+pub(crate) const K0_FACTORS: [f64; 4] = [1.3, 0.8, 1.2, 0.7];
 /// The initial σ of the NAC workload.
-const SIGMA0: f64 = 0.7;
+pub(crate) const SIGMA0: f64 = 0.7;
 
 /// The Fig. 2 learner of the target, from `K = K* ∘ K0_FACTORS`, `σ = SIGMA0`.
 fn nac_steps_per_sec(noise_sd: f64, solver: CriticSolver, steps: usize) -> Result<f64, String> {

@@ -15,6 +15,7 @@ use std::process::ExitCode;
 
 mod analyze;
 mod bench;
+mod drift;
 mod motor;
 mod python;
 mod reproduce;
