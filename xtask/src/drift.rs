@@ -35,7 +35,7 @@ const GROUPS: [usize; 8] = [25, 50, 100, 200, 400, 1000, 2000, usize::MAX];
 fn drift_of(critic: &LstdQ) -> Option<f64> {
     let mut recursive = critic.clone();
     // only well-posed systems: where κ₁(A)·ε is large, a fresh inverse is no better a reference
-    if !(recursive.condition_estimate() <= MAX_CONDITION) {
+    if recursive.condition_estimate().is_nan() || recursive.condition_estimate() > MAX_CONDITION {
         return None;
     }
     recursive.solve().ok()?;
