@@ -327,6 +327,8 @@ impl<P: Policy, B: Basis> Nac<P, B> {
     /// Errors: as [`Learner::next_update`]; an environment of other dimensions than at
     /// construction is an [`AlgoError::DimensionMismatch`], one with another discount an
     /// [`AlgoError::InvalidHyperparameter`] named `gamma`.
+    // inlined into the executor's loop (`next_update`) even where other callers exist
+    #[inline]
     pub fn step<E: Environment + ?Sized, R: Rng + ?Sized>(
         &mut self,
         env: &E,
