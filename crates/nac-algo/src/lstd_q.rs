@@ -115,15 +115,16 @@ struct Finite {
     next: bool,
 }
 
-/// LSTD-Q's per-step vectors before the matrix update: for each part `f` of
-/// `φ̂ = [φ(x); ψ; χ]`, `diff = f − γ·φ(x')` (value part with a next state) or `f`, and
-/// `z_next = decay·z + f`, element by element; and whether the inputs are finite (checked
-/// without early exit, so the loops vectorize). Compiled per instruction set by `pulp`.
+/// LSTD-Q's per-step vectors before the matrix update, from `φ̂ = [φ(x); ψ; χ]`:
+/// `z_next = decay·z + φ̂`, `diff = φ̂ − γ·[φ(x'); 0]` (`φ̂` without a next state), element by
+/// element; and whether the inputs are finite (checked without a branch per entry, so the
+/// loops vectorize). Compiled per instruction set by `pulp`, in its explicit vectors: every
+/// element gets the same two roundings in every lane width (no fused multiply-add).
 struct Prepare<'a> {
     diff: &'a mut [f64],
     z_next: &'a mut [f64],
     z: &'a [f64],
-    parts: [&'a [f64]; 3],
+    features: &'a [f64],
     phi_next: Option<&'a [f64]>,
     gamma: f64,
     decay: f64,
@@ -134,82 +135,46 @@ impl pulp::WithSimd for Prepare<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) -> Finite {
-        let Prepare { diff, z_next, z, parts: [phi_x, psi, chi], phi_next, gamma, decay } = self;
-        let (nv, nw) = (phi_x.len(), psi.len());
-        let (d_v, d_rest) = diff.split_at_mut(nv);
-        let (zn_v, zn_rest) = z_next.split_at_mut(nv);
-        let (z_v, z_rest) = z.split_at(nv);
-        let (d_w, d_r) = d_rest.split_at_mut(nw);
-        let (zn_w, zn_r) = zn_rest.split_at_mut(nw);
-        let (z_w, z_r) = z_rest.split_at(nw);
+        let Prepare { diff, z_next, z, features, phi_next, gamma, decay } = self;
+        let d = features.len();
         // finiteness without a branch per entry: `x·0` is ±0 for finite `x` and NaN
         // otherwise, so the sum of those products is zero exactly when every entry is finite
-        let mut fin = Fin { f: simd.splat_f64s(0.0), q: simd.splat_f64s(0.0), f_tail: 0.0, q_tail: 0.0 };
-        let next = phi_next.map(|q| (gamma, q));
-        part(simd, d_v, zn_v, z_v, phi_x, next, decay, &mut fin);
-        part(simd, d_w, zn_w, z_w, psi, None, decay, &mut fin);
-        if !chi.is_empty() {
-            part(simd, d_r, zn_r, z_r, chi, None, decay, &mut fin);
+        let zero = simd.splat_f64s(0.0);
+        let (mut fin_f, mut fin_q, mut tail_f, mut tail_q) = (zero, zero, 0.0, 0.0);
+        let (f_h, f_t) = S::as_simd_f64s(features);
+        let (z_h, z_t) = S::as_simd_f64s(&z[..d]);
+        let (zn_h, zn_t) = S::as_mut_simd_f64s(&mut z_next[..d]);
+        let (d_h, d_t) = S::as_mut_simd_f64s(&mut diff[..d]);
+        // over all of φ̂: the trace, and `diff = φ̂` (the value part is overwritten below
+        // when there is a next state)
+        let dec = simd.splat_f64s(decay);
+        for (((zn, dv), &fv), &zv) in zn_h.iter_mut().zip(d_h).zip(f_h).zip(z_h) {
+            *zn = simd.add_f64s(simd.mul_f64s(dec, zv), fv);
+            *dv = fv;
+            fin_f = simd.add_f64s(fin_f, simd.mul_f64s(fv, zero));
         }
-        let zero = |v: S::f64s, tail: f64| simd.reduce_sum_f64s(v) + tail == 0.0;
-        Finite { features: zero(fin.f, fin.f_tail), next: zero(fin.q, fin.q_tail) }
-    }
-}
-
-/// The finiteness sums `Σ f·0` and `Σ q·0` of [`Prepare`], by lane and for the tails.
-struct Fin<V> {
-    f: V,
-    q: V,
-    f_tail: f64,
-    q_tail: f64,
-}
-
-/// One part of [`Prepare`] in the instruction set's vectors and a scalar tail:
-/// `diff = f − γ·q` (or `f`), `z_next = decay·z + f`, and the finiteness sums. Every element
-/// gets the same two roundings in every lane width (no fused multiply-add).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn part<S: pulp::Simd>(
-    simd: S,
-    diff: &mut [f64],
-    z_next: &mut [f64],
-    z: &[f64],
-    f: &[f64],
-    next: Option<(f64, &[f64])>,
-    decay: f64,
-    fin: &mut Fin<S::f64s>,
-) {
-    let n = f.len();
-    let (f_h, f_t) = S::as_simd_f64s(f);
-    let (z_h, z_t) = S::as_simd_f64s(&z[..n]);
-    let (d_h, d_t) = S::as_mut_simd_f64s(&mut diff[..n]);
-    let (zn_h, zn_t) = S::as_mut_simd_f64s(&mut z_next[..n]);
-    let (dec, zero) = (simd.splat_f64s(decay), simd.splat_f64s(0.0));
-    for ((zn, &fv), &zv) in zn_h.iter_mut().zip(f_h).zip(z_h) {
-        *zn = simd.add_f64s(simd.mul_f64s(dec, zv), fv);
-        fin.f = simd.add_f64s(fin.f, simd.mul_f64s(fv, zero));
-    }
-    for ((zn, &fv), &zv) in zn_t.iter_mut().zip(f_t).zip(z_t) {
-        *zn = decay * zv + fv;
-        fin.f_tail += fv * 0.0;
-    }
-    match next {
-        Some((g, q)) => {
-            let (q_h, q_t) = S::as_simd_f64s(&q[..n]);
-            let gs = simd.splat_f64s(g);
-            for ((d, &fv), &qv) in d_h.iter_mut().zip(f_h).zip(q_h) {
-                *d = simd.sub_f64s(fv, simd.mul_f64s(gs, qv));
-                fin.q = simd.add_f64s(fin.q, simd.mul_f64s(qv, zero));
+        for (((zn, dv), &fv), &zv) in zn_t.iter_mut().zip(d_t).zip(f_t).zip(z_t) {
+            *zn = decay * zv + fv;
+            *dv = fv;
+            tail_f += fv * 0.0;
+        }
+        if let Some(q) = phi_next {
+            let nv = q.len();
+            let (f_h, f_t) = S::as_simd_f64s(&features[..nv]);
+            let (q_h, q_t) = S::as_simd_f64s(q);
+            let (d_h, d_t) = S::as_mut_simd_f64s(&mut diff[..nv]);
+            let g = simd.splat_f64s(gamma);
+            for ((dv, &fv), &qv) in d_h.iter_mut().zip(f_h).zip(q_h) {
+                *dv = simd.sub_f64s(fv, simd.mul_f64s(g, qv));
+                fin_q = simd.add_f64s(fin_q, simd.mul_f64s(qv, zero));
             }
-            for ((d, &fv), &qv) in d_t.iter_mut().zip(f_t).zip(q_t) {
-                *d = fv - g * qv;
-                fin.q_tail += qv * 0.0;
+            for ((dv, &fv), &qv) in d_t.iter_mut().zip(f_t).zip(q_t) {
+                *dv = fv - gamma * qv;
+                tail_q += qv * 0.0;
             }
         }
-        None => {
-            d_h.copy_from_slice(f_h);
-            d_t.copy_from_slice(f_t);
-        }
+        let finite = |v: S::f64s, tail: f64| simd.reduce_sum_f64s(v) + tail == 0.0;
+        Finite { features: finite(fin_f, tail_f), next: finite(fin_q, tail_q) }
     }
 }
 
@@ -251,6 +216,8 @@ pub struct LstdQ {
     /// The next trace, built here first so that a failed recursive update leaves `z` as it was.
     z_next: Vec<f64>,
     b: Vec<f64>,
+    /// `φ̂` assembled by [`LstdQ::observe_with_residuals`] from its three parts.
+    features: Vec<f64>,
     diff: Vec<f64>,
     /// The instruction set the per-step loops run on (`nac_linalg::simd::default_path`).
     arch: pulp::Arch,
@@ -320,6 +287,7 @@ impl LstdQ {
             z: vec![0.0; d],
             z_next: vec![0.0; d],
             b: vec![0.0; d],
+            features: vec![0.0; d],
             diff: vec![0.0; d],
             arch: match nac_linalg::simd::default_path() {
                 nac_linalg::simd::KernelPath::Portable => pulp::Arch::Scalar,
@@ -418,6 +386,36 @@ impl LstdQ {
         if psi.len() != self.nw {
             return Err(AlgoError::DimensionMismatch { what: "score", expected: self.nw, found: psi.len() });
         }
+        let mut features = std::mem::take(&mut self.features);
+        features[..nv].copy_from_slice(phi_x);
+        features[nv..nv + self.nw].copy_from_slice(psi);
+        features[nv + self.nw..].copy_from_slice(chi);
+        let result = self.observe_features(&features, reward, next);
+        self.features = features;
+        result
+    }
+
+    /// [`LstdQ::observe_with_residuals`] with the features of `(x_t, u_t)` in one slice,
+    /// `φ̂ = [φ(x_t); ψ(x_t, u_t); χ(x_t, u_t)]` of length [`LstdQ::dim`] (so a caller that
+    /// evaluates the basis and the score into the parts of one buffer passes it without a
+    /// copy; [`Nac`](crate::Nac) does). The same arithmetic, the same bits.
+    ///
+    /// Errors: as [`LstdQ::observe`]; a `features` of another length is an
+    /// [`AlgoError::DimensionMismatch`] named `"critic features"`.
+    pub fn observe_features(
+        &mut self,
+        features: &[f64],
+        reward: f64,
+        next: Next<'_>,
+    ) -> Result<(), AlgoError> {
+        let nv = self.nv;
+        if features.len() != self.dim() {
+            return Err(AlgoError::DimensionMismatch {
+                what: "critic features",
+                expected: self.dim(),
+                found: features.len(),
+            });
+        }
         if !reward.is_finite() {
             return Err(AlgoError::NonFinite { what: "reward" });
         }
@@ -435,14 +433,13 @@ impl LstdQ {
             Next::Terminated => None,
         };
         let clear = !matches!(next, Next::Continue(_));
-        // `φ̂ = [φ(x); ψ; χ]` is never stored: one pass per part writes the difference
-        // `φ̂ − γφ̃` and the next trace `decay·z + φ̂` (the same operations, element by
-        // element, as building `φ̂` first), compiled for this CPU (`nac_linalg::simd`)
+        // the difference `φ̂ − γφ̃` and the next trace `decay·z + φ̂`, compiled for this CPU
+        // (`nac_linalg::simd`)
         let finite = self.arch.dispatch(Prepare {
             diff: &mut self.diff,
             z_next: &mut self.z_next,
             z: &self.z,
-            parts: [phi_x, psi, chi],
+            features,
             phi_next,
             gamma: self.config.gamma,
             decay: self.config.gamma * self.config.lambda,

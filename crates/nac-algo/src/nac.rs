@@ -183,13 +183,15 @@ pub struct Nac<P, B> {
     x: Vec<f64>,
     x_next: Vec<f64>,
     u: Vec<f64>,
-    psi: Vec<f64>,
-    /// The advantage residual features `χ(x, u)` (empty when the critic has none).
-    chi: Vec<f64>,
-    phi_x: Vec<f64>,
-    phi_next: Vec<f64>,
-    /// `phi_next` holds `φ(x)` for the current `x` (set by the reset and by a completed
-    /// step), so the next step reuses it instead of evaluating the basis again.
+    /// The critic's features of the current step, `φ̂ = [φ(x); ψ(x, u); χ(x, u)]` (`χ`, the
+    /// advantage residual features, empty when the critic has none), in one buffer that the
+    /// basis and the policy write their parts into.
+    features: Vec<f64>,
+    /// The other feature buffer: its first `nv` entries receive `φ(x')`, and the two
+    /// buffers trade places when `x'` becomes the current state.
+    features_next: Vec<f64>,
+    /// `features_next` starts with `φ(x)` for the current `x` (set by the reset and by a
+    /// completed step), so the next step reuses it instead of evaluating the basis again.
     phi_next_is_current: bool,
     phi0_mean: Vec<f64>,
     starts: usize,
@@ -254,10 +256,8 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             x: vec![0.0; n],
             x_next: vec![0.0; n],
             u: vec![0.0; m],
-            psi: vec![0.0; np],
-            chi: vec![0.0; nr],
-            phi_x: vec![0.0; nv],
-            phi_next: vec![0.0; nv],
+            features: vec![0.0; nv + np + nr],
+            features_next: vec![0.0; nv + np + nr],
             phi_next_is_current: false,
             phi0_mean: vec![0.0; nv],
             starts: 0,
@@ -335,6 +335,7 @@ impl<P: Policy, B: Basis> Nac<P, B> {
         rng: &mut R,
     ) -> Result<StepEvent, AlgoError> {
         check_env_dims(env, self.x.len(), self.u.len())?;
+        let (nv, nw) = (self.phi0_mean.len(), self.last_w.len());
         if env.discount() != self.critic.config().gamma {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "gamma",
@@ -352,18 +353,26 @@ impl<P: Policy, B: Basis> Nac<P, B> {
             }
             self.critic.clear_trace();
             self.needs_reset = false;
-            self.basis.eval(&self.x, &mut self.phi_next);
+            self.basis.eval(&self.x, &mut self.features_next[..nv]);
             self.phi_next_is_current = true;
             self.starts += 1;
             let inv = 1.0 / self.starts as f64;
-            for (mu, &p) in self.phi0_mean.iter_mut().zip(&self.phi_next) {
+            for (mu, &p) in self.phi0_mean.iter_mut().zip(&self.features_next[..nv]) {
                 *mu += (p - *mu) * inv;
             }
         }
+        // φ(x) from the previous step (or the reset) by taking its buffer, else evaluated below
+        let reused = self.phi_next_is_current;
+        if reused {
+            std::mem::swap(&mut self.features, &mut self.features_next);
+            self.phi_next_is_current = false;
+        }
+        let (phi_x, rest) = self.features.split_at_mut(nv);
+        let (psi, chi) = rest.split_at_mut(nw);
         self.policy.sample(&self.x, rng, &mut self.u);
-        self.policy.score(&self.x, &self.u, &mut self.psi);
-        if !self.chi.is_empty() {
-            self.policy.advantage_residuals(&self.x, &self.u, &mut self.chi);
+        self.policy.score(&self.x, &self.u, psi);
+        if !chi.is_empty() {
+            self.policy.advantage_residuals(&self.x, &self.u, chi);
         }
         let outcome = env.step(&self.x, &self.u, rng, &mut self.x_next);
         if !outcome.reward.is_finite() {
@@ -381,21 +390,19 @@ impl<P: Policy, B: Basis> Nac<P, B> {
                 ),
             });
         }
-        if self.phi_next_is_current {
-            std::mem::swap(&mut self.phi_x, &mut self.phi_next);
-            self.phi_next_is_current = false;
-        } else {
-            self.basis.eval(&self.x, &mut self.phi_x);
+        if !reused {
+            self.basis.eval(&self.x, phi_x);
         }
+        let phi_next = &mut self.features_next[..nv];
         let next = if outcome.terminated {
             Next::Terminated
         } else {
-            self.basis.eval(&self.x_next, &mut self.phi_next);
-            if outcome.truncated { Next::Truncated(&self.phi_next) } else { Next::Continue(&self.phi_next) }
+            self.basis.eval(&self.x_next, phi_next);
+            if outcome.truncated { Next::Truncated(phi_next) } else { Next::Continue(phi_next) }
         };
-        self.critic.observe_with_residuals(&self.phi_x, &self.psi, &self.chi, outcome.reward, next)?;
+        self.critic.observe_features(&self.features, outcome.reward, next)?;
         if !self.fisher_sum.is_empty() {
-            add_outer(&mut self.fisher_sum, &self.psi);
+            add_outer(&mut self.fisher_sum, &self.features[nv..nv + nw]);
             self.fisher_samples += 1.0;
         }
         std::mem::swap(&mut self.x, &mut self.x_next);
