@@ -1,7 +1,7 @@
 //! A recursively updated inverse for rank-one updates with forgetting (Sherman–Morrison).
 
 use crate::error::{LinalgError, Result};
-use crate::simd::{KernelPath, axmy, axpy};
+use crate::simd::{KernelPath, axmy, axpy, by_dim, fixed, rows, rows_mut};
 use pulp::{Simd, WithSimd};
 
 /// Maintains `A` and `A⁻¹` under `A ← βA + u vᵀ` in O(d²) per update, without allocation.
@@ -142,7 +142,8 @@ impl RecursiveInverse {
                 found: format!("lengths {} and {}", u.len(), v.len()),
             });
         }
-        if u.iter().chain(v).any(|x| !x.is_finite()) {
+        if d > crate::simd::SMALL_D_MAX && u.iter().chain(v).any(|x| !x.is_finite()) {
+            // (the small-dimension kernels check in their own, vectorized loop)
             return Err(LinalgError::NonFinite { what: "rank-one update vectors" });
         }
         let state = State {
@@ -263,37 +264,112 @@ impl WithSimd for RankOne<'_, '_> {
     #[inline(always)]
     fn with_simd<S: Simd>(self, _simd: S) -> Result<()> {
         let RankOne { s, u, v } = self;
-        let d = s.d;
-        // inv_u = A⁻¹ u ; vt_inv = vᵀ A⁻¹
-        s.inv_u.fill(-0.0);
-        for (row_t, &uj) in s.inv_t.chunks_exact(d).zip(u) {
-            axpy(s.inv_u, uj, row_t);
+        by_dim!(s.d, rank_one_small(s.a, s.inv, s.inv_t, u, v), rank_one_general(s, u, v))
+    }
+}
+
+/// The Sherman–Morrison update at a dimension `D ≤ 16` known at compile time: the
+/// operations of [`rank_one_general`] on every element, in the same order, with `u`, `v`,
+/// `A⁻¹u`, `vᵀA⁻¹` and `c` in local arrays (registers) and every loop of known length, so
+/// LLVM unrolls it. The two corrections `x −= p` are written `x += (−p)` with the sign on
+/// the scalar factor: `(−a)·b` is `−(a·b)` exactly and `x + (−y)` is `x − y` by definition
+/// (IEEE 754), so the bits are those of the subtraction, one instruction (the load of `x`)
+/// shorter. Checks the finiteness of `u` and `v` first (as `rank_one_update` does for the
+/// general path), without an early exit so that it vectorizes.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // one index into several arrays of the same length D
+fn rank_one_small<const D: usize>(
+    a: &mut [f64],
+    inv: &mut [f64],
+    inv_t: &mut [f64],
+    u: &[f64],
+    v: &[f64],
+) -> Result<()> {
+    let (a, inv, inv_t) = (rows_mut::<D>(a), rows_mut::<D>(inv), rows_mut::<D>(inv_t));
+    // local copies: LLVM then knows `u` and `v` do not alias the rows it updates
+    let (u, v) = (*fixed::<D>(u), *fixed::<D>(v));
+    let mut finite = true;
+    for k in 0..D {
+        finite &= u[k].is_finite() & v[k].is_finite();
+    }
+    if !finite {
+        return Err(LinalgError::NonFinite { what: "rank-one update vectors" });
+    }
+    // inv_u = A⁻¹ u ; vt_inv = vᵀ A⁻¹
+    let mut inv_u = [-0.0f64; D];
+    for j in 0..D {
+        for k in 0..D {
+            inv_u[k] += u[j] * inv_t[j][k];
         }
-        s.vt_inv.fill(0.0);
-        for (row, &vi) in s.inv.chunks_exact(d).zip(v) {
-            if vi != 0.0 {
-                axpy(s.vt_inv, vi, row);
+    }
+    let mut vt_inv = [0.0f64; D];
+    for i in 0..D {
+        if v[i] != 0.0 {
+            for k in 0..D {
+                vt_inv[k] += v[i] * inv[i][k];
             }
         }
-        let vt_inv_u: f64 = v.iter().zip(s.inv_u.iter()).map(|(a, b)| a * b).sum();
-        let denom = 1.0 + vt_inv_u;
-        if !denom.is_finite() || denom.abs() <= DENOMINATOR_TOLERANCE * (1.0 + vt_inv_u.abs()) {
-            return Err(LinalgError::Singular { what: "Sherman-Morrison update", condition: f64::INFINITY });
-        }
-        let inv_denom = 1.0 / denom;
-        // c = A⁻¹u / denom, in place
-        s.inv_u.iter_mut().for_each(|x| *x *= inv_denom);
-        let c = &*s.inv_u;
-        let rows = s.a.chunks_exact_mut(d).zip(s.inv.chunks_exact_mut(d));
-        for (i, (arow, row)) in rows.enumerate() {
-            axpy(arow, u[i], v);
-            axmy(row, c[i], s.vt_inv);
-        }
-        for (row_t, &wj) in s.inv_t.chunks_exact_mut(d).zip(s.vt_inv.iter()) {
-            axmy(row_t, wj, c);
-        }
-        Ok(())
     }
+    let vt_inv_u: f64 = v.iter().zip(inv_u.iter()).map(|(a, b)| a * b).sum();
+    let denom = 1.0 + vt_inv_u;
+    if !denom.is_finite() || denom.abs() <= DENOMINATOR_TOLERANCE * (1.0 + vt_inv_u.abs()) {
+        return Err(LinalgError::Singular { what: "Sherman-Morrison update", condition: f64::INFINITY });
+    }
+    let inv_denom = 1.0 / denom;
+    let c = inv_u.map(|x| x * inv_denom);
+    let neg_c = c.map(|x| -x);
+    let neg_vt_inv = vt_inv.map(|x| -x);
+    for i in 0..D {
+        for k in 0..D {
+            a[i][k] += u[i] * v[k];
+        }
+    }
+    for i in 0..D {
+        for k in 0..D {
+            inv[i][k] += neg_c[i] * vt_inv[k];
+        }
+    }
+    for j in 0..D {
+        for k in 0..D {
+            inv_t[j][k] += neg_vt_inv[j] * c[k];
+        }
+    }
+    Ok(())
+}
+
+/// The Sherman–Morrison update at any dimension, row by row.
+#[inline(always)]
+fn rank_one_general(s: State<'_>, u: &[f64], v: &[f64]) -> Result<()> {
+    let d = s.d;
+    // inv_u = A⁻¹ u ; vt_inv = vᵀ A⁻¹
+    s.inv_u.fill(-0.0);
+    for (row_t, &uj) in s.inv_t.chunks_exact(d).zip(u) {
+        axpy(s.inv_u, uj, row_t);
+    }
+    s.vt_inv.fill(0.0);
+    for (row, &vi) in s.inv.chunks_exact(d).zip(v) {
+        if vi != 0.0 {
+            axpy(s.vt_inv, vi, row);
+        }
+    }
+    let vt_inv_u: f64 = v.iter().zip(s.inv_u.iter()).map(|(a, b)| a * b).sum();
+    let denom = 1.0 + vt_inv_u;
+    if !denom.is_finite() || denom.abs() <= DENOMINATOR_TOLERANCE * (1.0 + vt_inv_u.abs()) {
+        return Err(LinalgError::Singular { what: "Sherman-Morrison update", condition: f64::INFINITY });
+    }
+    let inv_denom = 1.0 / denom;
+    // c = A⁻¹u / denom, in place
+    s.inv_u.iter_mut().for_each(|x| *x *= inv_denom);
+    let c = &*s.inv_u;
+    let rows = s.a.chunks_exact_mut(d).zip(s.inv.chunks_exact_mut(d));
+    for (i, (arow, row)) in rows.enumerate() {
+        axpy(arow, u[i], v);
+        axmy(row, c[i], s.vt_inv);
+    }
+    for (row_t, &wj) in s.inv_t.chunks_exact_mut(d).zip(s.vt_inv.iter()) {
+        axmy(row_t, wj, c);
+    }
+    Ok(())
 }
 
 /// `x = A⁻¹ b` as `Σ_j b_j (A⁻¹)ᵀ_j` from −0.0 (each entry the left-to-right dot product
@@ -310,10 +386,31 @@ impl WithSimd for Solve<'_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, _simd: S) {
-        self.x.fill(-0.0);
-        for (row_t, &bj) in self.inv_t.chunks_exact(self.d).zip(self.b) {
-            axpy(self.x, bj, row_t);
+        let Solve { inv_t, b, x, d } = self;
+        by_dim!(d, solve_small(inv_t, b, x), solve_general(inv_t, b, x, d))
+    }
+}
+
+/// [`solve_general`] at a dimension `D ≤ 16` known at compile time (the same
+/// operations in the same order, `x` in registers).
+#[inline(always)]
+fn solve_small<const D: usize>(inv_t: &[f64], b: &[f64], x: &mut [f64]) {
+    let (inv_t, b) = (rows::<D>(inv_t), *fixed::<D>(b));
+    let mut acc = [-0.0f64; D];
+    for (row_t, &bj) in inv_t.iter().zip(&b) {
+        for k in 0..D {
+            acc[k] += bj * row_t[k];
         }
+    }
+    x.copy_from_slice(&acc);
+}
+
+/// `x = A⁻¹ b` at any dimension.
+#[inline(always)]
+fn solve_general(inv_t: &[f64], b: &[f64], x: &mut [f64], d: usize) {
+    x.fill(-0.0);
+    for (row_t, &bj) in inv_t.chunks_exact(d).zip(b) {
+        axpy(x, bj, row_t);
     }
 }
 
@@ -455,7 +552,7 @@ mod tests {
     fn every_kernel_path_gives_the_same_bits() {
         use rand::{RngExt, SeedableRng};
         let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
-        for d in [1usize, 3, 4, 7, 16, 33] {
+        for d in [1usize, 2, 3, 4, 5, 7, 8, 12, 15, 16, 17, 33] {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(d as u64);
             let mut portable = RecursiveInverse::with_path(d, 0.5, KernelPath::Portable).unwrap();
             let mut native = RecursiveInverse::with_path(d, 0.5, KernelPath::Native).unwrap();
@@ -550,6 +647,21 @@ mod tests {
             r.rank_one_update(&[f64::NAN, 0.0], &[1.0, 0.0]),
             Err(LinalgError::NonFinite { .. })
         ));
+        // the non-finiteness check of the small-dimension kernels and of the general one
+        for d in [2usize, 5, 16, 17, 33] {
+            let mut r = RecursiveInverse::new(d, 1.0).unwrap();
+            let before = r.clone();
+            for (k, bad) in [(0, f64::INFINITY), (d - 1, f64::NAN), (d / 2, f64::NEG_INFINITY)] {
+                let mut x = vec![0.5; d];
+                x[k] = bad;
+                let ok = vec![0.5; d];
+                for (u, v) in [(&x, &ok), (&ok, &x)] {
+                    assert!(matches!(r.rank_one_update(u, v), Err(LinalgError::NonFinite { .. })), "d {d}");
+                    assert_eq!(r.matrix(), before.matrix());
+                    assert_eq!(r.inverse(), before.inverse());
+                }
+            }
+        }
     }
 
     #[test]

@@ -132,6 +132,58 @@ pub(crate) fn axmy(y: &mut [f64], a: f64, x: &[f64]) {
     }
 }
 
+/// The largest dimension [`by_dim!`] sends to a small-dimension kernel.
+pub(crate) const SMALL_D_MAX: usize = 16;
+
+/// Calls `$small::<D>(args…)` when `$d` is one of `1 ..= SMALL_D_MAX` (16), else evaluates
+/// `$general`: the small-dimension specialization. With `D` a constant, LLVM unrolls the
+/// element-wise loops completely and keeps short vectors in registers; the operations on
+/// each element, and their order, are those of the general loops (docs/kernel.md).
+macro_rules! by_dim {
+    ($d:expr, $small:ident($($arg:expr),* $(,)?), $general:expr) => {
+        match $d {
+            1 => $small::<1>($($arg),*),
+            2 => $small::<2>($($arg),*),
+            3 => $small::<3>($($arg),*),
+            4 => $small::<4>($($arg),*),
+            5 => $small::<5>($($arg),*),
+            6 => $small::<6>($($arg),*),
+            7 => $small::<7>($($arg),*),
+            8 => $small::<8>($($arg),*),
+            9 => $small::<9>($($arg),*),
+            10 => $small::<10>($($arg),*),
+            11 => $small::<11>($($arg),*),
+            12 => $small::<12>($($arg),*),
+            13 => $small::<13>($($arg),*),
+            14 => $small::<14>($($arg),*),
+            15 => $small::<15>($($arg),*),
+            16 => $small::<16>($($arg),*),
+            _ => $general,
+        }
+    };
+}
+pub(crate) use by_dim;
+
+/// A row-major `D × D` buffer as an array of rows (the caller guarantees `x.len() == D·D`).
+#[inline(always)]
+pub(crate) fn rows_mut<const D: usize>(x: &mut [f64]) -> &mut [[f64; D]; D] {
+    let (rows, _) = x.as_chunks_mut::<D>();
+    rows.try_into().expect("a D x D buffer")
+}
+
+/// [`rows_mut`] for a shared buffer.
+#[inline(always)]
+pub(crate) fn rows<const D: usize>(x: &[f64]) -> &[[f64; D]; D] {
+    let (rows, _) = x.as_chunks::<D>();
+    rows.try_into().expect("a D x D buffer")
+}
+
+/// A length-`D` slice as an array (the caller guarantees the length).
+#[inline(always)]
+pub(crate) fn fixed<const D: usize>(x: &[f64]) -> &[f64; D] {
+    x.try_into().expect("a length-D slice")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
