@@ -1,7 +1,7 @@
 //! An allocation-free LU solve on caller-owned buffers, for per-step use in hot loops.
 
 use crate::error::{LinalgError, Result};
-use crate::simd::KernelPath;
+use crate::simd::{KernelPath, by_dim, rows, rows_mut};
 
 /// Factors `a` (row-major `n × n`, finite) in place as `PA = LU` by partial pivoting: the
 /// strict lower triangle receives `L` (unit diagonal implied), the rest `U`. `swap(k, p)`
@@ -43,45 +43,119 @@ impl<F: FnMut(usize, usize)> pulp::WithSimd for Factor<'_, F> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Result<f64> {
-        let Factor { a, n, what, mut swap } = self;
-        let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let tiny = scale * f64::EPSILON * n as f64;
-        let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
-        for k in 0..n {
-            // partial pivoting: the largest entry of column k at or below the diagonal
-            let mut piv = k;
-            let mut best = a[k * n + k].abs();
-            for i in k + 1..n {
-                let v = a[i * n + k].abs();
-                if v > best {
-                    best = v;
-                    piv = i;
-                }
+        let Factor { a, n, what, swap } = self;
+        by_dim!(n, factor_small(a, what, swap), factor_general(a, n, what, swap))
+    }
+}
+
+/// [`factor_general`] at a dimension `D ≤ 16` known at compile time, on the rows as arrays:
+/// the same pivot search, interchanges, multipliers and skipped zero multipliers. The
+/// elimination of a row runs over the whole row with a select keeping the entries `j ≤ k`
+/// (branch-free and of fixed length, so it vectorizes); the kept entries are those the
+/// general loop does not touch and each updated entry gets `a_ij + (−f)·a_kj`, which is
+/// `a_ij − f·a_kj` to the bit (`(−f)·x = −(f·x)` exactly, `x + (−y) = x − y` by definition).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // index loops of known bounds: no iterator overhead
+fn factor_small<const D: usize>(
+    a: &mut [f64],
+    what: &'static str,
+    mut swap: impl FnMut(usize, usize),
+) -> Result<f64> {
+    let m = rows_mut::<D>(a);
+    // max|a_ij| column-wise then across: the maximum of finite numbers (every caller checks
+    // finiteness first), in any order the same
+    let mut col_max = [0.0f64; D];
+    for row in m.iter() {
+        for j in 0..D {
+            let v = row[j].abs();
+            col_max[j] = if v > col_max[j] { v } else { col_max[j] };
+        }
+    }
+    let scale = col_max.iter().fold(0.0f64, |m, &v| m.max(v));
+    let tiny = scale * f64::EPSILON * D as f64;
+    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
+    for k in 0..D {
+        let mut piv = k;
+        let mut best = m[k][k].abs();
+        for i in k + 1..D {
+            let v = m[i][k].abs();
+            if v > best {
+                best = v;
+                piv = i;
             }
-            if best <= tiny || scale == 0.0 {
-                return Err(LinalgError::Singular { what, condition: f64::INFINITY });
-            }
-            if piv != k {
-                for j in 0..n {
-                    a.swap(k * n + j, piv * n + j);
-                }
-                swap(k, piv);
-            }
-            pmin = pmin.min(best);
-            pmax = pmax.max(best);
-            let ukk = 1.0 / a[k * n + k];
-            let (top, below) = a.split_at_mut((k + 1) * n);
-            let pivot_row = &top[k * n + k + 1..(k + 1) * n];
-            for row in below.chunks_exact_mut(n) {
-                let f = row[k] * ukk;
-                row[k] = f;
-                if f != 0.0 {
-                    crate::simd::axmy(&mut row[k + 1..], f, pivot_row);
+        }
+        if best <= tiny || scale == 0.0 {
+            return Err(LinalgError::Singular { what, condition: f64::INFINITY });
+        }
+        if piv != k {
+            m.swap(k, piv);
+            swap(k, piv);
+        }
+        pmin = pmin.min(best);
+        pmax = pmax.max(best);
+        let ukk = 1.0 / m[k][k];
+        let pivot_row = m[k];
+        for i in k + 1..D {
+            let row = &mut m[i];
+            let f = row[k] * ukk;
+            row[k] = f;
+            if f != 0.0 {
+                let neg_f = -f;
+                for j in 0..D {
+                    let updated = row[j] + neg_f * pivot_row[j];
+                    row[j] = if j > k { updated } else { row[j] };
                 }
             }
         }
-        Ok(pmin / pmax)
     }
+    Ok(pmin / pmax)
+}
+
+/// The partial-pivoting factorization at any dimension.
+#[inline(always)]
+fn factor_general(
+    a: &mut [f64],
+    n: usize,
+    what: &'static str,
+    mut swap: impl FnMut(usize, usize),
+) -> Result<f64> {
+    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let tiny = scale * f64::EPSILON * n as f64;
+    let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
+    for k in 0..n {
+        // partial pivoting: the largest entry of column k at or below the diagonal
+        let mut piv = k;
+        let mut best = a[k * n + k].abs();
+        for i in k + 1..n {
+            let v = a[i * n + k].abs();
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if best <= tiny || scale == 0.0 {
+            return Err(LinalgError::Singular { what, condition: f64::INFINITY });
+        }
+        if piv != k {
+            for j in 0..n {
+                a.swap(k * n + j, piv * n + j);
+            }
+            swap(k, piv);
+        }
+        pmin = pmin.min(best);
+        pmax = pmax.max(best);
+        let ukk = 1.0 / a[k * n + k];
+        let (top, below) = a.split_at_mut((k + 1) * n);
+        let pivot_row = &top[k * n + k + 1..(k + 1) * n];
+        for row in below.chunks_exact_mut(n) {
+            let f = row[k] * ukk;
+            row[k] = f;
+            if f != 0.0 {
+                crate::simd::axmy(&mut row[k + 1..], f, pivot_row);
+            }
+        }
+    }
+    Ok(pmin / pmax)
 }
 
 /// Solves `L U x = y` for the factors left by [`factor_in_place`], in place (`x` holds the
@@ -124,12 +198,12 @@ pub fn lu_solve_in_place(a: &mut [f64], x: &mut [f64], n: usize) -> Result<f64> 
             found: format!("{} and {} elements", a.len(), x.len()),
         });
     }
-    if a.iter().chain(x.iter()).any(|v| !v.is_finite()) {
+    if !(crate::simd::all_finite(a) && crate::simd::all_finite(x)) {
         return Err(LinalgError::NonFinite { what: "in-place LU matrix" });
     }
     let ratio = factor_in_place(a, n, "in-place LU", |k, p| x.swap(k, p))?;
     substitute_in_place(a, x, n);
-    if x.iter().any(|v| !v.is_finite()) {
+    if !crate::simd::all_finite(x) {
         return Err(LinalgError::Singular { what: "in-place LU", condition: f64::INFINITY });
     }
     Ok(ratio)
@@ -160,7 +234,7 @@ pub(crate) fn invert_on(
             found: format!("{}, {} and {} elements", a.len(), inv.len(), perm.len()),
         });
     }
-    if a.iter().any(|v| !v.is_finite()) {
+    if !crate::simd::all_finite(a) {
         return Err(LinalgError::NonFinite { what: "in-place inverse matrix" });
     }
     for (i, p) in perm.iter_mut().enumerate() {
@@ -168,7 +242,7 @@ pub(crate) fn invert_on(
     }
     let ratio = factor_on(path, a, n, "in-place inverse", |k, p| perm.swap(k, p))?;
     crate::simd::arch(path).dispatch(Invert { a, inv, perm, n });
-    if inv.iter().any(|v| !v.is_finite()) {
+    if !crate::simd::all_finite(inv) {
         return Err(LinalgError::Singular { what: "in-place inverse", condition: f64::INFINITY });
     }
     Ok(ratio)
@@ -192,25 +266,68 @@ impl pulp::WithSimd for Invert<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let Invert { a, inv, perm, n } = self;
-        for i in 0..n {
-            let (done, rest) = inv.split_at_mut(i * n);
-            let row = &mut rest[..n];
-            for (c, x) in row.iter_mut().enumerate() {
-                *x = if perm[i] == c { 1.0 } else { 0.0 };
-            }
-            for (j, row_j) in done.chunks_exact(n).enumerate() {
-                crate::simd::axmy(row, a[i * n + j], row_j);
+        by_dim!(n, invert_small(a, inv, perm), invert_general(a, inv, perm, n))
+    }
+}
+
+/// [`invert_general`] at a dimension `D ≤ 16` known at compile time: the same sweeps in the
+/// same order on the rows as arrays, the row being formed in registers; each `x −= l·y` is
+/// written `x += (−l)·y` (the same bits, see [`factor_small`]).
+#[inline(always)]
+fn invert_small<const D: usize>(a: &[f64], inv: &mut [f64], perm: &[usize]) {
+    let (m, inv) = (rows::<D>(a), rows_mut::<D>(inv));
+    for i in 0..D {
+        let mut row = [0.0f64; D];
+        for (c, x) in row.iter_mut().enumerate() {
+            *x = if perm[i] == c { 1.0 } else { 0.0 };
+        }
+        for j in 0..i {
+            let neg_l = -m[i][j];
+            let row_j = &inv[j];
+            for c in 0..D {
+                row[c] += neg_l * row_j[c];
             }
         }
-        for i in (0..n).rev() {
-            let (head, tail) = inv.split_at_mut((i + 1) * n);
-            let row = &mut head[i * n..];
-            for (j, row_j) in tail.chunks_exact(n).enumerate() {
-                crate::simd::axmy(row, a[i * n + i + 1 + j], row_j);
+        inv[i] = row;
+    }
+    for i in (0..D).rev() {
+        let mut row = inv[i];
+        for j in i + 1..D {
+            let neg_u = -m[i][j];
+            let row_j = &inv[j];
+            for c in 0..D {
+                row[c] += neg_u * row_j[c];
             }
-            let uii = a[i * n + i];
-            row.iter_mut().for_each(|x| *x /= uii);
         }
+        let uii = m[i][i];
+        for x in row.iter_mut() {
+            *x /= uii;
+        }
+        inv[i] = row;
+    }
+}
+
+/// `A⁻¹` from the LU factors at any dimension.
+#[inline(always)]
+fn invert_general(a: &[f64], inv: &mut [f64], perm: &[usize], n: usize) {
+    for i in 0..n {
+        let (done, rest) = inv.split_at_mut(i * n);
+        let row = &mut rest[..n];
+        for (c, x) in row.iter_mut().enumerate() {
+            *x = if perm[i] == c { 1.0 } else { 0.0 };
+        }
+        for (j, row_j) in done.chunks_exact(n).enumerate() {
+            crate::simd::axmy(row, a[i * n + j], row_j);
+        }
+    }
+    for i in (0..n).rev() {
+        let (head, tail) = inv.split_at_mut((i + 1) * n);
+        let row = &mut head[i * n..];
+        for (j, row_j) in tail.chunks_exact(n).enumerate() {
+            crate::simd::axmy(row, a[i * n + i + 1 + j], row_j);
+        }
+        let uii = a[i * n + i];
+        row.iter_mut().for_each(|x| *x /= uii);
     }
 }
 
@@ -314,7 +431,7 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
-        for n in [1usize, 2, 3, 5, 8, 11, 16, 17, 32] {
+        for n in [1usize, 2, 3, 4, 5, 8, 11, 15, 16, 17, 32] {
             for _ in 0..20 {
                 let a: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
                 let (mut ra, mut rinv) = (a.clone(), vec![0.0; n * n]);

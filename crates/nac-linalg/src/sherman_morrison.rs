@@ -206,14 +206,9 @@ impl RecursiveInverse {
     pub fn rebuild(&mut self) -> Result<f64> {
         self.lu.copy_from_slice(&self.a);
         let ratio =
-            crate::dense_lu::lu_invert_in_place(&mut self.lu, &mut self.inv_new, &mut self.perm, self.d)?;
+            crate::dense_lu::invert_on(self.path, &mut self.lu, &mut self.inv_new, &mut self.perm, self.d)?;
         std::mem::swap(&mut self.inv, &mut self.inv_new);
-        let d = self.d;
-        for i in 0..d {
-            for j in 0..d {
-                self.inv_t[j * d + i] = self.inv[i * d + j];
-            }
-        }
+        crate::simd::transpose_on(self.path, &self.inv, &mut self.inv_t, self.d);
         Ok(ratio)
     }
 

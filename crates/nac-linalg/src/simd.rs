@@ -116,6 +116,77 @@ impl pulp::WithSimd for OuterProduct<'_> {
     }
 }
 
+/// Whether every entry is finite, on the [`default_path`]: `Σ 0·x_i` over eight independent
+/// lanes is zero exactly when every `x_i` is finite (`0·(±∞)` and `0·NaN` are NaN, and a NaN
+/// stays NaN through the sums), a branch-free loop that vectorizes.
+pub(crate) fn all_finite(x: &[f64]) -> bool {
+    all_finite_on(default_path(), x)
+}
+
+/// [`all_finite`] on an explicit path.
+pub(crate) fn all_finite_on(path: KernelPath, x: &[f64]) -> bool {
+    arch(path).dispatch(AllFinite(x))
+}
+
+struct AllFinite<'a>(&'a [f64]);
+
+impl pulp::WithSimd for AllFinite<'_> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> bool {
+        let (chunks, tail) = self.0.as_chunks::<8>();
+        let mut acc = [0.0f64; 8];
+        for c in chunks {
+            for l in 0..8 {
+                acc[l] += 0.0 * c[l];
+            }
+        }
+        acc.iter().all(|&s| s == 0.0) && tail.iter().all(|v| v.is_finite())
+    }
+}
+
+/// `t = mᵀ` for row-major `d × d` buffers, on a path; the small dimensions through
+/// [`by_dim!`] (plain copies: the same bits on every path).
+pub(crate) fn transpose_on(path: KernelPath, m: &[f64], t: &mut [f64], d: usize) {
+    arch(path).dispatch(Transpose { m, t, d });
+}
+
+struct Transpose<'a> {
+    m: &'a [f64],
+    t: &'a mut [f64],
+    d: usize,
+}
+
+impl pulp::WithSimd for Transpose<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Transpose { m, t, d } = self;
+        by_dim!(d, transpose_small(m, t), transpose_general(m, t, d))
+    }
+}
+
+#[inline(always)]
+fn transpose_small<const D: usize>(m: &[f64], t: &mut [f64]) {
+    let (m, t) = (rows::<D>(m), rows_mut::<D>(t));
+    for (i, row) in m.iter().enumerate() {
+        for (j, &x) in row.iter().enumerate() {
+            t[j][i] = x;
+        }
+    }
+}
+
+#[inline(always)]
+fn transpose_general(m: &[f64], t: &mut [f64], d: usize) {
+    for (i, row) in m.chunks_exact(d).enumerate() {
+        for (j, &x) in row.iter().enumerate() {
+            t[j * d + i] = x;
+        }
+    }
+}
+
 /// `y += a·x`, element by element (one product, one sum per element).
 #[inline(always)]
 pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
@@ -210,5 +281,39 @@ mod tests {
         assert_eq!(a, reference);
         assert!(matches!(native_instruction_set(), "avx512" | "avx2" | "baseline" | "native"));
         assert_eq!(arch_name(arch(KernelPath::Portable)), "baseline");
+    }
+
+    /// The lane-sum finiteness check sees one non-finite entry anywhere (in a whole chunk of
+    /// eight or in the tail), and the transpose is one, on both paths and at small and
+    /// general sizes.
+    #[test]
+    fn finiteness_check_and_transpose() {
+        // explicit paths, not `force_path`: the test above flips the process-wide switch
+        let all_finite = all_finite_on;
+        for path in [KernelPath::Portable, KernelPath::Native] {
+            for n in [0usize, 1, 7, 8, 9, 16, 17, 256, 259] {
+                let x: Vec<f64> = (0..n).map(|i| i as f64 * -1.5e300).collect();
+                assert_eq!(all_finite(path, &x), n < 2 || (n - 1) as f64 * 1.5e300 < f64::MAX, "n {n}");
+                let ok: Vec<f64> = (0..n).map(|i| (i as f64 - 3.0) * 1e200).collect();
+                assert!(all_finite(path, &ok));
+                for k in 0..n {
+                    for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+                        let mut y = ok.clone();
+                        y[k] = bad;
+                        assert!(!all_finite(path, &y), "{path:?} n {n} k {k} {bad}");
+                    }
+                }
+            }
+            for d in [1usize, 3, 16, 17] {
+                let m: Vec<f64> = (0..d * d).map(|i| i as f64).collect();
+                let mut t = vec![0.0; d * d];
+                transpose_on(path, &m, &mut t, d);
+                for i in 0..d {
+                    for j in 0..d {
+                        assert_eq!(t[j * d + i], m[i * d + j]);
+                    }
+                }
+            }
+        }
     }
 }
