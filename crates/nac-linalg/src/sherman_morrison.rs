@@ -1,7 +1,7 @@
 //! A recursively updated inverse for rank-one updates with forgetting (Sherman–Morrison).
 
 use crate::error::{LinalgError, Result};
-use crate::simd::{KernelPath, axmy, axpy, by_dim, fixed, rows, rows_mut};
+use crate::simd::{KernelPath, axmy, axpy, by_dim, by_fours, fixed, rows, rows_mut};
 use pulp::{Simd, WithSimd};
 
 /// Maintains `A` and `A⁻¹` under `A ← βA + u vᵀ` in O(d²) per update, without allocation.
@@ -292,19 +292,19 @@ fn rank_one_small<const D: usize>(
     }
     // inv_u = A⁻¹ u ; vt_inv = vᵀ A⁻¹
     let mut inv_u = [-0.0f64; D];
-    for j in 0..D {
+    by_fours!(j, 0, D, {
         for k in 0..D {
             inv_u[k] += u[j] * inv_t[j][k];
         }
-    }
+    });
     let mut vt_inv = [0.0f64; D];
-    for i in 0..D {
+    by_fours!(i, 0, D, {
         if v[i] != 0.0 {
             for k in 0..D {
                 vt_inv[k] += v[i] * inv[i][k];
             }
         }
-    }
+    });
     let vt_inv_u: f64 = v.iter().zip(inv_u.iter()).map(|(a, b)| a * b).sum();
     let denom = 1.0 + vt_inv_u;
     if !denom.is_finite() || denom.abs() <= DENOMINATOR_TOLERANCE * (1.0 + vt_inv_u.abs()) {
@@ -314,21 +314,21 @@ fn rank_one_small<const D: usize>(
     let c = inv_u.map(|x| x * inv_denom);
     let neg_c = c.map(|x| -x);
     let neg_vt_inv = vt_inv.map(|x| -x);
-    for i in 0..D {
+    by_fours!(i, 0, D, {
         for k in 0..D {
             a[i][k] += u[i] * v[k];
         }
-    }
-    for i in 0..D {
+    });
+    by_fours!(i, 0, D, {
         for k in 0..D {
             inv[i][k] += neg_c[i] * vt_inv[k];
         }
-    }
-    for j in 0..D {
+    });
+    by_fours!(j, 0, D, {
         for k in 0..D {
             inv_t[j][k] += neg_vt_inv[j] * c[k];
         }
-    }
+    });
     Ok(())
 }
 
@@ -389,14 +389,15 @@ impl WithSimd for Solve<'_> {
 /// [`solve_general`] at a dimension `D ≤ 16` known at compile time (the same
 /// operations in the same order, `x` in registers).
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // one index into several arrays of the same length D
 fn solve_small<const D: usize>(inv_t: &[f64], b: &[f64], x: &mut [f64]) {
     let (inv_t, b) = (rows::<D>(inv_t), *fixed::<D>(b));
     let mut acc = [-0.0f64; D];
-    for (row_t, &bj) in inv_t.iter().zip(&b) {
+    by_fours!(j, 0, D, {
         for k in 0..D {
-            acc[k] += bj * row_t[k];
+            acc[k] += b[j] * inv_t[j][k];
         }
-    }
+    });
     x.copy_from_slice(&acc);
 }
 

@@ -235,6 +235,21 @@ macro_rules! by_dim {
 }
 pub(crate) use by_dim;
 
+/// `by_fours!(i, start, end, { … })` is `for i in start..end { … }` with four iterations per loop trip (a quarter of the loop
+/// overhead of the short row loops of the small kernels, whose bodies LLVM then unrolls), in
+/// the same order, so every accumulation sees its terms in the same order.
+macro_rules! by_fours {
+    ($i:ident, $start:expr, $end:expr, $body:block) => {{
+        let (start, end): (usize, usize) = ($start, $end);
+        let len = end - start;
+        for quad in 0..len / 4 {
+            for $i in start + 4 * quad..start + 4 * quad + 4 $body
+        }
+        for $i in start + 4 * (len / 4)..end $body
+    }};
+}
+pub(crate) use by_fours;
+
 /// A row-major `D × D` buffer as an array of rows (the caller guarantees `x.len() == D·D`).
 #[inline(always)]
 pub(crate) fn rows_mut<const D: usize>(x: &mut [f64]) -> &mut [[f64; D]; D] {
