@@ -431,7 +431,8 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
-        for n in [1usize, 2, 3, 4, 5, 8, 11, 15, 16, 17, 32] {
+        // every small-dimension kernel (1 ..= 16) and the general one on either side
+        for n in (1usize..=17).chain([32]) {
             for _ in 0..20 {
                 let a: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
                 let (mut ra, mut rinv) = (a.clone(), vec![0.0; n * n]);

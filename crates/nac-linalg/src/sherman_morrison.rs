@@ -548,7 +548,8 @@ mod tests {
     fn every_kernel_path_gives_the_same_bits() {
         use rand::{RngExt, SeedableRng};
         let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
-        for d in [1usize, 2, 3, 4, 5, 7, 8, 12, 15, 16, 17, 33] {
+        // every small-dimension kernel (1 ..= 16) and the general one on either side
+        for d in (1usize..=17).chain([33]) {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(d as u64);
             let mut portable = RecursiveInverse::with_path(d, 0.5, KernelPath::Portable).unwrap();
             let mut native = RecursiveInverse::with_path(d, 0.5, KernelPath::Native).unwrap();
