@@ -39,7 +39,9 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Environment steps per timed NAC run.
-const NAC_STEPS: usize = 400_000;
+/// (2 M steps ≈ 0.5 s: the on-CPU clock of `/proc/thread-self/schedstat` advances in scheduler ticks
+/// of a few milliseconds here, so a run of 0.1 s would be quantized to ±4%.)
+const NAC_STEPS: usize = 2_000_000;
 /// Environment steps per timed environment run.
 const ENV_STEPS: usize = 20_000_000;
 /// Critic updates per timed run are `CRITIC_WORK / d²` (about 0.3 s at any d).

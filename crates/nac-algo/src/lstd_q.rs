@@ -178,6 +178,51 @@ impl pulp::WithSimd for Prepare<'_> {
     }
 }
 
+/// The arithmetic of [`LstdQ::observe_features`] after its argument checks, as one
+/// dispatched operation: [`Prepare`], the matrix update (`A += z dᵀ`, or the recursive
+/// inverse's Sherman–Morrison step inlined through `rank_one_update_with`), the trace swap
+/// and `b += z·r`. Leaves the statistics unchanged on every error.
+struct ObserveOp<'a> {
+    critic: &'a mut LstdQ,
+    features: &'a [f64],
+    phi_next: Option<&'a [f64]>,
+    reward: f64,
+}
+
+impl pulp::WithSimd for ObserveOp<'_> {
+    type Output = Result<(), AlgoError>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> Result<(), AlgoError> {
+        let ObserveOp { critic: c, features, phi_next, reward } = self;
+        let finite = Prepare {
+            diff: &mut c.diff,
+            z_next: &mut c.z_next,
+            z: &c.z,
+            features,
+            phi_next,
+            gamma: c.config.gamma,
+            decay: c.config.gamma * c.config.lambda,
+        }
+        .with_simd(simd);
+        if !finite.features {
+            return Err(AlgoError::NonFinite { what: "critic features" });
+        }
+        if !finite.next {
+            return Err(AlgoError::NonFinite { what: "next value features" });
+        }
+        match &mut c.store {
+            // `A += z dᵀ` by rows, skipping zero `zᵢ` (same bits on every path)
+            Store::Dense { a, .. } => nac_linalg::simd::add_outer_product(a, &c.z_next, &c.diff),
+            // a failed update leaves the inverse, the trace and `b` unchanged
+            Store::Recursive(inv) => inv.rank_one_update_with(simd, &c.z_next, &c.diff)?,
+        }
+        std::mem::swap(&mut c.z, &mut c.z_next);
+        AddScaled { y: &mut c.b, x: &c.z, a: reward }.with_simd(simd);
+        Ok(())
+    }
+}
+
 /// `y += a·x`, element by element, compiled per instruction set by `pulp`.
 struct AddScaled<'a> {
     y: &'a mut [f64],
@@ -433,32 +478,10 @@ impl LstdQ {
             Next::Terminated => None,
         };
         let clear = !matches!(next, Next::Continue(_));
-        // the difference `φ̂ − γφ̃` and the next trace `decay·z + φ̂`, compiled for this CPU
-        // (`nac_linalg::simd`)
-        let finite = self.arch.dispatch(Prepare {
-            diff: &mut self.diff,
-            z_next: &mut self.z_next,
-            z: &self.z,
-            features,
-            phi_next,
-            gamma: self.config.gamma,
-            decay: self.config.gamma * self.config.lambda,
-        });
-        if !finite.features {
-            return Err(AlgoError::NonFinite { what: "critic features" });
-        }
-        if !finite.next {
-            return Err(AlgoError::NonFinite { what: "next value features" });
-        }
-        match &mut self.store {
-            // `A += z dᵀ` by rows, skipping zero `zᵢ`, compiled for this CPU (same bits on
-            // every path, `nac_linalg::simd`)
-            Store::Dense { a, .. } => nac_linalg::simd::add_outer_product(a, &self.z_next, &self.diff),
-            // a failed update leaves the inverse, the trace and `b` unchanged
-            Store::Recursive(inv) => inv.rank_one_update(&self.z_next, &self.diff)?,
-        }
-        std::mem::swap(&mut self.z, &mut self.z_next);
-        self.arch.dispatch(AddScaled { y: &mut self.b, x: &self.z, a: reward });
+        // the whole update in one dispatch to the instruction set found at construction
+        // (`nac_linalg::simd`): the per-step vectors, the matrix update, `b`
+        let arch = self.arch;
+        arch.dispatch(ObserveOp { critic: self, features, phi_next, reward })?;
         if clear {
             self.z.fill(0.0);
         }

@@ -134,6 +134,18 @@ impl RecursiveInverse {
     /// Fails, leaving the state unchanged, when `u` or `v` has the wrong length or a
     /// non-finite entry, or when `1 + vᵀA⁻¹u` vanishes (the updated `A` would be singular).
     pub fn rank_one_update(&mut self, u: &[f64], v: &[f64]) -> Result<()> {
+        let arch = self.arch;
+        arch.dispatch(RankOneOp { r: self, u, v })
+    }
+
+    /// [`rank_one_update`](Self::rank_one_update) for a caller that is already running inside
+    /// a `pulp` dispatch (its `WithSimd::with_simd` body, with the `simd` token it was given):
+    /// the same kernel inlined into the caller's compiled function, so a per-step loop pays
+    /// one dispatch instead of one per kernel (LSTD-Q's `observe` does). The same checks and
+    /// errors, the same bits, on any instruction set: a `simd` of another set than this
+    /// object's [`path`](Self::path) only changes the speed.
+    #[inline(always)]
+    pub fn rank_one_update_with<S: Simd>(&mut self, simd: S, u: &[f64], v: &[f64]) -> Result<()> {
         let d = self.d;
         if u.len() != d || v.len() != d {
             return Err(LinalgError::DimensionMismatch {
@@ -154,7 +166,7 @@ impl RecursiveInverse {
             inv_u: &mut self.inv_u,
             vt_inv: &mut self.vt_inv,
         };
-        self.arch.dispatch(RankOne { s: state, u, v })
+        RankOne { s: state, u, v }.with_simd(simd)
     }
 
     /// Forgetting followed by a rank-one update: `A ← βA + u vᵀ`.
@@ -244,6 +256,22 @@ struct State<'a> {
     inv_t: &'a mut [f64],
     inv_u: &'a mut [f64],
     vt_inv: &'a mut [f64],
+}
+
+/// [`RecursiveInverse::rank_one_update`] as a dispatched operation.
+struct RankOneOp<'a, 'b> {
+    r: &'a mut RecursiveInverse,
+    u: &'b [f64],
+    v: &'b [f64],
+}
+
+impl WithSimd for RankOneOp<'_, '_> {
+    type Output = Result<()>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> Result<()> {
+        self.r.rank_one_update_with(simd, self.u, self.v)
+    }
 }
 
 /// `A ← A + uvᵀ` with the Sherman–Morrison update of `A⁻¹` and `(A⁻¹)ᵀ`.
@@ -599,6 +627,51 @@ mod tests {
                     .collect();
                 assert_eq!(bits(&xp), bits(&xr), "solve: not the former bits");
             }
+        }
+    }
+
+    /// The in-dispatch entry point is the same update: from inside a caller's dispatch (on
+    /// the native set and on the scalar one) it leaves the bits `rank_one_update` leaves, and
+    /// it refuses what `rank_one_update` refuses, leaving the state unchanged.
+    #[test]
+    fn the_update_from_inside_a_dispatch_is_the_same_update() {
+        use rand::{RngExt, SeedableRng};
+        struct Inside<'a> {
+            r: &'a mut RecursiveInverse,
+            u: &'a [f64],
+            v: &'a [f64],
+        }
+        impl WithSimd for Inside<'_> {
+            type Output = Result<()>;
+            fn with_simd<S: Simd>(self, simd: S) -> Result<()> {
+                self.r.rank_one_update_with(simd, self.u, self.v)
+            }
+        }
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
+        for d in [3usize, 16, 20] {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(100 + d as u64);
+            let mut plain = RecursiveInverse::new(d, 0.5).unwrap();
+            let (mut native, mut scalar) = (plain.clone(), plain.clone());
+            for _ in 0..200 {
+                let u: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let v: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let p = plain.rank_one_update(&u, &v);
+                let n = pulp::Arch::new().dispatch(Inside { r: &mut native, u: &u, v: &v });
+                let s = pulp::Arch::Scalar.dispatch(Inside { r: &mut scalar, u: &u, v: &v });
+                assert_eq!((p.is_ok(), n.is_ok()), (s.is_ok(), s.is_ok()));
+                for r in [&native, &scalar] {
+                    assert_eq!(bits(r.inverse()), bits(plain.inverse()), "d {d}");
+                    assert_eq!(bits(r.matrix()), bits(plain.matrix()), "d {d}");
+                }
+            }
+            let before = native.clone();
+            let mut bad = vec![0.5; d];
+            bad[d - 1] = f64::NAN;
+            let e = pulp::Arch::new().dispatch(Inside { r: &mut native, u: &bad, v: &bad });
+            assert!(matches!(e, Err(LinalgError::NonFinite { .. })), "{e:?}");
+            let e = pulp::Arch::new().dispatch(Inside { r: &mut native, u: &bad[1..], v: &bad });
+            assert!(matches!(e, Err(LinalgError::DimensionMismatch { .. })), "{e:?}");
+            assert_eq!(bits(native.inverse()), bits(before.inverse()));
         }
     }
 
