@@ -68,6 +68,19 @@ fn recursive_solve(bencher: Bencher, d: usize) {
     bencher.bench_local(move || inv.solve_into(black_box(&b), &mut x));
 }
 
+/// `RecursiveInverse::rebuild`: `A⁻¹` again from the accumulated `A` by the in-place LU (the
+/// recursive critic does this every `rebuild_every` samples).
+#[divan::bench(args = [16, 64])]
+fn recursive_rebuild(bencher: Bencher, d: usize) {
+    let mut rng = Pcg64::new(8, d as u128);
+    let mut r = RecursiveInverse::new(d, 1.0).unwrap();
+    for _ in 0..4 * d {
+        let (u, v) = (random_vec(&mut rng, d), random_vec(&mut rng, d));
+        r.rank_one_update(&u, &v).ok();
+    }
+    bencher.bench_local(move || black_box(r.rebuild()).ok());
+}
+
 /// The allocation-free in-place LU solve (the exact critic's per-request solve).
 #[divan::bench(args = [16, 64])]
 fn lu_in_place(bencher: Bencher, d: usize) {

@@ -50,9 +50,8 @@ impl<F: FnMut(usize, usize)> pulp::WithSimd for Factor<'_, F> {
 
 /// [`factor_general`] at a dimension `D ≤ 16` known at compile time, on the rows as arrays:
 /// the same pivot search, interchanges, multipliers and skipped zero multipliers. The
-/// elimination of a row runs over the whole row with a select keeping the entries `j ≤ k`
-/// (branch-free and of fixed length, so it vectorizes); the kept entries are those the
-/// general loop does not touch and each updated entry gets `a_ij + (−f)·a_kj`, which is
+/// elimination of a row updates the entries `j > k` (a scalar head to the next multiple of
+/// four, then whole blocks of four that vectorize), each with `a_ij + (−f)·a_kj`, which is
 /// `a_ij − f·a_kj` to the bit (`(−f)·x = −(f·x)` exactly, `x + (−y) = x − y` by definition).
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // index loops of known bounds: no iterator overhead
@@ -95,15 +94,30 @@ fn factor_small<const D: usize>(
         pmax = pmax.max(best);
         let ukk = 1.0 / m[k][k];
         let pivot_row = m[k];
+        // the entries `j > k`: a scalar head up to the next multiple of four, whole blocks
+        // of four, a scalar tail (plain vector loads and stores: a select over the whole row
+        // became masked stores, which are slow on AMD's cores)
+        let start = k + 1;
+        let aligned = start.next_multiple_of(4).min(D);
+        // the blocks of four end at the last multiple of four (a scalar tail when 4 ∤ D)
+        let blocks_end = aligned + (D - aligned) / 4 * 4;
         for i in k + 1..D {
             let row = &mut m[i];
             let f = row[k] * ukk;
             row[k] = f;
             if f != 0.0 {
                 let neg_f = -f;
-                for j in 0..D {
-                    let updated = row[j] + neg_f * pivot_row[j];
-                    row[j] = if j > k { updated } else { row[j] };
+                for j in start..aligned {
+                    row[j] += neg_f * pivot_row[j];
+                }
+                for b in (aligned..blocks_end).step_by(4) {
+                    let r: [f64; 4] = row[b..b + 4].try_into().expect("a block of four");
+                    let p: [f64; 4] = pivot_row[b..b + 4].try_into().expect("a block of four");
+                    let updated: [f64; 4] = std::array::from_fn(|l| r[l] + neg_f * p[l]);
+                    row[b..b + 4].copy_from_slice(&updated);
+                }
+                for j in blocks_end.max(aligned)..D {
+                    row[j] += neg_f * pivot_row[j];
                 }
             }
         }
