@@ -472,7 +472,7 @@ impl BradtkeLearner {
             self.sample_step(env, rng, &mut reward_sum)?;
         }
         let d = self.basis.dim();
-        let critic_condition = match &self.recursive {
+        let critic_condition = match &mut self.recursive {
             Some(rec) => {
                 rec.solve_into(&self.b, &mut self.weights);
                 rec.condition_estimate()

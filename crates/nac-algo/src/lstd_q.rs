@@ -630,9 +630,11 @@ impl LstdQ {
         &self.b
     }
 
-    /// The accumulated matrix `A` (row-major; includes `δI` in recursive mode).
-    pub fn matrix(&self) -> &[f64] {
-        match &self.store {
+    /// The accumulated matrix `A` (row-major; includes `δI` in recursive mode). Takes
+    /// `&mut self` because the recursive critic adds the updates it keeps in a short log
+    /// first ([`RecursiveInverse::matrix`]).
+    pub fn matrix(&mut self) -> &[f64] {
+        match &mut self.store {
             Store::Dense { a, .. } => a,
             Store::Recursive(inv) => inv.matrix(),
         }

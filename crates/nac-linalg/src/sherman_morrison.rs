@@ -26,7 +26,16 @@ use pulp::{Simd, WithSimd};
 pub struct RecursiveInverse {
     d: usize,
     delta: f64,
+    /// `A`, up to the updates still in the log below.
     a: Vec<f64>,
+    /// For `d ≤ SMALL_D_MAX`: the accepted updates `(u, v)` not yet added to `a` (rows of
+    /// `d` values, `pending` of them, at most `PENDING_MAX`). Adding them later, in order,
+    /// gives every entry of `A` the same operations as adding them at once, while the
+    /// per-step kernel stores two vectors instead of a `d × d` matrix; `a` is brought up to
+    /// date (`flush`) before anything reads it and when the log is full.
+    pending_u: Vec<f64>,
+    pending_v: Vec<f64>,
+    pending: usize,
     inv: Vec<f64>,
     /// `(A⁻¹)ᵀ`, kept equal to the transpose of `inv` bit for bit: with both, each of the two
     /// products `A⁻¹u` and `vᵀA⁻¹` is a sweep of element-wise row updates (no reduction).
@@ -39,6 +48,9 @@ pub struct RecursiveInverse {
     path: KernelPath,
     arch: pulp::Arch,
 }
+
+/// Updates kept in the log of a small `RecursiveInverse` before they are added to `A`.
+const PENDING_MAX: usize = 32;
 
 /// Relative size below which `1 + vᵀA⁻¹u` counts as zero (the update would make `A`
 /// singular).
@@ -67,6 +79,9 @@ impl RecursiveInverse {
             d,
             delta,
             a: vec![0.0; d * d],
+            pending_u: vec![0.0; if d <= crate::simd::SMALL_D_MAX { PENDING_MAX * d } else { 0 }],
+            pending_v: vec![0.0; if d <= crate::simd::SMALL_D_MAX { PENDING_MAX * d } else { 0 }],
+            pending: 0,
             inv: vec![0.0; d * d],
             inv_t: vec![0.0; d * d],
             inv_u: vec![0.0; d],
@@ -99,6 +114,7 @@ impl RecursiveInverse {
     /// Restarts from `A = δI`.
     pub fn reset(&mut self) {
         let d = self.d;
+        self.pending = 0;
         self.a.fill(0.0);
         self.inv.fill(0.0);
         self.inv_t.fill(0.0);
@@ -120,6 +136,7 @@ impl RecursiveInverse {
         if beta == 0.0 {
             self.reset();
         } else if beta != 1.0 {
+            self.flush();
             let ib = 1.0 / beta;
             self.a.iter_mut().for_each(|x| *x *= beta);
             self.inv.iter_mut().for_each(|x| *x *= ib);
@@ -161,12 +178,21 @@ impl RecursiveInverse {
         let state = State {
             d,
             a: &mut self.a,
+            log: Log { u: &mut self.pending_u, v: &mut self.pending_v, len: &mut self.pending },
             inv: &mut self.inv,
             inv_t: &mut self.inv_t,
             inv_u: &mut self.inv_u,
             vt_inv: &mut self.vt_inv,
         };
         RankOne { s: state, u, v }.with_simd(simd)
+    }
+
+    /// Adds the logged updates to `A` (a no-op when the log is empty).
+    fn flush(&mut self) {
+        if self.pending > 0 {
+            let log = Log { u: &mut self.pending_u, v: &mut self.pending_v, len: &mut self.pending };
+            self.arch.dispatch(Flush { a: &mut self.a, log, d: self.d });
+        }
     }
 
     /// Forgetting followed by a rank-one update: `A ← βA + u vᵀ`.
@@ -216,6 +242,7 @@ impl RecursiveInverse {
     /// Fails with [`LinalgError::Singular`] when `A` is singular to working precision; the
     /// maintained inverse is then left unchanged.
     pub fn rebuild(&mut self) -> Result<f64> {
+        self.flush();
         self.lu.copy_from_slice(&self.a);
         let ratio =
             crate::dense_lu::invert_on(self.path, &mut self.lu, &mut self.inv_new, &mut self.perm, self.d)?;
@@ -224,8 +251,10 @@ impl RecursiveInverse {
         Ok(ratio)
     }
 
-    /// The accumulated matrix `A` (row-major).
-    pub fn matrix(&self) -> &[f64] {
+    /// The accumulated matrix `A` (row-major). Takes `&mut self` to add the updates the small
+    /// kernels keep in their log first (the values are those of adding every update at once).
+    pub fn matrix(&mut self) -> &[f64] {
+        self.flush();
         &self.a
     }
 
@@ -235,7 +264,8 @@ impl RecursiveInverse {
     }
 
     /// The 1-norm condition number `‖A‖₁‖A⁻¹‖₁` from the maintained matrices, O(d²).
-    pub fn condition_estimate(&self) -> f64 {
+    pub fn condition_estimate(&mut self) -> f64 {
+        self.flush();
         crate::norm_1_row_major(&self.a, self.d) * crate::norm_1_row_major(&self.inv, self.d)
     }
 }
@@ -252,6 +282,7 @@ impl RecursiveInverse {
 struct State<'a> {
     d: usize,
     a: &'a mut [f64],
+    log: Log<'a>,
     inv: &'a mut [f64],
     inv_t: &'a mut [f64],
     inv_u: &'a mut [f64],
@@ -274,6 +305,53 @@ impl WithSimd for RankOneOp<'_, '_> {
     }
 }
 
+/// The log of updates not yet added to `A` (fields of `RecursiveInverse`).
+struct Log<'a> {
+    u: &'a mut [f64],
+    v: &'a mut [f64],
+    len: &'a mut usize,
+}
+
+/// [`RecursiveInverse::flush`] as a dispatched operation.
+struct Flush<'a> {
+    a: &'a mut [f64],
+    log: Log<'a>,
+    d: usize,
+}
+
+impl WithSimd for Flush<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) {
+        let Flush { a, log, d } = self;
+        let n = *log.len;
+        by_dim!(d, flush_small(a, log.u, log.v, n), unreachable!("only the small kernels keep a log"));
+        *log.len = 0;
+    }
+}
+
+/// Adds the logged updates to `A` in the order they were made: `a_ij += u_i·v_j` for each,
+/// the operations the eager update performs, entry by entry; each row of `A` stays in
+/// registers over the whole log.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn flush_small<const D: usize>(a: &mut [f64], log_u: &[f64], log_v: &[f64], n: usize) {
+    let a = rows_mut::<D>(a);
+    let (us, _) = log_u[..n * D].as_chunks::<D>();
+    let (vs, _) = log_v[..n * D].as_chunks::<D>();
+    for i in 0..D {
+        let mut row = a[i];
+        for (u, v) in us.iter().zip(vs) {
+            let ui = u[i];
+            for k in 0..D {
+                row[k] += ui * v[k];
+            }
+        }
+        a[i] = row;
+    }
+}
+
 /// `A ← A + uvᵀ` with the Sherman–Morrison update of `A⁻¹` and `(A⁻¹)ᵀ`.
 struct RankOne<'a, 'b> {
     s: State<'a>,
@@ -287,7 +365,7 @@ impl WithSimd for RankOne<'_, '_> {
     #[inline(always)]
     fn with_simd<S: Simd>(self, _simd: S) -> Result<()> {
         let RankOne { s, u, v } = self;
-        by_dim!(s.d, rank_one_small(s.a, s.inv, s.inv_t, u, v), rank_one_general(s, u, v))
+        by_dim!(s.d, rank_one_small(s.a, s.log, s.inv, s.inv_t, u, v), rank_one_general(s, u, v))
     }
 }
 
@@ -298,17 +376,21 @@ impl WithSimd for RankOne<'_, '_> {
 /// the scalar factor: `(−a)·b` is `−(a·b)` exactly and `x + (−y)` is `x − y` by definition
 /// (IEEE 754), so the bits are those of the subtraction, one instruction (the load of `x`)
 /// shorter. Checks the finiteness of `u` and `v` first (as `rank_one_update` does for the
-/// general path), without an early exit so that it vectorizes.
+/// general path), without an early exit so that it vectorizes. `A` itself is not touched:
+/// the accepted `(u, v)` join the log that [`flush_small`] adds to `A` later, in order (the
+/// per-step kernel then stores two vectors instead of the `D × D` matrix; on the NAC
+/// benchmark the stores, not the arithmetic, bound the update).
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // one index into several arrays of the same length D
 fn rank_one_small<const D: usize>(
     a: &mut [f64],
+    log: Log<'_>,
     inv: &mut [f64],
     inv_t: &mut [f64],
     u: &[f64],
     v: &[f64],
 ) -> Result<()> {
-    let (a, inv, inv_t) = (rows_mut::<D>(a), rows_mut::<D>(inv), rows_mut::<D>(inv_t));
+    let (inv, inv_t) = (rows_mut::<D>(inv), rows_mut::<D>(inv_t));
     // local copies: LLVM then knows `u` and `v` do not alias the rows it updates
     let (u, v) = (*fixed::<D>(u), *fixed::<D>(v));
     let mut finite = true;
@@ -342,11 +424,18 @@ fn rank_one_small<const D: usize>(
     let c = inv_u.map(|x| x * inv_denom);
     let neg_c = c.map(|x| -x);
     let neg_vt_inv = vt_inv.map(|x| -x);
-    by_fours!(i, 0, D, {
-        for k in 0..D {
-            a[i][k] += u[i] * v[k];
-        }
-    });
+    // `A += u vᵀ`, deferred: the update joins the log, which is added to `A` (in order, so
+    // with the bits of adding each update at once) when it is full or `A` is read
+    if *log.len == PENDING_MAX {
+        flush_small::<D>(a, log.u, log.v, PENDING_MAX);
+        *log.len = 0;
+    }
+    let n = *log.len;
+    let slot_u: &mut [f64; D] = (&mut log.u[n * D..(n + 1) * D]).try_into().expect("a log row");
+    *slot_u = u;
+    let slot_v: &mut [f64; D] = (&mut log.v[n * D..(n + 1) * D]).try_into().expect("a log row");
+    *slot_v = v;
+    *log.len = n + 1;
     by_fours!(i, 0, D, {
         for k in 0..D {
             inv[i][k] += neg_c[i] * vt_inv[k];
@@ -659,9 +748,10 @@ mod tests {
                 let n = pulp::Arch::new().dispatch(Inside { r: &mut native, u: &u, v: &v });
                 let s = pulp::Arch::Scalar.dispatch(Inside { r: &mut scalar, u: &u, v: &v });
                 assert_eq!((p.is_ok(), n.is_ok()), (s.is_ok(), s.is_ok()));
-                for r in [&native, &scalar] {
+                let want_a = bits(plain.matrix());
+                for r in [&mut native, &mut scalar] {
                     assert_eq!(bits(r.inverse()), bits(plain.inverse()), "d {d}");
-                    assert_eq!(bits(r.matrix()), bits(plain.matrix()), "d {d}");
+                    assert_eq!(bits(r.matrix()), want_a, "d {d}");
                 }
             }
             let before = native.clone();
@@ -672,6 +762,50 @@ mod tests {
             let e = pulp::Arch::new().dispatch(Inside { r: &mut native, u: &bad[1..], v: &bad });
             assert!(matches!(e, Err(LinalgError::DimensionMismatch { .. })), "{e:?}");
             assert_eq!(bits(native.inverse()), bits(before.inverse()));
+        }
+    }
+
+    /// The small kernels' deferred `A`: an object read only now and then (so its log fills,
+    /// is added when full, and is added before forgetting, rebuilding and reading) holds the
+    /// bits of one read after every update (a log of one) and of the eager reference update,
+    /// over long runs with forgetting and rebuilds.
+    #[test]
+    fn the_deferred_matrix_update_gives_the_eager_bits() {
+        use rand::{RngExt, SeedableRng};
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
+        for d in [2usize, 5, 16] {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(200 + d as u64);
+            let mut lazy = RecursiveInverse::new(d, 0.5).unwrap();
+            let mut eager = lazy.clone();
+            let mut ref_a = eager.matrix().to_vec();
+            for step in 0..1000 {
+                let u: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let v: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let beta = if step % 97 == 96 { 0.9 } else { 1.0 };
+                let (l, e) = (lazy.update(beta, &u, &v), eager.update(beta, &u, &v));
+                assert_eq!(l.is_ok(), e.is_ok());
+                if beta != 1.0 {
+                    ref_a.iter_mut().for_each(|x| *x *= beta);
+                }
+                if e.is_ok() {
+                    for i in 0..d {
+                        for j in 0..d {
+                            ref_a[i * d + j] += u[i] * v[j];
+                        }
+                    }
+                }
+                assert_eq!(bits(eager.matrix()), bits(&ref_a), "d {d} step {step}");
+                if step % 150 == 149 {
+                    lazy.rebuild().unwrap();
+                    eager.rebuild().unwrap();
+                }
+                if step % 333 == 332 {
+                    assert_eq!(bits(lazy.matrix()), bits(&ref_a), "d {d} step {step}");
+                }
+                assert_eq!(bits(lazy.inverse()), bits(eager.inverse()), "d {d} step {step}");
+            }
+            assert_eq!(bits(lazy.matrix()), bits(&ref_a), "d {d} at the end");
+            assert_eq!(lazy.condition_estimate().to_bits(), eager.condition_estimate().to_bits());
         }
     }
 
@@ -698,7 +832,7 @@ mod tests {
     fn singular_update_is_refused_and_state_kept() {
         // A = I, u = e₀, v = −e₀ makes A + uvᵀ singular
         let mut r = RecursiveInverse::new(2, 1.0).unwrap();
-        let before = r.clone();
+        let mut before = r.clone();
         let e = r.rank_one_update(&[1.0, 0.0], &[-1.0, 0.0]);
         assert!(matches!(e, Err(LinalgError::Singular { .. })));
         assert_eq!(r.matrix(), before.matrix());
@@ -720,7 +854,7 @@ mod tests {
         // the non-finiteness check of the small-dimension kernels and of the general one
         for d in [2usize, 5, 16, 17, 33] {
             let mut r = RecursiveInverse::new(d, 1.0).unwrap();
-            let before = r.clone();
+            let mut before = r.clone();
             for (k, bad) in [(0, f64::INFINITY), (d - 1, f64::NAN), (d / 2, f64::NEG_INFINITY)] {
                 let mut x = vec![0.5; d];
                 x[k] = bad;
