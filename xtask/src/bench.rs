@@ -1,4 +1,4 @@
-//! `cargo xtask bench [--out DIR] [--repeats N] [--only nac|env|critic|arm|sweep] [--quick]`: the headline performance figures of
+//! `cargo xtask bench [--out DIR] [--repeats N] [--only nac|env|critic|arm|sweep|drift] [--quick]`: the headline performance figures of
 //! issue 7, written to `DIR/bench.json` (default `target/bench/`).
 //!
 //! Every figure is the **median over `N` repeats** (default 7) of one timed, single-threaded

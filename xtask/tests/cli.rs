@@ -131,3 +131,41 @@ fn a_closed_stdout_pipe_is_not_a_panic() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(status.success(), "{stderr}");
 }
+
+/// `bench --only drift --quick` writes its study, and the study sees what the rebuild is for:
+/// with noise (updates after 2 000 samples), the natural gradient from the maintained inverse
+/// stays within 1e-10 of a fresh inverse's (median, up to 100 updates since the last
+/// rebuild) when rebuilding every 100 samples, and drifts beyond 1e-7 without rebuilds.
+/// A rebuild that did nothing would give both runs the same drift and fail the first bound.
+#[test]
+fn the_drift_study_sees_the_rebuild_remove_the_drift() {
+    let dir = std::env::temp_dir().join(format!("nac-cli-drift-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (ok, stdout, stderr) = run(&["bench", "--only", "drift", "--quick", "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("rebuild_every 100"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("drift.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    let median = |noise: f64, interval: u64, at_most: u64| {
+        let run = runs
+            .iter()
+            .find(|r| {
+                r["noise_sd"].as_f64() == Some(noise) && r["run"]["rebuild_every"].as_u64() == Some(interval)
+            })
+            .unwrap();
+        let groups = run["run"]["by_updates_since_exact"].as_array().unwrap();
+        let g = groups.iter().find(|g| g["updates_since_exact_at_most"].as_u64() == Some(at_most)).unwrap();
+        g["errors"]["median"].as_f64().unwrap()
+    };
+    assert!(median(0.001, 100, 100) < 1e-10, "rebuilt: {}", median(0.001, 100, 100));
+    for at_most in [200, 400, 1000] {
+        assert!(
+            median(0.001, 0, at_most) > 1e-7,
+            "never rebuilt, <= {at_most}: {}",
+            median(0.001, 0, at_most)
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
