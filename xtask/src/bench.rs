@@ -446,26 +446,40 @@ fn rep(repeats: usize, mut f: impl FnMut() -> Result<f64, String>) -> Result<Vec
 }
 
 /// The initial gain of the NAC workload, `K* ∘ K0_FACTORS` (the one of nac.rs's cart-pole test).
-pub(crate) const K0_FACTORS: [f64; 4] = [1.3, 0.8, 1.2, 0.7];
+const K0_FACTORS: [f64; 4] = [1.3, 0.8, 1.2, 0.7];
 /// The initial σ of the NAC workload.
-pub(crate) const SIGMA0: f64 = 0.7;
+const SIGMA0: f64 = 0.7;
 
 /// The Fig. 2 learner of the target, from `K = K* ∘ K0_FACTORS`, `σ = SIGMA0`.
-fn nac_steps_per_sec(noise_sd: f64, solver: CriticSolver, steps: usize) -> Result<f64, String> {
+/// The NAC workload of the module docs: `peters2003` with transition noise `noise_sd`, the
+/// learner from `K = K*·K0_FACTORS`, `σ = SIGMA0` with the critic `solver`, and the LU rebuild
+/// every `rebuild_every` samples (`None`: the default of `NacParams`).
+pub(crate) fn nac_workload(
+    noise_sd: f64,
+    solver: CriticSolver,
+    rebuild_every: Option<usize>,
+) -> Result<(CartPoleLinear, Nac<LinearGaussian, QuadraticBasis>), String> {
     let env = CartPoleLinear::peters2003().with_noise_sd(noise_sd).map_err(|e| e.to_string())?;
     let k_star = env.lqr().optimal().map_err(|e| e.to_string())?.k;
     let k0: Vec<f64> = k_star.as_slice().iter().zip(K0_FACTORS).map(|(k, f)| k * f).collect();
     let policy =
         LinearGaussian::new(4, 1, &k0, &[SIGMA0], SigmaParam::nc2008()).map_err(|e| e.to_string())?;
     let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
+    let defaults = NacParams::fixed(30.0);
     let config = NacParams {
         beta: 0.0,
         solver,
         // with noise the critic needs ≈2 000 samples per update (reproduction spec)
         convergence: ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }),
-        ..NacParams::fixed(30.0)
+        rebuild_every: rebuild_every.unwrap_or(defaults.rebuild_every),
+        ..defaults
     };
-    let mut nac = Nac::new(config, &env, policy, basis).map_err(|e| e.to_string())?;
+    let nac = Nac::new(config, &env, policy, basis).map_err(|e| e.to_string())?;
+    Ok((env, nac))
+}
+
+fn nac_steps_per_sec(noise_sd: f64, solver: CriticSolver, steps: usize) -> Result<f64, String> {
+    let (env, mut nac) = nac_workload(noise_sd, solver, None)?;
     let mut rng = Pcg64::new(42, 1);
     let start = Clock::start();
     let summary = nac_algo::run(&mut nac, &env, &mut rng, Budget::steps(steps));

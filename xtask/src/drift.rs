@@ -15,11 +15,8 @@
 //! rebuild is what an interval of `k` would allow. The copies are taken outside the learner:
 //! each run's trajectory is its own.
 
-use nac_algo::convergence::ConvergenceTest;
+use nac_algo::StepEvent;
 use nac_algo::lstd_q::{CriticSolver, LstdQ};
-use nac_algo::{Nac, NacParams, StepEvent};
-use nac_env::CartPoleLinear;
-use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
 use rand_pcg::Pcg64;
 use std::path::Path;
 
@@ -35,7 +32,8 @@ const GROUPS: [usize; 8] = [25, 50, 100, 200, 400, 1000, 2000, usize::MAX];
 fn drift_of(critic: &LstdQ) -> Option<f64> {
     let mut recursive = critic.clone();
     // only well-posed systems: where κ₁(A)·ε is large, a fresh inverse is no better a reference
-    if recursive.condition_estimate().is_nan() || recursive.condition_estimate() > MAX_CONDITION {
+    let condition = recursive.condition_estimate();
+    if condition.is_nan() || condition > MAX_CONDITION {
         return None;
     }
     recursive.solve().ok()?;
@@ -58,20 +56,8 @@ fn summary(mut e: Vec<f64>) -> serde_json::Value {
 /// One NAC run of the benchmark workload with rebuilds every `interval` samples (0 = never):
 /// the errors grouped by the updates since the inverse was last exact.
 fn run_one(noise_sd: f64, interval: usize, steps: usize) -> Result<serde_json::Value, String> {
-    let env = CartPoleLinear::peters2003().with_noise_sd(noise_sd).map_err(|e| e.to_string())?;
-    let k_star = env.lqr().optimal().map_err(|e| e.to_string())?.k;
-    let k0: Vec<f64> = k_star.as_slice().iter().zip(crate::bench::K0_FACTORS).map(|(k, f)| k * f).collect();
-    let policy = LinearGaussian::new(4, 1, &k0, &[crate::bench::SIGMA0], SigmaParam::nc2008())
-        .map_err(|e| e.to_string())?;
-    let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
-    let config = NacParams {
-        beta: 0.0,
-        solver: CriticSolver::Recursive { delta: 1e-12 },
-        convergence: ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }),
-        rebuild_every: interval,
-        ..NacParams::fixed(30.0)
-    };
-    let mut nac = Nac::new(config, &env, policy, basis).map_err(|e| e.to_string())?;
+    let (env, mut nac) =
+        crate::bench::nac_workload(noise_sd, CriticSolver::Recursive { delta: 1e-12 }, Some(interval))?;
     let d = nac.critic().dim();
     let mut rng = Pcg64::new(42, 1);
     let mut groups: Vec<Vec<f64>> = vec![Vec::new(); GROUPS.len()];

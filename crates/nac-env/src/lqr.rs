@@ -79,9 +79,9 @@ pub struct Lqr {
     w_factor: Option<Matrix>,
     /// `n × r_S` factor of `S0` (`None` when `S0 = 0`).
     s0_factor: Option<Matrix>,
-    /// `Aᵀ` then `Qᵀ`, row-major (the columns of `A` and `Q`, contiguous), so the unrolled
-    /// step accumulates every row of `Ax` and `Qx` at once, lane by lane, in the order of the
-    /// row-by-row sums.
+    /// `Aᵀ`, `Qᵀ` then `Rᵀ`, row-major (the columns of `A`, `Q` and `R`, contiguous), so the
+    /// unrolled step accumulates every row of `Ax`, `Qx` and `Ru` at once, lane by lane, in
+    /// the order of the row-by-row sums.
     transposed: Box<[f64]>,
 }
 
@@ -296,7 +296,9 @@ impl Lqr {
         psd_factor(&q, "Q")?;
         let w_factor = psd_factor(&w, "W")?;
         let s0_factor = psd_factor(&s0, "S0")?;
-        let transposed = [a.transpose().as_slice(), q.transpose().as_slice()].concat().into_boxed_slice();
+        let transposed = [a.transpose().as_slice(), q.transpose().as_slice(), r.transpose().as_slice()]
+            .concat()
+            .into_boxed_slice();
         Ok(Self { a, b, q, r, gamma, w, mu0, s0, w_factor, s0_factor, transposed })
     }
 
@@ -482,7 +484,8 @@ impl Lqr {
         let x_next: &mut [f64; N] = x_next.try_into().expect("next-state buffer of length n");
         // `x'_i = Σ_j a_ij x_j + Σ_j b_ij u_j` from 0.0, left to right, for all `i` at once
         // (column by column of `A`: each lane gets the additions of its row's sum in order)
-        let (a_t, q_t) = self.transposed.split_at(N * N);
+        let (a_t, rest) = self.transposed.split_at(N * N);
+        let (q_t, r_t) = rest.split_at(N * N);
         let b = &self.b.as_slice()[..N * M];
         let mut s = [0.0; N];
         for j in 0..N {
@@ -506,14 +509,14 @@ impl Lqr {
                 }
             }
         }
-        let reward = -(quad_form_columns::<N>(q_t, x) + quad_form_fixed::<M>(self.r.as_slice(), u));
+        let reward = -(quad_form_columns::<N>(q_t, x) + quad_form_columns::<M>(r_t, u));
         Step { reward, terminated: false, truncated: false }
     }
 }
 
 /// [`quad_form`] for a compile-time size from `Mᵀ` (row-major `m_t`): the inner sums
 /// `t_i = Σ_j m_ij v_j` for all `i` at once, column by column, then `Σ_i v_i t_i`; the same
-/// sums in the same order as [`quad_form_fixed`].
+/// sums in the same order as [`quad_form`].
 #[inline(always)]
 fn quad_form_columns<const N: usize>(m_t: &[f64], v: &[f64; N]) -> f64 {
     let m_t = &m_t[..N * N];
@@ -530,21 +533,6 @@ fn quad_form_columns<const N: usize>(m_t: &[f64], v: &[f64; N]) -> f64 {
     s
 }
 
-/// [`quad_form`] for a compile-time size (same sums, same order).
-#[inline(always)]
-fn quad_form_fixed<const N: usize>(m: &[f64], v: &[f64; N]) -> f64 {
-    let m = &m[..N * N];
-    let mut s = 0.0;
-    for i in 0..N {
-        let mut t = 0.0;
-        for j in 0..N {
-            t += m[i * N + j] * v[j];
-        }
-        s += v[i] * t;
-    }
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -556,8 +544,8 @@ mod tests {
 
     /// The unrolled step of every small shape gives the bits of the general path
     /// (`mean_next`, the noise draws of `add_gaussian` from the same stream, `reward`), with a
-    /// non-symmetric `A` and `Q` symmetric only to the validation tolerance (so a step that
-    /// read `Q` for `Qᵀ`, or `A` for `Aᵀ`, would show).
+    /// non-symmetric `A` and `Q`, `R` symmetric only to the validation tolerance (so a step
+    /// that read `Q` for `Qᵀ`, `R` for `Rᵀ` or `A` for `Aᵀ` would show).
     #[test]
     fn the_unrolled_step_gives_the_general_bits() {
         use rand::{RngExt, SeedableRng};
@@ -581,7 +569,12 @@ mod tests {
                         q[(i, j)] += 1e-13; // within the symmetry tolerance, not bitwise
                     }
                 }
-                let mut p = LqrParams::new(a, b, q, Matrix::identity(mi).scaled(0.3), 0.95);
+                let mut r = Matrix::identity(mi).scaled(0.3);
+                if mi == 2 {
+                    r[(0, 1)] = 0.05;
+                    r[(1, 0)] = 0.05 + 1e-13; // symmetric to the tolerance only, like Q
+                }
+                let mut p = LqrParams::new(a, b, q, r, 0.95);
                 if noisy {
                     p.w = Some(Matrix::identity(n).scaled(0.01));
                 }

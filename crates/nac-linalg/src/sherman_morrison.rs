@@ -184,7 +184,12 @@ impl RecursiveInverse {
             inv_u: &mut self.inv_u,
             vt_inv: &mut self.vt_inv,
         };
-        RankOne { s: state, u, v }.with_simd(simd)
+        let _ = simd; // the kernels below are inlined into the caller's dispatched function
+        by_dim!(
+            d,
+            rank_one_small(state.a, state.log, state.inv, state.inv_t, u, v),
+            rank_one_general(state, u, v)
+        )
     }
 
     /// Adds the logged updates to `A` (a no-op when the log is empty).
@@ -349,23 +354,6 @@ fn flush_small<const D: usize>(a: &mut [f64], log_u: &[f64], log_v: &[f64], n: u
             }
         }
         a[i] = row;
-    }
-}
-
-/// `A ← A + uvᵀ` with the Sherman–Morrison update of `A⁻¹` and `(A⁻¹)ᵀ`.
-struct RankOne<'a, 'b> {
-    s: State<'a>,
-    u: &'b [f64],
-    v: &'b [f64],
-}
-
-impl WithSimd for RankOne<'_, '_> {
-    type Output = Result<()>;
-
-    #[inline(always)]
-    fn with_simd<S: Simd>(self, _simd: S) -> Result<()> {
-        let RankOne { s, u, v } = self;
-        by_dim!(s.d, rank_one_small(s.a, s.log, s.inv, s.inv_t, u, v), rank_one_general(s, u, v))
     }
 }
 
