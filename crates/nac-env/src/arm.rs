@@ -224,6 +224,26 @@ struct Absolute {
     w: [f64; MAX_LINKS],
 }
 
+/// `by_links!(n, go)` runs `go!(N)` for the number of links `n` as a literal `N = 1 … 10`
+/// (`n` is checked to lie there at construction; anything else runs `go!(10)`), so each
+/// size gets its own const-generic code.
+macro_rules! by_links {
+    ($n:expr, $go:ident) => {
+        match $n {
+            1 => $go!(1),
+            2 => $go!(2),
+            3 => $go!(3),
+            4 => $go!(4),
+            5 => $go!(5),
+            6 => $go!(6),
+            7 => $go!(7),
+            8 => $go!(8),
+            9 => $go!(9),
+            _ => $go!(10),
+        }
+    };
+}
+
 impl PlanarArm {
     /// Validates the parameters ([`ArmParams::validate`]).
     pub fn new(params: ArmParams) -> Result<Self, EnvError> {
@@ -369,18 +389,7 @@ impl PlanarArm {
                 qdd[..$n].copy_from_slice(&out);
             }};
         }
-        match self.n {
-            1 => go!(1),
-            2 => go!(2),
-            3 => go!(3),
-            4 => go!(4),
-            5 => go!(5),
-            6 => go!(6),
-            7 => go!(7),
-            8 => go!(8),
-            9 => go!(9),
-            _ => go!(10),
-        }
+        by_links!(self.n, go)
     }
 
     /// The forward dynamics for `N` links on fixed-size arrays (the hot loop: sizes known to
@@ -445,18 +454,7 @@ impl PlanarArm {
                 self.rk4::<$n>(q, qd, tau)
             };
         }
-        match self.n {
-            1 => go!(1),
-            2 => go!(2),
-            3 => go!(3),
-            4 => go!(4),
-            5 => go!(5),
-            6 => go!(6),
-            7 => go!(7),
-            8 => go!(8),
-            9 => go!(9),
-            _ => go!(10),
-        }
+        by_links!(self.n, go)
     }
 
     fn rk4<const N: usize>(&self, q: &mut [f64], qd: &mut [f64], tau: &[f64]) {
