@@ -1,0 +1,172 @@
+"""The benchmark's aggregate: from the finished trials to the table (IQM and 95% bootstrap
+interval per task, learner and budget), the wall times, and the learning-curve figures.
+numpy only (no torch, no MuJoCo), so CI tests it."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import pathlib
+
+import numpy as np
+
+import plan
+import stats
+import store
+import svg
+
+LABELS = {"trpo": "sb3-contrib TRPO", "nac": "nac (this project)"}
+
+
+def score_at(meta: dict, rows: list[dict], step: int) -> float | None:
+    """The run's evaluation at checkpoint `step`: from a run of that budget, or read off a
+    longer run whose learner does not depend on its budget (`budget_independent`)."""
+    if step > meta["budget"] or (step != meta["budget"] and not meta.get("budget_independent", False)):
+        return None
+    for r in rows:
+        if r["step"] == step:
+            return r["eval_mean"]
+    return None
+
+
+def load(runs: pathlib.Path) -> list[tuple[dict, list[dict]]]:
+    out = []
+    for meta in store.finished_trials(runs):
+        out.append((meta, store.read_curve(meta["dir"] / store.CURVE_FILE)))
+    return out
+
+
+def cell(values: list[float], resamples: int) -> dict:
+    if not values:
+        return {"n": 0}
+    p, lo, hi = stats.stratified_bootstrap_ci([values], stats.iqm, resamples=resamples)
+    return {"n": len(values), "iqm": p, "lo": lo, "hi": hi, "values": values}
+
+
+#: The table's columns: (learner, budget), the peer at the budget it runs, this project at both.
+CELLS = (("trpo", 300_000), ("nac", 300_000), ("nac", 1_000_000))
+
+
+def table(trials, cells=CELLS, resamples: int = 2000) -> list[dict]:
+    """One row per task: for each (learner, budget) the IQM cell over seeds."""
+    rows = []
+    for task in plan.TASKS:
+        row = {"task": task, "published_trpo_1m": plan.PUBLISHED_TRPO_1M.get(task)}
+        for learner, b in cells:
+            vals = []
+            for meta, curve in trials:
+                if meta["learner"] == learner and meta["task"] == task:
+                    v = score_at(meta, curve, b)
+                    if v is not None:
+                        vals.append(v)
+            row[(learner, b)] = cell(vals, resamples)
+        rows.append(row)
+    return rows
+
+
+def _fmt(c: dict) -> str:
+    if c["n"] == 0:
+        return "—"
+    return f"{c['iqm']:.0f} [{c['lo']:.0f}, {c['hi']:.0f}] (n={c['n']})"
+
+
+def table_markdown(rows, cells=CELLS) -> str:
+    cols = list(cells)
+    head = ["task"] + [f"{LABELS[learner]} @ {b // 1000}k" for learner, b in cols] + ["published TRPO @ 1M (reference)"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        pub = r["published_trpo_1m"]
+        out.append("| " + " | ".join([r["task"]] + [_fmt(r[c]) for c in cols] + [str(pub) if pub is not None else "—"]) + " |")
+    return "\n".join(out) + "\n"
+
+
+def table_csv(rows, cells=CELLS) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["task", "learner", "budget", "n", "iqm", "ci_lo", "ci_hi", "values", "published_trpo_1m"])
+    for r in rows:
+        for learner, b in cells:
+            c = r[(learner, b)]
+            if c["n"]:
+                w.writerow([r["task"], learner, b, c["n"], repr(c["iqm"]), repr(c["lo"]), repr(c["hi"]), " ".join(repr(v) for v in c["values"]), r["published_trpo_1m"] or ""])
+            else:
+                w.writerow([r["task"], learner, b, 0, "", "", "", "", r["published_trpo_1m"] or ""])
+    return buf.getvalue()
+
+
+def walltime_markdown(trials) -> str:
+    """Per finished run: steps, wall time split into env / learner (evaluation apart), and
+    environment steps per second of training wall time."""
+    out = [
+        "| learner | task | budget | seed | steps | wall s | env s | learner s | learner/env | eval s | steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    order = {t: i for i, t in enumerate(plan.TASKS)}
+    for meta, _ in sorted(trials, key=lambda t: (order.get(t[0]["task"], 99), t[0]["learner"], t[0]["budget"], t[0]["seed"])):
+        tt = meta["totals"]
+        ratio = tt["learner_s"] / tt["env_s"] if tt["env_s"] > 0 else math.inf
+        out.append(
+            f"| {meta['learner']} | {meta['task']} | {meta['budget'] // 1000}k | {meta['seed']} | {meta['steps']} | "
+            f"{tt['wall_s']:.0f} | {tt['env_s']:.0f} | {tt['learner_s']:.0f} | {ratio:.2f} | {tt['eval_s']:.0f} | {meta['steps'] / tt['wall_s']:.0f} |"
+        )
+    return "\n".join(out) + "\n"
+
+
+def curve_series(trials, task: str, resamples: int = 1000) -> list[dict]:
+    """Per (learner, budget) group: at each checkpoint, the IQM over the seeds that have it,
+    with its bootstrap band."""
+    groups: dict[tuple, list] = {}
+    for meta, curve in trials:
+        if meta["task"] == task:
+            groups.setdefault((meta["learner"], meta["budget"]), []).append(curve)
+    series = []
+    for (learner, budget), curves in sorted(groups.items()):
+        steps = sorted({r["step"] for c in curves for r in c})
+        xs, ys, los, his = [], [], [], []
+        for s in steps:
+            vals = [r["eval_mean"] for c in curves for r in c if r["step"] == s]
+            p, lo, hi = stats.stratified_bootstrap_ci([vals], stats.iqm, resamples=resamples)
+            xs.append(s), ys.append(p), los.append(lo), his.append(hi)
+        series.append({"label": f"{LABELS.get(learner, learner)} ({len(curves)} seeds)", "x": xs, "y": ys, "lo": los, "hi": his})
+    return series
+
+
+def write(out: pathlib.Path, resamples: int = 2000) -> list[str]:
+    """Writes table.md, table.csv, walltime.md and curves-<task>.svg into `out` from
+    `out/runs`; returns the files written."""
+    trials = load(out / "runs")
+    rows = table(trials, resamples=resamples)
+    files = {
+        "table.md": table_markdown(rows),
+        "table.csv": table_csv(rows),
+        "walltime.md": walltime_markdown(trials),
+    }
+    for task in plan.TASKS:
+        series = curve_series(trials, task)
+        if series:
+            files[f"curves-{task}.svg"] = svg.curves(task, series)
+    for name, text in files.items():
+        tmp = out / f".{name}.tmp"
+        tmp.write_text(text)
+        tmp.replace(out / name)
+    return sorted(files)
+
+
+def splice(doc: str, marker: str, text: str) -> str:
+    """Replaces what lies between `<!-- marker:start -->` and `<!-- marker:end -->` in `doc`."""
+    start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
+    i, j = doc.find(start), doc.find(end)
+    if i < 0 or j < i:
+        raise ValueError(f"no {start} … {end} block")
+    return doc[: i + len(start)] + "\n" + text + doc[j:]
+
+
+def update_doc(doc_path: pathlib.Path, out: pathlib.Path) -> None:
+    """Copies table.md and walltime.md into the marked blocks of docs/mujoco.md."""
+    doc = doc_path.read_text()
+    doc = splice(doc, "table", (out / "table.md").read_text())
+    doc = splice(doc, "walltime", (out / "walltime.md").read_text())
+    tmp = doc_path.with_name(f".{doc_path.name}.tmp")
+    tmp.write_text(doc)
+    tmp.replace(doc_path)

@@ -1,0 +1,274 @@
+"""The MuJoCo benchmark harness's pure parts (benchmarks/mujoco/): the IQM and the stratified
+bootstrap against hand-computed and exactly enumerated cases, the trial keys, shards,
+atomic trial directories and resumption, and the table's cells. No torch, no MuJoCo: numpy
+only, a few seconds. Each check is also run on an injected fault (its twin) that it must
+catch."""
+
+import itertools
+import json
+import os
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "benchmarks" / "mujoco"))
+
+import bench  # noqa: E402
+import plan  # noqa: E402
+import report  # noqa: E402
+import stats  # noqa: E402
+import store  # noqa: E402
+
+
+# ---- IQM ---------------------------------------------------------------------------------
+
+
+def iqm_is_right(f) -> bool:
+    # hand-computed: sorted [1 2 3 4 5 7 8 100], drop 2 each side -> (3+4+5+7)/4 = 4.75
+    ok = f([1, 2, 3, 4, 5, 100, 7, 8]) == 4.75
+    ok &= f([3, 1, 2]) == 2.0  # n < 4: nothing dropped, the mean
+    ok &= f([10, 0, 1, 2, -50]) == 1.0  # n = 5: drop 1 each side -> (0+1+2)/3
+    ok &= f([0, 1, 3, 10]) == 2.0
+    return bool(ok)
+
+
+def test_iqm_hand_computed():
+    assert iqm_is_right(stats.iqm)
+
+
+def test_iqm_twin_wrong_trimming_is_caught():
+    def trims_too_much(x):
+        a = np.sort(x)
+        k = len(a) // 4 + 1
+        return float(a[k : len(a) - k].mean()) if len(a) > 2 * k else float(np.median(a))
+
+    assert not iqm_is_right(trims_too_much)
+    assert not iqm_is_right(lambda x: float(np.median(x)))
+    assert not iqm_is_right(lambda x: float(np.mean(x)))
+
+
+def test_iqm_of_nothing_is_an_error():
+    with pytest.raises(ValueError):
+        stats.iqm([])
+
+
+# ---- bootstrap ---------------------------------------------------------------------------
+
+X = [0.0, 1.0, 3.0, 10.0]
+
+
+def exact_distribution():
+    """All 4^4 equally likely resamples of X, each scored by the mean of its middle two
+    (the IQM of four values, computed here by another route)."""
+    counts = {}
+    for idx in itertools.product(range(4), repeat=4):
+        r = sorted(X[i] for i in idx)
+        v = (r[1] + r[2]) / 2
+        counts[v] = counts.get(v, 0) + 1
+    return {v: c / 256 for v, c in counts.items()}
+
+
+def bootstrap_matches_exact(resamples=4000) -> bool:
+    values = stats.bootstrap_distribution([X], stats.iqm, resamples=resamples)
+    exact = exact_distribution()
+    for v, p in exact.items():
+        freq = float(np.mean(values == v))
+        sd = (p * (1 - p) / resamples) ** 0.5
+        if abs(freq - p) > 5 * sd:  # 5 sigma at a fixed seed
+            return False
+    return set(np.unique(values)) <= set(exact)
+
+
+def test_bootstrap_distribution_matches_exact_enumeration():
+    assert exact_distribution()[0.0] == 13 / 256  # hand check of one entry: 1 + 4·3 resamples
+    assert bootstrap_matches_exact()
+    # the exact 2.5% and 97.5% quantiles are 0 and 10 (P(0) = P(10) = 13/256 > 2.5%)
+    point, lo, hi = stats.stratified_bootstrap_ci([X], stats.iqm, resamples=4000)
+    assert (point, lo, hi) == (2.0, 0.0, 10.0)
+
+
+def test_bootstrap_twin_without_replacement_is_caught(monkeypatch):
+    monkeypatch.setattr(stats, "_resample", lambda rng, s: rng.permutation(s))
+    assert not bootstrap_matches_exact()
+
+
+def test_stratified_resamples_each_task_on_its_own(monkeypatch):
+    # two tasks of two seeds: every stratified resample pools two 0s and two 1s, so the IQM
+    # (mean of the middle two of four) is always 0.5
+    strata = [[0.0, 0.0], [1.0, 1.0]]
+    assert stats.stratified_bootstrap_ci(strata, resamples=500) == (0.5, 0.5, 0.5)
+
+    # twin: resampling the pooled values, ignoring the strata, gives other values
+    def pooled(strata, stat=stats.iqm, resamples=500, seed=stats.BOOTSTRAP_SEED):
+        return stats.bootstrap_distribution([np.concatenate([np.asarray(s) for s in strata])], stat, resamples, seed)
+
+    assert np.ptp(pooled(strata)) > 0
+
+
+def test_bootstrap_is_a_function_of_the_data():
+    a = stats.stratified_bootstrap_ci([[1.0, 5.0, 2.0, 8.0, 3.0]], resamples=300)
+    b = stats.stratified_bootstrap_ci([[1.0, 5.0, 2.0, 8.0, 3.0]], resamples=300)
+    assert a == b and a[1] <= a[0] <= a[2]
+
+
+# ---- plan, keys, shards ------------------------------------------------------------------
+
+
+def test_trpo_hyperparameters_are_the_zoo_mujoco_defaults():
+    hp = plan.trpo_hyperparams("Hopper-v5")
+    assert (hp["n_envs"], hp["n_steps"], hp["batch_size"], hp["cg_max_steps"], hp["n_critic_updates"]) == (2, 1024, 128, 25, 20)
+    assert plan.trpo_hyperparams("HalfCheetah-v5")["target_kl"] == 0.04
+    assert plan.trpo_hyperparams("Swimmer-v5")["gamma"] == 0.9999
+    assert "target_kl" not in hp and hp["gamma"] == 0.99
+    with pytest.raises(ValueError):
+        plan.trpo_hyperparams("Ant-v5")
+
+
+def test_keys_are_stable_and_distinguish_trials():
+    t = plan.Trial("trpo", "InvertedPendulum-v5", 300_000, 0, plan.trpo_hyperparams("InvertedPendulum-v5"))
+    # the committed results are filed under this key: changing the protocol, the
+    # hyperparameters or the key's recipe must be deliberate (it reruns everything)
+    assert t.key == "03e7e632596adf92405fa90b"
+    assert t.name == "trpo-InvertedPendulum-v5-300k-s0-03e7e632596adf92405fa90b"
+    other = plan.Trial("trpo", "InvertedPendulum-v5", 300_000, 1, t.hyperparams)
+    assert other.key != t.key
+    hp = dict(t.hyperparams, n_steps=2048)
+    assert plan.Trial("trpo", "InvertedPendulum-v5", 300_000, 0, hp).key != t.key
+
+
+def test_plan_order_and_shards_partition_it():
+    trials = plan.plan()
+    assert len(trials) == 6 * 3
+    assert [t.task for t in trials[:3]] == ["InvertedPendulum-v5"] * 3  # cheapest first
+    shards = [plan.shard_of(trials, i, 4) for i in range(4)]
+    names = [t.name for s in shards for t in s]
+    assert sorted(names) == sorted(t.name for t in trials) and len(set(names)) == len(trials)
+    assert plan.parse_shard("2/3") == (2, 3)
+    for bad in ("3/3", "-1/2", "1", "a/b", "0/0"):
+        with pytest.raises(ValueError):
+            plan.parse_shard(bad)
+
+
+# ---- trial directories and resumption ------------------------------------------------------
+
+
+def fake_rows(budget, seed):
+    return [
+        {"step": c, "at_step": c + 2, "eval_mean": float(seed * 10 + c / 50_000), "eval_returns": [float(seed)] * 10,
+         "wall_s": 1.0, "env_s": 0.5, "learner_s": 0.5, "eval_s": 0.1}
+        for c in range(0, budget + 1, 50_000)
+    ]
+
+
+@pytest.fixture
+def fake_runner(monkeypatch):
+    calls = []
+
+    def run(trial, progress=None):
+        calls.append(trial.name)
+        if os.environ.get("FAKE_FAIL") == trial.name:
+            raise KeyboardInterrupt  # as a kill in the middle of this trial
+        return {"rows": fake_rows(trial.budget, trial.seed), "steps": trial.budget + 1000, "totals": {"wall_s": 2.0, "env_s": 1.5, "learner_s": 0.5, "eval_s": 0.2}}
+
+    monkeypatch.setattr(bench, "runner", lambda learner: run)
+    monkeypatch.setattr(bench, "learner_hyperparams", lambda: {"trpo": plan.trpo_hyperparams})
+    return calls
+
+
+def run_cli(out, *extra):
+    return bench.main(["run", "--out", str(out), "--learner", "trpo", "--task", "InvertedPendulum-v5,Reacher-v5", *extra])
+
+
+def test_resume_runs_only_what_is_unfinished(tmp_path, fake_runner, monkeypatch):
+    trials = [t for t in plan.plan() if t.task in ("InvertedPendulum-v5", "Reacher-v5")]
+    # a kill in the middle of the third trial: nothing of it is on disk
+    monkeypatch.setenv("FAKE_FAIL", trials[2].name)
+    with pytest.raises(KeyboardInterrupt):
+        run_cli(tmp_path)
+    runs = tmp_path / "runs"
+    assert sorted(p.name for p in runs.iterdir()) == sorted(t.name for t in trials[:2])
+    # a process killed while writing left a temporary directory (its pid is dead)
+    leftover = runs / f".tmp-{trials[3].name}-999999999"
+    leftover.mkdir()
+    (leftover / "curve.csv").write_text("step,eval_mean\n0,")
+    assert not store.is_finished(runs, trials[3].name)
+    monkeypatch.delenv("FAKE_FAIL")
+    fake_runner.clear()
+    assert run_cli(tmp_path) == 0
+    assert fake_runner == [t.name for t in trials[2:]]  # the finished two were not rerun
+    assert not leftover.exists()
+    assert sorted(p.name for p in runs.iterdir()) == sorted(t.name for t in trials)
+    fake_runner.clear()
+    assert run_cli(tmp_path) == 0 and fake_runner == []  # nothing left to do
+    meta = json.loads((runs / trials[0].name / "trial.json").read_text())
+    assert meta["key"] == trials[0].key and meta["seed"] == trials[0].seed
+
+
+def test_shards_together_run_everything_once(tmp_path, fake_runner):
+    for i in range(3):
+        assert run_cli(tmp_path, "--shard", f"{i}/3") == 0
+    assert len(fake_runner) == 6 and len(set(fake_runner)) == 6
+
+
+def test_a_live_writers_temporary_directory_is_left_alone(tmp_path):
+    live = tmp_path / f".tmp-x-{os.getppid()}"
+    live.mkdir()
+    dead = tmp_path / ".tmp-x-999999999"
+    dead.mkdir()
+    assert store.clean_leftovers(tmp_path, "x") == [dead]
+    assert live.exists()
+
+
+def test_a_finished_trial_is_never_overwritten(tmp_path):
+    store.write_trial(tmp_path, "t", {"trial.json": json.dumps({"name": "t"})})
+    with pytest.raises(FileExistsError):
+        store.write_trial(tmp_path, "t", {"trial.json": "{}"})
+    with pytest.raises(ValueError):
+        store.write_trial(tmp_path, "u", {"curve.csv": ""})
+    assert [m["name"] for m in store.finished_trials(tmp_path)] == ["t"]
+
+
+def test_curve_round_trips(tmp_path):
+    rows = fake_rows(100_000, 3)
+    (tmp_path / "c.csv").write_text(store.curve_text(rows))
+    back = store.read_curve(tmp_path / "c.csv")
+    assert [r["eval_mean"] for r in back] == [r["eval_mean"] for r in rows]
+    assert back[1]["eval_returns"] == [3.0] * 10 and back[1]["at_step"] == 50_002
+
+
+# ---- the table ---------------------------------------------------------------------------
+
+
+def meta(learner, task, budget, seed, independent=False):
+    return {"learner": learner, "task": task, "budget": budget, "seed": seed, "budget_independent": independent}
+
+
+def test_score_at_reads_off_only_budget_independent_runs():
+    rows = fake_rows(1_000_000, 1)
+    assert report.score_at(meta("nac", "Hopper-v5", 1_000_000, 1), rows, 1_000_000) == rows[-1]["eval_mean"]
+    assert report.score_at(meta("nac", "Hopper-v5", 1_000_000, 1), rows, 300_000) is None
+    assert report.score_at(meta("nac", "Hopper-v5", 1_000_000, 1, True), rows, 300_000) == rows[6]["eval_mean"]
+    assert report.score_at(meta("trpo", "Hopper-v5", 300_000, 1), fake_rows(300_000, 1), 1_000_000) is None
+
+
+def test_table_cells_and_missing_cells():
+    trials = [(meta("trpo", "Hopper-v5", 300_000, s), fake_rows(300_000, s)) for s in range(4)]
+    rows = report.table(trials, resamples=200)
+    hop = next(r for r in rows if r["task"] == "Hopper-v5")
+    c = hop[("trpo", 300_000)]
+    # final evals are 10·s + 6 for s = 0..3: the IQM drops one each side -> (16 + 26)/2
+    assert c["n"] == 4 and c["iqm"] == 21.0 and c["lo"] <= 21.0 <= c["hi"]
+    assert hop[("nac", 300_000)]["n"] == 0 and hop["published_trpo_1m"] == 3372
+    md = report.table_markdown(rows)
+    assert "| Hopper-v5 | 21 [" in md and "— |" in md
+
+
+def test_the_doc_blocks_are_replaced_and_nothing_else(tmp_path):
+    doc = "intro\n<!-- table:start -->\nold\n<!-- table:end -->\nmiddle\n<!-- walltime:start -->\n<!-- walltime:end -->\nend\n"
+    assert report.splice(doc, "table", "NEW\n") == doc.replace("old\n", "NEW\n")
+    with pytest.raises(ValueError):
+        report.splice("no markers", "table", "x")
