@@ -117,6 +117,10 @@ def cmd_run(args) -> int:
     trials = select(args)
     todo = [t for t in trials if not store.is_finished(runs, t.name)]
     print(f"{len(trials)} trial(s) selected, {len(trials) - len(todo)} finished, {len(todo)} to run", flush=True)
+    if args.list:
+        for t in todo:
+            print(f"  {t.name}")
+        return 0
     failed = 0
     for k, t in enumerate(todo[: args.max_trials] if args.max_trials else todo):
         print(f"[{k + 1}/{len(todo)}] {t.name}", flush=True)
@@ -198,6 +202,7 @@ def main(argv=None) -> int:
             s.add_argument("--task", default="", help="comma-separated task ids")
         if name == "run":
             s.add_argument("--max-trials", type=int, default=0, help="stop after K trials (0: all)")
+            s.add_argument("--list", action="store_true", help="list the trials that would run, run nothing")
     args = p.parse_args(argv)
     return {"run": cmd_run, "status": cmd_status, "report": cmd_report, "env": cmd_env}[args.cmd](args)
 

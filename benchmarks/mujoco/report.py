@@ -65,6 +65,10 @@ def table(trials, cells=CELLS, resamples: int = 2000) -> list[dict]:
     return rows
 
 
+def _budget(b: int) -> str:
+    return f"{b // 1000}k" if b < 1_000_000 else f"{b / 1e6:g}M"
+
+
 def _fmt(c: dict) -> str:
     if c["n"] == 0:
         return "—"
@@ -73,7 +77,7 @@ def _fmt(c: dict) -> str:
 
 def table_markdown(rows, cells=CELLS) -> str:
     cols = list(cells)
-    head = ["task"] + [f"{LABELS[learner]} @ {b // 1000}k" for learner, b in cols] + ["published TRPO @ 1M (reference)"]
+    head = ["task"] + [f"{LABELS[learner]} @ {_budget(b)}" for learner, b in cols] + ["published TRPO @ 1M (reference)"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         pub = r["published_trpo_1m"]
@@ -107,9 +111,42 @@ def walltime_markdown(trials) -> str:
         tt = meta["totals"]
         ratio = tt["learner_s"] / tt["env_s"] if tt["env_s"] > 0 else math.inf
         out.append(
-            f"| {meta['learner']} | {meta['task']} | {meta['budget'] // 1000}k | {meta['seed']} | {meta['steps']} | "
+            f"| {meta['learner']} | {meta['task']} | {_budget(meta['budget'])} | {meta['seed']} | {meta['steps']} | "
             f"{tt['wall_s']:.0f} | {tt['env_s']:.0f} | {tt['learner_s']:.0f} | {ratio:.2f} | {tt['eval_s']:.0f} | {meta['steps'] / tt['wall_s']:.0f} |"
         )
+    return "\n".join(out) + "\n"
+
+
+def _row_at(curve: list[dict], step: int) -> dict | None:
+    return next((r for r in curve if r["step"] == step), None)
+
+
+def speed_markdown(trials, step: int = 300_000) -> str:
+    """Per task, at the same number of steps: the median over seeds of the training wall time
+    (evaluation excluded) and of the learner's time over the environment's, for each learner,
+    and this project's wall time over TRPO's (issue 22's targets: learner/env <= 0.1, wall
+    ratio <= 1/3)."""
+    out = [
+        f"| task | TRPO wall s @ {_budget(step)} | TRPO learner/env | nac wall s @ {_budget(step)} | nac learner/env | nac wall / TRPO wall |",
+        "|---|---|---|---|---|---|",
+    ]
+    for task in plan.TASKS:
+        med = {}
+        for learner in ("trpo", "nac"):
+            walls, ratios = [], []
+            for meta, curve in trials:
+                row = _row_at(curve, step) if meta["learner"] == learner and meta["task"] == task else None
+                if row is not None:
+                    walls.append(row["wall_s"])
+                    ratios.append(row["learner_s"] / row["env_s"] if row["env_s"] > 0 else math.inf)
+            med[learner] = (float(np.median(walls)), float(np.median(ratios)), len(walls)) if walls else None
+        cells = []
+        for learner in ("trpo", "nac"):
+            m = med[learner]
+            cells += [f"{m[0]:.0f} (n={m[2]})", f"{m[1]:.2f}"] if m else ["—", "—"]
+        both = med["trpo"] and med["nac"]
+        cells.append(f"{med['nac'][0] / med['trpo'][0]:.2f}" if both else "—")
+        out.append("| " + " | ".join([task] + cells) + " |")
     return "\n".join(out) + "\n"
 
 
@@ -141,6 +178,7 @@ def write(out: pathlib.Path, resamples: int = 2000) -> list[str]:
         "table.md": table_markdown(rows),
         "table.csv": table_csv(rows),
         "walltime.md": walltime_markdown(trials),
+        "speed.md": speed_markdown(trials),
     }
     for task in plan.TASKS:
         series = curve_series(trials, task)
@@ -167,6 +205,7 @@ def update_doc(doc_path: pathlib.Path, out: pathlib.Path) -> None:
     doc = doc_path.read_text()
     doc = splice(doc, "table", (out / "table.md").read_text())
     doc = splice(doc, "walltime", (out / "walltime.md").read_text())
+    doc = splice(doc, "speed", (out / "speed.md").read_text())
     tmp = doc_path.with_name(f".{doc_path.name}.tmp")
     tmp.write_text(doc)
     tmp.replace(doc_path)

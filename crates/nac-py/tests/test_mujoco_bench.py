@@ -272,3 +272,16 @@ def test_the_doc_blocks_are_replaced_and_nothing_else(tmp_path):
     assert report.splice(doc, "table", "NEW\n") == doc.replace("old\n", "NEW\n")
     with pytest.raises(ValueError):
         report.splice("no markers", "table", "x")
+
+
+def test_speed_table_compares_the_same_steps():
+    def rows(wall, env):
+        f = [r["step"] / 300_000 for r in fake_rows(1_000_000, 0)]
+        return [dict(r, wall_s=wall * x, env_s=env * x, learner_s=(wall - env) * x) for r, x in zip(fake_rows(1_000_000, 0), f)]
+
+    trials = [(meta("trpo", "Swimmer-v5", 300_000, 0), [r for r in rows(900.0, 300.0) if r["step"] <= 300_000]),
+              (meta("nac", "Swimmer-v5", 1_000_000, 0, True), rows(150.0, 140.0))]
+    md = report.speed_markdown(trials)
+    line = next(ln for ln in md.splitlines() if ln.startswith("| Swimmer-v5"))
+    # TRPO: 900 s, learner/env (900-300)/300 = 2; nac at its 300k row: 150 s, 10/140; ratio 1/6
+    assert line == "| Swimmer-v5 | 900 (n=1) | 2.00 | 150 (n=1) | 0.07 | 0.17 |"
