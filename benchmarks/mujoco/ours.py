@@ -1,9 +1,10 @@
 """This project's learner in the benchmark: an adapter from the harness to the Python API
-(`nac.train`, `res.policy.act`), scored by the same protocol as the peer (protocol.py).
+(`nac.train`, `info.policy.act`; /work/notes/ng.md, docs/python.md), scored by the same
+protocol and the same evaluation code as the peer (protocol.py).
 
 The adapter is the only file that knows the API's shape; `available()` says whether the
-installed `nac` has it (the batch natural-gradient `nac.train(env_id, total_steps=…, seed=…)`
-of issue 22), so the plan lists this learner's trials only when it can run them.
+installed `nac` has it (the batch natural-gradient `nac.train(env_id, total_steps=…, seed=…,
+callback=…)` of issue 22), so the plan lists this learner's trials only when it can run them.
 """
 
 from __future__ import annotations
@@ -23,34 +24,55 @@ def available() -> bool:
         params = inspect.signature(nac.train).parameters
     except (AttributeError, TypeError, ValueError):
         return False
-    return "total_steps" in params and "callback" in params
+    return "total_steps" in params and "callback" in params and callable(getattr(nac, "default_hyperparams", None))
 
 
 def hyperparams(task: str) -> dict:
-    """The learner's defaults (what the key hashes): the package version and the defaults
-    the API reports, so a change of defaults makes new trials."""
+    """What the key hashes for this learner: the package version and the defaults the API
+    reports for the task, so new defaults make new trials."""
     import nac
+    from importlib import metadata
 
-    hp = {"nac_version": getattr(nac, "__version__", "unknown"), "defaults": "nac.train defaults"}
-    describe = getattr(nac, "default_hyperparams", None)
-    if callable(describe):
-        hp["defaults"] = describe(task)
-    return hp
+    return {"nac_version": metadata.version("nac"), "defaults": nac.default_hyperparams(task)}
 
 
 def run(trial: Trial, progress=None) -> dict:
     import nac
 
     rec = Recorder(trial.task, trial.seed, trial.budget)
-    state = {"env_s": 0.0}
+    state = {"env_s": 0.0, "step": 0, "policy": None}
+
+    def record(step: int) -> None:
+        n = len(rec.rows)
+        rec.maybe_eval(step, state["policy"].act, state["env_s"])
+        if progress:
+            for row in rec.rows[n:]:
+                progress(row)
 
     def on_iteration(info) -> None:
-        state["env_s"] = float(info.env_seconds)
-        n = len(rec.rows)
-        rec.maybe_eval(int(info.step), info.policy.act, state["env_s"])
-        if progress and len(rec.rows) > n:
-            progress(rec.rows[-1])
+        # `info.policy` is the policy after this iteration's update: the one in force from
+        # step `info.step` on. The step-0 checkpoint is evaluated with the first policy the
+        # API shows (before the first update if it calls back at iteration 0; `at_step`
+        # says which).
+        state.update(env_s=float(info.env_seconds), step=int(info.step), policy=info.policy)
+        record(state["step"])
 
     res = nac.train(trial.task, total_steps=trial.budget, seed=trial.seed, callback=on_iteration, progress=False)
-    steps = int(res.history[-1]["step"]) if len(res.history) else 0
-    return {"rows": rec.rows, "steps": steps, "totals": rec.totals(state["env_s"]), "budget_independent": True}
+    # the API makes only full batches (never more than total_steps): the final policy is in
+    # force at the budget's last checkpoints when the last batch ends short of them
+    state["policy"] = res.policy
+    rec.schedule.pending = [c for c in rec.schedule.pending if c <= trial.budget]
+    n = len(rec.rows)
+    for c in list(rec.schedule.pending):
+        rec.maybe_eval(c, res.policy.act, state["env_s"])
+        rec.rows[-1]["at_step"] = state["step"]
+    if progress:
+        for row in rec.rows[n:]:
+            progress(row)
+    return {
+        "rows": rec.rows,
+        "steps": state["step"],
+        "totals": rec.totals(state["env_s"]),
+        "budget_independent": True,  # ng: the defaults do not depend on total_steps
+        "notes": f"iterations: {len(res.history)}",
+    }

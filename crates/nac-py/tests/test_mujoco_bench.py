@@ -285,3 +285,40 @@ def test_speed_table_compares_the_same_steps():
     line = next(ln for ln in md.splitlines() if ln.startswith("| Swimmer-v5"))
     # TRPO: 900 s, learner/env (900-300)/300 = 2; nac at its 300k row: 150 s, 10/140; ratio 1/6
     assert line == "| Swimmer-v5 | 900 (n=1) | 2.00 | 150 (n=1) | 0.07 | 0.17 |"
+
+
+def test_the_nac_adapter_evaluates_every_checkpoint_even_after_a_short_last_batch(monkeypatch):
+    """ours.py against a stand-in for nac.train that, like the real one, makes only full
+    batches (3 × 40 000 = 120 000 of a 150 000 budget) and calls back after each: the
+    checkpoints 0, 50k, 100k are evaluated in the callbacks, 150k (which the last batch falls
+    short of) with the final policy. Pendulum-v1 stands in for MuJoCo."""
+    import types
+
+    import ours
+
+    class Policy:
+        def __init__(self, k):
+            self.k = k
+
+        def act(self, obs):
+            return np.array([self.k])
+
+    calls = []
+
+    def train(env, *, total_steps, seed, callback, progress):
+        calls.append((env, total_steps, seed, progress))
+        for i in range(1, total_steps // 40_000 + 1):
+            callback(types.SimpleNamespace(step=40_000 * i, policy=Policy(0.1 * i), env_seconds=float(i)))
+        return types.SimpleNamespace(policy=Policy(-0.5), history=[{}] * 3)
+
+    monkeypatch.setitem(sys.modules, "nac", types.SimpleNamespace(train=train))
+    out = ours.run(plan.Trial("nac", "Pendulum-v1", 150_000, 0, {}))
+    rows = out["rows"]
+    assert calls == [("Pendulum-v1", 150_000, 0, False)]
+    assert [r["step"] for r in rows] == [0, 50_000, 100_000, 150_000]
+    assert [r["at_step"] for r in rows] == [40_000, 80_000, 120_000, 120_000]
+    assert out["steps"] == 120_000 and out["budget_independent"]
+    assert all(len(r["eval_returns"]) == 10 for r in rows)
+    # 150k is scored with the final policy (torque -0.5), not the last callback's (0.3)
+    assert rows[3]["eval_mean"] != rows[2]["eval_mean"]
+    assert [r["env_s"] for r in rows] == [1.0, 2.0, 3.0, 3.0]
