@@ -165,7 +165,8 @@ def curve_series(trials, task: str, resamples: int = 1000) -> list[dict]:
             vals = [r["eval_mean"] for c in curves for r in c if r["step"] == s]
             p, lo, hi = stats.stratified_bootstrap_ci([vals], stats.iqm, resamples=resamples)
             xs.append(s), ys.append(p), los.append(lo), his.append(hi)
-        series.append({"label": f"{LABELS.get(learner, learner)} ({len(curves)} seeds)", "x": xs, "y": ys, "lo": los, "hi": his})
+        short = {"trpo": "sb3-contrib TRPO", "nac": "nac"}.get(learner, learner)
+        series.append({"label": f"{short}\n{_budget(budget)} runs, {len(curves)} seeds", "x": xs, "y": ys, "lo": los, "hi": his})
     return series
 
 
@@ -183,7 +184,9 @@ def write(out: pathlib.Path, resamples: int = 2000) -> list[str]:
     for task in plan.TASKS:
         series = curve_series(trials, task)
         if series:
-            files[f"curves-{task}.svg"] = svg.curves(task, series)
+            pub = plan.PUBLISHED_TRPO_1M.get(task)
+            refs = [(f"published sb3-contrib TRPO at 1M: {pub}", pub)] if pub is not None else []
+            files[f"curves-{task}.svg"] = svg.curves(task, series, refs)
     for name, text in files.items():
         tmp = out / f".{name}.tmp"
         tmp.write_text(text)

@@ -29,11 +29,11 @@ def _fmt(v: float) -> str:
     return f"{v:g}"
 
 
-def curves(title: str, series: list[dict], xlabel: str = "environment steps", ylabel: str = "evaluation return (IQM, 95% CI)") -> str:
+def curves(title: str, series: list[dict], refs: list[tuple[str, float]] = (), xlabel: str = "environment steps", ylabel: str = "evaluation return (IQM, 95% CI)") -> str:
     """`series`: dicts with `label`, `x`, `y`, `lo`, `hi` (equal-length lists)."""
-    W, H, L, R, T, B = 640, 400, 70, 190, 36, 50
+    W, H, L, R, T, B = 720, 400, 70, 250, 36, 50
     xs = [x for s in series for x in s["x"]] or [0, 1]
-    ys = [v for s in series for k in ("y", "lo", "hi") for v in s[k] if math.isfinite(v)] or [0, 1]
+    ys = [v for s in series for k in ("y", "lo", "hi") for v in s[k] if math.isfinite(v)] + [v for _, v in refs] or [0, 1]
     x0, x1 = min(xs), max(xs)
     y0, y1 = min(ys), max(ys)
     if x1 == x0:
@@ -59,6 +59,9 @@ def curves(title: str, series: list[dict], xlabel: str = "environment steps", yl
     o.append(f'<rect x="{L}" y="{T}" width="{W - L - R}" height="{H - T - B}" fill="none" stroke="#333"/>')
     o.append(f'<text x="{(L + W - R) / 2}" y="{H - 12}" text-anchor="middle">{escape(xlabel)}</text>')
     o.append(f'<text transform="translate(16,{(T + H - B) / 2}) rotate(-90)" text-anchor="middle">{escape(ylabel)}</text>')
+    for label, v in refs:
+        o.append(f'<line x1="{L}" y1="{py(v):.1f}" x2="{W - R}" y2="{py(v):.1f}" stroke="#555" stroke-dasharray="6,4"/>')
+        o.append(f'<text x="{L + 6}" y="{py(v) - 5:.1f}" fill="#555">{escape(label)}</text>')
     for i, s in enumerate(series):
         c = COLORS[i % len(COLORS)]
         if len(s["x"]) > 1:
@@ -67,8 +70,9 @@ def curves(title: str, series: list[dict], xlabel: str = "environment steps", yl
             o.append('<polyline fill="none" stroke="{}" stroke-width="2" points="{}"/>'.format(c, " ".join(f"{px(x):.1f},{py(y):.1f}" for x, y in zip(s["x"], s["y"]))))
         for x, y in zip(s["x"], s["y"]):
             o.append(f'<circle cx="{px(x):.1f}" cy="{py(y):.1f}" r="2.5" fill="{c}"/>')
-        ly = T + 16 + 20 * i
+        ly = T + 16 + 36 * i
         o.append(f'<rect x="{W - R + 12}" y="{ly - 9}" width="14" height="10" fill="{c}"/>')
-        o.append(f'<text x="{W - R + 32}" y="{ly}">{escape(s["label"])}</text>')
+        for k, part in enumerate(s["label"].split("\n")):
+            o.append(f'<text x="{W - R + 32}" y="{ly + 15 * k}">{escape(part)}</text>')
     o.append("</svg>")
     return "\n".join(o) + "\n"
