@@ -183,7 +183,8 @@ def cmd_report(args) -> int:
     files = report.write(out)
     doc = out.parent / "mujoco.md"
     if out.resolve() == DEFAULT_OUT.resolve() and doc.exists():
-        report.update_doc(doc, out)
+        planned = plan.plan({"trpo": plan.trpo_hyperparams, "nac": lambda task: {}})
+        report.update_doc(doc, out, planned)
         files.append(str(doc.relative_to(ROOT)))
     print((pathlib.Path(args.out) / "table.md").read_text())
     print("wrote", ", ".join(files))

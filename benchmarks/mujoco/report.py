@@ -203,12 +203,29 @@ def splice(doc: str, marker: str, text: str) -> str:
     return doc[: i + len(start)] + "\n" + text + doc[j:]
 
 
-def update_doc(doc_path: pathlib.Path, out: pathlib.Path) -> None:
-    """Copies table.md and walltime.md into the marked blocks of docs/mujoco.md."""
+def status_markdown(trials, planned) -> str:
+    """Which planned trials have finished, per learner, task and budget."""
+    done = {(m["learner"], m["task"], m["budget"], m["seed"]) for m, _ in trials}
+    groups: dict[tuple, list] = {}
+    for t in planned:
+        groups.setdefault((t.learner, t.task, t.budget), []).append((t.learner, t.task, t.budget, t.seed) in done)
+    out = ["| learner | task | budget | finished seeds |", "|---|---|---|---|"]
+    for (learner, task, budget), flags in groups.items():
+        out.append(f"| {learner} | {task} | {_budget(budget)} | {sum(flags)}/{len(flags)} |")
+    return "\n".join(out) + "\n"
+
+
+def update_doc(doc_path: pathlib.Path, out: pathlib.Path, planned=None) -> None:
+    """Copies table.md, speed.md, walltime.md, the figures and the status into the marked
+    blocks of docs/mujoco.md."""
     doc = doc_path.read_text()
+    if planned is not None:
+        doc = splice(doc, "status", status_markdown(load(out / "runs"), planned))
     doc = splice(doc, "table", (out / "table.md").read_text())
     doc = splice(doc, "walltime", (out / "walltime.md").read_text())
     doc = splice(doc, "speed", (out / "speed.md").read_text())
+    figs = [f"![{t}]({out.name}/curves-{t}.svg)\n" for t in plan.TASKS if (out / f"curves-{t}.svg").exists()]
+    doc = splice(doc, "figures", "\n".join(figs) if figs else "(no finished run yet)\n")
     tmp = doc_path.with_name(f".{doc_path.name}.tmp")
     tmp.write_text(doc)
     tmp.replace(doc_path)
