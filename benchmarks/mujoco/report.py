@@ -150,6 +150,52 @@ def speed_markdown(trials, step: int = 300_000) -> str:
     return "\n".join(out) + "\n"
 
 
+def targets_markdown(rows, trials, step: int = 300_000) -> str:
+    """Issue 22's targets, each stated as met, not met, or not measured yet, from the table
+    and the runs (nothing here is typed by hand)."""
+    out = []
+    both = [r for r in rows if r[("trpo", step)]["n"] and r[("nac", step)]["n"]]
+    wins = [r["task"] for r in both if r[("nac", step)]["iqm"] >= r[("trpo", step)]["iqm"]]
+    losses = [r["task"] for r in both if r["task"] not in wins]
+    out.append(
+        f"- **Equal steps ({_budget(step)}), nac IQM ≥ TRPO IQM on at least 4 of 6 tasks:** "
+        f"{len(wins)} of the {len(both)} tasks measured so far"
+        + (f" (ahead or equal: {', '.join(wins)})" if wins else "")
+        + (f"; behind: {', '.join(losses)}" if losses else "")
+        + ("" if len(both) == 6 else f"; {6 - len(both)} task(s) not measured yet")
+        + "."
+    )
+    for task in ("Swimmer-v5", "Hopper-v5"):
+        r = next(x for x in rows if x["task"] == task)
+        c = r[("nac", 1_000_000)]
+        pub = r["published_trpo_1m"]
+        verdict = "not measured yet" if not c["n"] else ("met" if c["iqm"] >= pub else "not met")
+        shown = f" (IQM {c['iqm']:.0f}, n={c['n']})" if c["n"] else ""
+        out.append(f"- **{task} at 1M ≥ published TRPO {pub}:** {verdict}{shown}.")
+    ratios, walls = [], []
+    for task in plan.TASKS:
+        lr, tw, nw = [], [], []
+        for meta, curve in trials:
+            row = _row_at(curve, step) if meta["task"] == task else None
+            if row is None:
+                continue
+            if meta["learner"] == "nac" and row["env_s"] > 0:
+                lr.append(row["learner_s"] / row["env_s"])
+                nw.append(row["wall_s"])
+            elif meta["learner"] == "trpo":
+                tw.append(row["wall_s"])
+        if lr:
+            ratios.append((task, float(np.median(lr))))
+        if nw and tw:
+            walls.append((task, float(np.median(nw)) / float(np.median(tw))))
+    def listing(pairs, limit):
+        bad = [f"{t} {v:.2f}" for t, v in pairs if v > limit]
+        return f"{len(pairs) - len(bad)} of {len(pairs)} measured tasks within" + (f"; over: {', '.join(bad)}" if bad else "")
+    out.append(f"- **nac learner time ≤ 0.10 × env time (median over seeds, to {_budget(step)}):** " + (listing(ratios, 0.10) if ratios else "not measured yet") + ".")
+    out.append(f"- **nac wall time ≤ ⅓ of TRPO's for the same {_budget(step)} steps:** " + (listing(walls, 1 / 3) if walls else "not measured yet") + ".")
+    return "\n".join(out) + "\n"
+
+
 def curve_series(trials, task: str, resamples: int = 1000) -> list[dict]:
     """Per (learner, budget) group: at each checkpoint, the IQM over the seeds that have it,
     with its bootstrap band."""
@@ -180,6 +226,7 @@ def write(out: pathlib.Path, resamples: int = 2000) -> list[str]:
         "table.csv": table_csv(rows),
         "walltime.md": walltime_markdown(trials),
         "speed.md": speed_markdown(trials),
+        "targets.md": targets_markdown(rows, trials),
     }
     for task in plan.TASKS:
         series = curve_series(trials, task)
@@ -224,6 +271,7 @@ def update_doc(doc_path: pathlib.Path, out: pathlib.Path, planned=None) -> None:
     doc = splice(doc, "table", (out / "table.md").read_text())
     doc = splice(doc, "walltime", (out / "walltime.md").read_text())
     doc = splice(doc, "speed", (out / "speed.md").read_text())
+    doc = splice(doc, "targets", (out / "targets.md").read_text())
     figs = [f"![{t}]({out.name}/curves-{t}.svg)\n" for t in plan.TASKS if (out / f"curves-{t}.svg").exists()]
     doc = splice(doc, "figures", "\n".join(figs) if figs else "(no finished run yet)\n")
     tmp = doc_path.with_name(f".{doc_path.name}.tmp")

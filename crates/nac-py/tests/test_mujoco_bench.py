@@ -322,3 +322,19 @@ def test_the_nac_adapter_evaluates_every_checkpoint_even_after_a_short_last_batc
     # 150k is scored with the final policy (torque -0.5), not the last callback's (0.3)
     assert rows[3]["eval_mean"] != rows[2]["eval_mean"]
     assert [r["env_s"] for r in rows] == [1.0, 2.0, 3.0, 3.0]
+
+
+def test_targets_are_stated_from_the_cells():
+    def at(v, budget):
+        return [dict(r, eval_mean=v, wall_s=r["step"] / 1000, env_s=r["step"] / 2000, learner_s=r["step"] / 2000) for r in fake_rows(budget, 0)]
+
+    trials = [(meta("trpo", "Hopper-v5", 300_000, 0), at(100.0, 300_000)),
+              (meta("nac", "Hopper-v5", 1_000_000, 0, True), at(50.0, 1_000_000)),
+              (meta("trpo", "Swimmer-v5", 300_000, 0), at(10.0, 300_000)),
+              (meta("nac", "Swimmer-v5", 1_000_000, 0, True), at(400.0, 1_000_000))]
+    md = report.targets_markdown(report.table(trials, resamples=50), trials)
+    assert "1 of the 2 tasks measured so far (ahead or equal: Swimmer-v5); behind: Hopper-v5; 4 task(s) not measured yet" in md
+    assert "Swimmer-v5 at 1M ≥ published TRPO 359:** met (IQM 400, n=1)" in md
+    assert "Hopper-v5 at 1M ≥ published TRPO 3372:** not met (IQM 50, n=1)" in md
+    # learner/env = 1 (over 0.10) and the wall ratio 1 (over 1/3) on both tasks
+    assert "0 of 2 measured tasks within; over: Swimmer-v5 1.00, Hopper-v5 1.00" in md
