@@ -180,7 +180,7 @@ def cmd_report(args) -> int:
     import report
 
     out = pathlib.Path(args.out)
-    files = report.write(out)
+    files = report.write(out, planned=plan.plan(learner_hyperparams()))
     doc = out.parent / "mujoco.md"
     if out.resolve() == DEFAULT_OUT.resolve() and doc.exists():
         planned = plan.plan({"trpo": plan.trpo_hyperparams, "nac": lambda task: {}})

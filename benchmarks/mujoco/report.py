@@ -216,10 +216,25 @@ def curve_series(trials, task: str, resamples: int = 1000) -> list[dict]:
     return series
 
 
-def write(out: pathlib.Path, resamples: int = 2000) -> list[str]:
-    """Writes table.md, table.csv, walltime.md and curves-<task>.svg into `out` from
-    `out/runs`; returns the files written."""
-    trials = load(out / "runs")
+def current(trials, planned) -> tuple[list, list]:
+    """(kept, stale): a finished trial is kept unless the plan has its learner under other
+    keys (its hyperparameters or the protocol changed since it ran)."""
+    if planned is None:
+        return list(trials), []
+    keys = {t.key for t in planned}
+    learners = {t.learner for t in planned}
+    kept = [t for t in trials if t[0]["learner"] not in learners or t[0]["key"] in keys]
+    stale = [t for t in trials if t not in kept]
+    return kept, stale
+
+
+def write(out: pathlib.Path, resamples: int = 2000, planned=None) -> list[str]:
+    """Writes table.md, table.csv, walltime.md, speed.md, targets.md and curves-<task>.svg
+    into `out` from the finished trials in `out/runs` that belong to `planned` (see
+    `current`); returns the files written."""
+    trials, stale = current(load(out / "runs"), planned)
+    for meta, _ in stale:
+        print(f"not aggregated (not in the current plan): {meta['name']}")
     rows = table(trials, resamples=resamples)
     files = {
         "table.md": table_markdown(rows),

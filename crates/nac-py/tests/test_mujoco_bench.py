@@ -338,3 +338,12 @@ def test_targets_are_stated_from_the_cells():
     assert "Hopper-v5 at 1M ≥ published TRPO 3372:** not met (IQM 50, n=1)" in md
     # learner/env = 1 (over 0.10) and the wall ratio 1 (over 1/3) on both tasks
     assert "0 of 2 measured tasks within; over: Swimmer-v5 1.00, Hopper-v5 1.00" in md
+
+
+def test_trials_of_an_old_plan_are_not_aggregated():
+    planned = plan.plan()
+    old = dict(meta("trpo", "Hopper-v5", 300_000, 0), key="not-a-current-key", name="old")
+    now = dict(meta("trpo", "Hopper-v5", 300_000, 0), key=next(t.key for t in planned if t.task == "Hopper-v5" and t.seed == 0))
+    other = dict(meta("nac", "Hopper-v5", 1_000_000, 0), key="whatever")  # learner not in this plan: kept
+    kept, stale = report.current([(old, []), (now, []), (other, [])], planned)
+    assert [m for m, _ in kept] == [now, other] and [m for m, _ in stale] == [old]
