@@ -2,41 +2,43 @@
 //!
 //! The learning algorithms of the paper and their relatives, all written against the public
 //! traits ([`nac_env::Environment`], [`nac_policy::Policy`], [`nac_policy::Basis`]) so they
-//! run on any environment, policy and basis that fit.
+//! run on any environment, policy and basis that fit. Every learner is a [`Learner`], run by
+//! an [`Executor`] under a [`Budget`]; `use nac_algo::prelude::*;` brings what a first program
+//! needs.
 //!
-//! | algorithm | file |
-//! |---|---|
-//! | the `Learner` trait, the `Executor`, `Budget`, `Termination` | `learner.rs` |
-//! | step-size rules (fixed, KL-bounded) | `step_rule.rs` |
-//! | LSTD-Q(λ) critic (Table 1), exact and recursive | `lstd_q.rs` |
-//! | convergence tests of the actor (angle test, window) | `convergence.rs` |
-//! | Natural Actor-Critic learner loop (Table 1) | `nac.rs` |
-//! | episodic NAC (NC-2008 Table 2) | `episodic_nac.rs` |
-//! | true vanilla gradient ascent and its learning-rate search | `true_gradient.rs` |
-//! | REINFORCE and GPOMDP, with and without the optimal baseline | `reinforce.rs` |
-//! | Sutton's actor-critic (Section 4.1) | `actor_critic.rs` |
-//! | ε-soft SARSA (Section 4.1) | `sarsa.rs` |
-//! | natural gradient of the tabular Gibbs policy and its exact ascent (Section 4.1) | `tabular_natural.rs` |
-//! | Bradtke's LQR Q-learning (Section 4.2) | `bradtke.rs` |
-//! | PoWER, reward-weighted parameter-space search (Kober & Peters 2008/2011) | `power.rs` |
-//! | CMA-ES, the black-box reference (Hansen 2016) | `cmaes.rs` |
+//! # The families
+//!
+//! | family (module) | paper | what it holds |
+//! |---|---|---|
+//! | [`natural_gradient`] | Section 3, Table 1; NC-2008 Table 2 | the Natural Actor-Critic ([`nac`]), its LSTD-Q(λ) critic ([`lstd_q`]) and convergence test ([`convergence`]); episodic NAC ([`episodic_nac`]) |
+//! | [`vanilla_gradient`] | Section 3.1 (Eq. 4), Fig. 1–2 | exact gradient ascent on the LQR oracle and its rate search ([`true_gradient`]); REINFORCE and GPOMDP ([`reinforce`]) |
+//! | [`tabular`] | Section 4.1 | Sutton's actor-critic ([`actor_critic`]), ε-soft SARSA ([`sarsa`]), the exact tabular natural gradient ([`tabular_natural`]) |
+//! | [`lqr_q_learning`] | Section 4.2 (Eq. 13–14) | Bradtke's LQR Q-learning ([`bradtke`]) |
+//! | [`policy_search`] | beyond the paper (Kober & Peters; Hansen) | PoWER ([`power`]) and CMA-ES ([`cmaes`]) |
+//!
+//! Shared by all, at the top level: the [`Learner`] trait, the [`Executor`], [`Budget`] and
+//! [`Termination`] (`learner.rs`); the step-size rules, fixed or KL-bounded ([`StepRule`],
+//! `step_rule.rs`); the crate's error ([`AlgoError`], `error.rs`).
+//!
+//! The old flat module paths (`nac_algo::nac`, `nac_algo::reinforce`, …) are re-exports of
+//! the modules inside their family, so `nac_algo::nac::Nac` and
+//! `nac_algo::natural_gradient::nac::Nac` name the same type.
 
-pub mod actor_critic;
-pub mod bradtke;
-pub mod cmaes;
-pub mod convergence;
-pub mod episodic_nac;
 pub mod error;
 pub mod learner;
-pub mod lstd_q;
-pub mod nac;
-pub mod power;
-pub mod reinforce;
-pub mod sarsa;
+pub mod lqr_q_learning;
+pub mod natural_gradient;
+pub mod policy_search;
 pub mod step_rule;
-mod tabular_loop;
-pub mod tabular_natural;
-pub mod true_gradient;
+pub mod tabular;
+pub mod vanilla_gradient;
+
+// the old flat module paths, kept as re-exports of the moved modules
+pub use lqr_q_learning::bradtke;
+pub use natural_gradient::{convergence, episodic_nac, lstd_q, nac};
+pub use policy_search::{cmaes, power};
+pub use tabular::{actor_critic, sarsa, tabular_natural};
+pub use vanilla_gradient::{reinforce, true_gradient};
 
 pub use error::AlgoError;
 

@@ -45,9 +45,9 @@
 //! assert_eq!(ac.greedy_actions(), vec![1, 0]); // switch to state 1, then stay
 //! ```
 
+use super::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes, table_sizes};
 use crate::error::{Against, AlgoError, check_dim, check_policy_sizes, check_unit_interval};
 use crate::learner::{Iteration, Learner, Progress, UpdateReport};
-use crate::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes, table_sizes};
 use nac_env::Environment;
 use nac_policy::Policy;
 use rand::Rng;

@@ -43,10 +43,10 @@
 //! assert_eq!(sarsa.greedy_actions(), vec![1, 0]);
 //! ```
 
+use super::tabular_loop::{TabularCore, TabularRule, Visit, index, table_sizes};
 use crate::actor_critic::{RunStats, Schedule, Transition, check_restart, check_stable, check_threshold};
 use crate::error::{AlgoError, check_dim};
 use crate::learner::{Iteration, Learner, Progress};
-use crate::tabular_loop::{TabularCore, TabularRule, Visit, index, table_sizes};
 use nac_env::Environment;
 use nac_policy::{EpsilonSoft, Policy};
 use rand::Rng;

@@ -128,7 +128,7 @@ pub struct TabularNaturalGradient {
 /// them: [`Policy::discrete_sizes`]); [`AlgoError::InvalidHyperparameter`] for zero sizes or
 /// an overflowing `n_states · n_actions`.
 pub fn policy_table<P: Policy>(policy: &P, n_states: usize, n_actions: usize) -> Result<Vec<f64>, AlgoError> {
-    let len = crate::tabular_loop::check_sizes(n_states, n_actions)?;
+    let len = super::tabular_loop::check_sizes(n_states, n_actions)?;
     check_policy(policy)?;
     check_policy_sizes(policy, n_states, n_actions, Against::Table)?;
     let mut pi = vec![0.0; len];
@@ -563,7 +563,7 @@ impl<P: Policy> TabularNatural<P> {
     pub fn new(params: TabularNaturalParams, mdp: &DiscreteMdp, policy: P) -> Result<Self, AlgoError> {
         let (n_states, n_actions) = (mdp.n_states(), mdp.n_actions());
         params.validate(n_actions)?;
-        let len = crate::tabular_loop::check_sizes(n_states, n_actions)?;
+        let len = super::tabular_loop::check_sizes(n_states, n_actions)?;
         check_policy(&policy)?;
         check_policy_sizes(&policy, n_states, n_actions, Against::Environment)?;
         check_dim("policy parameters (tabular layout |S|·|A|)", len, policy.num_params())?;
