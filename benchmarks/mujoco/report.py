@@ -72,7 +72,8 @@ def _budget(b: int) -> str:
 def _fmt(c: dict) -> str:
     if c["n"] == 0:
         return "—"
-    return f"{c['iqm']:.0f} [{c['lo']:.0f}, {c['hi']:.0f}] (n={c['n']})"
+    d = 1 if max(abs(c["iqm"]), abs(c["lo"]), abs(c["hi"])) < 100 else 0
+    return f"{c['iqm']:.{d}f} [{c['lo']:.{d}f}, {c['hi']:.{d}f}] (n={c['n']})"
 
 
 def table_markdown(rows, cells=CELLS) -> str:
