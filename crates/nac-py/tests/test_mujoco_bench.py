@@ -264,7 +264,7 @@ def test_table_cells_and_missing_cells():
     assert c["n"] == 4 and c["iqm"] == 21.0 and c["lo"] <= 21.0 <= c["hi"]
     assert hop[("nac", 300_000)]["n"] == 0 and hop["published_trpo_1m"] == 3372
     md = report.table_markdown(rows)
-    assert "| Hopper-v5 | 21 [" in md and "— |" in md
+    assert "| Hopper-v5 | 21.0 [" in md and "— |" in md
 
 
 def test_the_doc_blocks_are_replaced_and_nothing_else(tmp_path):
