@@ -1,6 +1,6 @@
-//! # nac-env
+#![doc = include_str!("../README.md")]
 //!
-//! Environments and their exact oracles.
+//! ## Contents
 //!
 //! | environment | file | oracle |
 //! |---|---|---|

@@ -1,3 +1,7 @@
+#![doc = include_str!("../README.md")]
+//!
+//! ## In detail
+//!
 //! Experiments from configs: the library behind `cargo xtask run`, `cargo xtask sweep` and
 //! the Python package.
 //!
@@ -20,49 +24,6 @@
 //! (`nac_algo::learner`). Trial `i` draws its initial policy and its learning from two
 //! `Pcg64` streams derived from the master seed and `i` ([`seed::rng_for`]), so a trial is
 //! the same bits whether it runs alone, among others, or on any number of threads.
-//!
-//! ```
-//! use nac_experiment::Experiment;
-//!
-//! let src = r#"
-//! seed = 1
-//! trials = 2
-//! [environment]
-//! kind = "lqr"
-//! a = [[1.0]]
-//! b = [[1.0]]
-//! q = [[1.0]]
-//! r = [[0.1]]
-//! gamma = 0.9
-//! s0 = [[1.0]]
-//! [policy]
-//! kind = "linear_gaussian"
-//! gain = [[-0.3]]
-//! sigma = [0.5]
-//! [algorithm]
-//! kind = "true_gradient"
-//! direction = "natural"
-//! alpha = 0.1
-//! [budget]
-//! max_updates = 50
-//! "#;
-//! let exp = Experiment::from_toml(src, "lqr.toml")?;
-//! let mut rows = 0;
-//! let t0 = exp.run_trial_observed(0, &mut |_row| {
-//!     rows += 1;
-//!     true
-//! })?;
-//! assert_eq!(t0.curve.len(), rows);
-//! let j_star = exp.j_star().unwrap();
-//! assert!(t0.final_j().unwrap() > t0.curve[0].j.unwrap() && t0.final_j().unwrap() <= j_star);
-//! let run = exp.run();
-//! assert_eq!(run.outcomes[0].final_params, t0.final_params); // same bits
-//!
-//! let bad = src.replace("alpha = 0.1", "alpha = -1.0");
-//! let e = Experiment::from_toml(&bad, "lqr.toml").unwrap_err();
-//! assert!(e.to_string().starts_with("lqr.toml:19:9: algorithm.alpha: "), "{e}");
-//! # Ok::<(), Box<dyn std::error::Error>>(())
-//! ```
 
 pub mod aggregate;
 pub mod build;

@@ -1,4 +1,6 @@
-//! # nac-linalg
+#![doc = include_str!("../README.md")]
+//!
+//! ## Contents
 //!
 //! The dense `f64` kernel of nac, built on [faer](https://docs.rs/faer) but exposing only
 //! plain types ([`Matrix`], slices), so that calling crates compile fast and stay fast in

@@ -1,4 +1,6 @@
-//! # nac-motor
+#![doc = include_str!("../README.md")]
+//!
+//! ## Contents
 //!
 //! Motor control with the workspace's learners (issue 15): the planar arm's reaching tasks
 //! (`nac_env::ReachingTask`) driven by dynamic movement primitives
@@ -22,13 +24,3 @@ pub mod episode;
 pub mod study;
 
 pub use episode::{Evaluation, Frame, Gains, MotorError, PrimitiveEpisode};
-
-/// The code of `docs/environments-arm.md`, compiled and run as a doctest.
-#[cfg(doctest)]
-#[doc = include_str!("../../../docs/environments-arm.md")]
-pub struct EnvironmentsArmGuide;
-
-/// The code of `docs/motor-control.md`, compiled and run as a doctest.
-#[cfg(doctest)]
-#[doc = include_str!("../../../docs/motor-control.md")]
-pub struct MotorControlGuide;

@@ -1,3 +1,7 @@
+#![doc = include_str!("../README.md")]
+//!
+//! ## In detail
+//!
 //! Policies and basis functions for the Natural Actor-Critic (Peters, Vijayakumar & Schaal
 //! 2003).
 //!
