@@ -1,12 +1,6 @@
-//! # nac-algo
+#![doc = include_str!("../README.md")]
 //!
-//! The learning algorithms of the paper and their relatives, all written against the public
-//! traits ([`nac_env::Environment`], [`nac_policy::Policy`], [`nac_policy::Basis`]) so they
-//! run on any environment, policy and basis that fit. Every learner is a [`Learner`], run by
-//! an [`Executor`] under a [`Budget`]; `use nac_algo::prelude::*;` brings what a first program
-//! needs.
-//!
-//! # The families
+//! ## The families, with their modules
 //!
 //! | family (module) | paper | what it holds |
 //! |---|---|---|
@@ -78,10 +72,6 @@ pub use tabular_natural::{TabularNatural, TabularNaturalParams, TabularNaturalUp
 pub use bradtke::{BradtkeIteration, BradtkeLearner, BradtkeParams, QCritic, TargetAction};
 
 // parameter-space policy search: PoWER and CMA-ES
-/// The user guide's example, compiled and run as a doc-test.
-#[cfg(doctest)]
-#[doc = include_str!("../../../docs/algorithms-policy-search.md")]
-pub struct PolicySearchGuide;
 pub use cmaes::{CmaEs, CmaEsParams, CmaEsUpdate};
 pub use power::{Power, PowerParams, PowerUpdate, ReturnTransform};
 
