@@ -1,6 +1,6 @@
 """The MuJoCo benchmark: this project's learner against sb3-contrib TRPO (docs/mujoco.md).
 
-    python bench.py run    [--out DIR] [--shard I/N] [--learner trpo,nac] [--task T,…] [--max-trials K]
+    python bench.py run    [--out DIR] [--shard I/N] [--learner trpo,nac] [--task T,…] [--seed S,…] [--max-trials K] [--list]
     python bench.py report [--out DIR]
     python bench.py status [--out DIR]
     python bench.py env    [--out DIR]
@@ -66,6 +66,9 @@ def select(args) -> list[plan.Trial]:
         if unknown:
             raise SystemExit(f"--task: unknown {', '.join(sorted(unknown))}; expected some of {', '.join(plan.TASKS)}")
         trials = [t for t in trials if t.task in want]
+    if args.seed:
+        want = {int(s) for s in args.seed.split(",")}
+        trials = [t for t in trials if t.seed in want]
     return trials
 
 
@@ -201,6 +204,7 @@ def main(argv=None) -> int:
             s.add_argument("--shard", default="0/1", help="I/N: the trials k with k mod N = I")
             s.add_argument("--learner", default="", help="comma-separated: trpo, nac")
             s.add_argument("--task", default="", help="comma-separated task ids")
+            s.add_argument("--seed", default="", help="comma-separated seeds")
         if name == "run":
             s.add_argument("--max-trials", type=int, default=0, help="stop after K trials (0: all)")
             s.add_argument("--list", action="store_true", help="list the trials that would run, run nothing")
