@@ -20,6 +20,8 @@
 //! Bases `φ(x)` for critics implement [`Basis`]: [`ConstantBasis`], [`QuadraticBasis`],
 //! [`OneHotBasis`], [`PolynomialBasis`], [`GaussianRbfBasis`], [`FourierBasis`].
 //! Discrete states and actions are indices stored as `f64` in `x[0]` and `u[0]`.
+//! Module [`batch`] holds the policies for batches of many observations (normalized linear
+//! and random-Fourier-feature Gaussians, with a versioned file) of the batch natural gradient.
 //!
 //! ```
 //! use nac_policy::{LinearGaussian, Policy, SigmaParam};
@@ -44,6 +46,7 @@
 //! ```
 
 pub mod basis;
+pub mod batch;
 pub mod dmp;
 mod epsilon_soft;
 mod error;

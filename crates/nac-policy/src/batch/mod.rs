@@ -1,0 +1,40 @@
+//! Policies for batches of observations, the policies of the batch natural-gradient learner:
+//! observation normalization, linear and random-Fourier-feature Gaussian policies, and their
+//! versioned file.
+//!
+//! * [`ObsNormalizer`]: running mean and variance (a parallel Welford merge per batch),
+//!   `ô = clip((o − μ)/√(σ² + 1e-8), ±10)`, frozen between merges and stored with the policy;
+//! * [`FeatureMap`]: the identity (the linear policy) or [`FourierFeatures`]
+//!   `φ(ô) = √(2/D) cos(P ô/ν + c)` (the RBF policy; `P`, `c` from the seed, `ν` by the
+//!   [`median_bandwidth`] heuristic);
+//! * [`BatchGaussian`]: `a ~ N(W [φ(ô), 1], diag σ²)` with one state-independent `log σ`
+//!   per action dimension; feature rows, means, samples and scores without allocation;
+//! * the file ([`BatchGaussian::save`], [`BatchGaussian::load`]): versioned, checksummed,
+//!   written atomically ([`codec`]).
+//!
+//! ```
+//! use nac_policy::batch::BatchGaussian;
+//! use rand_pcg::Pcg64;
+//!
+//! let mut rng = Pcg64::new(7, 0);
+//! let mut pi = BatchGaussian::fourier(3, 1, 100, &[-0.7], &mut rng).unwrap();
+//! pi.normalizer_mut().merge_batch(&[0.0, 1.0, 2.0, 1.0, -1.0, 0.5]); // two observations
+//! let (mut phi, mut a, mut psi) = (vec![0.0; pi.feature_dim()], [0.0], vec![0.0; pi.num_params()]);
+//! pi.features(&[0.5, 0.0, 1.0], &mut phi);
+//! pi.sample_from_features(&phi, &mut rng, &mut a);
+//! pi.score_from_features(&phi, &a, &mut psi); // ψ = ∇θ log π(a | o)
+//! let back = BatchGaussian::from_bytes(&pi.to_bytes()).unwrap();
+//! assert_eq!(back, pi);
+//! ```
+
+pub mod codec;
+mod features;
+mod file;
+mod gaussian;
+mod normalizer;
+
+pub use codec::FileError;
+pub use features::{FeatureMap, FourierFeatures, median_bandwidth};
+pub use file::{POLICY_FORMAT_VERSION, POLICY_MAGIC};
+pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD};
+pub use normalizer::{CLIP, ObsNormalizer, VAR_EPS};
