@@ -33,6 +33,23 @@ pub enum AlgoError {
         /// Which quantity.
         what: &'static str,
     },
+    /// An environment handed a learner a NaN or infinite observation or reward.
+    #[error(
+        "non-finite {what} from the environment at iteration {iteration}, step {step} \
+         (environment copy {env}, component {index})"
+    )]
+    NonFiniteInput {
+        /// `"observation"` or `"reward"`.
+        what: &'static str,
+        /// Updates made before this batch.
+        iteration: usize,
+        /// Environment steps before this one, over the learner's life.
+        step: usize,
+        /// The environment copy (index in the vector environment).
+        env: usize,
+        /// The component of the observation (0 for a reward).
+        index: usize,
+    },
     /// The learner left the region where its objective is finite (e.g. an unstable gain).
     #[error("diverged: {reason}")]
     Diverged {

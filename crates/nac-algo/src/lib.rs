@@ -29,6 +29,10 @@ pub mod episodic_nac;
 pub mod error;
 pub mod learner;
 pub mod lstd_q;
+/// The natural-gradient family (for now: the batch natural-gradient learner).
+pub mod natural_gradient {
+    pub mod batch;
+}
 pub mod nac;
 pub mod power;
 pub mod reinforce;

@@ -98,6 +98,21 @@ impl FourierFeatures {
         Ok(())
     }
 
+    /// Re-expresses `P` and `c` for a normalization that changed from mean `m0`, inverse
+    /// scale `s0` to `m1`, `s1`, keeping `P·ô/ν + c` the same function of the raw observation.
+    pub(crate) fn reexpress(&mut self, m0: &[f64], s0: &[f64], m1: &[f64], s1: &[f64]) {
+        let n = self.n;
+        for j in 0..self.phase.len() {
+            let row = &mut self.proj[j * n..(j + 1) * n];
+            let mut shift = 0.0;
+            for k in 0..n {
+                shift += row[k] * s0[k] * (m1[k] - m0[k]);
+                row[k] *= s0[k] / s1[k];
+            }
+            self.phase[j] += shift / self.bandwidth;
+        }
+    }
+
     /// Writes `φ(ô)` into `out` (length `D`) for a normalized observation `z` (length `n`).
     #[inline]
     pub fn eval(&self, z: &[f64], out: &mut [f64]) {

@@ -173,6 +173,35 @@ impl BatchGaussian {
         &mut self.normalizer
     }
 
+    /// Merges a batch of raw observations (row-major `rows × n`) into the normalizer and
+    /// re-expresses the parameters so that the mean `μ(o)` is unchanged for every `o` whose
+    /// normalized components stay inside the clip: the linear policy's `W` and bias, or the
+    /// Fourier map's projection `P` and phases `c` (with `s = 1/√(σ² + 1e-8)`:
+    /// `W'ₖ = Wₖ sₖ/s'ₖ`, `b' = b + Σₖ Wₖ sₖ (μ'ₖ − μₖ)`; `P'ⱼₖ = Pⱼₖ sₖ/s'ₖ`,
+    /// `c'ⱼ = cⱼ + Σₖ Pⱼₖ sₖ (μ'ₖ − μₖ)/ν`). The statistics then change what the policy's
+    /// coordinates mean, never what it does, so a step's KL bound is not undone by them.
+    pub fn merge_preserving(&mut self, obs: &[f64]) {
+        let n = self.n;
+        let (m0, s0) = (self.normalizer.mean().to_vec(), self.normalizer.inv_std().to_vec());
+        self.normalizer.merge_batch(obs);
+        let (m1, s1) = (self.normalizer.mean().to_vec(), self.normalizer.inv_std().to_vec());
+        match &mut self.features {
+            FeatureMap::Linear => {
+                let f = n + 1;
+                for i in 0..self.m {
+                    let row = &mut self.theta[i * f..(i + 1) * f];
+                    let mut shift = 0.0;
+                    for k in 0..n {
+                        shift += row[k] * s0[k] * (m1[k] - m0[k]);
+                        row[k] *= s0[k] / s1[k];
+                    }
+                    row[n] += shift;
+                }
+            }
+            FeatureMap::Fourier(ff) => ff.reexpress(&m0, &s0, &m1, &s1),
+        }
+    }
+
     /// The feature map.
     pub fn feature_map(&self) -> &FeatureMap {
         &self.features
@@ -367,6 +396,40 @@ mod tests {
             let h: f64 =
                 pi.log_std().iter().sum::<f64>() + (2.0 * std::f64::consts::PI * std::f64::consts::E).ln();
             assert!((pi.entropy() - h).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn merging_a_batch_preserves_the_mean_action() {
+        for mut pi in policies() {
+            let (mut s, mut a, mut b) = (vec![0.0; pi.feature_dim()], [0.0; 2], [0.0; 2]);
+            let probes = [[0.4, 2.0, -1.0], [1.0, 1.5, 0.3], [-0.2, 2.5, 0.0]];
+            let before: Vec<[f64; 2]> = probes
+                .iter()
+                .map(|o| {
+                    pi.act(o, &mut s, &mut a);
+                    a
+                })
+                .collect();
+            let old_stats = pi.normalizer().clone();
+            pi.merge_preserving(&[5.0, 0.0, 1.0, -3.0, 2.0, 0.0, 0.2, 1.0, 1.5]);
+            assert_ne!(pi.normalizer(), &old_stats);
+            for (o, want) in probes.iter().zip(&before) {
+                pi.act(o, &mut s, &mut b);
+                for i in 0..2 {
+                    assert!(
+                        (b[i] - want[i]).abs() < 1e-12 * (1.0 + want[i].abs()),
+                        "{}: {b:?} vs {want:?}",
+                        pi.feature_map().name()
+                    );
+                }
+            }
+            // a plain merge (the fault this guards against) changes the action
+            let mut plain = pi.clone();
+            plain.normalizer_mut().merge_batch(&[9.0, 9.0, 9.0]);
+            plain.act(&probes[0], &mut s, &mut b);
+            pi.act(&probes[0], &mut s, &mut a);
+            assert!((a[0] - b[0]).abs() > 1e-6);
         }
     }
 

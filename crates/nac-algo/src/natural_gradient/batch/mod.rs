@@ -1,0 +1,77 @@
+//! The batch natural-gradient learner: NAC's compatible critic fitted on a batch, at the
+//! scale of today's motor-control benchmarks.
+//!
+//! Each iteration collects a batch of `N` transitions from `num_envs` environment copies
+//! (each copy starts a new episode at the iteration's start, and its last unfinished
+//! episode is cut at the batch's end as a truncation), then:
+//!
+//! 1. **advantages** by GAE(γ, λ) ([`gae`]) over a [`LinearBaseline`] fitted on earlier
+//!    batches — a truncation (a time limit, the batch's cut) bootstraps from `V(s')`, a
+//!    termination does not;
+//! 2. **scores** `ψₜ = ∇θ log π(aₜ|sₜ)` as the rows of `Ψ` (`N × d`), built once from the
+//!    feature rows kept since the actions were drawn;
+//! 3. **the natural gradient** `w = (F̂ + λI)⁻¹ ĝ`, `ĝ = ΨᵀÂ/N` — the compatible regression
+//!    of the advantages on the scores (the paper's Eq. 7 and Theorem 1, on a batch), with
+//!    `F̂` the empirical `ΨᵀΨ/N` or the Gaussian's analytic Fisher ([`FisherKind`]) and the
+//!    ridge `λ = ridge · tr(F̂)/d` (raised ×10 until the Cholesky factorization succeeds, so
+//!    an observation component that never varies is harmless): solved directly for
+//!    `d ≤ 256`, by conjugate gradients on the matrix-free `F̂v` above ([`NgSolver`]);
+//! 4. **the step** `Δ = α w` with the [`StepRule`](crate::StepRule) (KL-bounded:
+//!    `α = √(2ε / wᵀF̂w)`), optionally backtracked on the batch's exact mean KL and the
+//!    importance-weighted surrogate ([`Backtracking`]);
+//! 5. the baseline is fitted by ridge least squares to this batch's λ-returns (after its
+//!    advantages were formed), and the batch's observations merge into the policy's
+//!    normalizer (the first batch of a fresh policy sets it, and the Fourier bandwidth by the
+//!    median heuristic, before its scores are formed).
+//!
+//! Defaults ([`BatchNgParams::default`]): `λ = 0.97`, `ε = 0.05`, the analytic Fisher,
+//! `ridge = 1e-4`, standardized advantages, baseline ridge `1e-5`, `log σ ≥ −5`.
+//!
+//! ```
+//! use nac_algo::prelude::*;
+//! use nac_algo::natural_gradient::batch::{BatchNaturalGradient, BatchNgParams};
+//! use nac_env::prelude::*;
+//! use nac_policy::batch::BatchGaussian;
+//!
+//! let m = |v: f64| Matrix::from_diag(&[v]);
+//! let mut p = LqrParams::new(m(1.0), m(1.0), m(1.0), m(0.1), 0.9);
+//! p.s0 = Some(m(1.0));
+//! let env = Lqr::new(p).unwrap();
+//! let params = BatchNgParams { num_envs: 4, batch_steps: 400, ..BatchNgParams::default() };
+//! let policy = BatchGaussian::linear(1, 1, &[0.0]).unwrap();
+//! let mut l = BatchNaturalGradient::new(params, policy, env.discount()).unwrap();
+//! let s = run(&mut l, &env, &mut Pcg64::new(1, 0), Budget::updates(3));
+//! assert_eq!((s.updates, s.steps), (3, 1200));
+//! ```
+
+mod baseline;
+mod checkpoint;
+mod gae;
+mod learner;
+mod params;
+mod rollout;
+pub mod solve;
+#[cfg(test)]
+mod tests;
+
+pub use baseline::LinearBaseline;
+pub use checkpoint::{CHECKPOINT_FORMAT_VERSION, CHECKPOINT_MAGIC};
+pub use gae::{StepEnd, gae};
+pub use learner::{BatchNaturalGradient, BatchNgUpdate};
+pub use params::{Backtracking, BatchNgParams, NgSolver};
+pub use solve::FisherKind;
+
+/// The generator of iteration `iteration` of a run seeded `seed`: a [`Pcg64`](rand_pcg::Pcg64)
+/// whose state mixes both (SplitMix64), so a run that draws every random number of an
+/// iteration from it resumes from a checkpoint to the same bits.
+pub fn iteration_rng(seed: u64, iteration: u64) -> rand_pcg::Pcg64 {
+    fn mix(mut z: u64) -> u64 {
+        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    let hi = mix(seed);
+    let lo = mix(hi ^ iteration.wrapping_mul(0xd1b5_4a32_d192_ed03));
+    rand_pcg::Pcg64::new((u128::from(hi) << 64) | u128::from(lo), 0x5851_f42d_4c95_7f2d)
+}

@@ -1,0 +1,379 @@
+//! Tests of the batch natural-gradient learner against independent routes and the LQR oracle.
+
+use super::solve::{CgScratch, FisherBatch, cholesky_solve, conjugate_gradient};
+use super::*;
+use crate::learner::{Budget, Learner, run};
+use nac_env::{Environment, Lqr, LqrParams, Step};
+use nac_linalg::Matrix;
+use nac_policy::batch::{BatchGaussian, FeatureMap};
+use rand::{Rng, RngExt};
+use rand_pcg::Pcg64;
+
+fn lqr(gamma: f64) -> Lqr {
+    // a 2-D system, one input
+    let a = Matrix::from_rows(&[vec![1.0, 0.1], vec![0.0, 1.0]]).unwrap();
+    let b = Matrix::from_rows(&[vec![0.0], vec![0.1]]).unwrap();
+    let mut p = LqrParams::new(a, b, Matrix::from_diag(&[1.0, 0.1]), Matrix::from_diag(&[0.01]), gamma);
+    p.s0 = Some(Matrix::from_diag(&[1.0, 1.0]));
+    Lqr::new(p).unwrap()
+}
+
+fn params(e: usize, n: usize) -> BatchNgParams {
+    BatchNgParams { num_envs: e, batch_steps: n, horizon: 100.0, ..BatchNgParams::default() }
+}
+
+/// A learner after a few iterations, and a clone of it just before the next update (whose
+/// batch the linear-algebra tests read).
+fn batch_of(kind: FeatureMap) -> (BatchNaturalGradient, BatchNaturalGradient) {
+    let env = lqr(0.95);
+    let mut rng = Pcg64::new(11, 3);
+    let pi = match kind {
+        FeatureMap::Linear => BatchGaussian::linear(2, 1, &[0.0]).unwrap(),
+        FeatureMap::Fourier(_) => BatchGaussian::fourier(2, 1, 40, &[0.0], &mut rng).unwrap(),
+    };
+    let mut l = BatchNaturalGradient::new(params(4, 800), pi, env.discount()).unwrap();
+    run(&mut l, &env, &mut rng, Budget::updates(3));
+    let before = l.clone();
+    l.next_update(&env, &mut rng, usize::MAX).unwrap();
+    (before, l)
+}
+
+fn feature_maps() -> Vec<FeatureMap> {
+    let f = nac_policy::batch::FourierFeatures::new(2, 3, 1.0, &mut Pcg64::new(0, 0)).unwrap();
+    vec![FeatureMap::Linear, FeatureMap::Fourier(f)]
+}
+
+fn view<'a>(l: &'a BatchNaturalGradient, kind: FisherKind, inv_var: &'a [f64]) -> FisherBatch<'a> {
+    let (rows, psi, phi, _) = l.last_batch();
+    FisherBatch { kind, rows, psi, phi, f: l.policy().feature_dim(), inv_var }
+}
+
+/// `ĝ = ΨᵀÂ/N` of the last batch.
+fn gradient(l: &BatchNaturalGradient) -> Vec<f64> {
+    let (rows, psi, _, adv) = l.last_batch();
+    let d = l.policy().num_params();
+    let mut g = vec![0.0; d];
+    for r in 0..rows {
+        for k in 0..d {
+            g[k] += psi[r * d + k] * adv[r] / rows as f64;
+        }
+    }
+    g
+}
+
+#[test]
+fn direct_and_conjugate_gradient_solves_agree_to_1e_8() {
+    for kind in feature_maps() {
+        let (before, l) = batch_of(kind);
+        let inv_var = [1.0 / before.policy().sigma(0).powi(2)];
+        for fk in [FisherKind::Empirical, FisherKind::Analytic] {
+            let fb = view(&l, fk, &inv_var);
+            let d = fb.dim();
+            let g = gradient(&l);
+            let ridge = 1e-4 * fb.trace() / d as f64;
+            let mut f = vec![0.0; d * d];
+            fb.matrix(&mut f);
+            let mut direct = g.clone();
+            assert!(cholesky_solve(&mut f, d, ridge, &mut direct));
+            let mut cg = g.clone();
+            let rep = conjugate_gradient(
+                |v, t, o| fb.apply(v, t, o),
+                fb.rows,
+                ridge,
+                &g,
+                &mut cg,
+                10 * d,
+                1e-14,
+                &mut CgScratch::default(),
+            );
+            let norm = direct.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let err = direct.iter().zip(&cg).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+            assert!(
+                err <= 1e-8 * norm,
+                "{fk:?} d = {d}: ‖w_direct − w_cg‖ = {err:e}, ‖w‖ = {norm:e}, {rep:?}"
+            );
+            // the twin: stopped after 2 iterations CG is visibly off, so the check can fail
+            let mut short = g.clone();
+            conjugate_gradient(
+                |v, t, o| fb.apply(v, t, o),
+                fb.rows,
+                ridge,
+                &g,
+                &mut short,
+                2,
+                0.0,
+                &mut CgScratch::default(),
+            );
+            let err2 = direct.iter().zip(&short).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+            assert!(err2 > 1e-8 * norm, "{fk:?}: two CG iterations already agree ({err2:e})");
+        }
+    }
+}
+
+#[test]
+fn the_fisher_vector_product_agrees_with_the_explicit_fisher() {
+    for kind in feature_maps() {
+        let (before, l) = batch_of(kind);
+        let pi = before.policy();
+        let (rows, psi, phi, _) = l.last_batch();
+        let (d, f) = (pi.num_params(), pi.feature_dim());
+        let s2 = pi.sigma(0).powi(2);
+        let inv_var = [1.0 / s2];
+        // explicit F by a different route: the average of per-row matrices
+        let mut emp = vec![0.0; d * d];
+        let mut ana = vec![0.0; d * d];
+        for r in 0..rows {
+            let (p, x) = (&psi[r * d..(r + 1) * d], &phi[r * f..(r + 1) * f]);
+            for a in 0..d {
+                for b in 0..d {
+                    emp[a * d + b] += p[a] * p[b] / rows as f64;
+                }
+            }
+            // the point Fisher of the Gaussian head: φ̃φ̃ᵀ/σ² for W, 2 for log σ
+            for a in 0..f {
+                for b in 0..f {
+                    ana[a * d + b] += x[a] * x[b] / s2 / rows as f64;
+                }
+            }
+            ana[d * d - 1] += 2.0 / rows as f64;
+        }
+        let mut rng = Pcg64::new(5, 5);
+        for (fk, explicit) in [(FisherKind::Empirical, &emp), (FisherKind::Analytic, &ana)] {
+            let fb = view(&l, fk, &inv_var);
+            let mut mat = vec![0.0; d * d];
+            fb.matrix(&mut mat);
+            for k in 0..d * d {
+                assert!((mat[k] - explicit[k]).abs() <= 1e-10 * (1.0 + explicit[k].abs()), "{fk:?} F[{k}]");
+            }
+            for _ in 0..5 {
+                let v: Vec<f64> = (0..d).map(|_| rng.random::<f64>() - 0.5).collect();
+                let mut out = vec![0.0; d];
+                fb.apply(&v, &mut vec![0.0; rows], &mut out);
+                for a in 0..d {
+                    let want: f64 = (0..d).map(|b| explicit[a * d + b] * v[b]).sum();
+                    assert!(
+                        (out[a] - want).abs() <= 1e-10 * (1.0 + want.abs()),
+                        "{fk:?} (Fv)[{a}]: {} vs {want}",
+                        out[a]
+                    );
+                }
+            }
+        }
+        // the two Fishers differ on a finite batch but agree in expectation: same diagonal scale
+        assert!((emp[d * d - 1] - 2.0).abs() < 0.5, "E[ψ_σ²] = {} should be near 2", emp[d * d - 1]);
+    }
+}
+
+/// `ĝ = ΨᵀÂ/N` is the gradient of the importance-weighted surrogate
+/// `L(θ) = mean(π_θ(a|s)/π_old(a|s) · Â)` at `θ_old`; central differences of `L` (through
+/// `log π`, not the score) check it, and a score with a wrong sign fails the check.
+#[test]
+fn the_policy_gradient_is_the_surrogates_gradient_and_a_wrong_score_sign_is_caught() {
+    for kind in feature_maps() {
+        let (before, l) = batch_of(kind);
+        let old = before.policy();
+        let (rows, _, phi, adv) = l.last_batch();
+        let (d, f, m) = (old.num_params(), old.feature_dim(), old.action_dim());
+        // the batch's actions, recovered from the learner that drew them
+        let acts: Vec<f64> = {
+            let psi = l.last_batch().1;
+            // ψ_logσ = ε²/σ² − 1 and ψ_W,bias = ε/σ²: ε = σ² ψ_bias
+            (0..rows)
+                .map(|r| {
+                    let mut mu = vec![0.0; m];
+                    old.mean_from_features(&phi[r * f..(r + 1) * f], &mut mu);
+                    mu[0] + old.sigma(0).powi(2) * psi[r * d + f - 1]
+                })
+                .collect()
+        };
+        let surrogate = |theta: &[f64]| {
+            let mut p = old.clone();
+            p.set_params(theta).unwrap();
+            (0..rows)
+                .map(|r| {
+                    let x = &phi[r * f..(r + 1) * f];
+                    let a = &acts[r..r + 1];
+                    (p.log_prob_from_features(x, a) - old.log_prob_from_features(x, a)).exp() * adv[r]
+                })
+                .sum::<f64>()
+                / rows as f64
+        };
+        let fd: Vec<f64> = (0..d)
+            .map(|k| {
+                let h = 1e-6;
+                let mut t = old.params().to_vec();
+                t[k] += h;
+                let up = surrogate(&t);
+                t[k] -= 2.0 * h;
+                (up - surrogate(&t)) / (2.0 * h)
+            })
+            .collect();
+        let g = gradient(&l);
+        let off = |g: &[f64]| g.iter().zip(&fd).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let scale = fd.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(off(&g) <= 1e-6 * (1.0 + scale), "ĝ vs ∇L: {}", off(&g));
+        let mut twin = g.clone();
+        twin[0] = -twin[0];
+        assert!(fd[0].abs() > 1e-4 && off(&twin) > 1e-3 * scale, "a wrong sign in the score passes");
+    }
+}
+
+/// The learner on the 2-D LQR (a double integrator, unstable at K = 0) reaches the oracle's
+/// optimum: the oracle's `J` of the learned gain (`W` through the normalizer) within 7.5% of
+/// `J*` at the learned σ after 400 iterations, on 3 seeds, with no offset to speak of.
+#[test]
+fn it_learns_the_lqr_to_the_oracles_optimum() {
+    let env = lqr(0.95);
+    let opt = env.optimal().unwrap();
+    let mut worst: f64 = 0.0;
+    for seed in 0..3 {
+        let pi = BatchGaussian::linear(2, 1, &[(0.5f64).ln()]).unwrap();
+        // a KL step of ε = 0.01 keeps moving by that much near the optimum, where J is flat
+        // in K: the final iterate sits within a few percent of J* (1.3–5.0% over seeds 0–5
+        // when this was written), its gain within tens of percent of K*
+        let p = BatchNgParams { step: crate::StepRule::KlBounded { epsilon: 0.01 }, ..params(8, 1600) };
+        let mut l = BatchNaturalGradient::new(p, pi, env.discount()).unwrap();
+        let s = run(&mut l, &env, &mut Pcg64::new(seed, 7), Budget::updates(400));
+        assert_eq!(s.updates, 400, "{s:?}");
+        let pi = l.policy();
+        let z = pi.normalizer();
+        let w = pi.weights();
+        let k: Vec<f64> = (0..2).map(|j| w[j] * z.inv_std()[j]).collect();
+        let offset = w[2] - (0..2).map(|j| k[j] * z.mean()[j]).sum::<f64>();
+        let kmat = Matrix::from_row_major(1, 2, k.clone()).unwrap();
+        let sigma = [pi.sigma(0)];
+        let j = env.expected_return(&kmat, &sigma).unwrap();
+        let j_star = env.expected_return(&opt.k, &sigma).unwrap();
+        let gap = (j - j_star) / j_star.abs();
+        let kerr = (0..2).map(|i| (k[i] - opt.k.get(0, i)).abs() / opt.k.get(0, i).abs()).fold(0.0, f64::max);
+        eprintln!(
+            "seed {seed}: K = {k:?} vs K* = {:?}, offset {offset:.2e}, σ = {:.3e}, J gap {gap:.2e}, K err {kerr:.3}",
+            opt.k.row(0),
+            sigma[0]
+        );
+        assert!(gap.abs() < 0.075 && offset.abs() < 0.2, "seed {seed}");
+        worst = worst.max(gap.abs());
+    }
+    // the untrained policy (K = 0) is far from it: the check can fail
+    let zero = Matrix::from_row_major(1, 2, vec![0.0, 0.0]).unwrap();
+    let j0 = env.expected_return(&zero, &[0.5]);
+    assert!(j0.is_err() || (j0.unwrap() - opt.j).abs() / opt.j.abs() > 0.1);
+    eprintln!("worst J gap {worst:.2e}");
+}
+
+/// An environment whose observation turns NaN at one step and whose second component never
+/// varies.
+#[derive(Debug, Clone)]
+struct Faulty {
+    nan_at: Option<f64>,
+}
+
+impl Environment for Faulty {
+    fn state_dim(&self) -> usize {
+        3
+    }
+    fn action_dim(&self) -> usize {
+        1
+    }
+    fn discount(&self) -> f64 {
+        0.99
+    }
+    fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
+        x.copy_from_slice(&[rng.random::<f64>() - 0.5, 0.0, 7.0]);
+    }
+    fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], _rng: &mut R, next: &mut [f64]) -> Step {
+        next[0] = 0.9 * x[0] + 0.1 * u[0];
+        next[1] = x[1] + 1.0;
+        next[2] = 7.0;
+        if self.nan_at == Some(next[1]) {
+            next[0] = f64::NAN;
+        }
+        Step { reward: -x[0] * x[0], terminated: false, truncated: next[1] >= 50.0 }
+    }
+}
+
+#[test]
+fn constant_components_are_harmless_and_a_nan_observation_names_iteration_and_step() {
+    let env = Faulty { nan_at: None };
+    let pi = BatchGaussian::linear(3, 1, &[0.0]).unwrap();
+    let mut l = BatchNaturalGradient::new(params(2, 200), pi, 0.99).unwrap();
+    let s = run(&mut l, &env, &mut Pcg64::new(1, 1), Budget::updates(5));
+    assert_eq!(s.updates, 5, "{s:?}");
+    assert!(l.policy().params().iter().all(|v| v.is_finite()));
+    // a NaN at the 30th step of an episode, in iteration 0
+    let env = Faulty { nan_at: Some(30.0) };
+    let mut l = BatchNaturalGradient::new(params(2, 200), BatchGaussian::linear(3, 1, &[0.0]).unwrap(), 0.99)
+        .unwrap();
+    let theta0 = l.policy().params().to_vec();
+    let err = l.next_update(&env, &mut Pcg64::new(1, 1), usize::MAX).unwrap_err();
+    match err {
+        crate::AlgoError::NonFiniteInput { what: "observation", iteration: 0, step, env: 0, index: 0 } => {
+            assert_eq!(step, 2 * 29, "{err}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(l.policy().params(), &theta0[..]);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_bits_and_a_checkpoint_resumes_them() {
+    let env = lqr(0.95);
+    let go = |l: &mut BatchNaturalGradient, from: u64, to: u64| {
+        for it in from..to {
+            let mut rng = iteration_rng(42, it);
+            l.next_update(&env, &mut rng, usize::MAX).unwrap();
+        }
+    };
+    for kind in feature_maps() {
+        let pi = match &kind {
+            FeatureMap::Linear => BatchGaussian::linear(2, 1, &[0.0]).unwrap(),
+            FeatureMap::Fourier(_) => {
+                BatchGaussian::fourier(2, 1, 30, &[0.0], &mut Pcg64::new(2, 2)).unwrap()
+            }
+        };
+        let mut a = BatchNaturalGradient::new(params(3, 300), pi.clone(), 0.95).unwrap();
+        go(&mut a, 0, 6);
+        let mut b = BatchNaturalGradient::new(params(3, 300), pi, 0.95).unwrap();
+        go(&mut b, 0, 3);
+        let bytes = b.to_checkpoint(b"history");
+        let (mut c, extra) = BatchNaturalGradient::from_checkpoint(&bytes).unwrap();
+        assert_eq!(extra, b"history");
+        go(&mut c, 3, 6);
+        let bits =
+            |l: &BatchNaturalGradient| l.policy().params().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a), bits(&c));
+        assert_eq!(a.policy(), c.policy());
+        assert_eq!(a.baseline().weights(), c.baseline().weights());
+        // without the checkpoint's normalizer, the resumed run differs (the check can fail)
+        go(&mut b, 3, 6);
+        assert_eq!(bits(&a), bits(&b));
+        let mut d = c.clone();
+        d.policy.normalizer_mut().merge_batch(&[1.0, 1.0]);
+        go(&mut d, 6, 7);
+        go(&mut c, 6, 7);
+        assert_ne!(bits(&c), bits(&d));
+    }
+}
+
+#[test]
+fn next_step_reset_transitions_are_dropped_and_truncations_bootstrap() {
+    // push interface: 2 copies, 3 vector steps; copy 1's second step is a NEXT_STEP reset
+    let pi = BatchGaussian::linear(1, 1, &[0.0]).unwrap();
+    let mut l = BatchNaturalGradient::new(params(2, 6), pi, 0.9).unwrap();
+    let mut rng = Pcg64::new(0, 0);
+    let mut a = [0.0; 2];
+    l.begin_batch();
+    l.act(&[0.0, 1.0], &mut rng, &mut a).unwrap();
+    l.observe(&[1.0, 1.0], &[false, true], &[false, false], &[0.5, 9.0], None).unwrap();
+    l.act(&[0.5, 9.0], &mut rng, &mut a).unwrap();
+    l.observe(&[1.0, 0.0], &[false, false], &[false, false], &[0.7, 2.0], Some(&[true, false])).unwrap();
+    l.act(&[0.7, 2.0], &mut rng, &mut a).unwrap();
+    l.observe(&[1.0, 1.0], &[false, false], &[true, false], &[0.8, 3.0], None).unwrap();
+    let u = l.update().unwrap();
+    assert_eq!((u.batch_steps, u.episodes), (5, 2));
+    assert!((u.mean_return - 2.0).abs() < 1e-12, "{u:?}");
+    // a wrong length is a typed error, not a panic
+    l.begin_batch();
+    assert!(l.act(&[0.0], &mut rng, &mut a).is_err());
+    assert!(l.act(&[f64::INFINITY, 0.0], &mut rng, &mut a).is_err());
+}
