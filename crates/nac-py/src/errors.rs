@@ -42,6 +42,24 @@ create_exception!(
     NacError,
     "A learner stopped with an error (diverged, non-finite estimate, an environment callback failed)."
 );
+create_exception!(
+    nac,
+    NonFiniteError,
+    LearnerError,
+    "An environment returned a NaN or infinite observation or reward (the message gives the iteration and step)."
+);
+create_exception!(
+    nac,
+    PolicyFileError,
+    NacError,
+    "A policy or checkpoint file is of another format version, of another kind, or corrupt."
+);
+create_exception!(
+    nac,
+    UnsupportedSpaceError,
+    ConfigError,
+    "An environment's action or observation space is not supported (the message says what is)."
+);
 
 /// A library error as a Python exception, prefixed with `context` (the function called).
 pub trait IntoPy<T> {
@@ -112,5 +130,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SingularError", py.get_type::<SingularError>())?;
     m.add("ConfigError", py.get_type::<ConfigError>())?;
     m.add("LearnerError", py.get_type::<LearnerError>())?;
+    m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
+    m.add("PolicyFileError", py.get_type::<PolicyFileError>())?;
+    m.add("UnsupportedSpaceError", py.get_type::<UnsupportedSpaceError>())?;
     Ok(())
 }

@@ -6,6 +6,7 @@
 //! The Pythonic surface (dataclasses, Gymnasium environments, argument checking) is the
 //! pure-Python package in `python/nac/`. User guide: `docs/python.md`.
 
+pub mod batch;
 pub mod convert;
 pub mod env;
 pub mod errors;
@@ -25,6 +26,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<env::NativeVectorEnv>()?;
     learn::register(m)?;
+    batch::register(m)?;
     m.add_function(wrap_pyfunction!(experiment::run_config, m)?)?;
     sweep::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -5,7 +5,9 @@
   policy's natural gradient);
 * Gymnasium environments under ``nac/`` (registered on import) and a native vector
   environment (:class:`nac.vector.NacVectorEnv`);
-* the Rust learners on any Gymnasium environment with ``Box`` spaces (:func:`train`), and
+* the batch natural gradient on any Gymnasium environment with ``Box`` spaces
+  (:func:`train`, :func:`evaluate`, :class:`Policy`, :func:`load_policy`), the paper's
+  learners through a per-step callback (``train(env, "episodic_nac", …)``), and
   ``cargo xtask run`` configs (:func:`run`).
 
 Errors are :class:`NacError` (a ``ValueError``) and its subclasses; wrong types raise
@@ -16,6 +18,10 @@ from ._native import (
     ConfigError,
     LearnerError,
     NacError,
+    NonFiniteError,
+    PolicyFileError,
+    UnsupportedSpaceError,
+    Policy,
     NotStabilizableError,
     SingularError,
     UnstablePolicyError,
@@ -33,13 +39,16 @@ from .oracles import (
     gibbs_policy,
 )
 from .learn import TrainResult, train
+from .batch import BatchTrainResult, EvaluationResult, IterationInfo, default_hyperparams, evaluate, load_policy
 from .experiment import RunResult, Trial, run
 from . import envs, vector
 
 envs.register()
 
 __all__ = [
-    "ConfigError", "LearnerError", "NacError", "NotStabilizableError", "SingularError", "UnstablePolicyError",
+    "ConfigError", "LearnerError", "NacError", "NonFiniteError", "PolicyFileError", "UnsupportedSpaceError",
+    "Policy", "BatchTrainResult", "EvaluationResult", "IterationInfo", "default_hyperparams", "evaluate",
+    "load_policy", "NotStabilizableError", "SingularError", "UnstablePolicyError",
     "FisherVectorCheck", "GibbsNaturalGradient", "Lqr", "LqrEvaluation", "LqrOptimum", "Mdp", "MdpEvaluation",
     "MdpOptimum", "gibbs_policy", "TrainResult", "train", "RunResult", "Trial", "run", "envs", "vector", "__version__",
 ]

@@ -99,6 +99,52 @@ class TrainResult:
 
 
 def train(
+    env,
+    learner: Optional[str] = None,
+    *,
+    total_steps: Optional[int] = None,
+    seed: int = 0,
+    policy: Optional[str] = None,
+    num_envs: Optional[int] = None,
+    vectorization: Optional[str] = None,
+    progress: Optional[bool] = None,
+    callback: Optional[Callable] = None,
+    checkpoint=None,
+    checkpoint_every: Optional[int] = None,
+    resume=None,
+    **kwargs,
+):
+    """Trains a policy on ``env`` and returns the result.
+
+    * ``learner=None`` or ``"natural_gradient"`` (the default): the batch natural gradient on
+      ``env`` — an env id, a ``gymnasium.Env`` or a ``gymnasium.vector.VectorEnv`` with
+      ``Box`` spaces — for ``total_steps`` steps; returns a
+      :class:`nac.batch.BatchTrainResult` (``res.policy``, ``res.history``). Keywords:
+      ``policy`` (``"linear"`` or ``"rff"``), ``num_envs``, ``vectorization``, ``progress``,
+      ``callback``, ``checkpoint``, ``checkpoint_every``, ``resume`` and the
+      hyperparameters of :data:`nac.batch.DEFAULTS` (docs/python.md).
+    * ``"episodic_nac"``, ``"nac"``, ``"reinforce"``, ``"gpomdp"``: the paper's learners on a
+      ``gymnasium.Env`` through a per-step callback (:func:`train_callback`); returns a
+      :class:`TrainResult`.
+    """
+    if learner is None or learner == "natural_gradient":
+        from .batch import train_batch
+        return train_batch(
+            env, total_steps=total_steps, seed=seed, policy=policy, num_envs=num_envs,
+            vectorization=vectorization, progress=progress, callback=callback, checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every, resume=resume, **kwargs,
+        )
+    for name, value in [("policy", policy), ("num_envs", num_envs), ("vectorization", vectorization),
+                        ("progress", progress), ("checkpoint", checkpoint),
+                        ("checkpoint_every", checkpoint_every), ("resume", resume)]:
+        if value is not None:
+            raise ConfigError(f"{name}: only the batch natural gradient (learner=None) takes it")
+    if total_steps is not None:
+        kwargs.setdefault("max_steps", total_steps)
+    return train_callback(env, learner, seed=seed, callback=callback, **kwargs)
+
+
+def train_callback(
     env: gym.Env,
     learner: str = "episodic_nac",
     *,
