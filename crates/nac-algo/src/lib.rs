@@ -70,8 +70,9 @@ pub use true_gradient::{
 };
 
 // Section 4.1: Sutton's actor-critic, ε-soft SARSA, the exact tabular natural gradient
-pub use actor_critic::{ActorCritic, ActorCriticParams, RunStats, Schedule, Transition};
+pub use actor_critic::{ActorCritic, ActorCriticParams};
 pub use sarsa::{Sarsa, SarsaParams};
+pub use tabular::{RunStats, Schedule, Transition};
 pub use tabular_natural::{TabularNatural, TabularNaturalParams, TabularNaturalUpdate, TabularSolve};
 
 // Section 4.2: Bradtke's LQR Q-learning

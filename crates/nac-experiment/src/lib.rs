@@ -69,6 +69,7 @@ pub mod build;
 pub mod config;
 pub mod locate;
 pub mod output;
+pub mod plan;
 pub mod prepare;
 pub mod run;
 pub mod seed;

@@ -2,7 +2,7 @@
 //! learning curve with the oracle's `J` after every recorded update.
 
 use crate::build::{AnyBasis, AnyEnv, AnyPolicy, Oracle};
-use crate::prepare::{AlgoPlan, ConfigError, Prepared, algo_error};
+use crate::plan::{AlgoPlan, Prepared};
 use crate::seed::rng_for;
 use nac_algo::prelude::*;
 use nac_algo::{
@@ -378,19 +378,25 @@ fn build_and_drive(
     }
 }
 
-/// Builds trial 0's initial policy and learner (the library's own checks), mapping failures
-/// to config errors.
-pub fn dry_run(p: &Prepared) -> Result<(), ConfigError> {
+/// Why [`dry_run`] could not build trial 0 ([`prepare`](crate::prepare::prepare) places
+/// each in the configuration).
+#[derive(Debug, Clone, PartialEq)]
+pub enum DryRunError {
+    /// The initial policy could not be drawn or built (the message says why).
+    Policy(String),
+    /// The library refused the learner.
+    Algo(AlgoError),
+}
+
+/// Builds trial 0's initial policy and learner: the library's own checks, run once before
+/// any trial.
+pub fn dry_run(p: &Prepared) -> Result<(), DryRunError> {
     let (mut init, mut rng) = trial_rngs(p, 0);
-    let policy = p.policy.initial(&p.oracle, &mut init).map_err(|message| ConfigError {
-        path: "policy".into(),
-        message,
-        span: None,
-    })?;
+    let policy = p.policy.initial(&p.oracle, &mut init).map_err(DryRunError::Policy)?;
     let mut curve = Curve::new(&p.oracle, 1, None, None);
     build_and_drive(p, policy, &mut rng, &mut curve, &mut Map::new(), false)
         .map(|_| ())
-        .map_err(|e| algo_error(&e, &p.config.algorithm))
+        .map_err(DryRunError::Algo)
 }
 
 /// Why a trial whose gain left the discounted-stable set (the oracle's `J = −∞`) ended.

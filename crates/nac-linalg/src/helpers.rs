@@ -2,7 +2,7 @@
 //! parameter blocks.
 
 use crate::error::{LinalgError, Result};
-use crate::matrix::Matrix;
+use crate::matrix::{Matrix, check_square};
 
 /// The Kronecker product `A ⊗ B`.
 pub fn kron(a: &Matrix, b: &Matrix) -> Matrix {
@@ -23,7 +23,7 @@ pub fn kron(a: &Matrix, b: &Matrix) -> Matrix {
 
 /// The symmetric part `(A + Aᵀ)/2` of a square matrix.
 pub fn symmetric_part(a: &Matrix) -> Result<Matrix> {
-    crate::solve::check_square(a, "symmetric part")?;
+    check_square(a, "symmetric part")?;
     let n = a.rows();
     let mut s = a.clone();
     for i in 0..n {
@@ -49,7 +49,7 @@ pub fn symmetric_part(a: &Matrix) -> Result<Matrix> {
 /// overflows internally for entries near `f64::MAX` and then returns wrong but finite
 /// eigenvalues (`1e308·(1 ± i)` came back as `1e308`).
 pub fn spectral_radius(a: &Matrix) -> Result<f64> {
-    crate::solve::check_square(a, "spectral radius")?;
+    check_square(a, "spectral radius")?;
     a.check_finite("spectral radius")?;
     let amax = a.max_abs();
     if a.rows() == 0 || amax == 0.0 {

@@ -2,8 +2,7 @@
 
 use crate::error::{LinalgError, Result};
 use crate::helpers::spectral_radius;
-use crate::matrix::Matrix;
-use crate::solve::check_square;
+use crate::matrix::{Matrix, check_square};
 
 /// Relative tolerance of the doubling iteration.
 const TOLERANCE: f64 = 1e-14;

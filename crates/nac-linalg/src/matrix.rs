@@ -344,6 +344,18 @@ impl std::ops::IndexMut<(usize, usize)> for Matrix {
     }
 }
 
+/// The order `n` of a square matrix, or [`LinalgError::DimensionMismatch`] naming `what`.
+pub(crate) fn check_square(a: &Matrix, what: &'static str) -> Result<usize> {
+    if !a.is_square() {
+        return Err(LinalgError::DimensionMismatch {
+            what,
+            expected: "a square matrix".into(),
+            found: format!("{}x{}", a.rows(), a.cols()),
+        });
+    }
+    Ok(a.rows())
+}
+
 /// `rows · cols`, or [`LinalgError::DimensionMismatch`] naming `what` when it overflows.
 fn element_count(rows: usize, cols: usize, what: &'static str) -> Result<usize> {
     rows.checked_mul(cols).ok_or_else(|| LinalgError::DimensionMismatch {

@@ -3,8 +3,8 @@
 use crate::error::{LinalgError, Result};
 use crate::helpers::{spectral_radius, symmetric_eigenvalues, symmetric_part};
 use crate::lyapunov::{discounted_lyapunov, validate_gamma};
-use crate::matrix::Matrix;
-use crate::solve::{Lu, SolveOptions, check_square, is_positive_definite};
+use crate::matrix::{Matrix, check_square};
+use crate::solve::{Lu, SolveOptions, is_positive_definite};
 
 /// The stabilizing solution of the discounted DARE and its gain.
 #[derive(Debug, Clone, PartialEq)]

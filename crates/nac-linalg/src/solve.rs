@@ -8,7 +8,7 @@
 //! the factorization itself.
 
 use crate::error::{LinalgError, Result};
-use crate::matrix::Matrix;
+use crate::matrix::{Matrix, check_square};
 use faer::Side;
 use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{Mat, MatRef};
@@ -60,17 +60,6 @@ impl SolveOptions {
             })
         }
     }
-}
-
-pub(crate) fn check_square(a: &Matrix, what: &'static str) -> Result<usize> {
-    if !a.is_square() {
-        return Err(LinalgError::DimensionMismatch {
-            what,
-            expected: "a square matrix".into(),
-            found: format!("{}x{}", a.rows(), a.cols()),
-        });
-    }
-    Ok(a.rows())
 }
 
 pub(crate) fn check_vec(b: &[f64], n: usize, what: &'static str) -> Result<()> {

@@ -8,6 +8,7 @@
 //! x')`, … with that generator. Copy `i` of a vector environment reset with `seed` is the
 //! single environment reset with `seed + i`.
 
+use crate::cartpole::{cartpole_linear, cartpole_nonlinear};
 use crate::convert::{check_len, finite, slice_to_py2, to_py1};
 use crate::errors::{IntoPy, NacError};
 use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, Step};
@@ -101,22 +102,6 @@ impl AnyEnv {
             _ => true,
         }
     }
-}
-
-pub(crate) fn cartpole_linear(dt: Option<f64>, noise_sd: f64) -> PyResult<CartPoleLinear> {
-    let mut cp = CartPoleLinear::peters2003();
-    if let Some(dt) = dt {
-        cp = cp.with_dt(dt).py_err("cartpole: dt")?;
-    }
-    cp.with_noise_sd(noise_sd).py_err("cartpole: noise_sd")
-}
-
-fn cartpole_nonlinear(dt: Option<f64>, noise_sd: f64) -> PyResult<CartPoleNonlinear> {
-    let mut cp = CartPoleNonlinear::peters2003();
-    if let Some(dt) = dt {
-        cp = cp.with_dt(dt).py_err("cartpole: dt")?;
-    }
-    cp.with_noise_sd(noise_sd).py_err("cartpole: noise_sd")
 }
 
 /// One environment with its state and generator.

@@ -6,6 +6,7 @@
 //! The Pythonic surface (dataclasses, Gymnasium environments, argument checking) is the
 //! pure-Python package in `python/nac/`. User guide: `docs/python.md`.
 
+mod cartpole;
 pub mod convert;
 pub mod env;
 pub mod errors;

@@ -3,6 +3,7 @@
 //! policy's Fisher matrix and natural gradient). Every number comes from `nac-env` /
 //! `nac-algo`; this file only converts.
 
+use crate::cartpole::cartpole_linear;
 use crate::convert::{check_len, finite, matrix, opt_matrix, shape2, slice_to_py2, to_py1, to_py2, vector};
 use crate::errors::{IntoPy, NacError};
 use nac_algo::TabularSolve;
@@ -75,7 +76,7 @@ impl LqrSystem {
     #[staticmethod]
     #[pyo3(signature = (dt = None, noise_sd = 0.0))]
     fn cartpole(dt: Option<f64>, noise_sd: f64) -> PyResult<Self> {
-        Ok(Self { lqr: crate::env::cartpole_linear(dt, noise_sd)?.lqr().clone() })
+        Ok(Self { lqr: cartpole_linear(dt, noise_sd)?.lqr().clone() })
     }
 
     /// `n`, the state dimension.

@@ -394,6 +394,11 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for Episodic
         rng: &mut R,
         _max_steps: usize,
     ) -> Result<crate::learner::Iteration<EpisodicNacUpdate>, AlgoError> {
+        // The rollouts (`RolloutBatch`) and the actor step (`ascend`) are the ones of
+        // `PolicyGradientAscent`: the same algorithm step, one implementation. What stays
+        // apart differs in meaning: the direction is the regression's natural gradient `w`
+        // (not a likelihood-ratio estimate of `∇J`), and its step size comes from the step
+        // rule on `wᵀF̂w` (not a fixed `α(1 − γ)`).
         let estimate = self.critic.estimate(env, &self.policy, self.rollouts_per_update, rng)?;
         let alpha = self.params.step.alpha(estimate.w_fisher_w);
         let projected = ascend(&mut self.policy, &mut self.theta, alpha, &estimate.w)?;

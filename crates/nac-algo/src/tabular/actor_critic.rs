@@ -45,82 +45,15 @@
 //! assert_eq!(ac.greedy_actions(), vec![1, 0]); // switch to state 1, then stay
 //! ```
 
-use super::tabular_loop::{TabularCore, TabularRule, Visit, check_sizes, table_sizes};
-use crate::error::{Against, AlgoError, check_dim, check_policy_sizes, check_unit_interval};
-use crate::learner::{Iteration, Learner, Progress, UpdateReport};
+pub use super::schedule::Schedule;
+use super::table::{check_tabular, table_sizes};
+use super::tabular_loop::{LoopParams, TabularCore, TabularRule, Visit};
+pub use super::tabular_loop::{RunStats, Transition};
+use crate::error::{AlgoError, check_dim};
+use crate::learner::{Iteration, Learner, Progress};
 use nac_env::Environment;
 use nac_policy::Policy;
 use rand::Rng;
-
-/// A step-size or temperature schedule `c(t)` over the learner's step counter `t`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub enum Schedule {
-    /// `c(t) = c`.
-    Constant(f64),
-    /// `c(t) = max(floor, initial / (1 + t/τ)^κ)`. For step sizes, `κ ∈ (½, 1]` with
-    /// `floor = 0` satisfies the Robbins–Monro conditions; a positive floor keeps tracking.
-    Decaying {
-        /// `c(0)`, finite and `> 0`.
-        initial: f64,
-        /// Time scale `τ > 0` (steps).
-        tau: f64,
-        /// Exponent `κ > 0`.
-        power: f64,
-        /// Lower bound, `0 ≤ floor ≤ initial`.
-        floor: f64,
-    },
-}
-
-impl Schedule {
-    /// Checks the schedule once, at construction: all values finite, `c(t) > 0` for every
-    /// `t` if `positive_floor` (temperatures), `c(t) ≥ 0` otherwise, `τ, κ > 0`. A step size
-    /// may be `Constant(0.0)`: a zero actor step freezes the policy, and the actor-critic's
-    /// critic then evaluates that fixed policy by TD(0) (Section 4.1's advantage check).
-    ///
-    /// Errors: [`AlgoError::InvalidHyperparameter`] naming the schedule.
-    pub fn validate(&self, name: &'static str, positive_floor: bool) -> Result<(), AlgoError> {
-        let bad = |reason: String| Err(AlgoError::InvalidHyperparameter { name, reason });
-        match *self {
-            Schedule::Constant(c) => {
-                if positive_floor && !(c.is_finite() && c > 0.0) {
-                    return bad(format!("constant value must be finite and > 0, got {c}"));
-                }
-                if !(c.is_finite() && c >= 0.0) {
-                    return bad(format!("constant value must be finite and >= 0, got {c}"));
-                }
-            }
-            Schedule::Decaying { initial, tau, power, floor } => {
-                if !(initial.is_finite() && initial > 0.0) {
-                    return bad(format!("initial must be finite and > 0, got {initial}"));
-                }
-                if !(tau.is_finite() && tau > 0.0) {
-                    return bad(format!("tau must be finite and > 0, got {tau}"));
-                }
-                if !(power.is_finite() && power > 0.0) {
-                    return bad(format!("power must be finite and > 0, got {power}"));
-                }
-                if !(floor.is_finite() && (0.0..=initial).contains(&floor)) {
-                    return bad(format!("floor must lie in [0, initial = {initial}], got {floor}"));
-                }
-                if positive_floor && floor <= 0.0 {
-                    return bad("floor must be > 0 (a temperature may not reach 0)".into());
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// The value `c(t)` at step `t`.
-    #[inline]
-    pub fn value(&self, t: u64) -> f64 {
-        match *self {
-            Schedule::Constant(c) => c,
-            Schedule::Decaying { initial, tau, power, floor } => {
-                (initial / (1.0 + t as f64 / tau).powf(power)).max(floor)
-            }
-        }
-    }
-}
 
 /// Hyperparameters of [`ActorCritic`], validated once by [`ActorCritic::new`]. The discount
 /// is the environment's ([`Environment::discount`]); the step budget is the executor's
@@ -165,109 +98,16 @@ impl ActorCriticParams {
     pub fn validate(&self) -> Result<(), AlgoError> {
         self.actor_step.validate("actor_step", false)?;
         self.critic_step.validate("critic_step", false)?;
-        check_restart(self.restart_probability)?;
-        check_threshold(self.divergence_threshold)?;
-        check_stable(self.greedy_stable_steps)
+        self.loop_params().validate()
     }
-}
 
-pub(crate) fn check_restart(p: f64) -> Result<(), AlgoError> {
-    check_unit_interval("restart_probability", p)?;
-    if p >= 1.0 {
-        return Err(AlgoError::InvalidHyperparameter {
-            name: "restart_probability",
-            reason: "must be < 1 (a restart after every step learns nothing beyond x0)".into(),
-        });
-    }
-    Ok(())
-}
-
-pub(crate) fn check_threshold(v: f64) -> Result<(), AlgoError> {
-    crate::error::check_positive("divergence_threshold", v)
-}
-
-pub(crate) fn check_stable(v: Option<u64>) -> Result<(), AlgoError> {
-    if v == Some(0) {
-        return Err(AlgoError::InvalidHyperparameter {
-            name: "greedy_stable_steps",
-            reason: "must be at least 1 (use None to disable)".into(),
-        });
-    }
-    Ok(())
-}
-
-/// What one transition of a tabular learner ([`ActorCritic`], [`Sarsa`](crate::sarsa::Sarsa))
-/// did: the diagnostics of one update.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Transition {
-    /// State index `x_t`.
-    pub state: usize,
-    /// Action index `u_t`.
-    pub action: usize,
-    /// Next-state index `x_{t+1}`.
-    pub next_state: usize,
-    /// Reward `r_t`.
-    pub reward: f64,
-    /// The TD error `δ_t`.
-    pub td_error: f64,
-    /// `|Δθ|` of the one policy parameter the update moved (the actor's `θ_{x_t u_t}`, or
-    /// SARSA's `Q(x_t, u_t)`), i.e. the Euclidean norm of the parameter step taken. A single
-    /// transition's step is noisy (zero whenever `δ_t = 0`), so a positive
-    /// [`Budget::min_step_norm`](crate::Budget::min_step_norm) is no convergence test here.
-    pub step_norm: f64,
-    /// The environment ended the task.
-    pub terminated: bool,
-    /// The environment cut the rollout.
-    pub truncated: bool,
-    /// The learner restarted after this step (`restart_probability`).
-    pub restarted: bool,
-    /// The greedy action of `x_t` changed.
-    pub greedy_changed: bool,
-}
-
-impl UpdateReport for Transition {
-    /// `None`: a single transition moves one table entry by `α·δ`, which is zero whenever
-    /// `δ = 0`, so it says nothing about convergence (the field [`Transition::step_norm`]
-    /// still reports it).
-    fn step_norm(&self) -> Option<f64> {
-        None
-    }
-}
-
-/// Statistics of a tabular learner over its life (every transition since construction).
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub struct RunStats {
-    /// Transitions performed.
-    pub steps: u64,
-    /// Terminations reported by the environment.
-    pub terminations: u64,
-    /// Truncations reported by the environment.
-    pub truncations: u64,
-    /// Restarts drawn by the learner.
-    pub restarts: u64,
-    /// Steps at which some state's greedy action changed.
-    pub greedy_changes: u64,
-    /// Mean reward per step.
-    pub mean_reward: f64,
-    /// Mean `|δ|` over the learner's life.
-    pub mean_abs_td_error: f64,
-    /// Exponential moving average of `|δ|` with weight `1e-3` per step (the recent level).
-    pub recent_abs_td_error: f64,
-}
-
-impl RunStats {
-    pub(crate) fn record(&mut self, tr: &Transition) {
-        self.steps += 1;
-        self.terminations += u64::from(tr.terminated);
-        self.truncations += u64::from(tr.truncated);
-        self.restarts += u64::from(tr.restarted);
-        self.greedy_changes += u64::from(tr.greedy_changed);
-        let k = self.steps as f64;
-        self.mean_reward += (tr.reward - self.mean_reward) / k;
-        let ad = tr.td_error.abs();
-        self.mean_abs_td_error += (ad - self.mean_abs_td_error) / k;
-        let beta = if self.steps == 1 { 1.0 } else { 1e-3 };
-        self.recent_abs_td_error += beta * (ad - self.recent_abs_td_error);
+    /// The hyperparameters of the shared tabular loop.
+    pub(crate) fn loop_params(&self) -> LoopParams {
+        LoopParams {
+            restart_probability: self.restart_probability,
+            divergence_threshold: self.divergence_threshold,
+            greedy_stable_steps: self.greedy_stable_steps,
+        }
     }
 }
 
@@ -463,17 +303,9 @@ impl<E: Environment + ?Sized, P: Policy> Learner<E> for ActorCritic<P> {
         rng: &mut R,
         max_steps: usize,
     ) -> Result<Iteration<Transition>, AlgoError> {
-        let p = self.params;
+        let params = self.params.loop_params();
         let (core, mut rule) = self.parts();
-        core.next_update(
-            &mut rule,
-            env,
-            rng,
-            max_steps,
-            p.restart_probability,
-            p.divergence_threshold,
-            p.greedy_stable_steps,
-        )
+        core.next_update(&mut rule, env, rng, max_steps, params)
     }
 
     /// `steps = updates =` transitions so far.
@@ -484,21 +316,6 @@ impl<E: Environment + ?Sized, P: Policy> Learner<E> for ActorCritic<P> {
     fn policy(&self) -> &P {
         &self.policy
     }
-}
-
-/// Checks that a policy is over one state index and one action index, reports exactly
-/// `n_states` states and `n_actions` actions ([`Policy::discrete_sizes`]; swapped sizes with
-/// the right product are caught here), and has a `n_states × n_actions` parameter table.
-pub(crate) fn check_tabular<P: Policy>(
-    policy: &P,
-    n_states: usize,
-    n_actions: usize,
-) -> Result<(), AlgoError> {
-    let len = check_sizes(n_states, n_actions)?;
-    check_dim("policy state_dim (one state index)", 1, policy.state_dim())?;
-    check_dim("policy action_dim (one action index)", 1, policy.action_dim())?;
-    check_policy_sizes(policy, n_states, n_actions, Against::Table)?;
-    check_dim("policy parameters (table |X|·|U|)", len, policy.num_params())
 }
 
 #[cfg(test)]

@@ -43,8 +43,9 @@
 //! assert_eq!(sarsa.greedy_actions(), vec![1, 0]);
 //! ```
 
-use super::tabular_loop::{TabularCore, TabularRule, Visit, index, table_sizes};
-use crate::actor_critic::{RunStats, Schedule, Transition, check_restart, check_stable, check_threshold};
+use super::schedule::Schedule;
+use super::table::{index, table_sizes};
+use super::tabular_loop::{LoopParams, RunStats, TabularCore, TabularRule, Transition, Visit};
 use crate::error::{AlgoError, check_dim};
 use crate::learner::{Iteration, Learner, Progress};
 use nac_env::Environment;
@@ -105,9 +106,16 @@ impl SarsaParams {
                 reason: format!("the inverse of the smallest temperature {coldest:e} overflows"),
             });
         }
-        check_restart(self.restart_probability)?;
-        check_threshold(self.divergence_threshold)?;
-        check_stable(self.greedy_stable_steps)
+        self.loop_params().validate()
+    }
+
+    /// The hyperparameters of the shared tabular loop.
+    pub(crate) fn loop_params(&self) -> LoopParams {
+        LoopParams {
+            restart_probability: self.restart_probability,
+            divergence_threshold: self.divergence_threshold,
+            greedy_stable_steps: self.greedy_stable_steps,
+        }
     }
 }
 
@@ -305,17 +313,13 @@ impl<E: Environment + ?Sized> Learner<E> for Sarsa {
         rng: &mut R,
         max_steps: usize,
     ) -> Result<Iteration<Transition>, AlgoError> {
-        let p = self.params;
+        // The actor-critic's loop exactly (`TabularCore::next_update` with the same
+        // `LoopParams`); only the rule differs, and in meaning: SARSA's TD error bootstraps on
+        // `Q(x', u')` of the next sampled action and moves the policy's own Q-table, where the
+        // actor-critic's bootstraps on a separate critic `V(x')` and moves both tables.
+        let params = self.params.loop_params();
         let (core, mut rule) = self.parts();
-        core.next_update(
-            &mut rule,
-            env,
-            rng,
-            max_steps,
-            p.restart_probability,
-            p.divergence_threshold,
-            p.greedy_stable_steps,
-        )
+        core.next_update(&mut rule, env, rng, max_steps, params)
     }
 
     /// `steps = updates =` transitions so far.

@@ -9,13 +9,16 @@
 //! [`next_update`](TabularCore::next_update) is one step as a [`Learner`](crate::Learner)
 //! update, with the divergence and greedy-stability tests as its [`Conclusion`].
 //!
+//! What the loop reports lives here too: one [`Transition`] per step and the lifetime
+//! [`RunStats`], and the checks of the loop's own hyperparameters (restart probability,
+//! divergence threshold, greedy-stability window) that both learners' params validate.
+//!
 //! [`ActorCritic`]: crate::actor_critic::ActorCritic
 //! [`Sarsa`]: crate::sarsa::Sarsa
 
-use crate::actor_critic::{RunStats, Transition};
-use crate::error::{AlgoError, check_dim};
-use crate::learner::{Conclusion, Iteration, Progress};
-use crate::tabular_natural::argmax;
+use super::table::{argmax, check_env, index};
+use crate::error::{AlgoError, check_dim, check_positive, check_unit_interval};
+use crate::learner::{Conclusion, Iteration, Progress, UpdateReport};
 use nac_env::{Environment, Step};
 use rand::{Rng, RngExt};
 
@@ -217,19 +220,16 @@ impl TabularCore {
 
     /// One transition of [`step`](Self::step) as a learner update (none if `max_steps` is
     /// 0), concluding [`Conclusion::Diverged`] when the visited entry of `rule`'s table (or
-    /// its extra value) exceeds `divergence_threshold` in magnitude, and
+    /// its extra value) exceeds `params.divergence_threshold` in magnitude, and
     /// [`Conclusion::GreedyStable`] when no greedy action has changed for
-    /// `greedy_stable_steps` steps.
-    #[allow(clippy::too_many_arguments)]
+    /// `params.greedy_stable_steps` steps.
     pub(crate) fn next_update<T, E, R>(
         &mut self,
         rule: &mut T,
         env: &E,
         rng: &mut R,
         max_steps: usize,
-        restart_probability: f64,
-        divergence_threshold: f64,
-        greedy_stable_steps: Option<u64>,
+        params: LoopParams,
     ) -> Result<Iteration<Transition>, AlgoError>
     where
         T: TabularRule,
@@ -239,6 +239,7 @@ impl TabularCore {
         if max_steps == 0 {
             return Ok(Iteration { update: None, conclusion: None });
         }
+        let LoopParams { restart_probability, divergence_threshold, greedy_stable_steps } = params;
         let tr = self.step(rule, env, rng, restart_probability)?;
         let diverged = |what: &str, value: f64| {
             Some(Conclusion::Diverged(format!("|{what}| = {value:e} above divergence_threshold")))
@@ -261,56 +262,124 @@ impl TabularCore {
     }
 }
 
-/// Refuses empty tables and tables whose size `|S|·|A|` overflows; returns `|S|·|A|`.
-pub(crate) fn check_sizes(n_states: usize, n_actions: usize) -> Result<usize, AlgoError> {
-    if n_states == 0 || n_actions == 0 {
+/// The shared loop's own hyperparameters: the same three fields, with the same meaning, in
+/// [`ActorCriticParams`](crate::ActorCriticParams) and [`SarsaParams`](crate::SarsaParams)
+/// (each learner hands them over with its `loop_params`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LoopParams {
+    /// Probability in `[0, 1)` of restarting from `p(x₀)` after a step.
+    pub(crate) restart_probability: f64,
+    /// The divergence stop on the visited table entry (and extra value).
+    pub(crate) divergence_threshold: f64,
+    /// The greedy-stability window, if any.
+    pub(crate) greedy_stable_steps: Option<u64>,
+}
+
+impl LoopParams {
+    /// Checks the three, in this order (the error names the first bad one).
+    pub(crate) fn validate(&self) -> Result<(), AlgoError> {
+        check_restart(self.restart_probability)?;
+        check_threshold(self.divergence_threshold)?;
+        check_stable(self.greedy_stable_steps)
+    }
+}
+
+fn check_restart(p: f64) -> Result<(), AlgoError> {
+    check_unit_interval("restart_probability", p)?;
+    if p >= 1.0 {
         return Err(AlgoError::InvalidHyperparameter {
-            name: "n_states/n_actions",
-            reason: format!("must be at least 1, got {n_states} x {n_actions}"),
+            name: "restart_probability",
+            reason: "must be < 1 (a restart after every step learns nothing beyond x0)".into(),
         });
     }
-    n_states.checked_mul(n_actions).ok_or_else(|| AlgoError::InvalidHyperparameter {
-        name: "n_states/n_actions",
-        reason: format!("the table size {n_states} x {n_actions} overflows usize"),
-    })
+    Ok(())
 }
 
-/// The table sizes `(|S|, |A|)` of a discrete environment ([`Environment::discrete_sizes`]),
-/// checked as by [`check_sizes`].
-///
-/// Errors: [`AlgoError::DimensionMismatch`] for an environment that is not over one state
-/// index and one action index, or reports no discrete sizes (a continuous one);
-/// [`AlgoError::InvalidHyperparameter`] for zero or overflowing sizes.
-pub(crate) fn table_sizes<E: Environment + ?Sized>(env: &E) -> Result<(usize, usize), AlgoError> {
-    check_env(env)?;
-    let (n_states, n_actions) = env.discrete_sizes().ok_or(AlgoError::DimensionMismatch {
-        what: "environment discrete sizes (a tabular learner needs a discrete environment; this one \
-               reports none)",
-        expected: 1,
-        found: 0,
-    })?;
-    check_sizes(n_states, n_actions)?;
-    Ok((n_states, n_actions))
+fn check_threshold(v: f64) -> Result<(), AlgoError> {
+    check_positive("divergence_threshold", v)
 }
 
-/// Checks that an environment carries one state index and one action index.
-#[inline]
-fn check_env<E: Environment + ?Sized>(env: &E) -> Result<(), AlgoError> {
-    check_dim("environment state_dim (one state index)", 1, env.state_dim())?;
-    check_dim("environment action_dim (one action index)", 1, env.action_dim())
+fn check_stable(v: Option<u64>) -> Result<(), AlgoError> {
+    if v == Some(0) {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "greedy_stable_steps",
+            reason: "must be at least 1 (use None to disable)".into(),
+        });
+    }
+    Ok(())
 }
 
-/// Reads a discrete index stored as an `f64`, refusing anything but a whole number in
-/// `0..n` (an environment or policy that does not fit the table).
-#[inline]
-pub(crate) fn index(what: &'static str, v: f64, n: usize) -> Result<usize, AlgoError> {
-    if v >= 0.0 && v.fract() == 0.0 && v < n as f64 {
-        Ok(v as usize)
-    } else {
-        Err(AlgoError::DimensionMismatch {
-            what,
-            expected: n,
-            found: if v.is_finite() && v >= 0.0 { v as usize } else { usize::MAX },
-        })
+/// What one transition of a tabular learner ([`ActorCritic`](crate::ActorCritic),
+/// [`Sarsa`](crate::sarsa::Sarsa)) did: the diagnostics of one update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    /// State index `x_t`.
+    pub state: usize,
+    /// Action index `u_t`.
+    pub action: usize,
+    /// Next-state index `x_{t+1}`.
+    pub next_state: usize,
+    /// Reward `r_t`.
+    pub reward: f64,
+    /// The TD error `δ_t`.
+    pub td_error: f64,
+    /// `|Δθ|` of the one policy parameter the update moved (the actor's `θ_{x_t u_t}`, or
+    /// SARSA's `Q(x_t, u_t)`), i.e. the Euclidean norm of the parameter step taken. A single
+    /// transition's step is noisy (zero whenever `δ_t = 0`), so a positive
+    /// [`Budget::min_step_norm`](crate::Budget::min_step_norm) is no convergence test here.
+    pub step_norm: f64,
+    /// The environment ended the task.
+    pub terminated: bool,
+    /// The environment cut the rollout.
+    pub truncated: bool,
+    /// The learner restarted after this step (`restart_probability`).
+    pub restarted: bool,
+    /// The greedy action of `x_t` changed.
+    pub greedy_changed: bool,
+}
+
+impl UpdateReport for Transition {
+    /// `None`: a single transition moves one table entry by `α·δ`, which is zero whenever
+    /// `δ = 0`, so it says nothing about convergence (the field [`Transition::step_norm`]
+    /// still reports it).
+    fn step_norm(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// Statistics of a tabular learner over its life (every transition since construction).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct RunStats {
+    /// Transitions performed.
+    pub steps: u64,
+    /// Terminations reported by the environment.
+    pub terminations: u64,
+    /// Truncations reported by the environment.
+    pub truncations: u64,
+    /// Restarts drawn by the learner.
+    pub restarts: u64,
+    /// Steps at which some state's greedy action changed.
+    pub greedy_changes: u64,
+    /// Mean reward per step.
+    pub mean_reward: f64,
+    /// Mean `|δ|` over the learner's life.
+    pub mean_abs_td_error: f64,
+    /// Exponential moving average of `|δ|` with weight `1e-3` per step (the recent level).
+    pub recent_abs_td_error: f64,
+}
+
+impl RunStats {
+    pub(crate) fn record(&mut self, tr: &Transition) {
+        self.steps += 1;
+        self.terminations += u64::from(tr.terminated);
+        self.truncations += u64::from(tr.truncated);
+        self.restarts += u64::from(tr.restarted);
+        self.greedy_changes += u64::from(tr.greedy_changed);
+        let k = self.steps as f64;
+        self.mean_reward += (tr.reward - self.mean_reward) / k;
+        let ad = tr.td_error.abs();
+        self.mean_abs_td_error += (ad - self.mean_abs_td_error) / k;
+        let beta = if self.steps == 1 { 1.0 } else { 1e-3 };
+        self.recent_abs_td_error += beta * (ad - self.recent_abs_td_error);
     }
 }

@@ -49,6 +49,7 @@
 //! assert_eq!(greedy, mdp.optimal().unwrap().actions);
 //! ```
 
+use super::table::{argmax, check_sizes};
 use crate::error::{Against, AlgoError, check_dim, check_policy_sizes};
 use crate::learner::{Iteration, Learner, Progress, UpdateReport};
 use crate::step_rule::StepRule;
@@ -128,7 +129,7 @@ pub struct TabularNaturalGradient {
 /// them: [`Policy::discrete_sizes`]); [`AlgoError::InvalidHyperparameter`] for zero sizes or
 /// an overflowing `n_states · n_actions`.
 pub fn policy_table<P: Policy>(policy: &P, n_states: usize, n_actions: usize) -> Result<Vec<f64>, AlgoError> {
-    let len = super::tabular_loop::check_sizes(n_states, n_actions)?;
+    let len = check_sizes(n_states, n_actions)?;
     check_policy(policy)?;
     check_policy_sizes(policy, n_states, n_actions, Against::Table)?;
     let mut pi = vec![0.0; len];
@@ -404,17 +405,6 @@ pub fn greedy_actions(table: &[f64], n_actions: usize) -> Result<Vec<usize>, Alg
     Ok(table.chunks_exact(n_actions).map(argmax).collect())
 }
 
-/// Index of the first maximum of a non-empty row.
-pub(crate) fn argmax(row: &[f64]) -> usize {
-    let mut best = 0;
-    for (i, &x) in row.iter().enumerate() {
-        if x > row[best] {
-            best = i;
-        }
-    }
-    best
-}
-
 /// Solves `F w = g` on the parameters other than `θ_{s, refs[s]}` (tabular layout
 /// `θ[s·|A| + a]`) and sets `w_{s, refs[s]} = 0`. Returns `(w, reduced dimension, κ₁)`.
 fn solve_reduced(
@@ -563,7 +553,7 @@ impl<P: Policy> TabularNatural<P> {
     pub fn new(params: TabularNaturalParams, mdp: &DiscreteMdp, policy: P) -> Result<Self, AlgoError> {
         let (n_states, n_actions) = (mdp.n_states(), mdp.n_actions());
         params.validate(n_actions)?;
-        let len = super::tabular_loop::check_sizes(n_states, n_actions)?;
+        let len = check_sizes(n_states, n_actions)?;
         check_policy(&policy)?;
         check_policy_sizes(&policy, n_states, n_actions, Against::Environment)?;
         check_dim("policy parameters (tabular layout |S|·|A|)", len, policy.num_params())?;

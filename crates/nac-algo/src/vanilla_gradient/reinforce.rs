@@ -803,6 +803,8 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for PolicyGr
         rng: &mut R,
         _max_steps: usize,
     ) -> Result<crate::learner::Iteration<PolicyGradientUpdate>, AlgoError> {
+        // Episodic NAC's update shares the rollouts and `ascend`; the direction (a vanilla
+        // gradient estimate) and the fixed step `α(1 − γ)` are this learner's own.
         let estimate =
             self.estimator.estimate_gradient(env, &self.policy, self.params.rollouts_per_update, rng)?;
         let c = if self.params.normalized { 1.0 - env.discount() } else { 1.0 };

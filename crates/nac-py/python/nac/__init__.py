@@ -34,9 +34,9 @@ from .oracles import (
 )
 from .learn import TrainResult, train
 from .experiment import RunResult, Trial, run
-from . import envs, vector
+from . import envs, registry, vector
 
-envs.register()
+registry.register()
 
 __all__ = [
     "ConfigError", "LearnerError", "NacError", "NotStabilizableError", "SingularError", "UnstablePolicyError",

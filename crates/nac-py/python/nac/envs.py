@@ -175,18 +175,4 @@ ENV_IDS = {
     "nac/RiverSwim-v0": "RiverSwimEnv",
     "nac/Garnet-v0": "GarnetEnv",
 }
-"""The registered ids and their classes in this module."""
-
-
-def register() -> None:
-    """Registers every id of :data:`ENV_IDS` with Gymnasium (done on ``import nac``)."""
-    from .vector import VECTOR_ENTRY_POINTS
-
-    for env_id, cls in ENV_IDS.items():
-        if env_id in gym.registry:
-            continue
-        gym.register(
-            id=env_id,
-            entry_point=f"nac.envs:{cls}",
-            vector_entry_point=VECTOR_ENTRY_POINTS.get(env_id),
-        )
+"""The registered ids and their classes in this module (registered by :mod:`nac.registry`)."""
