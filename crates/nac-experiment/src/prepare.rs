@@ -938,3 +938,6 @@ pub fn algo_error(e: &AlgoError, algo: &AlgoConfig) -> ConfigError {
     };
     ConfigError { path, message: e.to_string(), span: None }
 }
+
+#[cfg(test)]
+mod tests;
