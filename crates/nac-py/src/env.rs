@@ -10,7 +10,7 @@
 
 use crate::cartpole::{cartpole_linear, cartpole_nonlinear};
 use crate::convert::{check_len, finite, slice_to_py2, to_py1};
-use crate::errors::{IntoPy, NacError};
+use crate::errors::NacError;
 use nac_env::{CartPoleLinear, CartPoleNonlinear, DiscreteMdp, Environment, Lqr, Step};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
