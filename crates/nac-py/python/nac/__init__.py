@@ -41,9 +41,9 @@ from .oracles import (
 from .learn import TrainResult, train
 from .batch import BatchTrainResult, EvaluationResult, IterationInfo, default_hyperparams, evaluate, load_policy
 from .experiment import RunResult, Trial, run
-from . import envs, vector
+from . import envs, registry, vector
 
-envs.register()
+registry.register()
 
 __all__ = [
     "ConfigError", "LearnerError", "NacError", "NonFiniteError", "PolicyFileError", "UnsupportedSpaceError",
