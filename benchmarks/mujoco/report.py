@@ -73,6 +73,8 @@ def _fmt(c: dict) -> str:
     if c["n"] == 0:
         return "—"
     d = 1 if max(abs(c["iqm"]), abs(c["lo"]), abs(c["hi"])) < 100 else 0
+    if c["n"] == 1:  # one seed: no interval to speak of
+        return f"{c['iqm']:.{d}f} (n=1)"
     return f"{c['iqm']:.{d}f} [{c['lo']:.{d}f}, {c['hi']:.{d}f}] (n={c['n']})"
 
 
@@ -205,7 +207,8 @@ def curve_series(trials, task: str, resamples: int = 1000) -> list[dict]:
         if meta["task"] == task:
             groups.setdefault((meta["learner"], meta["budget"]), []).append(curve)
     series = []
-    for (learner, budget), curves in sorted(groups.items()):
+    order = {"trpo": 0, "nac": 1}
+    for (learner, budget), curves in sorted(groups.items(), key=lambda g: (order.get(g[0][0], 9), g[0])):
         steps = sorted({r["step"] for c in curves for r in c})
         xs, ys, los, his = [], [], [], []
         for s in steps:
@@ -213,7 +216,7 @@ def curve_series(trials, task: str, resamples: int = 1000) -> list[dict]:
             p, lo, hi = stats.stratified_bootstrap_ci([vals], stats.iqm, resamples=resamples)
             xs.append(s), ys.append(p), los.append(lo), his.append(hi)
         short = {"trpo": "sb3-contrib TRPO", "nac": "nac"}.get(learner, learner)
-        series.append({"label": f"{short}\n{_budget(budget)} runs, {len(curves)} seeds", "x": xs, "y": ys, "lo": los, "hi": his})
+        series.append({"label": f"{short}\n{_budget(budget)} runs, {len(curves)} seed{'s' if len(curves) > 1 else ''}", "x": xs, "y": ys, "lo": los, "hi": his})
     return series
 
 
