@@ -26,12 +26,10 @@
 //! - `--only sweep`: trials/s of the shipped sweep `docs/sweeps/fig2-alpha.toml` at 1 and 2
 //!   threads, by the wall clock, into `DIR/sweep-bench.json` (not part of `bench.json`).
 
-use nac_algo::convergence::ConvergenceTest;
-use nac_algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
-use nac_algo::{Budget, Nac, NacParams, Termination};
-use nac_env::{CartPoleLinear, Environment};
-use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
-use rand::RngExt;
+use nac_algo::lstd_q::CriticSolver;
+use nac_algo::{Budget, Termination};
+use nac_experiment::output::write_atomic;
+use nac_reproduce::workloads::{ArmWorkload, CriticWorkload, EnvWorkload, POOL, nac_workload};
 use rand_pcg::Pcg64;
 use serde::Serialize;
 use std::hint::black_box;
@@ -46,13 +44,8 @@ const NAC_STEPS: usize = 2_000_000;
 const ENV_STEPS: usize = 20_000_000;
 /// Critic updates per timed run are `CRITIC_WORK / d²` (about 0.3 s at any d).
 const CRITIC_WORK: usize = 200_000_000;
-/// Transitions in the critic benchmark's pool of random features.
-const POOL: usize = 64;
 /// The critic dimensions measured.
 const CRITIC_DIMS: [usize; 3] = [16, 64, 256];
-
-/// `(φ(x), ψ(x, u), φ(x'), r)` of one random transition of the critic benchmark.
-type Transition = (Vec<f64>, Vec<f64>, Vec<f64>, f64);
 
 /// Median, minimum and maximum of the repeats.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -136,7 +129,7 @@ pub enum Only {
     /// `DIR/sweep-bench.json`.
     Sweep,
     /// The recursive critic's drift against a fresh inverse for rebuild intervals 25 … never,
-    /// into `DIR/drift.json` (`xtask/src/drift.rs`).
+    /// into `DIR/drift.json` (`nac_reproduce::drift`).
     Drift,
 }
 
@@ -187,7 +180,7 @@ pub fn instructions_per_nac_step(out: &Path, quick: bool) -> Result<String, Stri
     });
     let path = out.join("instructions.json");
     let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-    crate::reproduce::output::write_atomic(&path, (json + "\n").as_bytes())?;
+    write_atomic(&path, (json + "\n").as_bytes())?;
     Ok(format!(
         "NAC (d = 16, recursive critic): {per_step:.0} instructions per step (callgrind, {steps} steps, native \
          instruction set {}); wrote {}",
@@ -216,7 +209,7 @@ pub fn run(out: &Path, repeats: usize, only: Option<Only>, quick: bool) -> Resul
             return Ok(format!("env (peters2003, noise 0.001): {:.3e} steps/s", s.median));
         }
         Some(Only::Sweep) => return sweep_throughput(out, repeats, quick),
-        Some(Only::Drift) => return crate::drift::run(out, quick),
+        Some(Only::Drift) => return drift(out, quick),
         Some(Only::Arm) => {
             let mut line = String::from("arm episodes (reaching, K = 10):");
             for n in ARM_LINKS {
@@ -288,8 +281,7 @@ pub fn run(out: &Path, repeats: usize, only: Option<Only>, quick: bool) -> Resul
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let path = out.join("bench.json");
     let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-    crate::reproduce::output::write_atomic(&path, (json + "\n").as_bytes())
-        .map_err(|e| format!("cannot write bench.json: {e}"))?;
+    write_atomic(&path, (json + "\n").as_bytes()).map_err(|e| format!("cannot write bench.json: {e}"))?;
     Ok(format!(
         "NAC (recursive critic, d = 16): {:.3e} steps/s   [noise 0.001: {:.3e}; exact critic: {:.3e}]\n\
          env (peters2003, noise 0.001): {:.3e} steps/s\n\
@@ -391,7 +383,7 @@ fn sweep_throughput(out: &Path, repeats: usize, quick: bool) -> Result<String, S
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let path = out.join("sweep-bench.json");
     let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-    crate::reproduce::output::write_atomic(&path, (json + "\n").as_bytes())?;
+    write_atomic(&path, (json + "\n").as_bytes())?;
     Ok(format!(
         "sweep {SWEEP_FILE} ({n} trials): {:.1} trials/s on 1 thread, {:.1} on 2 (ratio {:.2}); \
          trials alone in memory: {:.1} / {:.1} (ratio {:.2})\nmedians of {repeats} repeats; wrote {}",
@@ -445,39 +437,6 @@ fn rep(repeats: usize, mut f: impl FnMut() -> Result<f64, String>) -> Result<Vec
     (0..repeats).map(|_| f()).collect()
 }
 
-/// The initial gain of the NAC workload, `K* ∘ K0_FACTORS` (the one of nac.rs's cart-pole test).
-const K0_FACTORS: [f64; 4] = [1.3, 0.8, 1.2, 0.7];
-/// The initial σ of the NAC workload.
-const SIGMA0: f64 = 0.7;
-
-/// The Fig. 2 learner of the issue's target, from `K = K* ∘ K0_FACTORS`, `σ = SIGMA0`.
-/// The NAC workload of the module docs: `peters2003` with transition noise `noise_sd`, the
-/// learner from `K = K*·K0_FACTORS`, `σ = SIGMA0` with the critic `solver`, and the LU rebuild
-/// every `rebuild_every` samples (`None`: the default of `NacParams`).
-pub(crate) fn nac_workload(
-    noise_sd: f64,
-    solver: CriticSolver,
-    rebuild_every: Option<usize>,
-) -> Result<(CartPoleLinear, Nac<LinearGaussian, QuadraticBasis>), String> {
-    let env = CartPoleLinear::peters2003().with_noise_sd(noise_sd).map_err(|e| e.to_string())?;
-    let k_star = env.lqr().optimal().map_err(|e| e.to_string())?.k;
-    let k0: Vec<f64> = k_star.as_slice().iter().zip(K0_FACTORS).map(|(k, f)| k * f).collect();
-    let policy =
-        LinearGaussian::new(4, 1, &k0, &[SIGMA0], SigmaParam::nc2008()).map_err(|e| e.to_string())?;
-    let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
-    let defaults = NacParams::fixed(30.0);
-    let config = NacParams {
-        beta: 0.0,
-        solver,
-        // with noise the critic needs ≈2 000 samples per update (reproduction spec)
-        convergence: ConvergenceTest::nc2008(if noise_sd > 0.0 { 2000 } else { 200 }),
-        rebuild_every: rebuild_every.unwrap_or(defaults.rebuild_every),
-        ..defaults
-    };
-    let nac = Nac::new(config, &env, policy, basis).map_err(|e| e.to_string())?;
-    Ok((env, nac))
-}
-
 fn nac_steps_per_sec(noise_sd: f64, solver: CriticSolver, steps: usize) -> Result<f64, String> {
     let (env, mut nac) = nac_workload(noise_sd, solver, None)?;
     let mut rng = Pcg64::new(42, 1);
@@ -496,26 +455,10 @@ fn nac_steps_per_sec(noise_sd: f64, solver: CriticSolver, steps: usize) -> Resul
 
 /// `peters2003` with noise sd 0.001 under `u = K*x`, resetting on truncation.
 fn env_steps_per_sec(steps: usize) -> Result<f64, String> {
-    let env = CartPoleLinear::peters2003().with_noise_sd(0.001).map_err(|e| e.to_string())?;
-    let k = env.lqr().optimal().map_err(|e| e.to_string())?.k.into_vec();
-    let mut rng = Pcg64::new(60, 1);
-    let (mut x, mut x_next, mut u) = ([0.0; 4], [0.0; 4], [0.0; 1]);
-    env.reset(&mut rng, &mut x);
-    let mut total = 0.0;
+    let mut env = EnvWorkload::new()?;
     let start = Clock::start();
-    for _ in 0..steps {
-        u[0] = k[0] * x[0] + k[1] * x[1] + k[2] * x[2] + k[3] * x[3];
-        let st = env.step(&x, &u, &mut rng, &mut x_next);
-        total += st.reward;
-        if st.truncated || st.terminated {
-            env.reset(&mut rng, &mut x);
-        } else {
-            std::mem::swap(&mut x, &mut x_next);
-        }
-    }
-    let secs = start.seconds();
-    black_box(total);
-    Ok(steps as f64 / secs)
+    env.run(steps);
+    Ok(steps as f64 / start.seconds())
 }
 
 /// The arm sizes of the arm workload.
@@ -525,51 +468,38 @@ const ARM_EPISODES: usize = 2_000;
 
 /// Microseconds per deterministic reaching episode of `N` links (module docs).
 fn arm_episode_us(n: usize, episodes: usize) -> Result<f64, String> {
-    use nac_env::ReachParams;
-    use nac_motor::{Gains, PrimitiveEpisode};
-    use nac_policy::DmpParams;
-    let ep = PrimitiveEpisode::new(ReachParams::reaching(n), DmpParams::with_basis(10), Gains::default())
-        .map_err(|e| e.to_string())?;
-    let mut rng = Pcg64::new(n as u128, 9);
-    let theta: Vec<f64> = (0..ep.num_params()).map(|_| rng.random_range(-0.2..0.2)).collect();
-    ep.evaluate(&theta).map_err(|e| format!("the arm benchmark's episode at N = {n}: {e}"))?;
-    let mut total = 0.0;
+    let arm = ArmWorkload::new(n)?;
     let start = Clock::start();
-    for _ in 0..episodes {
-        total += ep.evaluate(black_box(&theta)).map_err(|e| e.to_string())?.ret;
-    }
-    let secs = start.seconds();
-    black_box(total);
-    Ok(secs * 1e6 / episodes as f64)
+    arm.run(episodes)?;
+    Ok(start.seconds() * 1e6 / episodes as f64)
 }
 
 /// One recursive-critic `observe` + `solve` at dimension `d`, in nanoseconds.
 fn critic_update_ns(d: usize, work: usize) -> Result<f64, String> {
-    let (nv, nw) = (d / 2, d - d / 2);
-    let cfg = LstdQConfig { gamma: 0.95, lambda: 0.0, solver: CriticSolver::Recursive { delta: 1e-3 } };
-    let mut critic = LstdQ::new(nv, nw, cfg).map_err(|e| e.to_string())?;
-    let mut rng = Pcg64::new(d as u128, 3);
-    let mut draw = |len: usize| -> Vec<f64> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
-    let pool: Vec<Transition> = (0..POOL).map(|_| (draw(nv), draw(nw), draw(nv), draw(1)[0])).collect();
+    let mut critic = CriticWorkload::new(d)?;
     let iters = (work / (d * d)).max(POOL);
-    let mut failures = 0usize;
     let start = Clock::start();
-    for t in 0..iters {
-        let (phi, psi, phi_next, r) = &pool[t % POOL];
-        if critic.observe(phi, psi, *r, Next::Continue(phi_next)).is_err() || critic.solve().is_err() {
-            failures += 1;
-        }
-    }
+    let failures = critic.run(iters);
     let secs = start.seconds();
-    black_box(critic.solution());
     if failures > 0 {
         return Err(format!("critic benchmark at d = {d}: {failures} of {iters} updates failed"));
     }
     Ok(secs * 1e9 / iters as f64)
 }
 
+/// The drift study (`nac_reproduce::drift`) into `out/drift.json`.
+fn drift(out: &Path, quick: bool) -> Result<String, String> {
+    let (mut report, text) = nac_reproduce::drift::run(quick)?;
+    report["machine"] = cpu_model().into();
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let path = out.join("drift.json");
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    write_atomic(&path, (json + "\n").as_bytes())?;
+    Ok(text + &format!("wrote {}", path.display()))
+}
+
 /// The CPU's model name from `/proc/cpuinfo` ("unknown" where there is none).
-pub(crate) fn cpu_model() -> String {
+pub fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .unwrap_or_default()
         .lines()

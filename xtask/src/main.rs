@@ -13,10 +13,9 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-mod analyze;
 mod bench;
-mod drift;
 mod motor;
+mod progress;
 mod python;
 mod reproduce;
 mod run;
@@ -38,9 +37,9 @@ enum Command {
     },
     /// Regenerate the paper's figures and check its claims (all experiments by default).
     Reproduce {
-        /// Experiments to run (default: all).
-        #[arg(value_enum)]
-        experiments: Vec<reproduce::Experiment>,
+        /// Experiments to run (default: all): fig1, fig2, fig2-noise, sec4, endnote1.
+        #[arg(value_parser = experiment_parser())]
+        experiments: Vec<nac_reproduce::Experiment>,
         /// Reduced sizes for CI (seconds in all).
         #[arg(long)]
         quick: bool,
@@ -147,6 +146,13 @@ enum Command {
     },
 }
 
+/// The experiments by name, each with its line of help.
+fn experiment_parser() -> impl clap::builder::TypedValueParser<Value = nac_reproduce::Experiment> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    let values = nac_reproduce::Experiment::ALL.map(|e| PossibleValue::new(e.name()).help(e.about()));
+    PossibleValuesParser::new(values).try_map(|s| s.parse::<nac_reproduce::Experiment>())
+}
+
 /// The repository root (the parent of this crate's folder).
 pub(crate) fn project_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -187,7 +193,7 @@ fn emit(text: &str) {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Analyze { file } => analyze::run(&file).map(|out| emit(&out)),
+        Command::Analyze { file } => nac_experiment::analyze::analyze_file(&file).map(|out| emit(&out)),
         Command::Reproduce { experiments, quick, out, seed, publish_docs } => {
             let out = out.unwrap_or_else(|| {
                 project_root().join("target").join(if quick { "reproduce-quick" } else { "reproduce" })

@@ -78,8 +78,10 @@ fn run_bad_config_exits_nonzero_with_one_line() {
     assert_one_line_error(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()], "friction");
 }
 
-/// `cargo xtask motor --quick`: the study's files, then a rerun that reuses every trial and
-/// writes the same table; bad options are one-line errors.
+/// `cargo xtask motor --quick`: the study's files, with the bytes recorded in
+/// `motor-quick.sha256` (the `sha256sum` of the files but `manifest.json`, recorded before the
+/// study's tables and figures moved to `nac_reproduce::motor`), then a rerun that reuses
+/// every trial and writes the same table; bad options are one-line errors.
 #[test]
 fn motor_quick_writes_the_study_and_resumes_from_its_trials() {
     let dir = std::env::temp_dir().join(format!("nac-cli-motor-{}", std::process::id()));
@@ -102,6 +104,15 @@ fn motor_quick_writes_the_study_and_resumes_from_its_trials() {
     }
     let csv = std::fs::read_to_string(dir.join("scaling.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 6, "{csv}");
+    for line in include_str!("motor-quick.sha256").lines() {
+        use sha2::{Digest, Sha256};
+        let (hash, file) = line.split_once("  ").unwrap();
+        let got: String = Sha256::digest(std::fs::read(dir.join(file)).unwrap())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(got, hash, "{file} differs from the recorded bytes");
+    }
     let table = std::fs::read_to_string(dir.join("scaling.md")).unwrap();
     let (ok, second, _) = run(&["motor", "--quick", "--out", out]);
     assert!(ok);

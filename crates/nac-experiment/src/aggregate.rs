@@ -14,7 +14,8 @@
 //! the first axis, one figure per combination of the other axes' values). The same trials
 //! give the same bytes, whatever produced them.
 
-use crate::output::{Band, Csv, PlotSpec, Scale, fmt_num, write_atomic, write_band_plot};
+use crate::figure::{Band, Figure, PlotSpec, Scale};
+use crate::output::{Csv, fmt_num, write_atomic};
 use crate::seed::rng_for;
 use crate::stats::{Estimate, Statistic, bootstrap};
 use crate::sweep::{SWEEP_FILE, SweepError, TRIAL_FILE, TRIALS_DIR};
@@ -357,7 +358,7 @@ pub fn aggregate(dir: &Path, out: &Path, opts: &AggregateOptions) -> Result<Aggr
             x_scale: Scale::Linear,
             y_scale: Scale::Log,
         };
-        write_band_plot(&out.join(&file), &spec, &bands).map_err(|e| bad(out, e))?;
+        Figure::bands(spec, bands).write(&out.join(&file)).map_err(|e| bad(out, e))?;
         figures.push((file.clone(), others));
         files.push(file);
     }

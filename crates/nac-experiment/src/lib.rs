@@ -65,8 +65,10 @@
 //! ```
 
 pub mod aggregate;
+pub mod analyze;
 pub mod build;
 pub mod config;
+pub mod figure;
 pub mod locate;
 pub mod output;
 pub mod prepare;

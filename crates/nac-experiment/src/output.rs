@@ -1,7 +1,9 @@
-//! Output helpers shared by `cargo xtask run`, `sweep`, `aggregate` and `reproduce`: atomic
-//! file writes, CSV tables, number formatting, JSON files and SVG line plots.
+//! Output helpers shared by `cargo xtask run`, `sweep`, `aggregate`, `reproduce` and
+//! `motor`: atomic file writes, CSV tables, number formatting, JSON files, and [`Files`], the
+//! one way a run's tables and figures are gathered and written (a figure and its CSV through
+//! [`Files::figure`]; the drawing itself is [`crate::figure::Figure`]).
 
-use plotters::prelude::*;
+use crate::figure::Figure;
 use serde::Serialize;
 use std::path::Path;
 
@@ -77,159 +79,6 @@ pub fn fmt_num(v: f64) -> String {
     }
 }
 
-/// One line of a plot.
-#[derive(Debug, Clone)]
-pub struct Series {
-    /// Legend entry.
-    pub name: String,
-    /// Points `(x, y)`; non-finite points are skipped.
-    pub points: Vec<(f64, f64)>,
-    /// Colour index into a fixed palette.
-    pub color: usize,
-}
-
-/// Axis scale of a plot.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Scale {
-    /// Linear axis.
-    Linear,
-    /// Base-10 logarithmic axis (positive values only).
-    Log,
-}
-
-/// A line plot's labels and scales.
-#[derive(Debug, Clone)]
-pub struct PlotSpec<'a> {
-    /// Title above the plot.
-    pub title: &'a str,
-    /// x-axis label, with units.
-    pub x_label: &'a str,
-    /// y-axis label, with units.
-    pub y_label: &'a str,
-    /// x-axis scale.
-    pub x_scale: Scale,
-    /// y-axis scale.
-    pub y_scale: Scale,
-}
-
-/// The fixed colour palette of every plot (indexed modulo its length).
-pub const PALETTE: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-];
-
-fn bounds(series: &[Series], scale_x: Scale, scale_y: Scale) -> ((f64, f64), (f64, f64)) {
-    let ok = |v: f64, s: Scale| v.is_finite() && (s == Scale::Linear || v > 0.0);
-    let mut xr = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut yr = (f64::INFINITY, f64::NEG_INFINITY);
-    for s in series {
-        for &(x, y) in &s.points {
-            if ok(x, scale_x) && ok(y, scale_y) {
-                xr = (xr.0.min(x), xr.1.max(x));
-                yr = (yr.0.min(y), yr.1.max(y));
-            }
-        }
-    }
-    let fix = |r: (f64, f64), s: Scale| {
-        if !r.0.is_finite() {
-            return if s == Scale::Log { (1.0, 10.0) } else { (0.0, 1.0) };
-        }
-        if r.0 == r.1 {
-            return if s == Scale::Log { (r.0 / 2.0, r.0 * 2.0) } else { (r.0 - 1.0, r.1 + 1.0) };
-        }
-        match s {
-            Scale::Log => (r.0 / 1.2, r.1 * 1.2),
-            Scale::Linear => {
-                let pad = 0.03 * (r.1 - r.0);
-                (r.0 - pad, r.1 + pad)
-            }
-        }
-    };
-    (fix(xr, scale_x), fix(yr, scale_y))
-}
-
-/// Draws a line plot into an SVG string.
-pub fn line_plot_svg(spec: &PlotSpec<'_>, series: &[Series]) -> Result<String, String> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (800, 520)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let ((x0, x1), (y0, y1)) = bounds(series, spec.x_scale, spec.y_scale);
-        let mut builder = ChartBuilder::on(&root);
-        builder
-            .caption(spec.title, ("sans-serif", 20))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70);
-        macro_rules! draw {
-            ($chart:expr) => {{
-                let mut chart = $chart;
-                chart
-                    .configure_mesh()
-                    .x_desc(spec.x_label)
-                    .y_desc(spec.y_label)
-                    .draw()
-                    .map_err(|e| e.to_string())?;
-                for s in series {
-                    let color = PALETTE[s.color % PALETTE.len()];
-                    let pts: Vec<(f64, f64)> = s
-                        .points
-                        .iter()
-                        .copied()
-                        .filter(|&(x, y)| {
-                            x.is_finite()
-                                && y.is_finite()
-                                && (spec.x_scale == Scale::Linear || x > 0.0)
-                                && (spec.y_scale == Scale::Linear || y > 0.0)
-                        })
-                        .collect();
-                    chart
-                        .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                        .map_err(|e| e.to_string())?
-                        .label(s.name.clone())
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                        });
-                }
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(|e| e.to_string())?;
-            }};
-        }
-        match (spec.x_scale, spec.y_scale) {
-            (Scale::Linear, Scale::Linear) => {
-                draw!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| e.to_string())?)
-            }
-            (Scale::Log, Scale::Linear) => {
-                draw!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1).map_err(|e| e.to_string())?)
-            }
-            (Scale::Linear, Scale::Log) => {
-                draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(|e| e.to_string())?)
-            }
-            (Scale::Log, Scale::Log) => draw!(
-                builder
-                    .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-                    .map_err(|e| e.to_string())?
-            ),
-        }
-        root.present().map_err(|e| e.to_string())?;
-    }
-    Ok(svg)
-}
-
-/// Draws a line plot and writes it atomically.
-pub fn write_line_plot(path: &Path, spec: &PlotSpec<'_>, series: &[Series]) -> Result<(), String> {
-    let svg = line_plot_svg(spec, series)?;
-    write_atomic(path, svg.as_bytes())
-}
-
 /// Writes `value` as pretty-printed JSON (with a final newline) atomically.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), String> {
     let mut s = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
@@ -237,102 +86,135 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), String> {
     write_atomic(path, s.as_bytes())
 }
 
-/// One line of a band plot: a central curve and a shaded band around it.
-#[derive(Debug, Clone)]
-pub struct Band {
-    /// Legend entry.
-    pub name: String,
-    /// Points `(x, lo, mid, hi)`; a point with a non-finite (or, on a log axis, non-positive)
-    /// member is skipped.
-    pub points: Vec<(f64, f64, f64, f64)>,
-    /// Colour index into [`PALETTE`].
-    pub color: usize,
+/// The files of a run or a study, gathered in memory by path (relative to an output folder,
+/// `/`-separated) and written together by [`Files::write_into`].
+///
+/// A study computes its files without touching the disk (so it can be called and tested as a
+/// function); the command that ran it decides where they go. Paths keep the order in which
+/// they were added; adding a path again replaces its contents in place.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Files {
+    entries: Vec<(String, Vec<u8>)>,
 }
 
-/// Draws lines with shaded bands (e.g. a median over seeds with its confidence interval)
-/// into an SVG string; the x axis is linear.
-pub fn band_plot_svg(spec: &PlotSpec<'_>, bands: &[Band]) -> Result<String, String> {
-    let log = spec.y_scale == Scale::Log;
-    let ok = |v: f64| v.is_finite() && (!log || v > 0.0);
-    let kept: Vec<Vec<(f64, f64, f64, f64)>> = bands
-        .iter()
-        .map(|b| {
-            b.points
-                .iter()
-                .copied()
-                .filter(|&(x, l, m, h)| x.is_finite() && ok(l) && ok(m) && ok(h))
-                .collect()
-        })
-        .collect();
-    // the bounds cover the bands, not only the lines
-    let outline: Vec<Series> = kept
-        .iter()
-        .map(|pts| Series {
-            name: String::new(),
-            points: pts.iter().flat_map(|&(x, l, _, h)| [(x, l), (x, h)]).collect(),
-            color: 0,
-        })
-        .collect();
-    let ((x0, x1), (y0, y1)) = bounds(&outline, Scale::Linear, spec.y_scale);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (800, 520)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut builder = ChartBuilder::on(&root);
-        builder
-            .caption(spec.title, ("sans-serif", 18))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70);
-        macro_rules! draw {
-            ($chart:expr) => {{
-                let mut chart = $chart;
-                chart
-                    .configure_mesh()
-                    .x_desc(spec.x_label)
-                    .y_desc(spec.y_label)
-                    .draw()
-                    .map_err(|e| e.to_string())?;
-                for (b, pts) in bands.iter().zip(&kept) {
-                    let color = PALETTE[b.color % PALETTE.len()];
-                    if pts.len() >= 2 {
-                        let mut poly: Vec<(f64, f64)> = pts.iter().map(|&(x, l, _, _)| (x, l)).collect();
-                        poly.extend(pts.iter().rev().map(|&(x, _, _, h)| (x, h)));
-                        chart
-                            .draw_series(std::iter::once(Polygon::new(poly, color.mix(0.18).filled())))
-                            .map_err(|e| e.to_string())?;
-                    }
-                    chart
-                        .draw_series(LineSeries::new(
-                            pts.iter().map(|&(x, _, m, _)| (x, m)),
-                            color.stroke_width(2),
-                        ))
-                        .map_err(|e| e.to_string())?
-                        .label(b.name.clone())
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                        });
-                }
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(|e| e.to_string())?;
-            }};
-        }
-        if log {
-            draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(|e| e.to_string())?)
-        } else {
-            draw!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| e.to_string())?)
-        }
-        root.present().map_err(|e| e.to_string())?;
+impl Files {
+    /// No file yet.
+    pub fn new() -> Self {
+        Self::default()
     }
-    Ok(svg)
+
+    /// Adds (or replaces) the file `path` with `contents`.
+    pub fn add(&mut self, path: impl Into<String>, contents: impl Into<Vec<u8>>) {
+        let (path, contents) = (path.into(), contents.into());
+        match self.entries.iter_mut().find(|(p, _)| *p == path) {
+            Some(entry) => entry.1 = contents,
+            None => self.entries.push((path, contents)),
+        }
+    }
+
+    /// Adds a CSV table as `path`.
+    pub fn csv(&mut self, path: impl Into<String>, table: &Csv) {
+        self.add(path, table.text.as_bytes());
+    }
+
+    /// Adds `value` as pretty-printed JSON with a final newline (the bytes of [`write_json`]).
+    pub fn json(&mut self, path: impl Into<String>, value: &impl Serialize) -> Result<(), String> {
+        let mut s = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+        s.push('\n');
+        self.add(path, s);
+        Ok(())
+    }
+
+    /// Adds a figure as `{stem}.svg`, after its table as `{stem}.csv` when there is one: the
+    /// one way a figure and the numbers behind it are written.
+    pub fn figure(&mut self, stem: &str, figure: &Figure, table: Option<&Csv>) -> Result<(), String> {
+        if let Some(t) = table {
+            self.csv(format!("{stem}.csv"), t);
+        }
+        self.add(format!("{stem}.svg"), figure.svg()?);
+        Ok(())
+    }
+
+    /// The contents of `path`, if it was added.
+    pub fn get(&self, path: &str) -> Option<&[u8]> {
+        self.entries.iter().find(|(p, _)| p == path).map(|(_, c)| c.as_slice())
+    }
+
+    /// The paths, in the order they were added.
+    pub fn paths(&self) -> impl Iterator<Item = &str> {
+        self.entries.iter().map(|(p, _)| p.as_str())
+    }
+
+    /// `(path, contents)` of every file, in the order they were added.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &[u8])> {
+        self.entries.iter().map(|(p, c)| (p.as_str(), c.as_slice()))
+    }
+
+    /// Number of files.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether there is no file.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// Moves every file of `other` in after these (replacing any of the same path).
+    pub fn extend(&mut self, other: Files) {
+        for (p, c) in other.entries {
+            self.add(p, c);
+        }
+    }
+
+    /// Writes every file under `dir`, each atomically ([`write_atomic`]), in order. A path
+    /// that is absolute or climbs out of `dir` (`..`) is refused before anything is written.
+    pub fn write_into(&self, dir: &Path) -> Result<(), String> {
+        for (p, _) in &self.entries {
+            let rel = Path::new(p);
+            if rel.is_absolute() || rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
+                return Err(format!("{p}: not a path inside the output folder"));
+            }
+        }
+        for (p, c) in &self.entries {
+            write_atomic(&dir.join(p), c)?;
+        }
+        Ok(())
+    }
 }
 
-/// Draws a band plot and writes it atomically.
-pub fn write_band_plot(path: &Path, spec: &PlotSpec<'_>, bands: &[Band]) -> Result<(), String> {
-    let svg = band_plot_svg(spec, bands)?;
-    write_atomic(path, svg.as_bytes())
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn files_keep_their_order_replace_in_place_and_write_what_they_hold() {
+        let mut files = Files::new();
+        let mut t = Csv::new(&["a", "b"]);
+        t.row(&["1".into(), fmt_num(f64::NAN)]);
+        files.csv("x/t.csv", &t);
+        files.add("r.md", "first");
+        files.json("s.json", &serde_json::json!({ "k": 1 })).unwrap();
+        files.add("r.md", "second");
+        assert_eq!(files.paths().collect::<Vec<_>>(), ["x/t.csv", "r.md", "s.json"]);
+        assert_eq!(files.get("x/t.csv"), Some(&b"a,b\n1,nan\n"[..]));
+        assert_eq!(files.get("r.md"), Some(&b"second"[..]));
+        assert_eq!(files.get("s.json"), Some(&b"{\n  \"k\": 1\n}\n"[..]));
+        let dir = std::env::temp_dir().join(format!("nac-files-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        files.write_into(&dir).unwrap();
+        for (p, c) in files.iter() {
+            assert_eq!(std::fs::read(dir.join(p)).unwrap(), c, "{p}");
+        }
+        // write_json and Files::json give the same bytes
+        write_json(&dir.join("w.json"), &serde_json::json!({ "k": 1 })).unwrap();
+        assert_eq!(std::fs::read(dir.join("w.json")).unwrap(), files.get("s.json").unwrap());
+        // a path out of the folder is refused before anything is written
+        let mut bad = Files::new();
+        bad.add("ok.txt", "x");
+        bad.add("../escape.txt", "x");
+        assert!(bad.write_into(&dir).unwrap_err().contains("escape.txt"));
+        assert!(!dir.join("ok.txt").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

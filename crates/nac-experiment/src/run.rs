@@ -3,7 +3,8 @@
 //! `manifest.json` (the outputs of `cargo xtask run`, documented in `docs/configs.md`).
 
 use crate::build;
-use crate::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_atomic, write_json, write_line_plot};
+use crate::figure::{Figure, PlotSpec, Scale, Series};
+use crate::output::{Csv, Files, fmt_num, write_atomic, write_json};
 use crate::prepare::{self, Overrides, Prepared};
 use crate::trial::{self, TrialOutcome, num};
 use rayon::prelude::*;
@@ -124,9 +125,10 @@ pub fn write_outputs(p: &Prepared, outcomes: &[TrialOutcome], src: &str, out: &P
             ]);
         }
     }
-    csv.write(&out.join("curve.csv"))?;
     write_json(&out.join("summary.json"), &summary(p, outcomes)?)?;
-    plot(p, outcomes, &out.join("curve.svg"))
+    let mut files = Files::new();
+    files.figure("curve", &figure(p, outcomes), Some(&csv))?;
+    files.write_into(out)
 }
 
 /// The `summary.json` of a run: per trial the termination, counts, parameters, `J` and
@@ -184,7 +186,8 @@ pub fn summary(p: &Prepared, outcomes: &[TrialOutcome]) -> Result<Value, String>
     }))
 }
 
-fn plot(p: &Prepared, outcomes: &[TrialOutcome], path: &Path) -> Result<(), String> {
+/// The run's figure: the first trials' curves, `(J* − J)/|J*|` where `J*` is known.
+fn figure(p: &Prepared, outcomes: &[TrialOutcome]) -> Figure {
     let by_steps = p.config.algorithm.samples();
     let gap = p.j_star.filter(|s| s.is_finite() && *s != 0.0);
     let series: Vec<Series> = outcomes
@@ -225,5 +228,5 @@ fn plot(p: &Prepared, outcomes: &[TrialOutcome], path: &Path) -> Result<(), Stri
         x_scale: Scale::Linear,
         y_scale: if gap.is_some() { Scale::Log } else { Scale::Linear },
     };
-    write_line_plot(path, &spec, &series)
+    Figure::lines(spec, series)
 }

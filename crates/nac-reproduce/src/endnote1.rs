@@ -12,15 +12,15 @@
 //! relative to the geometric mean of the two diagonal blocks' norms,
 //! `‖Ĝ_Kσ‖_F/√(‖F_KK‖_F‖F_σσ‖_F)`. Each must be within tolerance.
 
-use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
-use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, rng_for};
+use crate::{Claim, ClaimKind, Experiment, ExperimentOutput, Progress, rng_for};
 use nac_env::{Environment, Lqr, LqrParams};
+use nac_experiment::figure::{Figure, PlotSpec, Scale, Series};
+use nac_experiment::output::{Csv, Files, fmt_num};
 use nac_linalg::Matrix;
 use nac_policy::{LinearGaussian, Policy, SigmaParam};
 use rand::RngExt;
 use rayon::prelude::*;
 use serde_json::json;
-use std::path::Path;
 
 /// Trajectories per parallel chunk (each chunk has its own random stream).
 const CHUNK: usize = 2_000;
@@ -114,9 +114,26 @@ fn chunk_sum(case: &Case, policy: &LinearGaussian, count: usize, seed: u64, inde
     acc
 }
 
-/// Runs the Endnote 1 check.
-pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
-    let n_traj = if opts.quick { 40_000 } else { 400_000 };
+/// The size of the Endnote 1 check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Endnote1Params {
+    /// Trajectories per case (a multiple of the chunk of 2 000 trajectories per stream).
+    pub trajectories: usize,
+}
+
+impl Endnote1Params {
+    /// 400 000 trajectories per case, or 40 000 in the quick run.
+    pub fn new(quick: bool) -> Self {
+        Self { trajectories: if quick { 40_000 } else { 400_000 } }
+    }
+}
+
+/// Runs the Endnote 1 check from the master `seed`.
+pub fn run(params: &Endnote1Params, seed: u64, progress: &dyn Progress) -> Result<ExperimentOutput, String> {
+    let n_traj = params.trajectories;
+    if n_traj < CHUNK {
+        return Err(format!("endnote1: {n_traj} trajectories, fewer than one chunk of {CHUNK}"));
+    }
     let mut case_lines = String::from(
         "| case | dim θ | trajectories | relative Frobenius error | gain block | σ block | cross terms |\n|---|---|---|---|---|---|---|\n",
     );
@@ -135,16 +152,16 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
             case.lqr.evaluate(&kmat, &case.sigma).and_then(|ev| ev.fisher()).map_err(|e| e.to_string())?;
         let np = policy.num_params();
         let chunks = n_traj / CHUNK;
-        let pb = super::progress(chunks, &format!("endnote1 {}", case.name));
+        progress.stage(chunks, &format!("endnote1 {}", case.name));
         let sums: Vec<Vec<f64>> = (0..chunks)
             .into_par_iter()
             .map(|c| {
-                let s = chunk_sum(&case, &policy, CHUNK, opts.seed, c as u64);
-                pb.inc(1);
+                let s = chunk_sum(&case, &policy, CHUNK, seed, c as u64);
+                progress.tick();
                 s
             })
             .collect();
-        pb.finish_and_clear();
+        progress.finish();
         // running estimate after each chunk, accumulated in chunk order (deterministic)
         let gamma = case.lqr.gamma();
         let mut acc = vec![0.0; np * np];
@@ -197,8 +214,8 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
             chunks * CHUNK
         ));
     }
-    entries.write(&dir.join("fisher_entries.csv"))?;
-    conv.write(&dir.join("convergence.csv"))?;
+    let mut files = Files::new();
+    files.csv("endnote1/fisher_entries.csv", &entries);
     // the 1/√N reference line through the first point of the first series
     if let Some(&(x0, y0)) = series.first().and_then(|s| s.points.first()) {
         let last = series[0].points.last().map_or(x0, |p| p.0);
@@ -208,17 +225,17 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
             color: 5,
         });
     }
-    write_line_plot(
-        &dir.join("convergence.svg"),
-        &PlotSpec {
+    let figure = Figure::lines(
+        PlotSpec {
             title: "Endnote 1: trajectory Fisher information vs all-action matrix",
             x_label: "trajectories N",
             y_label: "relative Frobenius error ‖Ĝ − F‖ / ‖F‖",
             x_scale: Scale::Log,
             y_scale: Scale::Log,
         },
-        &series,
-    )?;
+        series,
+    );
+    files.figure("endnote1/convergence", &figure, Some(&conv))?;
     let claim = Claim {
         id: "endnote1.fisher".into(),
         description: "The Monte Carlo trajectory Fisher information (1 - gamma) mean[(sum psi)(sum psi)^T] over \
@@ -236,11 +253,7 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     Ok(ExperimentOutput {
         experiment: Experiment::Endnote1,
         claims: vec![claim],
-        files: vec![
-            "endnote1/fisher_entries.csv".into(),
-            "endnote1/convergence.csv".into(),
-            "endnote1/convergence.svg".into(),
-        ],
+        files,
         settings: json!({ "trajectories": n_traj, "horizon": "geometric, stop with probability 1 - gamma after each step",
                           "estimator": "(1 - gamma) * mean of outer products of summed scores" }),
         report: format!(

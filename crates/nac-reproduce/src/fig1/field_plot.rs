@@ -1,11 +1,8 @@
-//! Output helpers of the reproduction: atomic file writes, CSV tables and SVG line plots
-//! (shared with `cargo xtask run` from `nac_experiment::output`), and Fig. 1's arrow field.
+//! Fig. 1's own figure: a shaded landscape with an arrow field and learning paths on top
+//! (the line and band figures of every study are `nac_experiment::figure::Figure`).
 
-pub use nac_experiment::output::{
-    Csv, PALETTE, PlotSpec, Scale, Series, fmt_num, write_atomic, write_line_plot,
-};
+use nac_experiment::figure::{PALETTE, Series};
 use plotters::prelude::*;
-use std::path::Path;
 
 /// An arrow field (normalized arrows) over a heat-map-free landscape: contour-like shading
 /// of `values` on a grid plus arrows, for Fig. 1.
@@ -30,8 +27,8 @@ pub struct FieldPlot<'a> {
     pub y_range: (f64, f64),
 }
 
-/// Draws a [`FieldPlot`] and writes it atomically.
-pub fn write_field_plot(path: &Path, plot: &FieldPlot<'_>) -> Result<(), String> {
+/// Draws a [`FieldPlot`] into an SVG document (800 × 600 pixels).
+pub fn field_plot_svg(plot: &FieldPlot<'_>) -> Result<String, String> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (800, 600)).into_drawing_area();
@@ -82,5 +79,5 @@ pub fn write_field_plot(path: &Path, plot: &FieldPlot<'_>) -> Result<(), String>
             .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())?;
     }
-    write_atomic(path, svg.as_bytes())
+    Ok(svg)
 }

@@ -1,8 +1,9 @@
-//! `cargo xtask bench --only drift [--quick]`: how far the recursive critic's natural gradient
+//! The drift study of `cargo xtask bench --only drift [--quick]`: how far the recursive critic's natural gradient
 //! drifts from the one a fresh inverse gives, as a function of the number of Sherman–Morrison
 //! updates since the inverse was last exact (the last LU rebuild, or the restart from `δI` at
-//! an actor update with `β = 0`), on the NAC benchmark workload (`bench.rs`) without and with
-//! transition noise. Writes `DIR/drift.json`; the figures are in `docs/performance.md`.
+//! an actor update with `β = 0`), on the NAC benchmark workload ([`nac_workload`]) without and
+//! with transition noise. The command writes `DIR/drift.json`; the figures are in
+//! `docs/performance.md`.
 //!
 //! Two runs per workload: rebuilds never, and every 100 samples (the default
 //! `NacParams::rebuild_every`). Before every step at which the critic holds at least `d`
@@ -15,10 +16,10 @@
 //! rebuild is what an interval of `k` would allow. The copies are taken outside the learner:
 //! each run's trajectory is its own.
 
+use crate::workloads::nac_workload;
 use nac_algo::StepEvent;
 use nac_algo::lstd_q::{CriticSolver, LstdQ};
 use rand_pcg::Pcg64;
-use std::path::Path;
 
 /// Largest `κ₁(A)` (the critic's condition estimate) at which a state is measured: beyond it
 /// the fresh inverse's own error `~κ₁(A)·ε` is not small against the drift.
@@ -56,8 +57,7 @@ fn summary(mut e: Vec<f64>) -> serde_json::Value {
 /// One NAC run of the benchmark workload with rebuilds every `interval` samples (0 = never):
 /// the errors grouped by the updates since the inverse was last exact.
 fn run_one(noise_sd: f64, interval: usize, steps: usize) -> Result<serde_json::Value, String> {
-    let (env, mut nac) =
-        crate::bench::nac_workload(noise_sd, CriticSolver::Recursive { delta: 1e-12 }, Some(interval))?;
+    let (env, mut nac) = nac_workload(noise_sd, CriticSolver::Recursive { delta: 1e-12 }, Some(interval))?;
     let d = nac.critic().dim();
     let mut rng = Pcg64::new(42, 1);
     let mut groups: Vec<Vec<f64>> = vec![Vec::new(); GROUPS.len()];
@@ -90,8 +90,9 @@ fn run_one(noise_sd: f64, interval: usize, steps: usize) -> Result<serde_json::V
     )
 }
 
-/// Runs the study and writes `out/drift.json`; returns a summary, a line per group.
-pub fn run(out: &Path, quick: bool) -> Result<String, String> {
+/// Runs the study (5 000 steps per run with `quick`, else 100 000): the report of
+/// `drift.json` (`steps_per_run`, `runs`) and a summary, a line per group.
+pub fn run(quick: bool) -> Result<(serde_json::Value, String), String> {
     let steps = if quick { 5_000 } else { 100_000 };
     let mut runs = Vec::new();
     let mut text = format!(
@@ -116,11 +117,5 @@ pub fn run(out: &Path, quick: bool) -> Result<String, String> {
             runs.push(serde_json::json!({ "noise_sd": noise_sd, "run": r }));
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let report =
-        serde_json::json!({ "steps_per_run": steps, "runs": runs, "machine": crate::bench::cpu_model() });
-    let path = out.join("drift.json");
-    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-    crate::reproduce::output::write_atomic(&path, (json + "\n").as_bytes())?;
-    Ok(text + &format!("wrote {}", path.display()))
+    Ok((serde_json::json!({ "steps_per_run": steps, "runs": runs }), text))
 }

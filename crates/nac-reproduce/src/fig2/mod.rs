@@ -15,19 +15,18 @@
 //! vanilla step count is undefined) or a NaN in a median is a [`Fig2Error`], listed in the
 //! claim's `typed_failures`, and any of them fails the claim.
 
-use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
-use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, median_opt, progress, rng_for};
+use crate::{Claim, ClaimKind, Experiment, ExperimentOutput, Progress, median_opt, rng_for};
 use nac_algo::{
-    AscentKind, Budget, ConvergenceTest, CriticSolver, ExactAscent, ExactAscentParams, ExactAscentUpdate,
-    Executor, Nac, NacParams, NacUpdate, Pcg64, StepRule, Termination,
+    Budget, ConvergenceTest, CriticSolver, Executor, Nac, NacParams, NacUpdate, StepRule, Termination,
 };
 use nac_env::{CartPoleLinear, Lqr};
+use nac_experiment::figure::{Figure, PlotSpec, Scale, Series};
+use nac_experiment::output::{Csv, Files, fmt_num};
 use nac_linalg::Matrix;
 use nac_policy::{LinearGaussian, QuadraticBasis, SigmaParam};
 use rand::RngExt;
 use rayon::prelude::*;
 use serde_json::json;
-use std::path::Path;
 
 /// NC-2008's published optimal gain.
 pub const PUBLISHED_GAIN: [f64; 4] = [5.71, 11.3, -82.1, -21.6];
@@ -76,12 +75,54 @@ pub enum Fig2Error {
     },
 }
 
-struct Settings {
-    n_policies: usize,
-    nac_step_budget: usize,
-    min_samples: usize,
-    restart: f64,
-    vanilla_updates: usize,
+/// The policies of the full run, which the paper claim requires (`fig2.nac_vs_vanilla`).
+pub const FULL_POLICIES: usize = 100;
+
+/// The sizes of Fig. 2 or its noisy extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fig2Settings {
+    /// The extension with transition noise of standard deviation 0.001.
+    pub noise: bool,
+    /// The quick run: its claim reports the vanilla/NAC ratio without requiring it (see
+    /// [`judge`]) and does not require [`FULL_POLICIES`] policies.
+    pub quick: bool,
+    /// Initial policies.
+    pub n_policies: usize,
+    /// Environment steps of each NAC run.
+    pub nac_step_budget: usize,
+    /// Samples before NC-2008's one-step test may trigger an actor update.
+    pub min_samples: usize,
+    /// Updates of each vanilla run.
+    pub vanilla_updates: usize,
+    /// Policies (the first ones) also run with the window test (the noisy extension only).
+    pub window_policies: usize,
+}
+
+impl Fig2Settings {
+    /// The full run's sizes (100 policies) or the quick run's, without or with noise.
+    pub fn new(quick: bool, noise: bool) -> Self {
+        let (n_policies, nac_step_budget, min_samples, vanilla_updates, window_policies) =
+            match (quick, noise) {
+                (false, false) => (FULL_POLICIES, 100_000, 200, 60_000, 0),
+                (false, true) => (FULL_POLICIES, 200_000, 1_000, 60_000, FULL_POLICIES),
+                (true, false) => (12, 40_000, 200, 3_000, 0),
+                (true, true) => (6, 60_000, 1_000, 1_000, 3),
+            };
+        Self { noise, quick, n_policies, nac_step_budget, min_samples, vanilla_updates, window_policies }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.n_policies == 0 || self.nac_step_budget == 0 || self.vanilla_updates == 0 {
+            return Err(format!("fig2: every size must be at least 1 ({self:?})"));
+        }
+        if self.window_policies > self.n_policies || (self.window_policies > 0 && !self.noise) {
+            return Err(format!(
+                "fig2: the window test runs on at most the {} policies of the noisy extension, not {}",
+                self.n_policies, self.window_policies
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// One initial policy: gain and σ.
@@ -159,7 +200,8 @@ struct NacRun {
 fn run_nac(
     env: &CartPoleLinear,
     p: &InitialPolicy,
-    s: &Settings,
+    s: &Fig2Settings,
+    restart: f64,
     convergence: ConvergenceTest,
     target: f64,
     seed: u64,
@@ -170,7 +212,7 @@ fn run_nac(
     let basis = QuadraticBasis::new(4, 0.1).map_err(|e| e.to_string())?;
     // the noisy extension restarts with probability 1 − γ (a truncation), which the spec's
     // prototype found to help under noise; the paper's noise-free setting does not restart
-    let env = nac_env::Restarting::new(env.clone(), s.restart).map_err(|e| e.to_string())?;
+    let env = nac_env::Restarting::new(env.clone(), restart).map_err(|e| e.to_string())?;
     let mut nac =
         Nac::new(nac_config_with(convergence), &env, policy_of(p)?, basis).map_err(|e| e.to_string())?;
     let mut rng = rng_for(seed, tag, i as u64);
@@ -203,248 +245,10 @@ fn run_nac(
     Ok(NacRun { curve, reached, reason, failure })
 }
 
-/// One vanilla learner: exact gradient ascent, advanced in blocks.
-struct VanillaRun<'a> {
-    lqr: &'a Lqr,
-    asc: ExactAscent,
-    budget: usize,
-    curve: Vec<(usize, f64)>,
-    reached_update: Option<usize>,
-    diverged: bool,
-    /// Stop at the first update that reaches the target (the rate trials need no more).
-    stop_at_target: bool,
-    /// The run converged (a step below [`CONVERGED_STEP_NORM`]); its curve holds its last `J`.
-    converged: bool,
-    /// An oracle failure (the claim then fails).
-    failure: Option<Fig2Error>,
-}
+mod vanilla;
 
-impl<'a> VanillaRun<'a> {
-    fn new(
-        lqr: &'a Lqr,
-        p: &InitialPolicy,
-        rate: f64,
-        max_updates: usize,
-        stop_at_target: bool,
-    ) -> Result<Self, String> {
-        let mut params = ExactAscentParams::new(AscentKind::Vanilla, rate);
-        params.normalized = false;
-        let mut asc = ExactAscent::new(params, lqr, policy_of(p)?).map_err(|e| e.to_string())?;
-        let j0 = asc.expected_return(lqr).map_err(|e| e.to_string())?;
-        Ok(Self {
-            lqr,
-            asc,
-            budget: max_updates,
-            curve: vec![(0, j0)],
-            reached_update: None,
-            diverged: false,
-            stop_at_target,
-            converged: false,
-            failure: None,
-        })
-    }
-
-    /// Whether the run can make no further progress (diverged, failed, reached the target
-    /// when asked to stop there, or at its budget).
-    fn finished(&self) -> bool {
-        self.diverged
-            || self.converged
-            || self.failure.is_some()
-            || (self.stop_at_target && self.reached_update.is_some())
-            || self.asc.updates() >= self.budget
-    }
-
-    /// Advances up to `block` updates through the library's executor (stopping at a
-    /// divergence, the budget, or — when asked — the target).
-    fn advance(&mut self, block: usize, target: f64) {
-        if self.finished() {
-            return;
-        }
-        let limit = (self.asc.updates() + block).min(self.budget);
-        let stop_at_target = self.stop_at_target;
-        let (curve, reached) = (&mut self.curve, &mut self.reached_update);
-        let summary = Executor::new(Budget::updates(limit).with_min_step_norm(CONVERGED_STEP_NORM))
-            .observe_every(1, |_: &ExactAscent, info: &ExactAscentUpdate| {
-                let u = info.update;
-                // keep the CSV small: every update up to 100, then about 100 per decade
-                let first_reach = reached.is_none() && info.j >= target;
-                if u <= 100 || u.is_multiple_of((u / 100).max(1)) || first_reach {
-                    curve.push((u, info.j));
-                }
-                if first_reach {
-                    *reached = Some(u);
-                }
-                !(stop_at_target && first_reach)
-            })
-            // the exact learner draws no random number
-            .run(&mut self.asc, self.lqr, &mut Pcg64::new(0, 0));
-        match summary.reason {
-            Termination::Diverged(_) => self.diverged = true,
-            Termination::Converged => {
-                self.converged = true;
-                // the converged point closes the curve
-                if self.curve.last().map(|c| c.0) != Some(self.asc.updates())
-                    && let Ok(j) = self.asc.expected_return(self.lqr)
-                {
-                    self.curve.push((self.asc.updates(), j));
-                }
-            }
-            Termination::Error(e) => {
-                self.failure =
-                    Some(Fig2Error::Oracle { what: "vanilla ascent".into(), message: e.to_string() })
-            }
-            _ => {}
-        }
-    }
-}
-
-/// How one initial policy fared at one vanilla rate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VanillaOutcome {
-    /// Reached the target at this update.
-    Reached(usize),
-    /// Left the stable set (or the oracle refused it) before reaching the target.
-    Failed,
-    /// Neither within the update budget.
-    Budget,
-}
-
-/// One trial of the rate search: every policy at one rate.
-#[derive(Debug, Clone, PartialEq)]
-pub struct VanillaTrial {
-    /// The rate tried.
-    pub rate: f64,
-    /// Per policy, in policy order.
-    pub outcomes: Vec<VanillaOutcome>,
-    /// Policies that had to reach the target for the rate to pass.
-    pub required: usize,
-    /// Whether at least `required` policies reached the target within the budget.
-    pub pass: bool,
-    /// Whether the trial stopped as soon as its verdict was certain (then `Budget` entries
-    /// may be runs that were cut short).
-    pub decided_early: bool,
-}
-
-impl VanillaTrial {
-    /// Policies that reached the target.
-    pub fn reached(&self) -> usize {
-        self.outcomes.iter().filter(|o| matches!(o, VanillaOutcome::Reached(_))).count()
-    }
-
-    /// Policies that diverged.
-    pub fn failed(&self) -> usize {
-        self.outcomes.iter().filter(|o| **o == VanillaOutcome::Failed).count()
-    }
-
-    fn evidence(&self) -> serde_json::Value {
-        json!({ "rate": self.rate, "pass": self.pass, "reached": self.reached(), "diverged": self.failed(),
-                "required": self.required, "policies": self.outcomes.len(), "decided_early": self.decided_early })
-    }
-}
-
-/// Runs every initial policy at `rate` (in lockstep blocks, in parallel), each until it
-/// reaches the target, diverges or exhausts `budget` updates. With `early` the trial stops
-/// as soon as the verdict "at least `required` reach the target" is certain.
-fn vanilla_trial(
-    lqr: &Lqr,
-    policies: &[InitialPolicy],
-    rate: f64,
-    budget: usize,
-    target: f64,
-    required: usize,
-    early: bool,
-    tag: &str,
-) -> Result<VanillaTrial, String> {
-    let mut runs: Vec<VanillaRun<'_>> =
-        policies.iter().map(|p| VanillaRun::new(lqr, p, rate, budget, true)).collect::<Result<_, _>>()?;
-    let block = 500;
-    let pb = progress(budget.div_ceil(block), &format!("{tag} trial {rate:.4}"));
-    let mut decided_early = false;
-    while !runs.iter().all(VanillaRun::finished) {
-        runs.par_iter_mut().for_each(|r| r.advance(block, target));
-        pb.inc(1);
-        let reached = runs.iter().filter(|r| r.reached_update.is_some()).count();
-        let open = runs.iter().filter(|r| !r.finished()).count();
-        if early && (reached >= required || reached + open < required) && open > 0 {
-            decided_early = true;
-            break;
-        }
-    }
-    pb.finish_and_clear();
-    let outcomes: Vec<VanillaOutcome> = runs
-        .iter()
-        .map(|r| match (r.reached_update, r.diverged || r.failure.is_some()) {
-            (Some(u), _) => VanillaOutcome::Reached(u),
-            (None, true) => VanillaOutcome::Failed,
-            (None, false) => VanillaOutcome::Budget,
-        })
-        .collect();
-    let reached = outcomes.iter().filter(|o| matches!(o, VanillaOutcome::Reached(_))).count();
-    Ok(VanillaTrial { rate, outcomes, required, pass: reached >= required, decided_early })
-}
-
-/// The result of [`bisect_rate`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct RateSearch {
-    /// The largest rate found to pass (`lo` of the final bracket).
-    pub rate: f64,
-    /// The smallest rate found to fail (`hi` of the final bracket); `None` when the largest
-    /// grid rate passes (the rate is then not bracketed from above).
-    pub first_failing: Option<f64>,
-    /// Every rate tried and its verdict, in order.
-    pub trials: Vec<(f64, bool)>,
-}
-
-/// The largest rate that passes `trial`, assuming a pass is monotone in the rate (every
-/// rate below a passing one passes): the grid is tried from its largest rate down until one
-/// passes, which brackets the answer between it and the grid rate above; the bracket is then
-/// bisected at its geometric midpoint until `(hi − lo)/lo ≤ rel_width`.
-///
-/// Errors: an empty grid, a rate that is not finite and positive or a `rel_width` that is
-/// not positive (`Fig2Error::NoPassingRate` with the grid); no passing rate on the grid;
-/// the first error of `trial`.
-pub fn bisect_rate<F>(grid: &[f64], rel_width: f64, mut trial: F) -> Result<RateSearch, Fig2Error>
-where
-    F: FnMut(f64) -> Result<bool, Fig2Error>,
-{
-    let mut rates = grid.to_vec();
-    if rates.is_empty()
-        || rates.iter().any(|r| !(r.is_finite() && *r > 0.0))
-        || rel_width.is_nan()
-        || rel_width <= 0.0
-    {
-        return Err(Fig2Error::NoPassingRate { grid: grid.to_vec() });
-    }
-    rates.sort_by(|a, b| b.total_cmp(a));
-    rates.dedup();
-    let mut trials = Vec::new();
-    let mut hi = None;
-    let mut lo = None;
-    for &r in &rates {
-        let pass = trial(r)?;
-        trials.push((r, pass));
-        if pass {
-            lo = Some(r);
-            break;
-        }
-        hi = Some(r);
-    }
-    let Some(mut lo) = lo else { return Err(Fig2Error::NoPassingRate { grid: grid.to_vec() }) };
-    if let Some(mut h) = hi {
-        while (h - lo) / lo > rel_width {
-            let mid = (lo * h).sqrt();
-            let pass = trial(mid)?;
-            trials.push((mid, pass));
-            if pass {
-                lo = mid;
-            } else {
-                h = mid;
-            }
-        }
-        hi = Some(h);
-    }
-    Ok(RateSearch { rate: lo, first_failing: hi, trials })
-}
+pub use vanilla::{RateSearch, VanillaOutcome, VanillaTrial, bisect_rate};
+use vanilla::{VanillaRun, vanilla_trial};
 
 /// The pass rule of `fig2.nac_vs_vanilla` (given the full number of policies): no typed
 /// failure, NAC's median within [`NAC_STEP_TARGET`] steps, at least 95% of NAC's runs within
@@ -472,6 +276,12 @@ pub fn judge(
     failures.is_empty() && nac <= NAC_STEP_TARGET as f64 && nac_success >= 0.95 && ratio_ok
 }
 
+/// Whether `n` policies are enough for the claim: the paper claim outside the quick run needs
+/// the full run's [`FULL_POLICIES`]; the quick run and the noisy extension take any number.
+pub fn enough_policies(s: &Fig2Settings, n: usize) -> bool {
+    s.noise || s.quick || n == FULL_POLICIES
+}
+
 /// Vanilla's step count at its `u`-th update (see the module docs): NAC's step count at
 /// NAC's `u`-th update while NAC made that many, then continued at NAC's mean steps per
 /// update.
@@ -490,9 +300,12 @@ pub fn vanilla_steps(nac_curve: &[(usize, usize, f64)], u: usize) -> Result<f64,
     Ok(last + (u - n) as f64 * last / n as f64)
 }
 
-/// Runs Fig. 2 (`noise = false`) or its noisy extension (`noise = true`).
-pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, String> {
+/// Runs Fig. 2 or its noisy extension (`s.noise`) from the master `seed`.
+pub fn run(s: &Fig2Settings, seed: u64, progress: &dyn Progress) -> Result<ExperimentOutput, String> {
+    s.validate()?;
+    let noise = s.noise;
     let tag = if noise { "fig2noise" } else { "fig2" };
+    let experiment = if noise { Experiment::Fig2Noise } else { Experiment::Fig2 };
     let env = if noise {
         CartPoleLinear::peters2003().with_noise_sd(0.001).map_err(|e| e.to_string())?
     } else {
@@ -503,40 +316,10 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
     let k_star = opt.k.as_slice().to_vec();
     let target = opt.j - 0.01 * opt.j.abs();
     let restart = if noise { 1.0 - lqr.gamma() } else { 0.0 };
-    let s = match (opts.quick, noise) {
-        (false, false) => Settings {
-            n_policies: 100,
-            nac_step_budget: 100_000,
-            min_samples: 200,
-            restart,
-            vanilla_updates: 60_000,
-        },
-        (false, true) => Settings {
-            n_policies: 100,
-            nac_step_budget: 200_000,
-            min_samples: 1_000,
-            restart,
-            vanilla_updates: 60_000,
-        },
-        (true, false) => Settings {
-            n_policies: 12,
-            nac_step_budget: 40_000,
-            min_samples: 200,
-            restart,
-            vanilla_updates: 3_000,
-        },
-        (true, true) => Settings {
-            n_policies: 6,
-            nac_step_budget: 60_000,
-            min_samples: 1_000,
-            restart,
-            vanilla_updates: 1_000,
-        },
-    };
-    let policies = initial_policies(&lqr, &k_star, s.n_policies, opts.seed);
+    let policies = initial_policies(&lqr, &k_star, s.n_policies, seed);
 
     // NAC, one independent stream per initial policy
-    let pb = progress(policies.len(), &format!("{tag} NAC"));
+    progress.stage(policies.len(), &format!("{tag} NAC"));
     let nac_runs: Vec<NacRun> = policies
         .par_iter()
         .enumerate()
@@ -544,38 +327,39 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
             let r = run_nac(
                 &env,
                 p,
-                &s,
+                s,
+                restart,
                 ConvergenceTest::nc2008(s.min_samples),
                 target,
-                opts.seed,
+                seed,
                 &format!("{tag}-nac"),
                 i,
             );
-            pb.inc(1);
+            progress.tick();
             r
         })
         .collect::<Result<_, _>>()?;
-    pb.finish_and_clear();
+    progress.finish();
 
     // the noisy extension also runs the poster's window test (h > 0), which then decides
     // when to update, on the first `window_policies` policies
-    let window_policies = if noise { if opts.quick { 3 } else { 100 } } else { 0 };
+    let window_policies = s.window_policies;
     let window = ConvergenceTest::Window {
         epsilon: std::f64::consts::PI / 180.0,
         h: WINDOW_H,
         min_samples: WINDOW_MIN_SAMPLES,
     };
-    let pb = progress(window_policies, &format!("{tag} NAC window"));
+    progress.stage(window_policies, &format!("{tag} NAC window"));
     let window_runs: Vec<NacRun> = policies[..window_policies]
         .par_iter()
         .enumerate()
         .map(|(i, p)| {
-            let r = run_nac(&env, p, &s, window, target, opts.seed, &format!("{tag}-nac-window"), i);
-            pb.inc(1);
+            let r = run_nac(&env, p, s, restart, window, target, seed, &format!("{tag}-nac-window"), i);
+            progress.tick();
             r
         })
         .collect::<Result<_, _>>()?;
-    pb.finish_and_clear();
+    progress.finish();
 
     // NAC's success rule, which the vanilla rate is judged by
     let n = policies.len();
@@ -596,11 +380,18 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
     // the vanilla rate: bracketed on the grid, then bisected, each trial judged by NAC's rule
     let mut trials: Vec<VanillaTrial> = Vec::new();
     let search = bisect_rate(&VANILLA_RATE_GRID, RATE_RELATIVE_WIDTH, |rate| {
-        let t = vanilla_trial(&lqr, &policies, rate, s.vanilla_updates, target, nac_success_count, true, tag)
-            .map_err(|message| Fig2Error::Oracle {
-                what: format!("vanilla trial at rate {rate}"),
-                message,
-            })?;
+        let t = vanilla_trial(
+            &lqr,
+            &policies,
+            rate,
+            s.vanilla_updates,
+            target,
+            nac_success_count,
+            true,
+            tag,
+            progress,
+        )
+        .map_err(|message| Fig2Error::Oracle { what: format!("vanilla trial at rate {rate}"), message })?;
         let pass = t.pass;
         trials.push(t);
         Ok(pass)
@@ -618,6 +409,7 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
             nac_success_count,
             false,
             tag,
+            progress,
         )?),
         None => None,
     };
@@ -627,12 +419,12 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         .map(|p| VanillaRun::new(&lqr, p, rate, s.vanilla_updates, false))
         .collect::<Result<_, _>>()?;
     let block = 500;
-    let pb = progress(s.vanilla_updates.div_ceil(block), &format!("{tag} vanilla {rate:.4}"));
+    progress.stage(s.vanilla_updates.div_ceil(block), &format!("{tag} vanilla {rate:.4}"));
     while !vanilla_runs.iter().all(VanillaRun::finished) {
         vanilla_runs.par_iter_mut().for_each(|r| r.advance(block, target));
-        pb.inc(1);
+        progress.tick();
     }
-    pb.finish_and_clear();
+    progress.finish();
     failures.extend(
         vanilla_runs
             .iter()
@@ -719,9 +511,11 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         .enumerate()
         .map(|(i, nr)| steps_or_record(i, &nr.curve, s.vanilla_updates, &mut failures))
         .collect();
-    nac_csv.write(&dir.join("nac_curves.csv"))?;
-    van_csv.write(&dir.join("vanilla_curves.csv"))?;
-    per.write(&dir.join("per_policy.csv"))?;
+    let dir = experiment.name();
+    let mut files = Files::new();
+    files.csv(format!("{dir}/nac_curves.csv"), &nac_csv);
+    files.csv(format!("{dir}/vanilla_curves.csv"), &van_csv);
+    files.csv(format!("{dir}/per_policy.csv"), &per);
 
     // median curves over policies, by update and by simulated time
     let median_curve = |curves: Vec<Vec<(f64, f64)>>, grid: &[f64]| -> Vec<(f64, f64)> {
@@ -754,14 +548,14 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         x_scale: Scale::Log,
         y_scale: Scale::Log,
     };
-    write_line_plot(
-        &dir.join("by_update.svg"),
-        &spec,
-        &[
+    let figure = Figure::lines(
+        spec,
+        vec![
             Series { name: "NAC".into(), points: nac_by_u, color: 0 },
             Series { name: format!("true vanilla gradient (rate {rate})"), points: van_by_u, color: 1 },
         ],
-    )?;
+    );
+    files.figure(&format!("{dir}/by_update"), &figure, None)?;
     let max_t = vanilla_runs
         .iter()
         .zip(&nac_runs)
@@ -795,10 +589,9 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         y_scale: Scale::Log,
     };
     let to_secs = |v: Vec<(f64, f64)>| v.into_iter().map(|(x, y)| (secs(x), y)).collect();
-    write_line_plot(
-        &dir.join("by_time.svg"),
-        &spec,
-        &[
+    let figure = Figure::lines(
+        spec,
+        vec![
             Series { name: "NAC".into(), points: to_secs(nac_by_t), color: 0 },
             Series {
                 name: format!("true vanilla gradient (rate {rate})"),
@@ -806,7 +599,8 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
                 color: 1,
             },
         ],
-    )?;
+    );
+    files.figure(&format!("{dir}/by_time"), &figure, None)?;
 
     let median_or_record =
         |v: &[Option<f64>], what: &'static str, failures: &mut Vec<String>| match median_opt(v) {
@@ -832,8 +626,8 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         .as_ref()
         .and_then(|v| median_or_record(v, "vanilla's steps at the first failing rate", &mut failures));
     let failing_ratio = ratio(nac_median, failing_median);
-    let full_n = if noise { true } else { opts.quick || n == 100 };
-    let pass = full_n && judge(nac_median, van_median, van_bound, success, &failures, !opts.quick);
+    let pass =
+        enough_policies(s, n) && judge(nac_median, van_median, van_bound, success, &failures, !s.quick);
     let mut claims = Vec::new();
     if !noise {
         let gains: Vec<f64> = k_star.clone();
@@ -935,7 +729,7 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         "nac": { "alpha": 30.0, "beta": 0.0, "lambda": 0.0, "epsilon_deg": 1.0, "min_samples": s.min_samples,
                  "critic": "exact (allocation-free LU at every step), no ridge", "basis": "quadratic monomials of x/0.1 plus constant (11)",
                  "sigma": "0.1 + 1/(1+e^eta), |eta| <= 5", "step_budget": s.nac_step_budget,
-                 "restart_probability": s.restart },
+                 "restart_probability": restart },
         "vanilla": { "objective": "unnormalized J", "bracketing_grid": VANILLA_RATE_GRID,
                      "rule": "largest rate at which at least NAC's success count of policies reaches the target within the update budget",
                      "relative_width": RATE_RELATIVE_WIDTH, "rate": rate, "first_failing_rate": search.first_failing,
@@ -962,126 +756,8 @@ pub fn run(opts: &Options, dir: &Path, noise: bool) -> Result<ExperimentOutput, 
         fmt_steps(failing_median),
         failing_ratio.map_or("—".into(), |r| format!("{r:.1}")),
     );
-    Ok(ExperimentOutput {
-        experiment: if noise { Experiment::Fig2Noise } else { Experiment::Fig2 },
-        claims,
-        files: ["nac_curves.csv", "vanilla_curves.csv", "per_policy.csv", "by_update.svg", "by_time.svg"]
-            .iter()
-            .map(|f| format!("{}/{f}", dir.file_name().and_then(|d| d.to_str()).unwrap_or("")))
-            .collect(),
-        settings,
-        report,
-    })
+    Ok(ExperimentOutput { experiment, claims, files, settings, report })
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A NAC curve of `n` updates, 200 steps each after a first one of `first` steps.
-    fn curve(n: usize, first: usize) -> Curve {
-        let mut c = vec![(0, 0, -20.0)];
-        for u in 1..=n {
-            c.push((u, first + 200 * (u - 1), -11.0));
-        }
-        c
-    }
-
-    #[test]
-    fn vanilla_steps_borrow_nacs_count_then_continue_at_its_mean() {
-        let c = curve(4, 500); // steps 500, 700, 900, 1100
-        // u ≤ n: NAC's own step count at its u-th update (u = 0 is the start)
-        assert_eq!(vanilla_steps(&c, 0), Ok(0.0));
-        assert_eq!(vanilla_steps(&c, 1), Ok(500.0));
-        assert_eq!(vanilla_steps(&c, 4), Ok(1100.0));
-        // u > n: continued at NAC's mean steps per update, 1100/4 = 275
-        assert_eq!(vanilla_steps(&c, 5), Ok(1375.0));
-        assert_eq!(vanilla_steps(&c, 14), Ok(1100.0 + 10.0 * 275.0));
-        // n = 0: NAC made no update, so there is no step count to borrow — a typed error
-        assert_eq!(vanilla_steps(&curve(0, 0), 3), Err(Fig2Error::NoNacUpdate { update: 3 }));
-        assert_eq!(vanilla_steps(&[], 0), Err(Fig2Error::NoNacUpdate { update: 0 }));
-    }
-
-    #[test]
-    fn a_typed_failure_or_nan_fails_the_claim_never_passes_it() {
-        let ok = |f: &[String]| judge(Some(3500.0), Some(300_000.0), None, 0.97, f, true);
-        assert!(ok(&[]));
-        assert!(!ok(&["policy 3: NAC made no actor update".into()]));
-        // a NaN in a median is an error, never "beyond the budget"
-        assert_eq!(median_opt(&[Some(1.0), Some(f64::NAN), None]), Err(()));
-        // a vanilla median beyond the budget passes only if the bound at the budget does
-        assert!(judge(Some(3500.0), None, Some(20_000.0), 0.97, &[], true));
-        assert!(!judge(Some(3500.0), None, Some(10_000.0), 0.97, &[], true));
-        assert!(!judge(Some(3500.0), None, None, 0.97, &[], true));
-        // no NAC median, too few NAC successes, a ratio below 5
-        assert!(!judge(None, Some(1e6), None, 0.97, &[], true));
-        assert!(!judge(Some(3500.0), Some(1e6), None, 0.94, &[], true));
-        assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], true));
-        // the quick run reports the ratio without requiring it, and nothing else is relaxed
-        assert!(judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], false));
-        assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.94, &[], false));
-        assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &["x".into()], false));
-    }
-
-    /// A synthetic monotone success rule with a known threshold.
-    fn search_with_threshold(threshold: f64) -> (RateSearch, usize) {
-        let mut calls = 0;
-        let r = bisect_rate(&VANILLA_RATE_GRID, RATE_RELATIVE_WIDTH, |rate| {
-            calls += 1;
-            Ok(rate <= threshold)
-        })
-        .unwrap();
-        (r, calls)
-    }
-
-    #[test]
-    fn the_rate_bisection_brackets_the_threshold_to_two_percent() {
-        for threshold in [0.17, 0.1234, 0.29, 0.0011, 0.5] {
-            let (r, calls) = search_with_threshold(threshold);
-            let hi = r.first_failing.unwrap();
-            assert!(r.rate <= threshold && threshold < hi, "{threshold}: [{}, {hi})", r.rate);
-            assert!((hi - r.rate) / r.rate <= RATE_RELATIVE_WIDTH, "{threshold}: [{}, {hi}]", r.rate);
-            // every trial is consistent with the rule, and the bisection is logarithmic
-            assert!(r.trials.iter().all(|&(rate, pass)| pass == (rate <= threshold)));
-            assert_eq!(calls, r.trials.len());
-            assert!(calls <= VANILLA_RATE_GRID.len() + 8, "{calls} trials");
-        }
-        // exactly a grid rate: it passes, the bracket is [grid rate, the next midpoint)
-        let (r, _) = search_with_threshold(0.1);
-        assert!(r.rate <= 0.1 && r.first_failing.unwrap() > 0.1);
-    }
-
-    #[test]
-    fn the_rate_search_reports_unbracketed_and_failing_grids() {
-        // the largest grid rate passes: no failing rate is known
-        let (r, calls) = search_with_threshold(50.0);
-        assert_eq!((r.rate, r.first_failing, calls), (10.0, None, 1));
-        // no grid rate passes: an error, not a rate
-        let e = bisect_rate(&VANILLA_RATE_GRID, 0.02, |_| Ok(false)).unwrap_err();
-        assert!(matches!(e, Fig2Error::NoPassingRate { .. }));
-        // a trial's error is passed on
-        let e =
-            bisect_rate(&VANILLA_RATE_GRID, 0.02, |_| Err(Fig2Error::NoNacUpdate { update: 1 })).unwrap_err();
-        assert_eq!(e, Fig2Error::NoNacUpdate { update: 1 });
-        // bad inputs
-        assert!(bisect_rate(&[], 0.02, |_| Ok(true)).is_err());
-        assert!(bisect_rate(&[0.1, f64::NAN], 0.02, |_| Ok(true)).is_err());
-        assert!(bisect_rate(&[0.1], 0.0, |_| Ok(true)).is_err());
-    }
-
-    /// The trial on the real cart-pole: at a tiny rate nobody diverges and, within a short
-    /// budget, nobody reaches the target; at a huge one everybody diverges.
-    #[test]
-    fn vanilla_trials_count_reached_and_diverged_policies() {
-        let env = CartPoleLinear::peters2003();
-        let lqr = env.lqr().clone();
-        let opt = lqr.optimal().unwrap();
-        let policies = initial_policies(&lqr, opt.k.as_slice(), 6, 2003);
-        let target = opt.j - 0.01 * opt.j.abs();
-        let slow = vanilla_trial(&lqr, &policies, 1e-6, 50, target, 6, false, "test").unwrap();
-        assert_eq!((slow.reached(), slow.failed(), slow.pass), (0, 0, false));
-        assert!(slow.outcomes.iter().all(|o| *o == VanillaOutcome::Budget));
-        let wild = vanilla_trial(&lqr, &policies, 100.0, 50, target, 1, false, "test").unwrap();
-        assert_eq!((wild.reached(), wild.failed(), wild.pass), (0, 6, false));
-    }
-}
+mod tests;

@@ -19,8 +19,7 @@
 //! [`Fault`] injects a wrong advantage, a wrong γ in the tabular oracle or a wrong greedy
 //! gain; the tests below show each makes its claim fail.
 
-use super::output::{Csv, PlotSpec, Scale, Series, fmt_num, write_line_plot};
-use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options, rng_for};
+use crate::{Claim, ClaimKind, Experiment, ExperimentOutput, rng_for};
 use nac_algo::bradtke::bradtke_step_size;
 use nac_algo::convergence::ConvergenceTest;
 use nac_algo::lstd_q::CriticSolver;
@@ -30,12 +29,13 @@ use nac_algo::{
     NacParams, NacUpdate, Sarsa, SarsaParams, Schedule, Termination,
 };
 use nac_env::{CartPoleLinear, DiscreteMdp, Environment, Lqr, LqrParams};
+use nac_experiment::figure::{Figure, PlotSpec, Scale, Series};
+use nac_experiment::output::{Csv, Files, fmt_num};
 use nac_linalg::Matrix;
 use nac_policy::{GibbsTabular, LinearGaussian, OneHotBasis, Policy, QuadraticBasis, SigmaParam};
 use rand::RngExt;
 use rayon::prelude::*;
 use serde_json::json;
-use std::path::Path;
 
 /// A curve of `(x, y)` points.
 type Curve = Vec<(f64, f64)>;
@@ -348,7 +348,7 @@ pub fn bradtke_step(seed: u64, quick: bool, fault: Fault, csv: &mut Csv) -> Resu
 }
 
 /// Bradtke's Q-learning on the cart-pole: (relative gain error, iterations, per-iteration errors).
-fn bradtke_learning(opts: &Options) -> Result<(f64, usize, Curve), String> {
+fn bradtke_learning(seed: u64) -> Result<(f64, usize, Curve), String> {
     let cp = CartPoleLinear::peters2003();
     let k_star = cp.lqr().optimal().map_err(err)?.k.into_vec();
     let k0: Vec<f64> = k_star.iter().zip([1.3, 0.7, 1.3, 1.3]).map(|(k, f)| k * f).collect();
@@ -367,7 +367,7 @@ fn bradtke_learning(opts: &Options) -> Result<(f64, usize, Curve), String> {
             history.push(it.gain.clone());
             true
         })
-        .run(&mut learner, &cp, &mut rng_for(opts.seed, "sec4-bradtke-learning", 0));
+        .run(&mut learner, &cp, &mut rng_for(seed, "sec4-bradtke-learning", 0));
     let rel = |k: &[f64]| {
         let d: f64 = k.iter().zip(&k_star).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
         d / k_star.iter().map(|v| v * v).sum::<f64>().sqrt()
@@ -382,9 +382,9 @@ fn j_norm_of<P: Policy>(mdp: &DiscreteMdp, policy: &P) -> Result<f64, String> {
 }
 
 /// Learning curves `(steps, J_norm)` of the three tabular learners on one GARNET.
-fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
+fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
     let mdp =
-        DiscreteMdp::garnet(8, 3, 3, 0.9, &mut rng_for(opts.seed, "sec4-garnet-learning", 0)).map_err(err)?;
+        DiscreteMdp::garnet(8, 3, 3, 0.9, &mut rng_for(seed, "sec4-garnet-learning", 0)).map_err(err)?;
     let (n, m) = (mdp.n_states(), mdp.n_actions());
     let j_star = mdp.optimal().map_err(err)?.j_norm;
     let total: u64 = 300_000;
@@ -403,7 +403,7 @@ fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
     };
     let mut ac = ActorCritic::new(ac_cfg, &mdp, GibbsTabular::uniform(n, m).map_err(err)?).map_err(err)?;
     ac.set_values(&vec![v0; n]).map_err(err)?;
-    let mut rng = rng_for(opts.seed, "sec4-actor-critic", 0);
+    let mut rng = rng_for(seed, "sec4-actor-critic", 0);
     let mut ac_curve = vec![(0.0, j_norm_of(&mdp, ac.policy())?)];
     // ε-soft SARSA with an annealed temperature
     let sarsa_cfg = SarsaParams {
@@ -413,7 +413,7 @@ fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
         ..SarsaParams::default()
     };
     let mut sarsa = Sarsa::with_q(sarsa_cfg, &mdp, &vec![v0; n * m]).map_err(err)?;
-    let mut rng_s = rng_for(opts.seed, "sec4-sarsa", 0);
+    let mut rng_s = rng_for(seed, "sec4-sarsa", 0);
     let mut sarsa_curve = vec![(0.0, j_norm_of(&mdp, sarsa.policy())?)];
     let mut t = 0;
     while t < total {
@@ -450,7 +450,7 @@ fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
             evals.push((d.step as f64, j_norm_of(&mdp, l.policy())));
             true
         })
-        .run(&mut nac, &mdp, &mut rng_for(opts.seed, "sec4-nac", 0));
+        .run(&mut nac, &mdp, &mut rng_for(seed, "sec4-nac", 0));
     for (s, j) in evals {
         nac_curve.push((s, j?));
     }
@@ -460,33 +460,44 @@ fn tabular_learning(opts: &Options) -> Result<(f64, [Curve; 3]), String> {
     Ok((j_star, [ac_curve, sarsa_curve, nac_curve]))
 }
 
+/// The parameters of Section 4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sec4Params {
+    /// The quick run's sizes: 2 GARNETs of 8 000 samples per replica and 5 random systems
+    /// (instead of 4, 20 000 and 40).
+    pub quick: bool,
+    /// The master seed.
+    pub seed: u64,
+}
+
 /// Runs Section 4.
-pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
+pub fn run(params: &Sec4Params) -> Result<ExperimentOutput, String> {
+    let Sec4Params { quick, seed } = *params;
+    let mut files = Files::new();
     let mut step_csv = Csv::new(&["system", "sigma", "relative_diff"]);
-    let step_diff = bradtke_step(opts.seed, opts.quick, Fault::None, &mut step_csv)?;
+    let step_diff = bradtke_step(seed, quick, Fault::None, &mut step_csv)?;
     if step_csv.is_empty() {
         return Err("sec4: the Bradtke comparison checked no system".into());
     }
-    step_csv.write(&dir.join("bradtke_step.csv"))?;
-    let (gain_err, iterations, gain_curve) = bradtke_learning(opts)?;
+    files.csv("sec4/bradtke_step.csv", &step_csv);
+    let (gain_err, iterations, gain_curve) = bradtke_learning(seed)?;
     let mut gcsv = Csv::new(&["iteration", "relative_gain_error"]);
     for &(i, e) in &gain_curve {
         gcsv.row(&[fmt_num(i), fmt_num(e)]);
     }
-    gcsv.write(&dir.join("bradtke_learning.csv"))?;
-    write_line_plot(
-        &dir.join("bradtke_learning.svg"),
-        &PlotSpec {
+    let figure = Figure::lines(
+        PlotSpec {
             title: "Bradtke's Q-learning on the cart-pole",
             x_label: "policy-iteration step",
             y_label: "‖K − K*‖ / ‖K*‖",
             x_scale: Scale::Linear,
             y_scale: Scale::Log,
         },
-        &[Series { name: "Bradtke (LSTD on quadratic Q features)".into(), points: gain_curve, color: 0 }],
-    )?;
-    let ng = tabular_check(opts.seed, opts.quick, Fault::None)?;
-    let (j_star, curves) = tabular_learning(opts)?;
+        vec![Series { name: "Bradtke (LSTD on quadratic Q features)".into(), points: gain_curve, color: 0 }],
+    );
+    files.figure("sec4/bradtke_learning", &figure, Some(&gcsv))?;
+    let ng = tabular_check(seed, quick, Fault::None)?;
+    let (j_star, curves) = tabular_learning(seed)?;
     let names = ["Sutton's actor-critic", "epsilon-soft SARSA", "NAC (LSTD-Q, min-norm)"];
     let mut lcsv = Csv::new(&["method", "steps", "J_norm", "relative_gap"]);
     let mut series = Vec::new();
@@ -499,18 +510,17 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
         series.push(Series { name: name.to_string(), points: pts, color: i });
         gaps.push(c.last().map_or(f64::NAN, |&(_, j)| (j_star - j) / j_star.abs()));
     }
-    lcsv.write(&dir.join("tabular_learning.csv"))?;
-    write_line_plot(
-        &dir.join("tabular_learning.svg"),
-        &PlotSpec {
+    let figure = Figure::lines(
+        PlotSpec {
             title: "GARNET(8 states, 3 actions): relative return gap of the learned policy",
             x_label: "environment steps",
             y_label: "(J* − J)/|J*| (normalized return)",
             x_scale: Scale::Log,
             y_scale: Scale::Log,
         },
-        &series,
-    )?;
+        series,
+    );
+    files.figure("sec4/tabular_learning", &figure, Some(&lcsv))?;
     let claims = vec![
         Claim {
             id: "sec4.bradtke_step".into(),
@@ -584,16 +594,7 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
     Ok(ExperimentOutput {
         experiment: Experiment::Sec4,
         claims,
-        files: [
-            "bradtke_step.csv",
-            "bradtke_learning.csv",
-            "bradtke_learning.svg",
-            "tabular_learning.csv",
-            "tabular_learning.svg",
-        ]
-        .iter()
-        .map(|f| format!("sec4/{f}"))
-        .collect(),
+        files,
         settings: json!({
             "bradtke": { "sigma_explore": 0.5, "samples_per_iteration": 200, "start": "K*(1.3, 0.7, 1.3, 1.3)" },
             "garnet": { "states": 8, "actions": 3, "branching": 3, "gamma": 0.9, "steps": 300_000 },

@@ -1,4 +1,4 @@
-//! `cargo xtask analyze FILE`: an LQR question answered by the exact oracle.
+//! An LQR question answered by the exact oracle (`cargo xtask analyze FILE`).
 //!
 //! Input (JSON, unknown fields rejected): `A` (n×n), `B` (n×m), `Q` (n×n), `R` (m×m),
 //! `gamma` ∈ [0, 1), optional `W`, `mu0`, `S0` (default zero), the policy `K` (m×n) and
@@ -95,13 +95,13 @@ fn one_line(s: String) -> String {
 }
 
 /// Reads the JSON file at `path` and returns the answer as a JSON string, or a one-line error.
-pub fn run(path: &Path) -> Result<String, String> {
+pub fn analyze_file(path: &Path) -> Result<String, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     analyze_str(&text).map_err(|e| one_line(format!("{}: {e}", path.display())))
 }
 
 /// The answer for a JSON document (see the module docs).
-pub(crate) fn analyze_str(text: &str) -> Result<String, String> {
+pub fn analyze_str(text: &str) -> Result<String, String> {
     let input: Input = serde_json::from_str(text).map_err(|e| format!("invalid input: {e}"))?;
     let mut params = LqrParams::new(
         matrix(&input.a, "A")?,
@@ -175,7 +175,7 @@ mod tests {
     use super::*;
     use serde_json::Value;
 
-    const SCALAR: &str = include_str!("../../docs/examples/analyze-scalar.json");
+    const SCALAR: &str = include_str!("../../../docs/examples/analyze-scalar.json");
 
     fn with(field: &str, value: &str) -> String {
         let mut v: Value = serde_json::from_str(SCALAR).unwrap();
@@ -234,7 +234,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_named() {
-        assert!(run(Path::new("/nonexistent/analyze.json")).unwrap_err().contains("cannot read"));
+        assert!(analyze_file(Path::new("/nonexistent/analyze.json")).unwrap_err().contains("cannot read"));
         assert!(err("{ not json").contains("invalid input"));
         assert!(err(r#"{"B": [[1]]}"#).contains("missing field"));
         assert!(err(&with("extra", "1")).contains("unknown field `extra`"));
@@ -260,5 +260,95 @@ mod tests {
         // finite input whose answer overflows
         let e = err(&with("A", "[[1e200]]").replace("[[-0.5]]", "[[-1e200]]"));
         assert!(e.contains("non-finite value"), "{e}");
+    }
+}
+
+/// Property tests: no input makes the analysis panic (moved from `xtask` with the analysis).
+#[cfg(test)]
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    const HOSTILE_NUMBERS: &[&str] = &[
+        "0",
+        "-0",
+        "-1",
+        "1e308",
+        "-1e308",
+        "1e-320",
+        "nan",
+        "inf",
+        "-inf",
+        "9223372036854775807",
+        "-9223372036854775808",
+        "4294967296",
+        "\"x\"",
+        "[]",
+        "[[]]",
+        "{}",
+        "true",
+        "1.5",
+        "0.999999999",
+        "[1e308, -1e308]",
+        "[[nan]]",
+        "[[1.0, 2.0], [3.0]]",
+    ];
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
+
+        #[test]
+        fn analyze_never_panics_on_random_or_mutated_json(
+            s in "\\PC{0,200}",
+            cut in 0usize..400,
+            len in 0usize..20,
+            insert in "[-0-9.e\\[\\],:{}\"a-zA-Z ]{0,12}",
+            value in proptest::sample::select(HOSTILE_NUMBERS),
+            which in 0usize..12,
+        ) {
+            let _ = analyze_str(&s);
+            let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples/analyze-scalar.json")).unwrap();
+            let mut chars: Vec<char> = base.chars().collect();
+            let at = cut % (chars.len() + 1);
+            let end = (at + len).min(chars.len());
+            chars.splice(at..end, insert.chars());
+            let _ = analyze_str(&chars.into_iter().collect::<String>());
+            // hostile values in each field
+            let lines: Vec<&str> = base.lines().collect();
+            let fields: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(':')).collect();
+            let i = fields[which % fields.len()];
+            let key = lines[i].split(':').next().unwrap();
+            let comma = if lines[i].trim_end().ends_with(',') { "," } else { "" };
+            let v = match value { "nan" | "inf" | "-inf" => "1e999", v => v };
+            let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+            out[i] = format!("{key}: {v}{comma}");
+            let _ = analyze_str(&out.join("\n"));
+            // a hostile value in place of one number inside a matrix or vector
+            let numbers: Vec<(usize, usize)> = number_spans(&base);
+            prop_assert!(numbers.len() >= 10, "found only {} numbers", numbers.len());
+            let (a, b) = numbers[which % numbers.len()];
+            let _ = analyze_str(&format!("{}{v}{}", &base[..a], &base[b..]));
+        }
+    }
+
+    /// Byte spans of the numeric literals in `text`.
+    fn number_spans(text: &str) -> Vec<(usize, usize)> {
+        let bytes = text.as_bytes();
+        let mut spans = Vec::new();
+        let mut i = 0;
+        while i < bytes.len() {
+            let starts = bytes[i].is_ascii_digit()
+                || (bytes[i] == b'-' && bytes.get(i + 1).is_some_and(u8::is_ascii_digit));
+            if starts {
+                let j = (i + 1..bytes.len())
+                    .find(|&j| !matches!(bytes[j], b'0'..=b'9' | b'.' | b'e' | b'E' | b'-' | b'+'))
+                    .unwrap_or(bytes.len());
+                spans.push((i, j));
+                i = j;
+            } else {
+                i += 1;
+            }
+        }
+        spans
     }
 }

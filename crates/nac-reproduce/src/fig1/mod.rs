@@ -9,16 +9,36 @@
 //! `k* ≈ −0.912`), which the claims use, and the published figure's apparent ratio
 //! `R/Q = 0.01` (`k* ≈ −0.990`).
 
-use super::output::{Csv, FieldPlot, Series, fmt_num, write_field_plot};
-use super::{Claim, ClaimKind, Experiment, ExperimentOutput, Options};
+mod field_plot;
+
+pub use field_plot::{FieldPlot, field_plot_svg};
+
+use crate::{Claim, ClaimKind, Experiment, ExperimentOutput};
 use nac_algo::{
     AscentKind, Budget, ExactAscent, ExactAscentParams, ExactAscentUpdate, Executor, Pcg64, Termination,
 };
 use nac_env::{Lqr, LqrParams};
+use nac_experiment::figure::Series;
+use nac_experiment::output::{Csv, Files, fmt_num};
 use nac_linalg::Matrix;
 use nac_policy::{LinearGaussian, SigmaParam};
 use serde_json::{Value, json};
-use std::path::Path;
+
+/// The sizes of Fig. 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fig1Params {
+    /// Points per axis of the landscape `J(k, σ)`.
+    pub grid: usize,
+    /// Arrows per axis of the gradient fields.
+    pub arrows: usize,
+}
+
+impl Fig1Params {
+    /// The full run's sizes (41 × 41 landscape, 21 × 21 arrows), or the quick run's (21, 11).
+    pub fn new(quick: bool) -> Self {
+        if quick { Self { grid: 21, arrows: 11 } } else { Self { grid: 41, arrows: 21 } }
+    }
+}
 
 struct Variant {
     name: &'static str,
@@ -72,12 +92,12 @@ fn direction(lqr: &Lqr, k: f64, sigma: f64, natural: bool) -> Option<(f64, f64)>
     (n > 0.0 && n.is_finite()).then(|| (d[0] / n, d[1] / n))
 }
 
-/// Runs Fig. 1.
-pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
-    let grid_n = if opts.quick { 21 } else { 41 };
-    let arrows_n = if opts.quick { 11 } else { 21 };
+/// Runs Fig. 1: both variants' landscapes, fields and learning runs, and the claims (on the
+/// toolbox variant). The exact learners draw no random number, so there is no seed.
+pub fn run(params: &Fig1Params) -> Result<ExperimentOutput, String> {
+    let (grid_n, arrows_n) = (params.grid, params.arrows);
     let mut claims = Vec::new();
-    let mut files = Vec::new();
+    let mut files = Files::new();
     let mut report = String::new();
     let mut settings = Vec::new();
     for v in &VARIANTS {
@@ -98,7 +118,7 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
                 cells.push((k, s, jv));
             }
         }
-        land.write(&dir.join(format!("{}_landscape.csv", v.name)))?;
+        files.csv(format!("fig1/{}_landscape.csv", v.name), &land);
         // the two normalized fields on the arrow grid (k ∈ [−2, 0] for both variants)
         let mut field =
             Csv::new(&["k", "sigma", "vanilla_dk", "vanilla_dsigma", "natural_dk", "natural_dsigma"]);
@@ -128,7 +148,7 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
                 }
             }
         }
-        field.write(&dir.join(format!("{}_fields.csv", v.name)))?;
+        files.csv(format!("fig1/{}_fields.csv", v.name), &field);
         let vanilla = learn(&lqr, AscentKind::Vanilla, 100_000)?;
         let natural = learn(&lqr, AscentKind::Natural, 100_000)?;
         let mut runs = Csv::new(&["method", "step", "k", "sigma"]);
@@ -137,43 +157,36 @@ pub fn run(opts: &Options, dir: &Path) -> Result<ExperimentOutput, String> {
                 runs.row(&[name.into(), t.to_string(), fmt_num(k), fmt_num(s)]);
             }
         }
-        runs.write(&dir.join(format!("{}_runs.csv", v.name)))?;
+        files.csv(format!("fig1/{}_runs.csv", v.name), &runs);
         for (slot, title) in [(0, "vanilla"), (1, "natural")] {
-            let file = format!("{}_{title}.svg", v.name);
-            write_field_plot(
-                &dir.join(&file),
-                &FieldPlot {
-                    title: &format!("Fig. 1 ({} variant): {title} gradient field and learning runs", v.name),
-                    x_label: "gain k",
-                    y_label: "exploration σ",
-                    cells: cells.clone(),
-                    cell_half: (dk / 2.0, ds / 2.0),
-                    arrows: arrows[slot].clone(),
-                    paths: vec![
-                        Series {
-                            name: format!("vanilla ({} steps)", vanilla.steps),
-                            points: vanilla.path.clone(),
-                            color: 1,
-                        },
-                        Series {
-                            name: format!("natural ({} steps)", natural.steps),
-                            points: natural.path.clone(),
-                            color: 2,
-                        },
-                        Series {
-                            name: format!("k* = {k_star:.3}"),
-                            points: vec![(k_star, s0), (k_star, s1)],
-                            color: 4,
-                        },
-                    ],
-                    x_range: (-2.0, 0.0),
-                    y_range: (s0, s1),
-                },
-            )?;
-            files.push(format!("fig1/{file}"));
-        }
-        for f in ["landscape", "fields", "runs"] {
-            files.push(format!("fig1/{}_{f}.csv", v.name));
+            let svg = field_plot_svg(&FieldPlot {
+                title: &format!("Fig. 1 ({} variant): {title} gradient field and learning runs", v.name),
+                x_label: "gain k",
+                y_label: "exploration σ",
+                cells: cells.clone(),
+                cell_half: (dk / 2.0, ds / 2.0),
+                arrows: arrows[slot].clone(),
+                paths: vec![
+                    Series {
+                        name: format!("vanilla ({} steps)", vanilla.steps),
+                        points: vanilla.path.clone(),
+                        color: 1,
+                    },
+                    Series {
+                        name: format!("natural ({} steps)", natural.steps),
+                        points: natural.path.clone(),
+                        color: 2,
+                    },
+                    Series {
+                        name: format!("k* = {k_star:.3}"),
+                        points: vec![(k_star, s0), (k_star, s1)],
+                        color: 4,
+                    },
+                ],
+                x_range: (-2.0, 0.0),
+                y_range: (s0, s1),
+            })?;
+            files.add(format!("fig1/{}_{title}.svg", v.name), svg);
         }
         let measured = |r: &RunResult| -> Value {
             let (k, s) = *r.path.last().unwrap_or(&(f64::NAN, f64::NAN));
