@@ -358,7 +358,8 @@ pub fn aggregate(dir: &Path, out: &Path, opts: &AggregateOptions) -> Result<Aggr
             x_scale: Scale::Linear,
             y_scale: Scale::Log,
         };
-        Figure::bands(spec, bands).write(&out.join(&file)).map_err(|e| bad(out, e))?;
+        let svg = Figure::bands(spec, bands).svg().map_err(|e| bad(out, e))?;
+        write_atomic(&out.join(&file), svg.as_bytes()).map_err(|e| bad(out, e))?;
         figures.push((file.clone(), others));
         files.push(file);
     }

@@ -267,32 +267,8 @@ mod tests {
 #[cfg(test)]
 mod properties {
     use super::*;
+    use crate::tests::HOSTILE_NUMBERS;
     use proptest::prelude::*;
-
-    const HOSTILE_NUMBERS: &[&str] = &[
-        "0",
-        "-0",
-        "-1",
-        "1e308",
-        "-1e308",
-        "1e-320",
-        "nan",
-        "inf",
-        "-inf",
-        "9223372036854775807",
-        "-9223372036854775808",
-        "4294967296",
-        "\"x\"",
-        "[]",
-        "[[]]",
-        "{}",
-        "true",
-        "1.5",
-        "0.999999999",
-        "[1e308, -1e308]",
-        "[[nan]]",
-        "[[1.0, 2.0], [3.0]]",
-    ];
 
     proptest! {
         #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]

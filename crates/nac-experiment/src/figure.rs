@@ -7,9 +7,7 @@
 //! the table of its numbers are written together by [`crate::output::Files::figure`]. The
 //! drawing is deterministic: the same figure gives the same bytes.
 
-use crate::output::write_atomic;
 use plotters::prelude::*;
-use std::path::Path;
 
 /// One line of a plot.
 #[derive(Debug, Clone)]
@@ -227,11 +225,6 @@ impl Figure {
             root.present().map_err(|e| e.to_string())?;
         }
         Ok(svg)
-    }
-
-    /// Draws the figure and writes it to `path` atomically.
-    pub fn write(&self, path: &Path) -> Result<(), String> {
-        write_atomic(path, self.svg()?.as_bytes())
     }
 }
 

@@ -280,7 +280,8 @@ max_steps = 3000
 
 // ---------- property tests: hostile input never panics ----------
 
-const HOSTILE_NUMBERS: &[&str] = &[
+/// Values that break naive parsers and checks (also used by `analyze`'s property test).
+pub(crate) const HOSTILE_NUMBERS: &[&str] = &[
     "0",
     "-0",
     "-1",
