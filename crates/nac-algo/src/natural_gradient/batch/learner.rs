@@ -103,7 +103,7 @@ pub struct BatchNaturalGradient {
     mu_old: Vec<f64>,
     mu_new: Vec<f64>,
     cg: CgScratch,
-    pub(super) rollout: super::rollout::RolloutScratch,
+    pub(super) rollout: super::scratch::RolloutScratch,
 }
 
 impl BatchNaturalGradient {
@@ -158,7 +158,7 @@ impl BatchNaturalGradient {
             mu_old: vec![0.0; cap * m],
             mu_new: vec![0.0; cap * m],
             cg: CgScratch::default(),
-            rollout: super::rollout::RolloutScratch::new(e, n, m),
+            rollout: super::scratch::RolloutScratch::new(e, n, m),
         })
     }
 

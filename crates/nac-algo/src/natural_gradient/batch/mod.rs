@@ -50,6 +50,7 @@ mod gae;
 mod learner;
 mod params;
 mod rollout;
+mod scratch;
 pub mod solve;
 #[cfg(test)]
 mod tests;

@@ -1,35 +1,12 @@
 //! The learner on the library's executor: `num_envs` copies of a Rust environment.
 
 use super::learner::{BatchNaturalGradient, BatchNgUpdate};
+use super::scratch::RolloutScratch;
 use crate::error::AlgoError;
 use crate::learner::{Iteration, Learner, Progress};
 use nac_env::Environment;
 use nac_policy::batch::BatchGaussian;
 use rand::Rng;
-
-/// The copies' states and per-step outputs, allocated once.
-#[derive(Debug, Clone)]
-pub(crate) struct RolloutScratch {
-    x: Vec<f64>,
-    x_next: Vec<f64>,
-    u: Vec<f64>,
-    r: Vec<f64>,
-    term: Vec<bool>,
-    trunc: Vec<bool>,
-}
-
-impl RolloutScratch {
-    pub(crate) fn new(e: usize, n: usize, m: usize) -> Self {
-        Self {
-            x: vec![0.0; e * n],
-            x_next: vec![0.0; e * n],
-            u: vec![0.0; e * m],
-            r: vec![0.0; e],
-            term: vec![false; e],
-            trunc: vec![false; e],
-        }
-    }
-}
 
 /// One iteration per call: every copy is reset from `rng`, stepped `T` times with actions
 /// drawn from `rng` (a copy whose episode ends is reset at once), and the batch updates the
