@@ -32,6 +32,7 @@ pub mod config;
 pub mod figure;
 pub mod locate;
 pub mod output;
+pub mod plan;
 pub mod prepare;
 pub mod run;
 pub mod seed;
