@@ -26,8 +26,10 @@
 //! the same bits whether it runs alone, among others, or on any number of threads.
 
 pub mod aggregate;
+pub mod analyze;
 pub mod build;
 pub mod config;
+pub mod figure;
 pub mod locate;
 pub mod output;
 pub mod plan;
