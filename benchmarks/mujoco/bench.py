@@ -74,6 +74,10 @@ def select(args) -> list[plan.Trial]:
 
 def versions() -> dict:
     out = {"python": platform.python_version()}
+    try:
+        out["commit"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True, cwd=ROOT).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
     from importlib import metadata
 
     for pkg in ("nac", "gymnasium", "mujoco", "torch", "stable_baselines3", "sb3-contrib", "numpy"):
