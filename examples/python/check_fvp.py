@@ -10,18 +10,28 @@ exact ``F v``; a copy with a classic bug (the σ score without its factor 2 shar
 ``ε²/σ`` instead of ``(ε² − 1)/σ``) is caught, by name of the parameter that is off.
 """
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
+from numpy.typing import NDArray
 
 import nac
+from nac.envs import LqrEnv
 
-SYSTEM = dict(A=[[1.0, 0.1], [0.0, 0.9]], B=[[0.0], [0.5]], Q=np.eye(2), R=[[0.1]], gamma=0.95,
-              S0=np.eye(2) * 0.01)
+Array = NDArray[np.float64]
+
+SYSTEM: dict[str, Any] = dict(A=[[1.0, 0.1], [0.0, 0.9]], B=[[0.0], [0.5]], Q=np.eye(2), R=[[0.1]],
+                              gamma=0.95, S0=np.eye(2) * 0.01)
 
 
-def scores(env, K, sigma, episodes, horizon, rng, buggy=False):
-    g = env.unwrapped.gamma
-    psi, weight = [], []
+def scores(env: gym.Env[Array, Array], K: Array, sigma: Array, episodes: int, horizon: int,
+           rng: np.random.Generator, buggy: bool = False) -> tuple[Array, Array]:
+    lqr_env = env.unwrapped
+    assert isinstance(lqr_env, LqrEnv)
+    g = lqr_env.gamma
+    psi: list[Array] = []
+    weight: list[float] = []
     for e in range(episodes):
         x, _ = env.reset(seed=e)
         for t in range(horizon):
@@ -35,13 +45,18 @@ def scores(env, K, sigma, episodes, horizon, rng, buggy=False):
 
 
 def main() -> None:
-    env = gym.make("nac/LQR-v0", **SYSTEM)
+    env: gym.Env[Array, Array] = gym.make("nac/LQR-v0", **SYSTEM)
     K, sigma = np.array([[-0.6, -1.1]]), np.array([0.3])
     rng = np.random.default_rng(0)
-    lqr = env.unwrapped.oracle
+    lqr_env = env.unwrapped
+    assert isinstance(lqr_env, LqrEnv)
+    lqr = lqr_env.oracle
     for buggy in (False, True):
         psi, w = scores(env, K, sigma, episodes=2000, horizon=150, rng=rng, buggy=buggy)
-        fvp = lambda v: psi.T @ (w * (psi @ v)) / w.sum()
+
+        def fvp(v: Array, psi: Array = psi, w: Array = w) -> Array:
+            return np.asarray(psi.T @ (w * (psi @ v)) / w.sum(), dtype=np.float64)
+
         # 2000 rollouts: relative Monte Carlo errors of a few percent; 10% separates noise from bugs
         check = lqr.check_fisher_vector_product(fvp, K, sigma, rtol=0.10)
         worst = int(np.argmax(check.relative_errors[: len(check.relative_errors) - 8]))

@@ -18,21 +18,24 @@ import json
 import gymnasium as gym
 import numpy as np
 
+from typing import Any
+
 import nac
 from nac.learn import mean_return
+from numpy.typing import NDArray
 
 
-def features(obs: np.ndarray) -> np.ndarray:
+def features(obs: NDArray[np.float64]) -> NDArray[np.float64]:
     c, s, w = obs
     return np.array([c, s, w, w * c, 1.0])
 
 
-def one_seed(seed: int, updates: int, every: int, episodes: int) -> list:
+def one_seed(seed: int, updates: int, every: int, episodes: int) -> list[tuple[int, float]]:
     env = gym.make("Pendulum-v1")
     judge = gym.make("Pendulum-v1")
     curve = [(0, mean_return(judge, np.zeros((1, 5)), features=features, episodes=episodes, seed=10**6))]
 
-    def on_update(info):
+    def on_update(info: dict[str, Any]) -> bool:
         if info["update"] % every == 0:
             r = mean_return(judge, info["gain"], features=features, episodes=episodes, seed=10**6)
             curve.append((info["update"], r))

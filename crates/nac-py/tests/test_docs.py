@@ -1,5 +1,5 @@
-"""The Python code of README.md and docs/python.md runs as written (each file's blocks in
-order, in one namespace), and the package's doctests pass."""
+"""The Python code of README.md, docs/python.md and the PyPI page (crates/nac-py/README.md)
+runs as written (each file's blocks in order, in one namespace), and the package's doctests pass."""
 
 import doctest
 import os
@@ -15,7 +15,7 @@ def blocks(path):
     return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
-@pytest.mark.parametrize("name", ["README.md", "docs/python.md"])
+@pytest.mark.parametrize("name", ["README.md", "docs/python.md", "crates/nac-py/README.md"])
 def test_the_python_blocks_run(name, monkeypatch):
     monkeypatch.chdir(ROOT)
     code = blocks(ROOT / name)

@@ -1,0 +1,27 @@
+"""Type stubs of the nac package (the distribution nac-rl)."""
+
+from . import envs as envs, vector as vector
+from ._native import (
+    ConfigError as ConfigError,
+    LearnerError as LearnerError,
+    NacError as NacError,
+    NotStabilizableError as NotStabilizableError,
+    SingularError as SingularError,
+    UnstablePolicyError as UnstablePolicyError,
+    __version__ as __version__,
+)
+from .experiment import RunResult as RunResult, Trial as Trial, run as run
+from .learn import TrainResult as TrainResult, train as train
+from .oracles import (
+    FisherVectorCheck as FisherVectorCheck,
+    GibbsNaturalGradient as GibbsNaturalGradient,
+    Lqr as Lqr,
+    LqrEvaluation as LqrEvaluation,
+    LqrOptimum as LqrOptimum,
+    Mdp as Mdp,
+    MdpEvaluation as MdpEvaluation,
+    MdpOptimum as MdpOptimum,
+    gibbs_policy as gibbs_policy,
+)
+
+__all__: list[str]

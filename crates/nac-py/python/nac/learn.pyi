@@ -1,0 +1,64 @@
+"""Type stubs of nac.learn (the Rust learners on Gymnasium environments)."""
+
+from dataclasses import dataclass
+from typing import Any, Callable, Optional, Union
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+_Array = NDArray[np.float64]
+Features = Union[str, Callable[[_Array], ArrayLike]]
+
+def feature_map(observation_space: gym.Space[Any], features: Features) -> tuple[Callable[[_Array], _Array], int]: ...
+
+@dataclass(frozen=True)
+class TrainResult:
+    learner: str
+    termination: str
+    detail: Optional[str]
+    updates: NDArray[np.int64]
+    steps: NDArray[np.int64]
+    estimated_j: _Array
+    step_norm: _Array
+    gains: _Array
+    sigmas: _Array
+    gain: _Array
+    sigma: _Array
+    total_steps: int
+    total_updates: int
+    def act(self, features: ArrayLike) -> _Array: ...
+
+def train(
+    env: gym.Env[Any, Any],
+    learner: str = "episodic_nac",
+    *,
+    seed: int = 0,
+    max_updates: Optional[int] = None,
+    max_steps: Optional[int] = None,
+    features: Features = "affine",
+    gamma: float = 0.99,
+    horizon: Optional[int] = None,
+    gain: Optional[ArrayLike] = None,
+    sigma: Optional[ArrayLike] = None,
+    step: str = "kl",
+    epsilon: Optional[float] = None,
+    alpha: Optional[float] = None,
+    rollouts_per_update: Optional[int] = None,
+    baseline: bool = True,
+    normalized: bool = True,
+    clip_actions: bool = True,
+    basis_scale: float = 1.0,
+    callback: Optional[Callable[[dict[str, Any]], Optional[bool]]] = None,
+) -> TrainResult: ...
+
+def mean_return(
+    env: gym.Env[Any, Any],
+    gain: ArrayLike,
+    *,
+    features: Features = "affine",
+    episodes: int = 10,
+    seed: int = 0,
+    clip_actions: bool = True,
+    max_steps: int = 100_000,
+) -> float: ...
