@@ -9,7 +9,10 @@
 //! - [`lstd_q`]: its LSTD-Q(λ) critic, exact and recursive.
 //! - [`convergence`]: when the critic's `w` has converged (Table 1, step 4).
 //! - [`episodic_nac`]: episodic NAC (NC-2008 Table 2).
+//! - [`batch`]: the batch natural gradient (the compatible regression on a batch of scores,
+//!   GAE advantages, a KL-bounded step) for vectorized environments (issue 22).
 
+pub mod batch;
 pub mod convergence;
 pub mod episodic_nac;
 pub mod lstd_q;
