@@ -5,10 +5,22 @@ from ._native import (
     ConfigError as ConfigError,
     LearnerError as LearnerError,
     NacError as NacError,
+    NonFiniteError as NonFiniteError,
+    Policy as Policy,
+    PolicyFileError as PolicyFileError,
+    UnsupportedSpaceError as UnsupportedSpaceError,
     NotStabilizableError as NotStabilizableError,
     SingularError as SingularError,
     UnstablePolicyError as UnstablePolicyError,
     __version__ as __version__,
+)
+from .batch import (
+    BatchTrainResult as BatchTrainResult,
+    EvaluationResult as EvaluationResult,
+    IterationInfo as IterationInfo,
+    default_hyperparams as default_hyperparams,
+    evaluate as evaluate,
+    load_policy as load_policy,
 )
 from .experiment import RunResult as RunResult, Trial as Trial, run as run
 from .learn import TrainResult as TrainResult, train as train

@@ -1,11 +1,14 @@
 """Type stubs of nac.learn (the Rust learners on Gymnasium environments)."""
 
 from dataclasses import dataclass
-from typing import Any, Callable, Optional, Union
+from typing import Any, Callable, Literal, Optional, Union, overload
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import VectorEnv
 from numpy.typing import ArrayLike, NDArray
+
+from .batch import BatchTrainResult, IterationInfo
 
 _Array = NDArray[np.float64]
 Features = Union[str, Callable[[_Array], ArrayLike]]
@@ -29,7 +32,7 @@ class TrainResult:
     total_updates: int
     def act(self, features: ArrayLike) -> _Array: ...
 
-def train(
+def train_callback(
     env: gym.Env[Any, Any],
     learner: str = "episodic_nac",
     *,
@@ -62,3 +65,33 @@ def mean_return(
     clip_actions: bool = True,
     max_steps: int = 100_000,
 ) -> float: ...
+
+_PaperLearner = Literal["episodic_nac", "nac", "reinforce", "gpomdp"]
+
+@overload
+def train(
+    env: gym.Env[Any, Any],
+    learner: _PaperLearner,
+    *,
+    total_steps: Optional[int] = None,
+    seed: int = 0,
+    callback: Optional[Callable[[dict[str, Any]], Optional[bool]]] = None,
+    **kwargs: Any,
+) -> TrainResult: ...
+@overload
+def train(
+    env: Union[str, gym.Env[Any, Any], VectorEnv[Any, Any, Any]],
+    learner: Optional[Literal["natural_gradient"]] = None,
+    *,
+    total_steps: Optional[int] = None,
+    seed: int = 0,
+    policy: Optional[str] = None,
+    num_envs: Optional[int] = None,
+    vectorization: Optional[str] = None,
+    progress: Optional[bool] = None,
+    callback: Optional[Callable[[IterationInfo], Optional[bool]]] = None,
+    checkpoint: Any = None,
+    checkpoint_every: Optional[int] = None,
+    resume: Any = None,
+    **kwargs: Any,
+) -> BatchTrainResult: ...
