@@ -107,9 +107,12 @@ pub fn build_wheel(root: &Path) -> Result<PathBuf, String> {
     }
     status(
         Command::new(&py)
+            // every file gets the time of unpacking: the sdist's timestamps are fixed, and cargo,
+            // seeing old times, would reuse the previous build of changed sources
             .args([
                 "-c",
-                "import sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2], filter='data')",
+                "import os, sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2], filter='data'); \
+                 [os.utime(os.path.join(d, f)) for d, _, fs in os.walk(sys.argv[2]) for f in fs]",
             ])
             .arg(&sdist)
             .arg(&unpacked),
