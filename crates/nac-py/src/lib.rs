@@ -7,6 +7,7 @@
 //! pure-Python package in `python/nac/`. User guide: `docs/python.md`.
 
 pub mod batch;
+mod cartpole;
 pub mod convert;
 pub mod env;
 pub mod errors;
