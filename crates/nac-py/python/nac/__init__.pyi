@@ -1,6 +1,6 @@
 """Type stubs of the nac package (the distribution nac-rl)."""
 
-from . import envs as envs, vector as vector
+from . import envs as envs, registry as registry, vector as vector
 from ._native import (
     ConfigError as ConfigError,
     LearnerError as LearnerError,

@@ -1,0 +1,3 @@
+"""Type stubs of nac.registry (the Gymnasium registration of the ``nac/`` ids)."""
+
+def register() -> None: ...
