@@ -80,7 +80,7 @@ def versions() -> dict:
         pass
     from importlib import metadata
 
-    for pkg in ("nac", "gymnasium", "mujoco", "torch", "stable_baselines3", "sb3-contrib", "numpy"):
+    for pkg in ("nac-rl", "nac", "gymnasium", "mujoco", "torch", "stable_baselines3", "sb3-contrib", "numpy"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:

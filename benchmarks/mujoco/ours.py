@@ -31,9 +31,23 @@ def hyperparams(task: str) -> dict:
     """What the key hashes for this learner: the package version and the defaults the API
     reports for the task, so new defaults make new trials."""
     import nac
+
+    return {"nac_version": package_version(), "defaults": nac.default_hyperparams(task)}
+
+
+def package_version() -> str:
+    """The installed package's version (its distribution is `nac-rl` since issue 24, `nac`
+    before)."""
     from importlib import metadata
 
-    return {"nac_version": metadata.version("nac"), "defaults": nac.default_hyperparams(task)}
+    for dist in ("nac-rl", "nac"):
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    import nac
+
+    return str(getattr(nac, "__version__", "unknown"))
 
 
 def run(trial: Trial, progress=None) -> dict:
