@@ -37,14 +37,14 @@ DEFAULTS: dict[str, Any] = {
     "gamma": 0.99,
     "lam": 0.97,
     "epsilon": 0.05,
-    "fisher": "analytic",
+    "fisher": "empirical",
     "solver": "auto",
     "cg_iterations": 25,
     "ridge": 1e-4,
     "backtracking": False,
     "normalize_advantages": True,
     "baseline_ridge": 1e-5,
-    "init_std": 0.5,
+    "init_std": 1.0,
     "min_log_std": -5.0,
 }
 

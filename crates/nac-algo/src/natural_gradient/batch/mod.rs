@@ -24,7 +24,7 @@
 //!    normalizer (the first batch of a fresh policy sets it, and the Fourier bandwidth by the
 //!    median heuristic, before its scores are formed).
 //!
-//! Defaults ([`BatchNgParams::default`]): `λ = 0.97`, `ε = 0.05`, the analytic Fisher,
+//! Defaults ([`BatchNgParams::default`]): `λ = 0.97`, `ε = 0.05`, the empirical Fisher,
 //! `ridge = 1e-4`, standardized advantages, baseline ridge `1e-5`, `log σ ≥ −5`.
 //!
 //! ```

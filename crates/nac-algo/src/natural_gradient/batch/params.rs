@@ -88,7 +88,7 @@ impl Default for BatchNgParams {
             gamma: None,
             lambda: 0.97,
             step: StepRule::KlBounded { epsilon: 0.05 },
-            fisher: FisherKind::Analytic,
+            fisher: FisherKind::Empirical,
             solver: NgSolver::Auto { max_direct: 256, cg_iterations: 25 },
             ridge: 1e-4,
             backtracking: None,

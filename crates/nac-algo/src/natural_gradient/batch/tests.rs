@@ -231,7 +231,11 @@ fn it_learns_the_lqr_to_the_oracles_optimum() {
         // a KL step of ε = 0.01 keeps moving by that much near the optimum, where J is flat
         // in K: the final iterate sits within a few percent of J* (1.3–5.0% over seeds 0–5
         // when this was written), its gain within tens of percent of K*
-        let p = BatchNgParams { step: crate::StepRule::KlBounded { epsilon: 0.01 }, ..params(8, 1600) };
+        let p = BatchNgParams {
+            step: crate::StepRule::KlBounded { epsilon: 0.01 },
+            fisher: FisherKind::Analytic,
+            ..params(8, 1600)
+        };
         let mut l = BatchNaturalGradient::new(p, pi, env.discount()).unwrap();
         let s = run(&mut l, &env, &mut Pcg64::new(seed, 7), Budget::updates(400));
         assert_eq!(s.updates, 400, "{s:?}");
