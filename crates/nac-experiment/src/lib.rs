@@ -26,10 +26,13 @@
 //! the same bits whether it runs alone, among others, or on any number of threads.
 
 pub mod aggregate;
+pub mod analyze;
 pub mod build;
 pub mod config;
+pub mod figure;
 pub mod locate;
 pub mod output;
+pub mod plan;
 pub mod prepare;
 pub mod run;
 pub mod seed;
