@@ -100,12 +100,13 @@ fn a_singular_critic_is_reported_by_name() {
     let tiny = Lqr::new(p).unwrap();
     let mut nac = Nac::new(params, &tiny, policy, QuadraticBasis::new(1, 1.0).unwrap()).unwrap();
     let mut condition = 0.0;
-    Executor::new(Budget::steps(100))
+    let summary = Executor::new(Budget::steps(100))
         .observe_every(1, |_: &ScalarNac<QuadraticBasis>, d: &NacUpdate| {
             condition = d.critic_condition;
             true
         })
         .run(&mut nac, &tiny, &mut Pcg64::new(2, 1));
+    assert!(summary.updates > 0, "{summary:?}");
     assert!(condition > 1e8, "condition estimate {condition:e}");
     assert_finite(nac.policy().params());
 

@@ -484,6 +484,10 @@ impl<E: Environment + ?Sized, P: Policy> Learner<E> for ActorCritic<P> {
     fn policy(&self) -> &P {
         &self.policy
     }
+
+    fn final_radius(&self, env: &E) -> Option<f64> {
+        crate::learner::radius_of(env, &self.policy)
+    }
 }
 
 /// Checks that a policy is over one state index and one action index, reports exactly

@@ -529,8 +529,10 @@ impl<E: Environment + ?Sized> Learner<E> for BradtkeLearner {
     /// One policy-iteration step: evaluate the current gain from `samples_per_iteration`
     /// exploratory transitions (LSTD(0) on the quadratic Q-basis), then improve greedily,
     /// `K ← −H_uu⁻¹H_ux` (Eq. 13). Concludes [`Conclusion::GainSettled`] when
-    /// `gain_change < gain_tolerance`. A whole evaluation is always collected: `max_steps`
-    /// is not consulted (the last iteration of a step budget may overrun it).
+    /// `gain_change < gain_tolerance`. A whole evaluation is always collected (the last
+    /// iteration of a step budget may overrun it by less than one evaluation); an
+    /// evaluation larger than the whole step budget is refused before it starts
+    /// ([`AlgoError::InvalidHyperparameter`] naming `samples_per_iteration`).
     ///
     /// Errors: [`AlgoError::Diverged`] when the state leaves `divergence_threshold`, when the
     /// estimated `H_uu` is not positive definite (the evaluated gain was not stabilizing, so
@@ -544,8 +546,18 @@ impl<E: Environment + ?Sized> Learner<E> for BradtkeLearner {
         &mut self,
         env: &E,
         rng: &mut R,
-        _max_steps: usize,
+        max_steps: usize,
     ) -> Result<Iteration<BradtkeIteration>, AlgoError> {
+        let budget = self.total_steps.saturating_add(max_steps);
+        if budget != usize::MAX && self.params.samples_per_iteration > budget {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "samples_per_iteration",
+                reason: format!(
+                    "one evaluation takes {} steps, more than the whole step budget of {budget}",
+                    self.params.samples_per_iteration
+                ),
+            });
+        }
         let it = self.iterate(env, rng)?;
         let settled = it.gain_change < self.params.gain_tolerance;
         Ok(Iteration { update: Some(it), conclusion: settled.then_some(Conclusion::GainSettled) })
@@ -559,6 +571,10 @@ impl<E: Environment + ?Sized> Learner<E> for BradtkeLearner {
     /// The exploring policy `u ~ N(Kx, σ²I)`.
     fn policy(&self) -> &LinearGaussian {
         &self.policy
+    }
+
+    fn final_radius(&self, env: &E) -> Option<f64> {
+        crate::learner::radius_of(env, &self.policy)
     }
 }
 

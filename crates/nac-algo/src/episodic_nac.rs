@@ -384,16 +384,21 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for Episodic
     type Update = EpisodicNacUpdate;
 
     /// One update from `rollouts_per_update` fresh rollouts (the step allowance is not
-    /// checked mid-batch).
+    /// checked mid-batch, so the last batch may overrun the budget by less than a batch).
     ///
-    /// Errors: those of [`EpisodicNacCritic::estimate`] and of the policy's `set_params`
-    /// (the policy is then unchanged).
+    /// Errors: an update whose batch is expected to exceed the whole step budget is refused
+    /// before it starts ([`AlgoError::InvalidHyperparameter`] naming `rollouts_per_update`:
+    /// e.g. the default geometric rollouts at `γ = 1` run to their cap of 10⁴ steps each);
+    /// those of [`EpisodicNacCritic::estimate`] and of the policy's `set_params` (the policy
+    /// is then unchanged).
     fn next_update<R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
-        _max_steps: usize,
+        max_steps: usize,
     ) -> Result<crate::learner::Iteration<EpisodicNacUpdate>, AlgoError> {
+        let horizon = self.params.critic.horizon;
+        crate::reinforce::check_batch_fits(horizon, env.discount(), self.rollouts_per_update, self.steps, max_steps)?;
         let estimate = self.critic.estimate(env, &self.policy, self.rollouts_per_update, rng)?;
         let alpha = self.params.step.alpha(estimate.w_fisher_w);
         let projected = ascend(&mut self.policy, &mut self.theta, alpha, &estimate.w)?;
@@ -415,6 +420,10 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for Episodic
 
     fn policy(&self) -> &P {
         &self.policy
+    }
+
+    fn final_radius(&self, env: &E) -> Option<f64> {
+        crate::learner::radius_of(env, &self.policy)
     }
 }
 

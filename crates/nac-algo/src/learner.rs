@@ -132,13 +132,29 @@ pub trait Learner<E: ?Sized> {
     fn samples_environment(&self) -> bool {
         true
     }
+
+    /// The discounted spectral radius `√γ·ρ(A + BK)` of the current policy's closed loop,
+    /// where the environment has a linear oracle and the policy a linear gain
+    /// ([`Environment::gain_radius`], [`Policy::linear_gain`](nac_policy::Policy::linear_gain));
+    /// `None` (the default) otherwise. The [`Executor`] reads it when a run ends: a radius
+    /// `≥ 1` is an unstable final policy, which no budget or convergence test may report
+    /// as a success ([`RunSummary::final_policy_stable`]).
+    fn final_radius(&self, _env: &E) -> Option<f64> {
+        None
+    }
+}
+
+/// [`Learner::final_radius`] of a learner whose policy is `policy`.
+pub(crate) fn radius_of<E: Environment + ?Sized, P: nac_policy::Policy>(env: &E, policy: &P) -> Option<f64> {
+    env.gain_radius(policy.linear_gain()?)
 }
 
 /// Limits of a run, counted over the learner's life (a second run continues the count).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Budget {
-    /// Maximum environment steps (checked before each update; a batch learner's last batch
-    /// may overrun it).
+    /// Maximum environment steps: a step-wise learner stops at it; a batch learner is given
+    /// what is left before each update and refuses, with an error, an update whose batch
+    /// alone is larger than the whole budget, so a run exceeds it by less than one batch.
     pub max_steps: usize,
     /// Maximum updates.
     pub max_updates: usize,
@@ -210,6 +226,21 @@ pub enum Termination {
 }
 
 impl Termination {
+    /// Whether the run ended by a budget, a convergence test or a learner's own stopping
+    /// rule: the ends an unstable final policy overrides (the executor reports those as
+    /// [`Termination::Diverged`]).
+    fn is_budget_or_success(&self) -> bool {
+        matches!(
+            self,
+            Self::StepBudget
+                | Self::UpdateBudget
+                | Self::Converged
+                | Self::SigmaBelow
+                | Self::GainSettled
+                | Self::GreedyStable
+        )
+    }
+
     /// A short snake-case name (`step_budget`, `update_budget`, `converged`, `sigma_below`,
     /// `gain_settled`, `greedy_stable`, `stopped`, `diverged`, `error`).
     pub fn name(&self) -> &'static str {
@@ -246,8 +277,60 @@ impl Termination {
     }
 }
 
-/// The outcome of a run.
+/// A sentence saying why the run ended, e.g. "the run used up its step budget" or "the
+/// run diverged: the final policy is unstable (…)".
+impl std::fmt::Display for Termination {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::StepBudget => f.write_str("the run used up its step budget"),
+            Self::UpdateBudget => f.write_str("the run used up its update budget"),
+            Self::Converged => f.write_str("the run converged: a step or the learner's convergence test fell below its threshold"),
+            Self::SigmaBelow => f.write_str("the run ended because every exploration standard deviation fell below the threshold"),
+            Self::GainSettled => f.write_str("the run ended because the policy-iteration gain settled"),
+            Self::GreedyStable => f.write_str("the run ended because the greedy policy stopped changing"),
+            Self::Stopped => f.write_str("an observer stopped the run"),
+            Self::Diverged(r) => write!(f, "the run diverged: {r}"),
+            Self::Error(e) => write!(f, "the run failed with an error: {e}"),
+        }
+    }
+}
+
+/// The outcome of a run. Check it: a run that failed or diverged still returns one, with
+/// the error or the reason in [`reason`](Self::reason); [`into_result`](Self::into_result)
+/// turns those into an `Err` for the `?` operator.
+///
+/// ```
+/// use nac_algo::prelude::*;
+/// use nac_env::prelude::*;
+/// use nac_policy::prelude::*;
+/// # fn main() -> Result<(), AlgoError> {
+/// let env = CartPoleLinear::peters2003();
+/// let k_star = env.lqr().optimal().unwrap().k;
+/// let k0: Vec<f64> = k_star.as_slice().iter().map(|k| 0.9 * k).collect();
+/// let policy = LinearGaussian::new(4, 1, &k0, &[0.5], SigmaParam::nc2008())?;
+/// let mut nac = Nac::new(NacParams::default(), &env, policy, default_quadratic_basis(&env))?;
+/// let summary = run(&mut nac, &env, &mut Pcg64::new(1, 1), Budget::steps(2_000)).into_result()?;
+/// assert_eq!(summary.final_policy_stable, Some(true)); // the cart-pole has an oracle
+/// println!("{}", summary.reason); // "the run used up its step budget"
+/// # Ok(())
+/// # }
+/// ```
+///
+/// Dropping the summary unread is a warning (`#[must_use]`), an error under
+/// `#![deny(unused_must_use)]`:
+///
+/// ```compile_fail
+/// #![deny(unused_must_use)]
+/// use nac_algo::prelude::*;
+/// use nac_env::prelude::*;
+/// use nac_policy::prelude::*;
+/// let env = CartPoleLinear::peters2003();
+/// let policy = LinearGaussian::new(4, 1, &[0.0; 4], &[1.0], SigmaParam::nc2008()).unwrap();
+/// let mut nac = Nac::new(NacParams::default(), &env, policy, default_quadratic_basis(&env)).unwrap();
+/// run(&mut nac, &env, &mut Pcg64::new(1, 1), Budget::steps(2_000)); // the summary is dropped
+/// ```
 #[derive(Debug, Clone, PartialEq)]
+#[must_use = "a run that failed or diverged says so only in its RunSummary: check `reason` or call `into_result()`"]
 pub struct RunSummary {
     /// Why the run ended.
     pub reason: Termination,
@@ -255,6 +338,25 @@ pub struct RunSummary {
     pub steps: usize,
     /// Updates over the learner's life at the end.
     pub updates: usize,
+    /// Whether the final policy is stable (discounted spectral radius `√γ·ρ(A + BK) < 1`),
+    /// where the environment has a linear oracle and the policy a linear gain
+    /// ([`Learner::final_radius`]); `None` otherwise. `Some(false)` always comes with
+    /// [`Termination::Diverged`] (or [`Termination::Stopped`] / [`Termination::Error`]).
+    pub final_policy_stable: Option<bool>,
+}
+
+impl RunSummary {
+    /// `Ok(self)` for a run that ended by a budget, a convergence test, a learner's own
+    /// stopping rule or an observer; `Err` for a run that diverged
+    /// ([`AlgoError::Diverged`], which includes an unstable final policy) or failed (the
+    /// learner's error).
+    pub fn into_result(self) -> Result<Self, AlgoError> {
+        match self.reason {
+            Termination::Error(e) => Err(e),
+            Termination::Diverged(reason) => Err(AlgoError::Diverged { reason }),
+            _ => Ok(self),
+        }
+    }
 }
 
 type ObserverFn<'o, L, U> = Box<dyn FnMut(&L, &U) -> bool + 'o>;
@@ -263,6 +365,10 @@ type ObserverFn<'o, L, U> = Box<dyn FnMut(&L, &U) -> bool + 'o>;
 ///
 /// A sample-free learner ([`Learner::samples_environment`] `false`) needs an update budget:
 /// without one the run ends at once with [`Termination::Error`] naming `max_updates`.
+///
+/// When the run ends, the learner's [`Learner::final_radius`] (where the environment has an
+/// oracle) fills [`RunSummary::final_policy_stable`]; an unstable final policy turns an end
+/// by a budget, a convergence test or a stopping rule into [`Termination::Diverged`].
 ///
 /// Per iteration: stop at the step or update budget; otherwise one
 /// [`Learner::next_update`]; after an update, every observer whose period divides the
@@ -311,7 +417,8 @@ impl<'o, L, U> Executor<'o, L, U> {
                     .into(),
             });
             let Progress { steps, updates } = learner.progress();
-            return RunSummary { reason, steps, updates };
+            let final_policy_stable = learner.final_radius(env).map(|r| r < 1.0);
+            return RunSummary { reason, steps, updates, final_policy_stable };
         }
         let reason = loop {
             let Progress { steps, updates } = learner.progress();
@@ -350,7 +457,16 @@ impl<'o, L, U> Executor<'o, L, U> {
             }
         };
         let Progress { steps, updates } = learner.progress();
-        RunSummary { reason, steps, updates }
+        let radius = learner.final_radius(env);
+        let reason = match radius {
+            Some(r) if r >= 1.0 && reason.is_budget_or_success() => Termination::Diverged(format!(
+                "the final policy is unstable (discounted spectral radius {r:.4} >= 1) after the run \
+                 ended by `{}`; a safety region that truncates episodes can hide an unstable gain",
+                reason.name()
+            )),
+            _ => reason,
+        };
+        RunSummary { reason, steps, updates, final_policy_stable: radius.map(|r| r < 1.0) }
     }
 }
 

@@ -49,7 +49,7 @@ pub use step_rule::StepRule;
 // the Natural Actor-Critic (Table 1) and its parts
 pub use convergence::ConvergenceTest;
 pub use lstd_q::{CriticSolver, LstdQ, LstdQConfig};
-pub use nac::{Nac, NacParams, NacUpdate, StepEvent};
+pub use nac::{Nac, NacParams, NacUpdate, StepEvent, default_quadratic_basis};
 /// The random generator the workspace's tests and examples use (any `rand::Rng` works).
 pub use rand_pcg::Pcg64;
 
@@ -90,6 +90,7 @@ pub mod prelude {
         AlgoError, AscentKind, Baseline, BradtkeLearner, BradtkeParams, Budget, Conclusion, ConvergenceTest,
         CriticSolver, EpisodicNac, EpisodicNacCriticConfig, EpisodicNacParams, Estimator, ExactAscent,
         ExactAscentParams, Executor, Horizon, Iteration, Learner, Nac, NacParams, NacUpdate, Pcg64,
+        default_quadratic_basis,
         PolicyGradientAscent, PolicyGradientParams, Progress, RunSummary, StepRule, Termination,
         UpdateReport, run,
     };

@@ -33,7 +33,7 @@ use crate::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
 use crate::step_rule::StepRule;
 use nac_env::Environment;
 use nac_linalg::{LinalgError, add_outer, quadratic_form};
-use nac_policy::{Basis, Policy};
+use nac_policy::{Basis, Policy, QuadraticBasis};
 use rand::Rng;
 
 /// Hyperparameters of the Natural Actor-Critic, checked against the environment by
@@ -501,6 +501,19 @@ impl<P: Policy, B: Basis> Nac<P, B> {
     }
 }
 
+/// The quadratic value basis a NAC critic gets by default on `env`: monomials of `x/scale`
+/// with `scale` the environment's typical state size ([`Environment::state_scale`]: the
+/// RMS of a start state, 0.1 on the cart-pole, 1 on an LQR started at `N(0, I)`), or 1 when
+/// the environment does not know it. Features of order one keep LSTD-Q's matrix well
+/// conditioned: on the cart-pole, scale 1 leaves the critic at condition 10⁹–10¹⁰, scale 0.1
+/// at about 10⁴ (`docs/guide.md`, section 3).
+pub fn default_quadratic_basis<E: Environment + ?Sized>(env: &E) -> QuadraticBasis {
+    let scale = env.state_scale().filter(|s| s.is_finite() && *s > 0.0).unwrap_or(1.0);
+    QuadraticBasis::new(env.state_dim().max(1), scale)
+        .or_else(|_| QuadraticBasis::new(env.state_dim().max(1), 1.0))
+        .expect("a positive finite scale and a dimension of at least 1 make a valid basis")
+}
+
 impl<E: Environment + ?Sized, P: Policy, B: Basis> Learner<E> for Nac<P, B> {
     type Policy = P;
     type Update = NacUpdate;
@@ -526,6 +539,10 @@ impl<E: Environment + ?Sized, P: Policy, B: Basis> Learner<E> for Nac<P, B> {
 
     fn policy(&self) -> &P {
         &self.policy
+    }
+
+    fn final_radius(&self, env: &E) -> Option<f64> {
+        crate::learner::radius_of(env, &self.policy)
     }
 }
 

@@ -74,6 +74,17 @@ impl Horizon {
         }
     }
 
+    /// The expected length of a rollout when nothing terminates it: `H`, or
+    /// `min(max_steps, 1/(1 − γ))` for geometric rollouts (`max_steps` when `γ ≥ 1`, which
+    /// never stops a rollout early).
+    pub fn expected_len(&self, gamma: f64) -> f64 {
+        match *self {
+            Horizon::Fixed(h) => h as f64,
+            Horizon::Geometric { max_steps } if gamma < 1.0 => (1.0 / (1.0 - gamma)).min(max_steps as f64),
+            Horizon::Geometric { max_steps } => max_steps as f64,
+        }
+    }
+
     /// Checks `H ≥ 1` or `max_steps ≥ 1`.
     pub fn validate(&self) -> Result<(), AlgoError> {
         if self.max_len() == 0 {
@@ -191,6 +202,39 @@ where
             }
         }
     }
+}
+
+/// Refuses, before it starts, an update whose batch of `rollouts` rollouts is expected to
+/// take more environment steps than the whole step budget, `taken + max_steps` (the
+/// executor passes what is left of the budget as `max_steps`). A batch smaller than the
+/// budget may overrun its last part by less than one batch.
+///
+/// Errors: [`AlgoError::InvalidHyperparameter`] naming `rollouts_per_update`, with the
+/// batch's expected size and the budget.
+pub(crate) fn check_batch_fits(
+    horizon: Horizon,
+    gamma: f64,
+    rollouts: usize,
+    taken: usize,
+    max_steps: usize,
+) -> Result<(), AlgoError> {
+    let budget = taken.saturating_add(max_steps);
+    if budget == usize::MAX {
+        return Ok(());
+    }
+    let expected = rollouts as f64 * horizon.expected_len(gamma);
+    if expected > budget as f64 {
+        return Err(AlgoError::InvalidHyperparameter {
+            name: "rollouts_per_update",
+            reason: format!(
+                "one update takes about {expected:.0} steps ({rollouts} rollouts of about {:.0} steps, \
+                 horizon {horizon:?}, gamma {gamma}), more than the whole step budget of {budget}: \
+                 give a larger budget, fewer rollouts or a shorter horizon",
+                horizon.expected_len(gamma)
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// What the batch estimators (REINFORCE/GPOMDP here, [episodic NAC](crate::episodic_nac))
@@ -793,16 +837,20 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for PolicyGr
     type Update = PolicyGradientUpdate;
 
     /// One update from `rollouts_per_update` fresh rollouts (the step allowance is not
-    /// checked mid-batch).
+    /// checked mid-batch, so the last batch may overrun the budget by less than a batch).
     ///
-    /// Errors: those of [`PolicyGradientEstimator::estimate_gradient`] and of the policy's
+    /// Errors: an update whose batch is expected to exceed the whole step budget is refused
+    /// before it starts ([`AlgoError::InvalidHyperparameter`] naming `rollouts_per_update`);
+    /// those of [`PolicyGradientEstimator::estimate_gradient`] and of the policy's
     /// `set_params` (the policy is then unchanged).
     fn next_update<R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
-        _max_steps: usize,
+        max_steps: usize,
     ) -> Result<crate::learner::Iteration<PolicyGradientUpdate>, AlgoError> {
+        let horizon = self.params.estimator.horizon;
+        check_batch_fits(horizon, env.discount(), self.params.rollouts_per_update, self.steps, max_steps)?;
         let estimate =
             self.estimator.estimate_gradient(env, &self.policy, self.params.rollouts_per_update, rng)?;
         let c = if self.params.normalized { 1.0 - env.discount() } else { 1.0 };
@@ -826,6 +874,10 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for PolicyGr
 
     fn policy(&self) -> &P {
         &self.policy
+    }
+
+    fn final_radius(&self, env: &E) -> Option<f64> {
+        crate::learner::radius_of(env, &self.policy)
     }
 }
 

@@ -436,6 +436,10 @@ impl Learner<Lqr> for ExactAscent {
     fn policy(&self) -> &LinearGaussian {
         &self.policy
     }
+
+    fn final_radius(&self, env: &Lqr) -> Option<f64> {
+        crate::learner::radius_of(env, &self.policy)
+    }
 }
 
 /// How one initial policy fared at one rate of a [`largest_convergent_rate`] search.

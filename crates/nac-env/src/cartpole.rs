@@ -202,6 +202,17 @@ impl Environment for CartPoleLinear {
         st.truncated = !is_admissible(x_next);
         st
     }
+
+    /// The linear model's (the admissible region does not change it: a gain that is
+    /// unstable here is unstable even when every episode is truncated before it diverges).
+    fn gain_radius(&self, gain: &[f64]) -> Option<f64> {
+        self.lqr.gain_radius(gain)
+    }
+
+    /// The start distribution's, `0.1`.
+    fn state_scale(&self) -> Option<f64> {
+        self.lqr.state_scale()
+    }
 }
 
 /// A nonlinear cart-pole for the paper's "extension to nonlinear systems": forward Euler, at
@@ -280,6 +291,12 @@ impl Environment for CartPoleNonlinear {
     /// `x₀ ~ N(0, 0.1² I)`.
     fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
         self.linear.reset(rng, x);
+    }
+
+    /// The start distribution's, `0.1` (no exact oracle, so no
+    /// [`gain_radius`](Environment::gain_radius)).
+    fn state_scale(&self) -> Option<f64> {
+        self.linear.state_scale()
     }
 
     /// The Euler step (plus noise if configured); `truncated` when `x_next` leaves the

@@ -59,4 +59,25 @@ pub trait Environment {
     fn discrete_sizes(&self) -> Option<(usize, usize)> {
         None
     }
+
+    /// The discounted spectral radius `√γ·ρ(A + BK)` of the closed loop under the linear
+    /// gain `K` (`m × n`, row-major, `u = Kx + noise`), for an environment with an exact
+    /// linear oracle (the LQR and the linear cart-pole); `None` (the default) otherwise, or
+    /// when `gain` has the wrong length or the radius cannot be computed.
+    ///
+    /// Below 1 the gain is in the discounted-stable set, where the oracle's `J` is finite;
+    /// at or above 1 the policy is unstable, whatever a truncating safety region shows. The
+    /// executor of `nac-algo` reads it at the end of every run.
+    /// Wrappers forward it.
+    fn gain_radius(&self, _gain: &[f64]) -> Option<f64> {
+        None
+    }
+
+    /// The typical size of a state, `sqrt(E|x₀|² / n)` under the start distribution, where
+    /// the environment knows it (`None`, the default, otherwise). The default scale of a
+    /// quadratic value basis (`nac_algo::default_quadratic_basis`): features of `x / scale`
+    /// are of order one, which keeps a critic's matrix well conditioned. Wrappers forward it.
+    fn state_scale(&self) -> Option<f64> {
+        None
+    }
 }

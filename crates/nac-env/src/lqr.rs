@@ -467,6 +467,19 @@ impl Environment for Lqr {
             }
         }
     }
+    fn gain_radius(&self, gain: &[f64]) -> Option<f64> {
+        let k = Matrix::from_row_major(self.m(), self.n(), gain.to_vec()).ok()?;
+        self.scaled_radius(&k).ok().filter(|r| !r.is_nan())
+    }
+
+    /// `sqrt((tr S0 + |μ0|²) / n)`, `None` for a start fixed at the origin.
+    fn state_scale(&self) -> Option<f64> {
+        let n = self.n();
+        let second_moment: f64 =
+            (0..n).map(|i| self.s0[(i, i)]).sum::<f64>() + self.mu0.iter().map(|m| m * m).sum::<f64>();
+        let scale = (second_moment / n as f64).sqrt();
+        (scale.is_finite() && scale > 0.0).then_some(scale)
+    }
 }
 
 impl Lqr {

@@ -75,6 +75,14 @@ impl<E: Environment> Environment for Restarting<E> {
     fn discrete_sizes(&self) -> Option<(usize, usize)> {
         self.inner.discrete_sizes()
     }
+
+    fn gain_radius(&self, gain: &[f64]) -> Option<f64> {
+        self.inner.gain_radius(gain)
+    }
+
+    fn state_scale(&self) -> Option<f64> {
+        self.inner.state_scale()
+    }
 }
 
 #[cfg(test)]

@@ -52,6 +52,12 @@ impl Environment for AnyEnv {
     fn discrete_sizes(&self) -> Option<(usize, usize)> {
         each_env!(self, e => e.discrete_sizes())
     }
+    fn gain_radius(&self, gain: &[f64]) -> Option<f64> {
+        each_env!(self, e => e.gain_radius(gain))
+    }
+    fn state_scale(&self) -> Option<f64> {
+        each_env!(self, e => e.state_scale())
+    }
 }
 
 impl AnyEnv {
@@ -136,6 +142,9 @@ impl Policy for AnyPolicy {
     }
     fn discrete_sizes(&self) -> Option<(Option<usize>, usize)> {
         each_policy!(self, p => p.discrete_sizes())
+    }
+    fn linear_gain(&self) -> Option<&[f64]> {
+        each_policy!(self, p => p.linear_gain())
     }
 }
 

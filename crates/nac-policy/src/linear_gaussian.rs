@@ -330,6 +330,9 @@ impl LinearGaussian {
 }
 
 impl Policy for LinearGaussian {
+    fn linear_gain(&self) -> Option<&[f64]> {
+        Some(self.gain())
+    }
     fn state_dim(&self) -> usize {
         self.n
     }

@@ -59,6 +59,14 @@ pub trait Policy {
     /// [`num_advantage_residuals`](Policy::num_advantage_residuals)). Never allocates.
     fn advantage_residuals(&self, _x: &[f64], _u: &[f64], _out: &mut [f64]) {}
 
+    /// The gain `K` (`action_dim × state_dim`, row-major) of a policy whose mean action is
+    /// linear in the state, `E[u|x] = Kx` ([`LinearGaussian`](crate::LinearGaussian));
+    /// `None` (the default) for every other policy. An environment with a linear oracle
+    /// judges the closed loop's stability from it (`Environment::gain_radius` in `nac-env`).
+    fn linear_gain(&self) -> Option<&[f64]> {
+        None
+    }
+
     /// The point (all-action) Fisher matrix `F(θ, x) = E_{u~π(·|x)}[ψψᵀ] = −E[∇²_θ log π]`
     /// in closed form, row-major `num_params × num_params`, written into `out`.
     ///

@@ -362,18 +362,20 @@ fn bradtke_learning(opts: &Options) -> Result<(f64, usize, Curve), String> {
     let mut learner = BradtkeLearner::new(params, &cp, &k0).map_err(err)?;
     let mut history = Vec::new();
     // the policy-iteration budget the library's default used to carry
-    Executor::new(Budget::updates(50))
+    let summary = Executor::new(Budget::updates(50))
         .observe_every(1, |_: &BradtkeLearner, it: &BradtkeIteration| {
             history.push(it.gain.clone());
             true
         })
-        .run(&mut learner, &cp, &mut rng_for(opts.seed, "sec4-bradtke-learning", 0));
+        .run(&mut learner, &cp, &mut rng_for(opts.seed, "sec4-bradtke-learning", 0))
+        .into_result()
+        .map_err(err)?;
     let rel = |k: &[f64]| {
         let d: f64 = k.iter().zip(&k_star).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
         d / k_star.iter().map(|v| v * v).sum::<f64>().sqrt()
     };
     let curve = history.iter().enumerate().map(|(i, g)| ((i + 1) as f64, rel(g))).collect();
-    Ok((rel(learner.gain()), history.len(), curve))
+    Ok((rel(learner.gain()), summary.updates, curve))
 }
 
 fn j_norm_of<P: Policy>(mdp: &DiscreteMdp, policy: &P) -> Result<f64, String> {

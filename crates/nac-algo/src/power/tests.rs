@@ -166,13 +166,13 @@ fn cmaes_improves_the_gain_tasks() {
     let best = grid_best_1d(&lqr1);
     let params = CmaEsParams { sigma0: 0.3, max_episode_steps: HORIZON, ..CmaEsParams::default() };
     let mut cma = CmaEs::new(params, &lqr1, &[-0.2]).unwrap();
-    run(&mut cma, &lqr1, &mut Pcg64::new(8, 8), Budget::updates(100));
+    assert!(run(&mut cma, &lqr1, &mut Pcg64::new(8, 8), Budget::updates(100)).into_result().is_ok());
     let r = gain_return(&lqr1, cma.mean());
     let r0 = gain_return(&lqr1, &[-0.2]);
     assert!(progress(r0, r, best) >= 0.99, "CMA-ES {r0} -> {r} vs grid best {best}");
     let lqr2 = GainLqr::two_d();
     let mut cma = CmaEs::new(CmaEsParams { sigma0: 1.0, ..params }, &lqr2, &[0.0, 0.0]).unwrap();
-    run(&mut cma, &lqr2, &mut Pcg64::new(8, 8), Budget::updates(100));
+    assert!(run(&mut cma, &lqr2, &mut Pcg64::new(8, 8), Budget::updates(100)).into_result().is_ok());
     let (c0, c1) = (gain_return(&lqr2, &[0.0, 0.0]), gain_return(&lqr2, cma.mean()));
     let best2 = grid_best_2d(&lqr2);
     assert!(progress(c0, c1, best2) >= 0.99, "CMA-ES 2-D: {c0} -> {c1} vs grid best {best2}");
