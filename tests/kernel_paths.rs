@@ -3,6 +3,10 @@
 //! once on the native path `pulp` picks for this CPU (AVX2 or AVX-512), must agree to the
 //! last bit (`nac_linalg::simd`).
 //!
+//! The test states which instruction sets it compared, and fails when the CPU has a wider
+//! set than the baseline but the native run did not use it (two runs on one path compare
+//! nothing). On a CPU with only the baseline set both runs share one path; the test says so.
+//!
 //! One test function, so the process-wide [`force_path`] switch is never flipped by a
 //! concurrent test.
 
@@ -10,7 +14,7 @@ use nac::algo::convergence::ConvergenceTest;
 use nac::algo::lstd_q::{CriticSolver, LstdQ, LstdQConfig, Next};
 use nac::algo::nac::{Nac, NacParams, StepEvent};
 use nac::env::CartPoleLinear;
-use nac::linalg::simd::{KernelPath, force_path, native_instruction_set};
+use nac::linalg::simd::{KernelPath, force_path, instruction_set, native_instruction_set};
 use nac::linalg::{RecursiveInverse, lu_solve_in_place};
 use nac::policy::{LinearGaussian, Policy, QuadraticBasis, SigmaParam};
 use rand::RngExt;
@@ -62,7 +66,14 @@ fn critic_run(solver: CriticSolver, d: usize) -> Vec<Vec<u64>> {
 
 #[test]
 fn every_kernel_path_gives_the_same_bits() {
-    eprintln!("native instruction set: {}", native_instruction_set());
+    let native = native_instruction_set();
+    let ran = (instruction_set(KernelPath::Portable), instruction_set(KernelPath::Native));
+    eprintln!("this CPU's best instruction set: {native}; compared: portable = {}, native = {}", ran.0, ran.1);
+    assert_eq!(ran.0, "baseline", "the portable path must run the baseline set");
+    assert_eq!(ran.1, native, "the native path runs {} although the CPU has {native}", ran.1);
+    if native == "baseline" {
+        eprintln!("only the baseline set runs on this CPU: both runs share one path, no cross-path comparison");
+    }
     let mut runs: Vec<Vec<(String, Vec<Vec<u64>>)>> = Vec::new();
     for path in [KernelPath::Portable, KernelPath::Native] {
         force_path(Some(path));

@@ -16,8 +16,11 @@
 //!   --exact            exact critic (ridge 0) instead of the recursive one
 //!   --rebuild N        rebuild_every
 //!   --sigma P          nc2008 | log | direct   (default nc2008)
-//!   --scale S          QuadraticBasis scale    (default 1)
-//!   --cp-scale S       basis scale on the cart-pole (default: --scale)
+//!   --scale S          QuadraticBasis scale on the random systems (default: the
+//!                      environment's, `default_quadratic_basis`: 1, the RMS start state)
+//!   --cp-scale S       basis scale on the cart-pole (default: the environment's, 0.1)
+//!   --no-residuals     ablation: no advantage residual features (advantage_residuals = false)
+//!   --reversed         the wrong-direction twin: train on negated rewards
 //!   --random N         number of random systems (default 24)
 //!   --cartpoles N      number of cart-pole starts (default 4)
 //!   --seed S           system seed (default 11)
@@ -29,15 +32,18 @@
 //! ```
 
 //!
-//! Findings (seeds 11–13, 48 random systems + 8 cart-pole starts each, 50 000 steps, pass =
-//! gap ≤ 1%): every failure is a two-input system. The defaults (ε = 0.01, armed after 200
-//! samples) pass 52, 54, 53 of 56; arming after 20·d samples passes 54, 55, 54; no variant
-//! tried (10/20/40·d samples, smaller or larger ε, β = 0.5 or 0.9, ε/(1 + t/τ) for τ = 10–100,
-//! Kesten's rule on the KL bound, rescaling the projected step to ε) passes all three seeds.
-//! Why more samples do not help: when `w` is mostly noise, the KL step divides that noise out
-//! again, so each update still moves the policy by ε whatever the batch size. The Fisher
-//! metric is measured on visited states of size about σ ≈ 0.1, so a step of KL 0.01 can still
-//! move the gain by about √(2ε) ≈ 0.14.
+//! Each line reports the final gap and the best gap the run passed through (they differ when
+//! a run reached the goal and then left it), the termination (an unstable final gain ends
+//! `diverged`, whatever the budget) and `FAIL` for a final gap above 1%.
+//!
+//! Findings (`--random 48 --cartpoles 8`, 50 000 steps, pass = final gap ≤ 1%; the table of
+//! seeds 11–14 is in `docs/guide.md`, "What to expect on other systems"): with the defaults
+//! (advantage residual features, the environment's basis scale) every seed passes 56 of 56.
+//! `--no-residuals` brings back the misses, all on two-input systems with coupled inputs:
+//! the cross term of the advantage enters `w` as noise and a constant-KL step walks the gain
+//! around `K*` (more samples do not help: the KL step divides the noise out again).
+//! `--cp-scale 1` (raw monomials on the cart-pole, condition 10⁹–10¹⁰) reaches 1% of `J*`
+//! and then leaves it: the run's best gap is tiny, its final gain unstable (`diverged`).
 
 #[path = "../tests/support/defaults_cases.rs"]
 mod cases;
@@ -81,14 +87,18 @@ fn main() {
     if let Some(n) = get("--rebuild") {
         params.rebuild_every = n.parse().unwrap();
     }
+    if has("--no-residuals") {
+        params.advantage_residuals = false;
+    }
+    let reversed = has("--reversed");
     let sigma_param = match get("--sigma").as_deref() {
         None | Some("nc2008") => SigmaParam::nc2008(),
         Some("log") => SigmaParam::Log,
         Some("direct") => SigmaParam::Direct,
         Some(o) => panic!("unknown sigma param {o}"),
     };
-    let scale: f64 = get("--scale").map_or(1.0, |s| s.parse().unwrap());
-    let cp_scale: f64 = get("--cp-scale").map_or(scale, |s| s.parse().unwrap());
+    let scale: Option<f64> = get("--scale").map(|s| s.parse().unwrap());
+    let cp_scale: Option<f64> = get("--cp-scale").map(|s| s.parse().unwrap());
     let random: usize = get("--random").map_or(24, |s| s.parse().unwrap());
     let cartpoles: usize = get("--cartpoles").map_or(4, |s| s.parse().unwrap());
     let seed: u64 = get("--seed").map_or(11, |s| s.parse().unwrap());
@@ -100,7 +110,10 @@ fn main() {
 
     println!("params: {params:?}");
     println!(
-        "sigma: {sigma_param:?}, basis scale {scale} (cart-pole {cp_scale}), {steps} steps, seed {seed}/{run_seed}"
+        "sigma: {sigma_param:?}, basis scale {} (cart-pole {}), {steps} steps, seed {seed}/{run_seed}{}",
+        scale.map_or("of the environment".into(), |s| s.to_string()),
+        cp_scale.map_or("of the environment".into(), |s| s.to_string()),
+        if reversed { ", REVERSED rewards (twin)" } else { "" }
     );
     let t0 = std::time::Instant::now();
     let cases = all_cases(seed, random, cartpoles);
@@ -127,7 +140,8 @@ fn main() {
                 o => o,
             };
         }
-        let o = train(case, params, sigma_param, s, steps, run_seed + i as u64);
+        let setup = Setup { sigma_param, basis_scale: s, steps, reversed };
+        let o = train(case, params, setup, run_seed + i as u64);
         let ok = o.gap <= TARGET_GAP;
         pass += ok as usize;
         gaps.push(o.gap);
@@ -136,10 +150,11 @@ fn main() {
         }
         if !quiet {
             println!(
-                "{:<26} gap0 {:>9.3e}  gap {:>9.2e}  gapσ {:>9.2e}  reach {:>6}  upd {:>4}  σ {:<18} cond {:>8.1e}  α~ {:>8.2e} proj {:>3} {} {}",
+                "{:<26} gap0 {:>9.3e}  gap {:>9.2e}  best {:>9.2e}  gapσ {:>9.2e}  reach {:>6}  upd {:>4}  σ {:<18} cond {:>8.1e}  α~ {:>8.2e} proj {:>3} {} {}",
                 case.name,
                 o.gap0,
                 o.gap,
+                o.best_gap,
                 o.gap_sigma,
                 o.first_reach.map_or("-".into(), |r| r.to_string()),
                 o.updates,

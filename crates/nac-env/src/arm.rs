@@ -146,8 +146,10 @@ impl ArmParams {
         let n = self.masses.len();
         if n == 0 || n > MAX_LINKS {
             return Err(EnvError::InvalidParameter {
-                name: "masses",
-                reason: format!("the number of links must be in 1..={MAX_LINKS}, got {n}"),
+                name: "n_links",
+                reason: format!(
+                    "an arm has 1..={MAX_LINKS} links, got {n} (the length of masses, lengths and damping)"
+                ),
             });
         }
         for (what, v) in [("lengths", &self.lengths), ("damping", &self.damping)] {
@@ -1239,7 +1241,8 @@ mod tests {
         p.arm.lengths.pop();
         assert_eq!(name(p), "dim lengths");
         for n in [0, 11] {
-            assert_eq!(name(ReachParams::reaching(n)), "masses");
+            // the user passed a link count, so the error names it (not `masses`)
+            assert_eq!(name(ReachParams::reaching(n)), "n_links");
         }
         for (step, weight, what) in
             [(0, 1.0, "via_point.step"), (101, 1.0, "via_point.step"), (5, -1.0, "via_point.weight")]

@@ -189,7 +189,9 @@ pub enum BasisConfig {
     Constant {},
     /// Upper-triangle monomials `x_i x_j/(s_i s_j)` plus a constant.
     Quadratic {
-        /// One scale for every coordinate (default 1). Exclusive with `scales`.
+        /// One scale for every coordinate (default: the environment's typical state size,
+        /// the RMS of a start state: 0.1 on the cart-pole; 1 where it has none). Exclusive
+        /// with `scales`.
         #[serde(default)]
         scale: Option<f64>,
         /// Per-coordinate scales. Exclusive with `scale`.
@@ -202,7 +204,7 @@ pub enum BasisConfig {
     Polynomial {
         /// Total degree.
         degree: u32,
-        /// Scale of every coordinate (default 1).
+        /// Scale of every coordinate (default: as the quadratic basis's).
         #[serde(default)]
         scale: Option<f64>,
     },

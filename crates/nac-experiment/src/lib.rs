@@ -282,6 +282,14 @@ impl Experiment {
         RunResult { outcomes, seconds: t.elapsed().as_secs_f64(), threads: rayon::current_num_threads() }
     }
 
+    /// [`run`](Self::run) that gives up once `cancel` is set (from another thread, e.g. on
+    /// Ctrl-C): running trials stop at their next update, and the result is `None`.
+    pub fn run_cancellable(&self, cancel: &std::sync::atomic::AtomicBool) -> Option<RunResult> {
+        let t = Instant::now();
+        let outcomes = run::execute_cancellable(&self.prepared, cancel)?;
+        Some(RunResult { outcomes, seconds: t.elapsed().as_secs_f64(), threads: rayon::current_num_threads() })
+    }
+
     /// Writes a finished run's files into `dir` (created if missing), each atomically:
     /// `config.toml`, `curve.csv`, `summary.json`, `curve.svg` (byte-identical for the same
     /// config whatever the thread count) and `manifest.json` (timings and the command line).

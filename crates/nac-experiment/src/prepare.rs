@@ -738,7 +738,9 @@ fn basis_from(c: &BasisConfig, env: &AnyEnv, prefix: &str) -> CResult<AnyBasis> 
                     AnyBasis::Quadratic(QuadraticBasis::with_scales(s).map_err(perr)?)
                 }
                 (s, None) => {
-                    let s = positive(&p("scale"), s.unwrap_or(1.0))?;
+                    // default: the environment's typical state size (the RMS start state:
+                    // 0.1 on the cart-pole), 1 where it has none
+                    let s = positive(&p("scale"), s.unwrap_or_else(|| env.state_scale().unwrap_or(1.0)))?;
                     AnyBasis::Quadratic(QuadraticBasis::new(n, s).map_err(perr)?)
                 }
             }
@@ -750,7 +752,7 @@ fn basis_from(c: &BasisConfig, env: &AnyEnv, prefix: &str) -> CResult<AnyBasis> 
                     format!("degree {degree} gives more than {MAX_SYSTEM_DIM} features"),
                 );
             }
-            let s = positive(&p("scale"), scale.unwrap_or(1.0))?;
+            let s = positive(&p("scale"), scale.unwrap_or_else(|| env.state_scale().unwrap_or(1.0)))?;
             AnyBasis::Polynomial(PolynomialBasis::new(n, *degree, s).map_err(perr)?)
         }
         BasisConfig::RbfGrid { lo, hi, counts, normalized } => {

@@ -9,6 +9,7 @@ use crate::trial::{self, TrialOutcome, num};
 use rayon::prelude::*;
 use serde_json::{Value, json};
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Files every run writes, besides `manifest.json`.
@@ -87,6 +88,22 @@ pub fn execute(p: &Prepared) -> Vec<TrialOutcome> {
     (0..p.trials).into_par_iter().map(|t| trial::run_trial(p, t)).collect()
 }
 
+/// [`execute`] that gives up once `cancel` is set: the running trials stop at their next
+/// update, the others do not start, and the result is `None` (nothing to write).
+pub fn execute_cancellable(p: &Prepared, cancel: &AtomicBool) -> Option<Vec<TrialOutcome>> {
+    let outcomes: Vec<TrialOutcome> = (0..p.trials)
+        .into_par_iter()
+        .map(|t| {
+            if cancel.load(Ordering::Relaxed) {
+                TrialOutcome::failed(t, "cancelled".into())
+            } else {
+                trial::run_trial_cancellable(p, t, cancel)
+            }
+        })
+        .collect();
+    (!cancel.load(Ordering::Relaxed)).then_some(outcomes)
+}
+
 /// The median of `v` (the mean of the middle two for an even count), `None` when empty.
 pub fn median(v: &[f64]) -> Option<f64> {
     if v.is_empty() {
@@ -154,6 +171,7 @@ pub fn summary(p: &Prepared, outcomes: &[TrialOutcome]) -> Result<Value, String>
                 "initial_j": opt_num(o.curve.first().and_then(|p| p.j)),
                 "final_j": opt_num(fj),
                 "final_j_over_j_star": opt_num(ratio(fj)),
+                "final_policy_stable": o.final_policy_stable,
                 "diagnostics": Value::Object(o.diagnostics.clone()),
             })
         })

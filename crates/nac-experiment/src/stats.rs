@@ -80,6 +80,12 @@ pub struct Estimate {
 /// order statistics of the resampled statistics. All `NaN` when `values` is empty; `lo = hi =
 /// value` for a single value.
 pub fn bootstrap(values: &[f64], stat: Statistic, resamples: usize, rng: &mut Pcg64) -> Estimate {
+    resample_from(values, values.len(), stat, resamples, rng)
+}
+
+/// [`bootstrap`] whose draws come from the first `pool` values only (`pool = values.len()`
+/// is the bootstrap; a smaller pool is the broken resampler of the tests' twin).
+fn resample_from(values: &[f64], pool: usize, stat: Statistic, resamples: usize, rng: &mut Pcg64) -> Estimate {
     let n = values.len();
     let value = stat.of(values);
     if n == 0 || resamples == 0 {
@@ -89,7 +95,7 @@ pub fn bootstrap(values: &[f64], stat: Statistic, resamples: usize, rng: &mut Pc
     let mut stats = Vec::with_capacity(resamples);
     for _ in 0..resamples {
         for d in draws.iter_mut() {
-            *d = values[rng.random_range(0..n)];
+            *d = values[rng.random_range(0..pool)];
         }
         draws.sort_by(f64::total_cmp);
         stats.push(stat.of_sorted(&draws));
@@ -126,7 +132,12 @@ mod tests {
     /// 95% of 400 samples (the percentile bootstrap under-covers a little at n = 20: about
     /// 93%), and its width is near `2·1.96/√20`. 400 repetitions give a binomial standard
     /// error of 1.3 points on the coverage: the band [0.88, 0.985] is ±4 of them around 93%.
-    /// A broken resampler (drawing only the first half of the sample) fails the width check.
+    ///
+    /// The twin, a broken resampler that draws its 20 values from the first half of the
+    /// sample only, is caught by the coverage, not by the width: its intervals are as wide
+    /// (20 draws from 10 values of the same spread) but centred on the half sample's mean,
+    /// which strays from 0 by `1/√10` rather than `1/√20`, so they cover 0 in only about
+    /// `P(|Z| < 1.96/√2) ≈ 83%` of the samples (below the band by 4 standard errors).
     #[test]
     fn bootstrap_intervals_cover_the_mean_at_the_stated_rate() {
         let coverage = |broken: bool| {
@@ -136,8 +147,8 @@ mod tests {
             let reps = 400;
             for _ in 0..reps {
                 let x: Vec<f64> = (0..20).map(|_| StandardNormal.sample(&mut data_rng)).collect();
-                let sample = if broken { &x[..10] } else { &x[..] };
-                let e = bootstrap(sample, Statistic::Mean, 1000, &mut boot_rng);
+                let pool = if broken { 10 } else { 20 };
+                let e = resample_from(&x, pool, Statistic::Mean, 1000, &mut boot_rng);
                 covered += usize::from(e.lo <= 0.0 && 0.0 <= e.hi);
                 width += (e.hi - e.lo) / reps as f64;
             }
@@ -148,9 +159,11 @@ mod tests {
         let expected = 2.0 * 1.96 / 20f64.sqrt();
         // the mean width over 400 samples is good to a few percent; 10% is generous
         assert!((w / expected - 1.0).abs() < 0.1, "width {w}, expected about {expected}");
-        let (_, wb) = coverage(true);
-        // about √2 wider (1.29 measured); the widths are good to a few percent
-        assert!(wb / expected > 1.2, "a half sample should give wider intervals: {wb}");
+        let (cb, wb) = coverage(true);
+        // the twin fails the coverage band ...
+        assert!(!(0.88..=0.985).contains(&cb), "the broken resampler covers {cb}: not caught");
+        // ... while its width alone would pass (what the text above says)
+        assert!((wb / expected - 1.0).abs() < 0.15, "broken width {wb}, expected about {expected}");
         // the interval of the median and the IQM bracket the sample's statistic
         let mut rng = Pcg64::new(5, 5);
         let x: Vec<f64> = (0..15).map(|_| StandardNormal.sample(&mut rng)).collect();

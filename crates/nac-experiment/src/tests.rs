@@ -25,7 +25,10 @@ fn shipped() -> Vec<(String, String)> {
     v
 }
 
-const TINY: Overrides = Overrides { max_steps: Some(1_500), max_updates: Some(15), trials: Some(2) };
+/// Small enough to be quick, large enough for one batch of every shipped config (the
+/// episodic NAC config's 40 geometric rollouts take about 4 000 steps; a batch larger than
+/// the whole budget is refused).
+const TINY: Overrides = Overrides { max_steps: Some(5_000), max_updates: Some(15), trials: Some(2) };
 
 fn tmp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("nac-run-test-{}-{name}", std::process::id()));

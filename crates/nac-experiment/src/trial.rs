@@ -12,6 +12,7 @@ use nac_env::{DiscreteMdp, Environment, Lqr};
 use nac_policy::{LinearGaussian, Policy};
 use rand_pcg::Pcg64;
 use serde_json::{Map, Value};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Stream tags of the per-trial generators (initial policy; learning).
 const INIT_TAG: &str = "xtask-run/init";
@@ -57,6 +58,10 @@ pub struct TrialOutcome {
     pub curve: Vec<UpdateRow>,
     /// Algorithm-specific diagnostics (a JSON object).
     pub diagnostics: Map<String, Value>,
+    /// Whether the final policy is stable by the environment's oracle (discounted spectral
+    /// radius of the closed loop below 1; `None` without an oracle). An unstable final
+    /// policy ends the trial `diverged` whatever the budget (the library's executor).
+    pub final_policy_stable: Option<bool>,
 }
 
 impl TrialOutcome {
@@ -77,6 +82,7 @@ impl TrialOutcome {
             final_params: Vec::new(),
             curve: Vec::new(),
             diagnostics: Map::new(),
+            final_policy_stable: None,
         }
     }
 }
@@ -99,11 +105,13 @@ struct Curve<'a, 'o> {
     observer: Option<Observer<'o>>,
     /// Whether the observer asked to stop.
     stopped: bool,
+    /// Set from another thread to stop the trial at its next update (Ctrl-C from Python).
+    cancel: Option<&'o AtomicBool>,
 }
 
 impl<'a, 'o> Curve<'a, 'o> {
     fn new(oracle: &'a Oracle, every: usize, j0: Option<f64>, observer: Option<Observer<'o>>) -> Self {
-        let mut c = Self { points: Vec::new(), every, oracle, observer, stopped: false };
+        let mut c = Self { points: Vec::new(), every, oracle, observer, stopped: false, cancel: None };
         c.push(UpdateRow { update: 0, steps: 0, j: j0, j_estimate: None, step_norm: None });
         c
     }
@@ -277,6 +285,7 @@ struct Driven {
     steps: usize,
     updates: usize,
     final_params: Vec<f64>,
+    final_policy_stable: Option<bool>,
 }
 
 /// The one trial loop: the library's executor with two observers, one recording the curve
@@ -292,6 +301,7 @@ fn drive<E: ?Sized, L: TrialLearner<E>>(
 ) -> Driven {
     let oracle = curve.oracle;
     let every = curve.every;
+    let cancel = curve.cancel;
     let mut tally = Tally { projected: 0, failed_solves: 0, condition: f64::NAN };
     let summary = {
         let tally = &mut tally;
@@ -299,6 +309,9 @@ fn drive<E: ?Sized, L: TrialLearner<E>>(
         Executor::new(budget)
             .observe_every(1, move |l: &L, u: &L::Update| {
                 L::tally(u, tally);
+                if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    return false;
+                }
                 !L::STOP_WHEN_UNSTABLE || l.j(oracle) != Some(f64::NEG_INFINITY)
             })
             .observe_every(every, move |l: &L, u: &L::Update| {
@@ -321,6 +334,7 @@ fn drive<E: ?Sized, L: TrialLearner<E>>(
         steps: summary.steps,
         updates: summary.updates,
         final_params: learner.final_params(),
+        final_policy_stable: summary.final_policy_stable,
     }
 }
 
@@ -419,6 +433,21 @@ pub fn run_trial(p: &Prepared, trial: usize) -> TrialOutcome {
 /// `false` the trial stops there with termination `stopped`. The observer only watches: the
 /// trial's numbers are the same bits with or without it.
 pub fn run_trial_observed(p: &Prepared, trial: usize, observer: Option<Observer<'_>>) -> TrialOutcome {
+    run_trial_with(p, trial, observer, None)
+}
+
+/// [`run_trial`] that stops at its next update once `cancel` is set (termination
+/// `stopped`, detail "cancelled"); the caller discards such a trial.
+pub fn run_trial_cancellable(p: &Prepared, trial: usize, cancel: &AtomicBool) -> TrialOutcome {
+    run_trial_with(p, trial, None, Some(cancel))
+}
+
+fn run_trial_with<'o>(
+    p: &Prepared,
+    trial: usize,
+    observer: Option<Observer<'o>>,
+    cancel: Option<&'o AtomicBool>,
+) -> TrialOutcome {
     let (mut init, mut rng) = trial_rngs(p, trial);
     let policy = match p.policy.initial(&p.oracle, &mut init) {
         Ok(pol) => pol,
@@ -431,6 +460,7 @@ pub fn run_trial_observed(p: &Prepared, trial: usize, observer: Option<Observer<
         _ => oracle.j(&policy),
     };
     let mut curve = Curve::new(oracle, p.limits.record_every, j0, observer);
+    curve.cancel = cancel;
     if curve.stopped {
         return TrialOutcome {
             trial,
@@ -442,6 +472,7 @@ pub fn run_trial_observed(p: &Prepared, trial: usize, observer: Option<Observer<
             initial_params,
             curve: curve.points,
             diagnostics: Map::new(),
+            final_policy_stable: None,
         };
     }
     let mut diag = Map::new();
@@ -452,6 +483,9 @@ pub fn run_trial_observed(p: &Prepared, trial: usize, observer: Option<Observer<
     };
     let (termination, detail) = match driven.reason {
         Termination::Stopped if curve.stopped => ("stopped", Some(STOPPED_BY_OBSERVER.to_string())),
+        Termination::Stopped if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) => {
+            ("stopped", Some("cancelled".to_string()))
+        }
         ref t => reason(t),
     };
     TrialOutcome {
@@ -464,6 +498,7 @@ pub fn run_trial_observed(p: &Prepared, trial: usize, observer: Option<Observer<
         final_params: driven.final_params,
         curve: curve.points,
         diagnostics: diag,
+        final_policy_stable: driven.final_policy_stable,
     }
 }
 

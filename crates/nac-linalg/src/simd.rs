@@ -76,6 +76,33 @@ fn arch_name(arch: pulp::Arch) -> &'static str {
     }
 }
 
+/// The instruction set `path` actually runs on this CPU (`"baseline"`, `"avx2"`, `"avx512"`),
+/// found by dispatching a probe through the same dispatcher the kernels use: what the
+/// cross-path tests report as compared.
+pub fn instruction_set(path: KernelPath) -> &'static str {
+    arch(path).dispatch(Probe)
+}
+
+struct Probe;
+
+impl pulp::WithSimd for Probe {
+    type Output = &'static str;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> &'static str {
+        let name = core::any::type_name::<S>();
+        if name.ends_with("V4") || name.contains("V4<") {
+            "avx512"
+        } else if name.ends_with("V3") || name.contains("V3<") {
+            "avx2"
+        } else if name.contains("Scalar") {
+            "baseline"
+        } else {
+            "native"
+        }
+    }
+}
+
 /// The `pulp` dispatcher of a path.
 pub(crate) fn arch(path: KernelPath) -> pulp::Arch {
     match path {

@@ -54,8 +54,13 @@ fn every_method_learns_the_two_link_reach() {
     let h = std::f64::consts::FRAC_1_SQRT_2;
     assert!((start - h.hypot(h - 0.8)).abs() < 1e-9, "start distance {start}");
     for t in &trials {
-        let miss = episode.evaluate(&t.best_theta).unwrap().final_distance;
-        assert!(miss < 0.1, "{}: the best primitive misses the target by {miss} m", t.spec.method.id());
+        let best = episode.evaluate(&t.best_theta).unwrap().final_distance;
+        let miss = episode.evaluate(&t.final_theta).unwrap().final_distance;
+        eprintln!("{}: final return {:.4}, final miss {miss:.4} m, best miss {best:.4} m", t.spec.method.id(), t.final_return());
+    }
+    for t in &trials {
+        let miss = episode.evaluate(&t.final_theta).unwrap().final_distance;
+        assert!(miss < 0.1, "{}: the final primitive misses the target by {miss} m", t.spec.method.id());
     }
 }
 

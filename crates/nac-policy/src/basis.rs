@@ -96,6 +96,19 @@ pub(crate) fn inverse_scales(scales: &[f64]) -> Result<Vec<f64>, crate::PolicyEr
     Ok(scales.iter().map(|s| 1.0 / s).collect())
 }
 
+/// Checks one scale given as a number (`QuadraticBasis::new`, `PolynomialBasis::new`): the
+/// error names `scale`, the argument the user passed.
+pub(crate) fn check_scale(scale: f64) -> Result<(), crate::PolicyError> {
+    if scale.is_finite() && scale >= f64::MIN_POSITIVE {
+        Ok(())
+    } else {
+        Err(crate::error::invalid(
+            "scale",
+            format!("must be finite and positive, got {}", crate::error::compact(scale)),
+        ))
+    }
+}
+
 /// Refuses `n == 0`.
 pub(crate) fn check_input_dim(n: usize) -> Result<(), crate::PolicyError> {
     if n == 0 { Err(crate::error::invalid("input_dim", "must be at least 1")) } else { Ok(()) }

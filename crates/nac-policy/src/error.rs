@@ -29,7 +29,7 @@ pub enum PolicyError {
     },
     /// A standard deviation `σ_i` (given directly, or as a parameter used as σ itself) was
     /// not strictly positive.
-    #[error("sigma of action {index} is {value}, not positive")]
+    #[error("sigma of action {index} is {}, not positive", compact(*value))]
     NonPositiveSigma {
         /// The action index `i` of `σ_i`.
         index: usize,
@@ -37,7 +37,7 @@ pub enum PolicyError {
         value: f64,
     },
     /// An entry was finite but outside its admissible interval `[lo, hi]`.
-    #[error("{what}[{index}] = {value} is outside [{lo}, {hi}]")]
+    #[error("{what}[{index}] = {} is outside {}", compact(*value), interval(*lo, *hi))]
     OutOfBounds {
         /// Which argument (e.g. `"theta"`, `"sigma"`, `"x"`).
         what: &'static str,
@@ -52,7 +52,7 @@ pub enum PolicyError {
     },
     /// The temperature `ε` of an [`EpsilonSoft`](crate::EpsilonSoft) policy was not a finite
     /// positive number.
-    #[error("temperature epsilon = {value} must be finite and positive")]
+    #[error("temperature epsilon = {} must be finite and positive", compact(*value))]
     NonPositiveTemperature {
         /// The offending value.
         value: f64,
@@ -66,6 +66,24 @@ pub enum PolicyError {
         /// What is wrong with it.
         reason: String,
     },
+}
+
+/// A number in a message: the shortest decimal that reads back as `v` when it is short (at
+/// most 12 characters), else scientific notation (`f64::MAX` would be 309 digits).
+pub(crate) fn compact(v: f64) -> String {
+    let plain = v.to_string();
+    if plain.len() <= 12 { plain } else { format!("{v:e}") }
+}
+
+/// An admissible interval in a message: `(0, ∞)` for the positive numbers, `[lo, hi]`
+/// otherwise, with `∞` for `f64::MAX`.
+fn interval(lo: f64, hi: f64) -> String {
+    let end = |v: f64| if v >= f64::MAX { "∞".to_string() } else if v <= -f64::MAX { "-∞".to_string() } else { compact(v) };
+    if lo == f64::MIN_POSITIVE {
+        format!("(0, {}{}", end(hi), if hi >= f64::MAX { ")" } else { "]" })
+    } else {
+        format!("[{}, {}]", end(lo), end(hi))
+    }
 }
 
 /// Checks a slice's length.

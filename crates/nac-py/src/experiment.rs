@@ -1,6 +1,12 @@
 //! `nac.run(config)`: a `cargo xtask run` config (TOML text, or a dict of the same schema
 //! sent as JSON by the Python layer) run by `nac-experiment`, the GIL released while the
 //! trials run.
+//!
+//! Ctrl-C: the trials run on a worker thread while the calling thread, every
+//! [`SIGNAL_POLL`], takes the GIL back for a moment to run Python's signal handlers
+//! (`Python::check_signals`). A `KeyboardInterrupt` (or any exception a handler raises)
+//! cancels the trials (each stops at its next update) and is raised to the caller before
+//! anything is written: a cancelled run leaves no file behind.
 
 use crate::convert::to_py1;
 use crate::errors::{ConfigError, NacError};
@@ -8,6 +14,38 @@ use nac_experiment::{Experiment, TrialOutcome};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// How often a running call looks for a pending signal (Ctrl-C).
+pub const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
+/// Runs `work` on a worker thread with the GIL released, checking Python's signal handlers
+/// every [`SIGNAL_POLL`] on the calling thread; on an exception from a handler, sets the
+/// flag `work` watches, waits for it to stop and returns the exception.
+pub fn run_interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + Send) -> PyResult<T> {
+    let cancel = AtomicBool::new(false);
+    py.detach(|| {
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(|| work(&cancel));
+            let mut raised = None;
+            while !worker.is_finished() {
+                std::thread::sleep(SIGNAL_POLL);
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    cancel.store(true, Ordering::Relaxed);
+                    raised = Some(e);
+                }
+            }
+            let out = worker.join().map_err(|_| NacError::new_err("internal: the run panicked"))?;
+            match raised {
+                Some(e) => Err(e),
+                None => Ok(out),
+            }
+        })
+    })
+}
 
 fn trial_dict<'py>(py: Python<'py>, t: &TrialOutcome) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -19,6 +57,7 @@ fn trial_dict<'py>(py: Python<'py>, t: &TrialOutcome) -> PyResult<Bound<'py, PyD
     d.set_item("initial_params", to_py1(py, &t.initial_params))?;
     d.set_item("final_params", to_py1(py, &t.final_params))?;
     d.set_item("final_j", t.final_j())?;
+    d.set_item("final_policy_stable", t.final_policy_stable)?;
     let col = |f: &dyn Fn(&nac_experiment::UpdateRow) -> f64| -> Vec<f64> { t.curve.iter().map(f).collect() };
     let curve = PyDict::new(py);
     curve.set_item("update", t.curve.iter().map(|r| r.update).collect::<Vec<_>>())?;
@@ -57,7 +96,10 @@ pub fn run_config<'py>(
         }
         _ => return Err(ConfigError::new_err("config: give exactly one of toml, json")),
     };
-    let result = py.detach(|| exp.run());
+    let Some(result) = run_interruptible(py, |cancel| exp.run_cancellable(cancel))? else {
+        // cancelled without a signal's exception: cannot happen, but say so rather than write
+        return Err(NacError::new_err("the run was cancelled"));
+    };
     if let Some(dir) = out {
         exp.write(&result, &dir).map_err(|e| NacError::new_err(e.to_string()))?;
     }

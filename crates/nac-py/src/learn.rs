@@ -183,6 +183,12 @@ where
         .observe_every(1, |l: &L, u: &L::Update| {
             let policy = l.policy();
             curve.borrow_mut().push(l.progress(), u, policy);
+            // Ctrl-C: the GIL is held (the adapter is Python), so a pending signal's handler
+            // runs here after every update and its exception (KeyboardInterrupt) ends the run
+            if let Err(e) = py.check_signals() {
+                *stopped_by_callback.borrow_mut() = Some(e);
+                return false;
+            }
             let Some(cb) = callback else { return true };
             let info = PyDict::new(py);
             let fill = || -> PyResult<bool> {
@@ -226,6 +232,7 @@ where
     d.set_item("detail", summary.reason.detail())?;
     d.set_item("total_steps", summary.steps)?;
     d.set_item("total_updates", summary.updates)?;
+    d.set_item("final_policy_stable", summary.final_policy_stable)?;
     d.set_item("updates", curve.updates)?;
     d.set_item("steps", curve.steps)?;
     d.set_item("estimated_j", to_py1(py, &curve.estimated_j))?;

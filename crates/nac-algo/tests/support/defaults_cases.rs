@@ -120,6 +120,11 @@ pub fn cartpole_cases(seed: u64, count: usize) -> Vec<Case> {
 pub struct Outcome {
     /// `(J* − J(K, 0)) / |J*|` at the end (`+∞` for an unstable gain).
     pub gap: f64,
+    /// The smallest gap after any update (the best policy the run passed through; it differs
+    /// from `gap` when the run reached the goal and then left it).
+    pub best_gap: f64,
+    /// The executor's verdict on the final policy (`RunSummary::final_policy_stable`).
+    pub final_stable: Option<bool>,
     /// The same with the final σ.
     pub gap_sigma: f64,
     /// `(J* − J(K₀, 0)) / |J*|` at the start.
@@ -145,23 +150,84 @@ pub fn gap(lqr: &Lqr, j_star: f64, k: &[f64], sigma: &[f64]) -> f64 {
     (j_star - j) / j_star.abs()
 }
 
+/// An environment whose rewards are negated: a learner that ascends its return then moves
+/// the policy in the wrong direction (towards more cost), the study's second twin.
+#[derive(Clone, Debug)]
+pub struct Reversed<E>(pub E);
+
+impl<E: Environment> Environment for Reversed<E> {
+    fn state_dim(&self) -> usize {
+        self.0.state_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.0.action_dim()
+    }
+    fn discount(&self) -> f64 {
+        self.0.discount()
+    }
+    fn reset<R: rand::Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
+        self.0.reset(rng, x)
+    }
+    fn step<R: rand::Rng + ?Sized>(&self, x: &[f64], u: &[f64], rng: &mut R, next: &mut [f64]) -> Step {
+        let mut s = self.0.step(x, u, rng, next);
+        s.reward = -s.reward;
+        s
+    }
+    fn gain_radius(&self, gain: &[f64]) -> Option<f64> {
+        self.0.gain_radius(gain)
+    }
+    fn state_scale(&self) -> Option<f64> {
+        self.0.state_scale()
+    }
+}
+
+/// How a study run is set up beyond `NacParams`.
+#[derive(Clone, Copy, Debug)]
+pub struct Setup {
+    pub sigma_param: SigmaParam,
+    /// `None`: the default basis of the environment (`default_quadratic_basis`, scale = the
+    /// start distribution's RMS state: 1 for the random systems, 0.1 for the cart-pole).
+    pub basis_scale: Option<f64>,
+    pub steps: usize,
+    /// Train on negated rewards (the wrong-direction twin).
+    pub reversed: bool,
+}
+
+impl Setup {
+    /// The defaults: `SigmaParam::nc2008()`, the environment's basis, [`STEPS`], true rewards.
+    pub fn defaults() -> Self {
+        Self { sigma_param: SigmaParam::nc2008(), basis_scale: None, steps: STEPS, reversed: false }
+    }
+}
+
 /// Trains NAC with `params` on `case` from `LinearGaussian::new(n, m, k0, σ0, sigma_param)`
-/// and `QuadraticBasis::new(n, basis_scale)` for `steps` environment steps.
-pub fn train(
-    case: &Case,
-    params: NacParams,
-    sigma_param: SigmaParam,
-    basis_scale: f64,
-    steps: usize,
-    seed: u64,
-) -> Outcome {
+/// and the setup's basis for `steps` environment steps.
+pub fn train(case: &Case, params: NacParams, setup: Setup, seed: u64) -> Outcome {
     let (n, m) = (case.lqr.n(), case.lqr.m());
-    let policy = LinearGaussian::new(n, m, &case.k0, &case.sigma0, sigma_param).unwrap();
-    let basis = QuadraticBasis::new(n, basis_scale).unwrap();
+    let policy = LinearGaussian::new(n, m, &case.k0, &case.sigma0, setup.sigma_param).unwrap();
     let mut rng = Pcg64::new(seed as u128, 0x5eed);
-    match &case.cartpole {
-        Some(cp) => train_on(cp, case, params, policy, basis, steps, &mut rng),
-        None => train_on(&case.lqr, case, params, policy, basis, steps, &mut rng),
+    let basis = |env: &dyn Fn() -> QuadraticBasis| match setup.basis_scale {
+        Some(s) => QuadraticBasis::new(n, s).unwrap(),
+        None => env(),
+    };
+    let steps = setup.steps;
+    match (&case.cartpole, setup.reversed) {
+        (Some(cp), false) => {
+            let b = basis(&|| default_quadratic_basis(cp));
+            train_on(cp, case, params, policy, b, steps, &mut rng)
+        }
+        (Some(cp), true) => {
+            let b = basis(&|| default_quadratic_basis(cp));
+            train_on(&Reversed(cp.clone()), case, params, policy, b, steps, &mut rng)
+        }
+        (None, false) => {
+            let b = basis(&|| default_quadratic_basis(&case.lqr));
+            train_on(&case.lqr, case, params, policy, b, steps, &mut rng)
+        }
+        (None, true) => {
+            let b = basis(&|| default_quadratic_basis(&case.lqr));
+            train_on(&Reversed(case.lqr.clone()), case, params, policy, b, steps, &mut rng)
+        }
     }
 }
 
@@ -181,6 +247,7 @@ fn train_on<E: Environment>(
     let gap0 = gap(lqr, j_star, &case.k0, &zeros);
     let mut nac = Nac::new(params, env, policy, basis).unwrap();
     let mut first_reach = None;
+    let mut best_gap = f64::INFINITY;
     let mut max_condition: f64 = 0.0;
     let mut alphas = Vec::new();
     let mut projected = 0;
@@ -197,6 +264,7 @@ fn train_on<E: Environment>(
                     (0..m).map(|i| p.sigma(i)).collect::<Vec<_>>(), u.projected, u.last_cosine, u.critic_condition
                 );
             }
+            best_gap = best_gap.min(g);
             if first_reach.is_none() && g <= TARGET_GAP {
                 first_reach = Some(u.step);
             }
@@ -211,6 +279,8 @@ fn train_on<E: Environment>(
     alphas.sort_by(f64::total_cmp);
     Outcome {
         gap: gap(lqr, j_star, p.gain(), &zeros),
+        best_gap,
+        final_stable: summary.final_policy_stable,
         gap_sigma: gap(lqr, j_star, p.gain(), &final_sigma),
         gap0,
         first_reach,

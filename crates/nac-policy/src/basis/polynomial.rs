@@ -24,6 +24,7 @@ impl PolynomialBasis {
     /// [`MAX_BASIS_DIM`](crate::basis::MAX_BASIS_DIM) monomials.
     pub fn new(n: usize, degree: u32, scale: f64) -> Result<Self, PolicyError> {
         super::check_input_dim(n)?;
+        super::check_scale(scale)?;
         let inv_scale = super::inverse_scales(&[scale])?[0];
         // C(n + d, d) computed incrementally: C(n + k, k) = C(n + k − 1, k − 1)·(n + k)/k.
         let mut count: Option<usize> = Some(1);
@@ -136,7 +137,7 @@ mod tests {
         ));
         assert!(matches!(
             PolynomialBasis::new(2, 2, 0.0),
-            Err(PolicyError::OutOfBounds { what: "scales", .. })
+            Err(PolicyError::InvalidArgument { name: "scale", .. })
         ));
         assert!(matches!(
             PolynomialBasis::new(30, 30, 1.0),

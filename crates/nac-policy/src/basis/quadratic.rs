@@ -24,6 +24,7 @@ impl QuadraticBasis {
     /// Errors: `n = 0`, `scale` not finite and positive.
     pub fn new(n: usize, scale: f64) -> Result<Self, PolicyError> {
         super::check_input_dim(n)?;
+        super::check_scale(scale)?;
         Self::with_scales(&vec![scale; n])
     }
 
@@ -132,8 +133,13 @@ mod tests {
             QuadraticBasis::new(0, 1.0),
             Err(PolicyError::InvalidArgument { name: "input_dim", .. })
         ));
-        assert!(matches!(QuadraticBasis::new(2, 0.0), Err(PolicyError::OutOfBounds { what: "scales", .. })));
-        assert!(matches!(QuadraticBasis::new(2, -1.0), Err(PolicyError::OutOfBounds { what: "scales", .. })));
+        // one scale given as a number: the error names `scale`, in a short message
+        for bad in [0.0, -1.0, f64::NAN, 1e-310] {
+            let e = QuadraticBasis::new(2, bad).unwrap_err();
+            assert!(matches!(e, PolicyError::InvalidArgument { name: "scale", .. }), "{bad}: {e:?}");
+            assert!(e.to_string().len() < 80, "{e}");
+        }
+        assert!(matches!(QuadraticBasis::with_scales(&[1.0, 0.0]), Err(PolicyError::OutOfBounds { what: "scales", .. })));
         assert_eq!(
             QuadraticBasis::with_scales(&[1.0, f64::INFINITY]),
             Err(PolicyError::NonFinite { what: "scales", index: 1 })

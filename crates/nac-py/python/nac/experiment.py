@@ -32,6 +32,10 @@ class Trial:
     final_params: np.ndarray
     final_j: Optional[float]
     """The oracle's ``J`` at the end (``None`` without an oracle)."""
+    final_policy_stable: Optional[bool]
+    """Whether the final policy is stable by the oracle (discounted spectral radius of the
+    closed loop below 1; ``None`` without an oracle). An unstable final policy always ends
+    the trial ``"diverged"``, whatever the budget."""
     curve: dict
     """Columns ``update, steps, j, j_estimate, step_norm`` (numpy arrays; NaN where absent),
     the initial policy first."""
@@ -50,7 +54,10 @@ class RunResult:
 
 def run(config: Union[str, dict, pathlib.Path], *, out: Optional[Union[str, pathlib.Path]] = None) -> RunResult:
     """Runs an experiment config (TOML text, a path of a TOML file, or a dict) and returns its
-    trials; with ``out``, also writes the ``cargo xtask run`` files there."""
+    trials; with ``out``, also writes the ``cargo xtask run`` files there.
+
+    Ctrl-C raises ``KeyboardInterrupt`` within about 0.1 s, however long the run: the trials
+    stop at their next update and nothing is written to ``out``."""
     label = "<config>"
     if isinstance(config, pathlib.Path):
         label = str(config)

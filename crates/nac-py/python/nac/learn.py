@@ -92,6 +92,10 @@ class TrainResult:
     sigma: np.ndarray
     total_steps: int
     total_updates: int
+    final_policy_stable: Optional[bool] = None
+    """Whether the final policy is stable by an exact oracle; always ``None`` here (a
+    Gymnasium environment behind an adapter has none). :func:`nac.run` trials carry it for
+    the environments that do."""
 
     def act(self, features: np.ndarray) -> np.ndarray:
         """The final policy's mean action ``K φ`` for a feature vector."""
@@ -131,7 +135,9 @@ def train(
     the initial policy; actions are clipped to the action space's bounds before they reach
     the environment unless ``clip_actions=False`` (the score uses the unclipped draw).
     ``callback(info)`` is called after every update with ``update, steps, estimated_j,
-    step_norm, gain, sigma``; returning ``False`` stops the run.
+    step_norm, gain, sigma``; returning ``False`` stops the run. Ctrl-C raises
+    ``KeyboardInterrupt`` from the update it interrupts (the signal is checked after every
+    update and in every call of the Python environment).
     """
     if not isinstance(env, gym.Env):
         raise TypeError(f"env: expected a gymnasium.Env, got {type(env).__name__}")
@@ -177,6 +183,7 @@ def train(
         sigma=d["sigma"],
         total_steps=d["total_steps"],
         total_updates=d["total_updates"],
+        final_policy_stable=d["final_policy_stable"],
     )
 
 
