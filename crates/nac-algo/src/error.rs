@@ -54,7 +54,7 @@ pub(crate) fn check_unit_interval(name: &'static str, v: f64) -> Result<(), Algo
     if v.is_finite() && (0.0..=1.0).contains(&v) {
         Ok(())
     } else {
-        Err(AlgoError::InvalidHyperparameter { name, reason: format!("must lie in [0, 1], got {v}") })
+        Err(AlgoError::InvalidHyperparameter { name, reason: format!("must lie in [0, 1], got {v:?}") })
     }
 }
 
@@ -62,7 +62,7 @@ pub(crate) fn check_positive(name: &'static str, v: f64) -> Result<(), AlgoError
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(AlgoError::InvalidHyperparameter { name, reason: format!("must be finite and > 0, got {v}") })
+        Err(AlgoError::InvalidHyperparameter { name, reason: format!("must be finite and > 0, got {v:?}") })
     }
 }
 
@@ -70,7 +70,7 @@ pub(crate) fn check_discount(name: &'static str, v: f64) -> Result<(), AlgoError
     if v.is_finite() && (0.0..1.0).contains(&v) {
         Ok(())
     } else {
-        Err(AlgoError::InvalidHyperparameter { name, reason: format!("must lie in [0, 1), got {v}") })
+        Err(AlgoError::InvalidHyperparameter { name, reason: format!("must lie in [0, 1), got {v:?}") })
     }
 }
 

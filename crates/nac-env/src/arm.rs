@@ -148,7 +148,7 @@ impl ArmParams {
             return Err(EnvError::InvalidParameter {
                 name: "n_links",
                 reason: format!(
-                    "an arm has 1..={MAX_LINKS} links, got {n} (the length of masses, lengths and damping)"
+                    "an arm has 1..={MAX_LINKS} links, got {n:?} (the length of masses, lengths and damping)"
                 ),
             });
         }
@@ -183,7 +183,7 @@ fn check_entry(name: &'static str, v: f64, strict: bool) -> Result<(), EnvError>
     }
     if (strict && v <= 0.0) || v < 0.0 {
         let rel = if strict { "> 0" } else { ">= 0" };
-        return Err(EnvError::InvalidParameter { name, reason: format!("must be {rel}, got {v}") });
+        return Err(EnvError::InvalidParameter { name, reason: format!("must be {rel}, got {v:?}") });
     }
     Ok(())
 }

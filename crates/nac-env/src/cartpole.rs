@@ -81,7 +81,7 @@ fn check_noise_sd(sd: f64) -> Result<(), EnvError> {
     if sd < 0.0 {
         return Err(EnvError::InvalidParameter {
             name: "noise_sd",
-            reason: format!("must be >= 0, got {sd}"),
+            reason: format!("must be >= 0, got {sd:?}"),
         });
     }
     Ok(())
@@ -94,7 +94,7 @@ fn check_dt(dt: f64) -> Result<(), EnvError> {
     if !(MIN_DT..=MAX_DT).contains(&dt) {
         return Err(EnvError::InvalidParameter {
             name: "dt",
-            reason: format!("time step must be in [{MIN_DT}, {MAX_DT}] s, got {dt}"),
+            reason: format!("time step must be in [{MIN_DT}, {MAX_DT}] s, got {dt:?}"),
         });
     }
     Ok(())

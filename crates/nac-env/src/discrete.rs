@@ -259,7 +259,7 @@ impl DiscreteMdp {
         if n_states < 2 {
             return Err(EnvError::InvalidParameter {
                 name: "n_states",
-                reason: format!("a chain needs at least 2 states, got {n_states}"),
+                reason: format!("a chain needs at least 2 states, got {n_states:?}"),
             });
         }
         let n = n_states;

@@ -286,7 +286,7 @@ impl Lqr {
         if !(0.0..1.0).contains(&gamma) {
             return Err(EnvError::InvalidParameter {
                 name: "gamma",
-                reason: format!("discount must lie in [0, 1), got {gamma}"),
+                reason: format!("discount must lie in [0, 1), got {gamma:?}"),
             });
         }
         check_symmetric(&r, "R")?;

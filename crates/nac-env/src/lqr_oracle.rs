@@ -108,7 +108,7 @@ impl Lqr {
         if let Some(s) = sigma.iter().find(|&&s| s < 0.0) {
             return Err(EnvError::InvalidParameter {
                 name: "sigma",
-                reason: format!("standard deviations must be >= 0, got {s}"),
+                reason: format!("standard deviations must be >= 0, got {s:?}"),
             });
         }
         Ok(())

@@ -24,7 +24,7 @@ impl<E: Environment> Restarting<E> {
         if !(p.is_finite() && (0.0..1.0).contains(&p)) {
             return Err(EnvError::InvalidParameter {
                 name: "restart probability",
-                reason: format!("must lie in [0, 1), got {p}"),
+                reason: format!("must lie in [0, 1), got {p:?}"),
             });
         }
         Ok(Self { inner, p })

@@ -316,18 +316,18 @@ pub fn prepare(src: &str, default_name: &str, ov: Overrides) -> CResult<Prepared
 }
 
 fn finite(path: &str, v: f64) -> CResult<f64> {
-    if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {v}")) }
+    if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {v:?}")) }
 }
 
 fn positive(path: &str, v: f64) -> CResult<f64> {
-    if v.is_finite() && v > 0.0 { Ok(v) } else { err(path, format!("must be finite and > 0, got {v}")) }
+    if v.is_finite() && v > 0.0 { Ok(v) } else { err(path, format!("must be finite and > 0, got {v:?}")) }
 }
 
 fn discount(path: &str, v: f64) -> CResult<f64> {
     if v.is_finite() && (0.0..1.0).contains(&v) {
         Ok(v)
     } else {
-        err(path, format!("must lie in [0, 1), got {v}"))
+        err(path, format!("must lie in [0, 1), got {v:?}"))
     }
 }
 
@@ -419,7 +419,7 @@ fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
         }
         EnvConfig::Chain { n_states, gamma } => {
             if !(2..=MAX_STATES).contains(n_states) {
-                return err(p("n_states"), format!("must lie in [2, {MAX_STATES}], got {n_states}"));
+                return err(p("n_states"), format!("must lie in [2, {MAX_STATES}], got {n_states:?}"));
             }
             AnyEnv::Discrete(
                 DiscreteMdp::chain(*n_states, discount(&p("gamma"), *gamma)?).map_err(env_error)?,
@@ -427,15 +427,15 @@ fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
         }
         EnvConfig::Garnet { n_states, n_actions, branching, gamma, seed } => {
             if !(1..=MAX_STATES).contains(n_states) {
-                return err(p("n_states"), format!("must lie in [1, {MAX_STATES}], got {n_states}"));
+                return err(p("n_states"), format!("must lie in [1, {MAX_STATES}], got {n_states:?}"));
             }
             if !(1..=MAX_ACTIONS).contains(n_actions) {
-                return err(p("n_actions"), format!("must lie in [1, {MAX_ACTIONS}], got {n_actions}"));
+                return err(p("n_actions"), format!("must lie in [1, {MAX_ACTIONS}], got {n_actions:?}"));
             }
             if !(1..=*n_states).contains(branching) {
                 return err(
                     p("branching"),
-                    format!("must lie in [1, n_states = {n_states}], got {branching}"),
+                    format!("must lie in [1, n_states = {n_states}], got {branching:?}"),
                 );
             }
             let g = discount(&p("gamma"), *gamma)?;
@@ -448,7 +448,7 @@ fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
 }
 
 fn noise(path: &str, sd: f64) -> CResult<f64> {
-    if sd.is_finite() && sd >= 0.0 { Ok(sd) } else { err(path, format!("must be finite and >= 0, got {sd}")) }
+    if sd.is_finite() && sd >= 0.0 { Ok(sd) } else { err(path, format!("must be finite and >= 0, got {sd:?}")) }
 }
 
 fn policy_error(e: PolicyError) -> ConfigError {
@@ -803,7 +803,7 @@ fn schedule(path: &str, s: &ScheduleConfig) -> CResult<Schedule> {
             if !(0.0..=initial).contains(&floor) {
                 return err(
                     format!("{path}.floor"),
-                    format!("must lie in [0, initial = {initial}], got {floor}"),
+                    format!("must lie in [0, initial = {initial}], got {floor:?}"),
                 );
             }
             Schedule::Decaying { initial, tau, power, floor }

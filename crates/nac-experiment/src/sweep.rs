@@ -171,7 +171,7 @@ impl FromStr for Shard {
             return Err(bad("the count N must be at least 1"));
         }
         if index >= count {
-            return Err(bad(&format!("the index must lie in 0..{count} (0 ≤ I < N), got {index}")));
+            return Err(bad(&format!("the index must lie in 0..{count} (0 ≤ I < N), got {index:?}")));
         }
         Ok(Shard { index, count })
     }

@@ -199,7 +199,7 @@ fn bad_input_gives_one_located_line_naming_the_field() {
         let e = error_of(&src);
         assert!(!e.contains('\n'), "multi-line error: {e}");
         let prefix = format!("t.toml:{line}:");
-        assert!(e.starts_with(&prefix), "{to:?}: expected {prefix}…, got {e}");
+        assert!(e.starts_with(&prefix), "{to:?}: expected {prefix}…, got {e:?}");
         assert!(e.contains(&format!(": {path}: ")), "{to:?}: expected path {path} in {e}");
         assert!(e.contains(words), "{to:?}: expected {words:?} in {e}");
     }

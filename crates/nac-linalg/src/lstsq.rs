@@ -131,7 +131,7 @@ fn check_rcond(rcond: f64) -> Result<()> {
     if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
         return Err(LinalgError::InvalidArgument {
             name: "rcond",
-            reason: format!("must lie in (0, 1), got {rcond}"),
+            reason: format!("must lie in (0, 1), got {rcond:?}"),
         });
     }
     Ok(())

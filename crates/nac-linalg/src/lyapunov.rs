@@ -17,7 +17,7 @@ pub(crate) fn validate_gamma(gamma: f64) -> Result<()> {
     if !(gamma.is_finite() && (0.0..=1.0).contains(&gamma)) {
         return Err(LinalgError::InvalidArgument {
             name: "gamma",
-            reason: format!("discount must lie in [0, 1], got {gamma}"),
+            reason: format!("discount must lie in [0, 1], got {gamma:?}"),
         });
     }
     Ok(())

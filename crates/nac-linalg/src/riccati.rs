@@ -56,7 +56,7 @@ pub fn discounted_dare(
     if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1.0) {
         return Err(LinalgError::InvalidArgument {
             name: "gamma",
-            reason: format!("discount must lie in (0, 1], got {gamma}"),
+            reason: format!("discount must lie in (0, 1], got {gamma:?}"),
         });
     }
     if !is_positive_definite(r) {

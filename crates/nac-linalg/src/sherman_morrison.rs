@@ -72,7 +72,7 @@ impl RecursiveInverse {
         if !(delta.is_finite() && delta > 0.0) {
             return Err(LinalgError::InvalidArgument {
                 name: "delta",
-                reason: format!("initial regularization must be finite and > 0, got {delta}"),
+                reason: format!("initial regularization must be finite and > 0, got {delta:?}"),
             });
         }
         let mut r = Self {
@@ -130,7 +130,7 @@ impl RecursiveInverse {
         if !(0.0..=1.0).contains(&beta) {
             return Err(LinalgError::InvalidArgument {
                 name: "beta",
-                reason: format!("forgetting factor must lie in [0, 1], got {beta}"),
+                reason: format!("forgetting factor must lie in [0, 1], got {beta:?}"),
             });
         }
         if beta == 0.0 {

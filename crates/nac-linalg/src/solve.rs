@@ -56,7 +56,7 @@ impl SolveOptions {
         } else {
             Err(LinalgError::InvalidArgument {
                 name: "max_condition",
-                reason: format!("condition limit must be >= 1 or +inf, got {}", self.max_condition),
+                reason: format!("condition limit must be >= 1 or +inf, got {:?}", self.max_condition),
             })
         }
     }
@@ -345,7 +345,7 @@ pub fn solve_ridge(a: &Matrix, b: &[f64], delta: f64) -> Result<Vec<f64>> {
     if !(delta.is_finite() && delta >= 0.0) {
         return Err(LinalgError::InvalidArgument {
             name: "delta",
-            reason: format!("ridge regularization must be finite and >= 0, got {delta}"),
+            reason: format!("ridge regularization must be finite and >= 0, got {delta:?}"),
         });
     }
     let n = check_square(a, "ridge solve")?;

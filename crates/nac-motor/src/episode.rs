@@ -161,13 +161,13 @@ impl PrimitiveEpisode {
                 if !(omega.is_finite() && omega > 0.0) {
                     return Err(MotorError::InvalidGains {
                         name: "omega",
-                        reason: format!("must be > 0, got {omega}"),
+                        reason: format!("must be > 0, got {omega:?}"),
                     });
                 }
                 if !(zeta.is_finite() && zeta >= 0.0) {
                     return Err(MotorError::InvalidGains {
                         name: "zeta",
-                        reason: format!("must be >= 0, got {zeta}"),
+                        reason: format!("must be >= 0, got {zeta:?}"),
                     });
                 }
                 let mut m = vec![0.0; n * n];

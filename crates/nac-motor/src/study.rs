@@ -258,7 +258,7 @@ impl StudySettings {
             ("cmaes.sigma", self.cmaes.sigma),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return bad(name, format!("must be finite and > 0, got {v}"));
+                return bad(name, format!("must be finite and > 0, got {v:?}"));
             }
         }
         for (name, v) in [
@@ -266,14 +266,14 @@ impl StudySettings {
             ("enac_actions.rollout_factor", self.enac_actions.rollout_factor),
         ] {
             if !(v.is_finite() && v >= 1.0) {
-                return bad(name, format!("must be >= 1, got {v}"));
+                return bad(name, format!("must be >= 1, got {v:?}"));
             }
         }
         if self.vanilla.rollouts < 2 {
             return bad("vanilla.rollouts", format!("need at least 2, got {}", self.vanilla.rollouts));
         }
         if !(self.target_fraction > 0.0 && self.target_fraction <= 1.0) {
-            return bad("target_fraction", format!("must be in (0, 1], got {}", self.target_fraction));
+            return bad("target_fraction", format!("must be in (0, 1], got {:?}", self.target_fraction));
         }
         Ok(())
     }

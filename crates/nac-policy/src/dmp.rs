@@ -94,7 +94,7 @@ impl DmpParams {
             ("duration", self.duration),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(name, format!("must be finite and > 0, got {v}")));
+                return Err(invalid(name, format!("must be finite and > 0, got {v:?}")));
             }
         }
         Ok(())
@@ -124,7 +124,7 @@ impl Dmp {
     pub fn new(params: DmpParams, dt: f64, horizon: usize) -> Result<Self, PolicyError> {
         params.validate()?;
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(invalid("dt", format!("must be finite and > 0, got {dt}")));
+            return Err(invalid("dt", format!("must be finite and > 0, got {dt:?}")));
         }
         if horizon == 0 {
             return Err(invalid("horizon", "must be at least 1 step"));
@@ -312,7 +312,7 @@ impl PrimitiveController {
     pub fn new(dmp: Dmp, q0: &[f64], kp: &[f64], kd: &[f64], goal: GoalParam) -> Result<Self, PolicyError> {
         let n = q0.len();
         if n == 0 || n > MAX_JOINTS {
-            return Err(invalid("q0", format!("the number of joints must be in 1..={MAX_JOINTS}, got {n}")));
+            return Err(invalid("q0", format!("the number of joints must be in 1..={MAX_JOINTS}, got {n:?}")));
         }
         check_finite("q0", q0)?;
         check_vec("kp", kp, n * n)?;

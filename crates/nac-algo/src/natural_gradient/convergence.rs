@@ -60,7 +60,7 @@ impl ConvergenceTest {
             } else {
                 Err(AlgoError::InvalidHyperparameter {
                     name: "epsilon",
-                    reason: format!("angle tolerance must lie in (0, pi) radians, got {e}"),
+                    reason: format!("angle tolerance must lie in (0, pi) radians, got {e:?}"),
                 })
             }
         };
@@ -71,7 +71,7 @@ impl ConvergenceTest {
                 if h > MAX_WINDOW {
                     return Err(AlgoError::InvalidHyperparameter {
                         name: "h",
-                        reason: format!("window must be at most {MAX_WINDOW}, got {h}"),
+                        reason: format!("window must be at most {MAX_WINDOW}, got {h:?}"),
                     });
                 }
                 Ok(())

@@ -194,7 +194,7 @@ impl EpisodicNacCritic {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "n_rollouts",
                 reason: format!(
-                    "episodic NAC needs at least dim theta + {} = {} rollouts, got {n_rollouts}",
+                    "episodic NAC needs at least dim theta + {} = {} rollouts, got {n_rollouts:?}",
                     self.min_rollouts() - self.batch.num_params(),
                     self.min_rollouts()
                 ),

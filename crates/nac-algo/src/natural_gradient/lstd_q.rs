@@ -304,7 +304,7 @@ impl LstdQ {
                 if !(ridge.is_finite() && ridge >= 0.0) {
                     return Err(AlgoError::InvalidHyperparameter {
                         name: "ridge",
-                        reason: format!("must be finite and >= 0, got {ridge}"),
+                        reason: format!("must be finite and >= 0, got {ridge:?}"),
                     });
                 }
                 Store::dense(d, None)
@@ -313,7 +313,7 @@ impl LstdQ {
                 if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
                     return Err(AlgoError::InvalidHyperparameter {
                         name: "rcond",
-                        reason: format!("must lie in (0, 1), got {rcond}"),
+                        reason: format!("must lie in (0, 1), got {rcond:?}"),
                     });
                 }
                 Store::dense(d, Some(MinNormWorkspace::new(d)?))
@@ -359,7 +359,7 @@ impl LstdQ {
         if limit.is_nan() || limit < 1.0 {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "max_condition",
-                reason: format!("must be >= 1 or +inf, got {limit}"),
+                reason: format!("must be >= 1 or +inf, got {limit:?}"),
             });
         }
         self.max_condition = limit;
@@ -580,7 +580,7 @@ impl LstdQ {
         if rank == 0 || rank > self.dim() {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "min_rank",
-                reason: format!("must lie in 1..={}, got {rank}", self.dim()),
+                reason: format!("must lie in 1..={}, got {rank:?}", self.dim()),
             });
         }
         self.min_rank = rank;

@@ -223,14 +223,14 @@ impl CmaEs {
         if lambda < 2 {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "population",
-                reason: format!("must be at least 2, got {lambda}"),
+                reason: format!("must be at least 2, got {lambda:?}"),
             });
         }
         let mu = params.parents.unwrap_or(lambda / 2);
         if mu == 0 || mu > lambda {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "parents",
-                reason: format!("must lie in [1, population = {lambda}], got {mu}"),
+                reason: format!("must lie in [1, population = {lambda}], got {mu:?}"),
             });
         }
         if params.eigen_interval == Some(0) {

@@ -83,24 +83,24 @@ impl Schedule {
         match *self {
             Schedule::Constant(c) => {
                 if positive_floor && !(c.is_finite() && c > 0.0) {
-                    return bad(format!("constant value must be finite and > 0, got {c}"));
+                    return bad(format!("constant value must be finite and > 0, got {c:?}"));
                 }
                 if !(c.is_finite() && c >= 0.0) {
-                    return bad(format!("constant value must be finite and >= 0, got {c}"));
+                    return bad(format!("constant value must be finite and >= 0, got {c:?}"));
                 }
             }
             Schedule::Decaying { initial, tau, power, floor } => {
                 if !(initial.is_finite() && initial > 0.0) {
-                    return bad(format!("initial must be finite and > 0, got {initial}"));
+                    return bad(format!("initial must be finite and > 0, got {initial:?}"));
                 }
                 if !(tau.is_finite() && tau > 0.0) {
-                    return bad(format!("tau must be finite and > 0, got {tau}"));
+                    return bad(format!("tau must be finite and > 0, got {tau:?}"));
                 }
                 if !(power.is_finite() && power > 0.0) {
-                    return bad(format!("power must be finite and > 0, got {power}"));
+                    return bad(format!("power must be finite and > 0, got {power:?}"));
                 }
                 if !(floor.is_finite() && (0.0..=initial).contains(&floor)) {
-                    return bad(format!("floor must lie in [0, initial = {initial}], got {floor}"));
+                    return bad(format!("floor must lie in [0, initial = {initial}], got {floor:?}"));
                 }
                 if positive_floor && floor <= 0.0 {
                     return bad("floor must be > 0 (a temperature may not reach 0)".into());

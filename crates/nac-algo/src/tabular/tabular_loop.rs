@@ -266,7 +266,7 @@ pub(crate) fn check_sizes(n_states: usize, n_actions: usize) -> Result<usize, Al
     if n_states == 0 || n_actions == 0 {
         return Err(AlgoError::InvalidHyperparameter {
             name: "n_states/n_actions",
-            reason: format!("must be at least 1, got {n_states} x {n_actions}"),
+            reason: format!("must be at least 1, got {n_states:?} x {n_actions}"),
         });
     }
     n_states.checked_mul(n_actions).ok_or_else(|| AlgoError::InvalidHyperparameter {

@@ -266,7 +266,7 @@ pub fn natural_gradient<P: Policy>(
             if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) {
                 return Err(AlgoError::InvalidHyperparameter {
                     name: "rcond",
-                    reason: format!("must lie in (0, 1), got {rcond}"),
+                    reason: format!("must lie in (0, 1), got {rcond:?}"),
                 });
             }
             check_dim("policy parameters (tabular layout |S|·|A|)", n * m, p)?;
@@ -498,7 +498,7 @@ impl TabularNaturalParams {
             TabularSolve::MinimumNorm { rcond } if !(rcond.is_finite() && rcond > 0.0 && rcond < 1.0) => {
                 Err(AlgoError::InvalidHyperparameter {
                     name: "solve",
-                    reason: format!("rcond must lie in (0, 1), got {rcond}"),
+                    reason: format!("rcond must lie in (0, 1), got {rcond:?}"),
                 })
             }
             _ => Ok(()),

@@ -340,7 +340,7 @@ pub(crate) fn check_rollouts_per_update(n: usize, min: usize) -> Result<(), Algo
     if n < min {
         return Err(AlgoError::InvalidHyperparameter {
             name: "rollouts_per_update",
-            reason: format!("must be at least {min}, got {n}"),
+            reason: format!("must be at least {min}, got {n:?}"),
         });
     }
     Ok(())
@@ -531,7 +531,7 @@ impl PolicyGradientEstimator {
         if n_rollouts < 2 {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "n_rollouts",
-                reason: format!("need at least 2 rollouts for a standard error, got {n_rollouts}"),
+                reason: format!("need at least 2 rollouts for a standard error, got {n_rollouts:?}"),
             });
         }
         self.batch.begin(env, policy)?;

@@ -84,7 +84,7 @@ impl ExactAscentParams {
         if !(self.gradient_tol.is_finite() && self.gradient_tol >= 0.0) {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "gradient_tol",
-                reason: format!("must be finite and >= 0, got {}", self.gradient_tol),
+                reason: format!("must be finite and >= 0, got {:?}", self.gradient_tol),
             });
         }
         if let Some(s) = self.sigma_stop {
