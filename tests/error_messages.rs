@@ -16,7 +16,13 @@ fn check(cases: Vec<(&str, String)>) {
             bad.push(format!("{arg:?} ({} chars): {msg}", msg.len()));
         }
     }
-    assert!(bad.is_empty(), "{} of {} messages are too long or do not name the argument:\n{}", bad.len(), cases.len(), bad.join("\n"));
+    assert!(
+        bad.is_empty(),
+        "{} of {} messages are too long or do not name the argument:\n{}",
+        bad.len(),
+        cases.len(),
+        bad.join("\n")
+    );
     eprintln!("{} messages checked", cases.len());
 }
 
@@ -59,7 +65,10 @@ fn every_error_message_names_the_argument_and_is_short() {
         // learners
         ("beta", nac(NacParams { beta: 2.0, ..NacParams::default() })),
         ("lambda", nac(NacParams { lambda: -1.0, ..NacParams::default() })),
-        ("epsilon", nac(NacParams { step: StepRule::KlBounded { epsilon: -1e-300 }, ..NacParams::default() })),
+        (
+            "epsilon",
+            nac(NacParams { step: StepRule::KlBounded { epsilon: -1e-300 }, ..NacParams::default() }),
+        ),
         ("alpha", nac(NacParams::fixed(f64::NAN))),
     ];
     check(cases);

@@ -68,11 +68,16 @@ fn critic_run(solver: CriticSolver, d: usize) -> Vec<Vec<u64>> {
 fn every_kernel_path_gives_the_same_bits() {
     let native = native_instruction_set();
     let ran = (instruction_set(KernelPath::Portable), instruction_set(KernelPath::Native));
-    eprintln!("this CPU's best instruction set: {native}; compared: portable = {}, native = {}", ran.0, ran.1);
+    eprintln!(
+        "this CPU's best instruction set: {native}; compared: portable = {}, native = {}",
+        ran.0, ran.1
+    );
     assert_eq!(ran.0, "baseline", "the portable path must run the baseline set");
     assert_eq!(ran.1, native, "the native path runs {} although the CPU has {native}", ran.1);
     if native == "baseline" {
-        eprintln!("only the baseline set runs on this CPU: both runs share one path, no cross-path comparison");
+        eprintln!(
+            "only the baseline set runs on this CPU: both runs share one path, no cross-path comparison"
+        );
     }
     let mut runs: Vec<Vec<(String, Vec<Vec<u64>>)>> = Vec::new();
     for path in [KernelPath::Portable, KernelPath::Native] {

@@ -284,8 +284,12 @@ impl std::fmt::Display for Termination {
         match self {
             Self::StepBudget => f.write_str("the run used up its step budget"),
             Self::UpdateBudget => f.write_str("the run used up its update budget"),
-            Self::Converged => f.write_str("the run converged: a step or the learner's convergence test fell below its threshold"),
-            Self::SigmaBelow => f.write_str("the run ended because every exploration standard deviation fell below the threshold"),
+            Self::Converged => f.write_str(
+                "the run converged: a step or the learner's convergence test fell below its threshold",
+            ),
+            Self::SigmaBelow => f.write_str(
+                "the run ended because every exploration standard deviation fell below the threshold",
+            ),
             Self::GainSettled => f.write_str("the run ended because the policy-iteration gain settled"),
             Self::GreedyStable => f.write_str("the run ended because the greedy policy stopped changing"),
             Self::Stopped => f.write_str("an observer stopped the run"),

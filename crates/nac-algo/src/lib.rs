@@ -92,9 +92,8 @@ pub mod prelude {
         AlgoError, AscentKind, Baseline, BradtkeLearner, BradtkeParams, Budget, Conclusion, ConvergenceTest,
         CriticSolver, EpisodicNac, EpisodicNacCriticConfig, EpisodicNacParams, Estimator, ExactAscent,
         ExactAscentParams, Executor, Horizon, Iteration, Learner, Nac, NacParams, NacUpdate, Pcg64,
-        default_quadratic_basis,
         PolicyGradientAscent, PolicyGradientParams, Progress, RunSummary, StepRule, Termination,
-        UpdateReport, run,
+        UpdateReport, default_quadratic_basis, run,
     };
     // Section 4.1: the tabular learners
     pub use crate::{

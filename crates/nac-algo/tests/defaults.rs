@@ -31,7 +31,10 @@ fn missed(o: &Outcome) -> bool {
 fn defaults_reach_one_percent_of_j_star_on_random_lqrs_and_the_cartpole() {
     let out = outcomes(NacParams::default(), Setup::defaults());
     let failed: Vec<_> = out.iter().filter(|(_, o)| missed(o)).map(|(n, o)| (n, o.gap, o.best_gap)).collect();
-    assert!(failed.is_empty(), "NacParams::default() missed 1% of J* on (name, final gap, best gap) {failed:?}");
+    assert!(
+        failed.is_empty(),
+        "NacParams::default() missed 1% of J* on (name, final gap, best gap) {failed:?}"
+    );
     for (name, o) in &out {
         // every trial ends by its budget or the convergence test, on a gain the oracle calls stable
         assert!(
@@ -60,7 +63,10 @@ fn the_check_detects_a_learner_that_moves_the_wrong_way() {
     // negated rewards: the same learner ascends the cost, so the gain walks away from K*
     let out = outcomes(NacParams::default(), Setup { reversed: true, ..Setup::defaults() });
     for (name, o) in &out {
-        eprintln!("{name}: gap0 {:.2e} gap {:.2e} best {:.2e} {:?} {:?}", o.gap0, o.gap, o.best_gap, o.reason, o.final_stable);
+        eprintln!(
+            "{name}: gap0 {:.2e} gap {:.2e} best {:.2e} {:?} {:?}",
+            o.gap0, o.gap, o.best_gap, o.reason, o.final_stable
+        );
     }
     let failed = out.iter().filter(|(_, o)| missed(o)).count();
     assert_eq!(failed, out.len(), "a learner moving the wrong way passed the check");

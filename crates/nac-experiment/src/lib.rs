@@ -287,7 +287,11 @@ impl Experiment {
     pub fn run_cancellable(&self, cancel: &std::sync::atomic::AtomicBool) -> Option<RunResult> {
         let t = Instant::now();
         let outcomes = run::execute_cancellable(&self.prepared, cancel)?;
-        Some(RunResult { outcomes, seconds: t.elapsed().as_secs_f64(), threads: rayon::current_num_threads() })
+        Some(RunResult {
+            outcomes,
+            seconds: t.elapsed().as_secs_f64(),
+            threads: rayon::current_num_threads(),
+        })
     }
 
     /// Writes a finished run's files into `dir` (created if missing), each atomically:

@@ -448,7 +448,11 @@ fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
 }
 
 fn noise(path: &str, sd: f64) -> CResult<f64> {
-    if sd.is_finite() && sd >= 0.0 { Ok(sd) } else { err(path, format!("must be finite and >= 0, got {sd:?}")) }
+    if sd.is_finite() && sd >= 0.0 {
+        Ok(sd)
+    } else {
+        err(path, format!("must be finite and >= 0, got {sd:?}"))
+    }
 }
 
 fn policy_error(e: PolicyError) -> ConfigError {

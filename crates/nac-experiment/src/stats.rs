@@ -85,7 +85,13 @@ pub fn bootstrap(values: &[f64], stat: Statistic, resamples: usize, rng: &mut Pc
 
 /// [`bootstrap`] whose draws come from the first `pool` values only (`pool = values.len()`
 /// is the bootstrap; a smaller pool is the broken resampler of the tests' twin).
-fn resample_from(values: &[f64], pool: usize, stat: Statistic, resamples: usize, rng: &mut Pcg64) -> Estimate {
+fn resample_from(
+    values: &[f64],
+    pool: usize,
+    stat: Statistic,
+    resamples: usize,
+    rng: &mut Pcg64,
+) -> Estimate {
     let n = values.len();
     let value = stat.of(values);
     if n == 0 || resamples == 0 {

@@ -59,7 +59,11 @@ fn every_method_but_reinforce_ends_within_10_cm_on_the_two_link_reach() {
     for t in &trials {
         let best = episode.evaluate(&t.best_theta).unwrap().final_distance;
         let miss = episode.evaluate(&t.final_theta).unwrap().final_distance;
-        eprintln!("{}: final return {:.4}, final miss {miss:.4} m, best miss {best:.4} m", t.spec.method.id(), t.final_return());
+        eprintln!(
+            "{}: final return {:.4}, final miss {miss:.4} m, best miss {best:.4} m",
+            t.spec.method.id(),
+            t.final_return()
+        );
     }
     let missed: Vec<Method> = trials
         .iter()

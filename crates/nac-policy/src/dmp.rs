@@ -312,7 +312,10 @@ impl PrimitiveController {
     pub fn new(dmp: Dmp, q0: &[f64], kp: &[f64], kd: &[f64], goal: GoalParam) -> Result<Self, PolicyError> {
         let n = q0.len();
         if n == 0 || n > MAX_JOINTS {
-            return Err(invalid("q0", format!("the number of joints must be in 1..={MAX_JOINTS}, got {n:?}")));
+            return Err(invalid(
+                "q0",
+                format!("the number of joints must be in 1..={MAX_JOINTS}, got {n:?}"),
+            ));
         }
         check_finite("q0", q0)?;
         check_vec("kp", kp, n * n)?;

@@ -78,7 +78,15 @@ pub(crate) fn compact(v: f64) -> String {
 /// An admissible interval in a message: `(0, ∞)` for the positive numbers, `[lo, hi]`
 /// otherwise, with `∞` for `f64::MAX`.
 fn interval(lo: f64, hi: f64) -> String {
-    let end = |v: f64| if v >= f64::MAX { "∞".to_string() } else if v <= -f64::MAX { "-∞".to_string() } else { compact(v) };
+    let end = |v: f64| {
+        if v >= f64::MAX {
+            "∞".to_string()
+        } else if v <= -f64::MAX {
+            "-∞".to_string()
+        } else {
+            compact(v)
+        }
+    };
     if lo == f64::MIN_POSITIVE {
         format!("(0, {}{}", end(hi), if hi >= f64::MAX { ")" } else { "]" })
     } else {

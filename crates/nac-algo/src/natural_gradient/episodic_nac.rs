@@ -398,7 +398,13 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for Episodic
         max_steps: usize,
     ) -> Result<crate::learner::Iteration<EpisodicNacUpdate>, AlgoError> {
         let horizon = self.params.critic.horizon;
-        crate::reinforce::check_batch_fits(horizon, env.discount(), self.rollouts_per_update, self.steps, max_steps)?;
+        crate::reinforce::check_batch_fits(
+            horizon,
+            env.discount(),
+            self.rollouts_per_update,
+            self.steps,
+            max_steps,
+        )?;
         let estimate = self.critic.estimate(env, &self.policy, self.rollouts_per_update, rng)?;
         let alpha = self.params.step.alpha(estimate.w_fisher_w);
         let projected = ascend(&mut self.policy, &mut self.theta, alpha, &estimate.w)?;

@@ -139,7 +139,10 @@ mod tests {
             assert!(matches!(e, PolicyError::InvalidArgument { name: "scale", .. }), "{bad}: {e:?}");
             assert!(e.to_string().len() < 80, "{e}");
         }
-        assert!(matches!(QuadraticBasis::with_scales(&[1.0, 0.0]), Err(PolicyError::OutOfBounds { what: "scales", .. })));
+        assert!(matches!(
+            QuadraticBasis::with_scales(&[1.0, 0.0]),
+            Err(PolicyError::OutOfBounds { what: "scales", .. })
+        ));
         assert_eq!(
             QuadraticBasis::with_scales(&[1.0, f64::INFINITY]),
             Err(PolicyError::NonFinite { what: "scales", index: 1 })
