@@ -32,7 +32,8 @@ fn batch_of(kind: FeatureMap) -> (BatchNaturalGradient, BatchNaturalGradient) {
         FeatureMap::Fourier(_) => BatchGaussian::fourier(2, 1, 40, &[0.0], &mut rng).unwrap(),
     };
     let mut l = BatchNaturalGradient::new(params(4, 800), pi, env.discount()).unwrap();
-    run(&mut l, &env, &mut rng, Budget::updates(3));
+    // RunSummary is #[must_use] since issue 23 (silent): this helper only warms the learner up
+    let _warm_up = run(&mut l, &env, &mut rng, Budget::updates(3));
     let before = l.clone();
     l.next_update(&env, &mut rng, usize::MAX).unwrap();
     (before, l)
