@@ -397,6 +397,11 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for Episodic
         rng: &mut R,
         max_steps: usize,
     ) -> Result<crate::learner::Iteration<EpisodicNacUpdate>, AlgoError> {
+        // The rollouts (`RolloutBatch`) and the actor step (`ascend`) are the ones of
+        // `PolicyGradientAscent`: the same algorithm step, one implementation. What stays
+        // apart differs in meaning: the direction is the regression's natural gradient `w`
+        // (not a likelihood-ratio estimate of `∇J`), and its step size comes from the step
+        // rule on `wᵀF̂w` (not a fixed `α(1 − γ)`).
         let horizon = self.params.critic.horizon;
         crate::reinforce::check_batch_fits(
             horizon,

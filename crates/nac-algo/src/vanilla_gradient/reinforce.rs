@@ -849,6 +849,8 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for PolicyGr
         rng: &mut R,
         max_steps: usize,
     ) -> Result<crate::learner::Iteration<PolicyGradientUpdate>, AlgoError> {
+        // Episodic NAC's update shares the rollouts and `ascend`; the direction (a vanilla
+        // gradient estimate) and the fixed step `α(1 − γ)` are this learner's own.
         let horizon = self.params.estimator.horizon;
         check_batch_fits(horizon, env.discount(), self.params.rollouts_per_update, self.steps, max_steps)?;
         let estimate =
