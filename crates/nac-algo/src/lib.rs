@@ -45,7 +45,7 @@ pub use step_rule::StepRule;
 // the Natural Actor-Critic (Table 1) and its parts
 pub use convergence::ConvergenceTest;
 pub use lstd_q::{CriticSolver, LstdQ, LstdQConfig};
-pub use nac::{Nac, NacParams, NacUpdate, StepEvent};
+pub use nac::{Nac, NacParams, NacUpdate, StepEvent, default_quadratic_basis};
 /// The random generator the workspace's tests and examples use (any `rand::Rng` works).
 pub use rand_pcg::Pcg64;
 
@@ -84,7 +84,7 @@ pub mod prelude {
         CriticSolver, EpisodicNac, EpisodicNacCriticConfig, EpisodicNacParams, Estimator, ExactAscent,
         ExactAscentParams, Executor, Horizon, Iteration, Learner, Nac, NacParams, NacUpdate, Pcg64,
         PolicyGradientAscent, PolicyGradientParams, Progress, RunSummary, StepRule, Termination,
-        UpdateReport, run,
+        UpdateReport, default_quadratic_basis, run,
     };
     // Section 4.1: the tabular learners
     pub use crate::{

@@ -197,18 +197,18 @@ pub fn prepare(src: &str, default_name: &str, ov: Overrides) -> CResult<Prepared
 }
 
 fn finite(path: &str, v: f64) -> CResult<f64> {
-    if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {v}")) }
+    if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {v:?}")) }
 }
 
 fn positive(path: &str, v: f64) -> CResult<f64> {
-    if v.is_finite() && v > 0.0 { Ok(v) } else { err(path, format!("must be finite and > 0, got {v}")) }
+    if v.is_finite() && v > 0.0 { Ok(v) } else { err(path, format!("must be finite and > 0, got {v:?}")) }
 }
 
 fn discount(path: &str, v: f64) -> CResult<f64> {
     if v.is_finite() && (0.0..1.0).contains(&v) {
         Ok(v)
     } else {
-        err(path, format!("must lie in [0, 1), got {v}"))
+        err(path, format!("must lie in [0, 1), got {v:?}"))
     }
 }
 
@@ -300,7 +300,7 @@ fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
         }
         EnvConfig::Chain { n_states, gamma } => {
             if !(2..=MAX_STATES).contains(n_states) {
-                return err(p("n_states"), format!("must lie in [2, {MAX_STATES}], got {n_states}"));
+                return err(p("n_states"), format!("must lie in [2, {MAX_STATES}], got {n_states:?}"));
             }
             AnyEnv::Discrete(
                 DiscreteMdp::chain(*n_states, discount(&p("gamma"), *gamma)?).map_err(env_error)?,
@@ -308,15 +308,15 @@ fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
         }
         EnvConfig::Garnet { n_states, n_actions, branching, gamma, seed } => {
             if !(1..=MAX_STATES).contains(n_states) {
-                return err(p("n_states"), format!("must lie in [1, {MAX_STATES}], got {n_states}"));
+                return err(p("n_states"), format!("must lie in [1, {MAX_STATES}], got {n_states:?}"));
             }
             if !(1..=MAX_ACTIONS).contains(n_actions) {
-                return err(p("n_actions"), format!("must lie in [1, {MAX_ACTIONS}], got {n_actions}"));
+                return err(p("n_actions"), format!("must lie in [1, {MAX_ACTIONS}], got {n_actions:?}"));
             }
             if !(1..=*n_states).contains(branching) {
                 return err(
                     p("branching"),
-                    format!("must lie in [1, n_states = {n_states}], got {branching}"),
+                    format!("must lie in [1, n_states = {n_states}], got {branching:?}"),
                 );
             }
             let g = discount(&p("gamma"), *gamma)?;
@@ -329,7 +329,11 @@ fn build_env(c: &EnvConfig) -> CResult<AnyEnv> {
 }
 
 fn noise(path: &str, sd: f64) -> CResult<f64> {
-    if sd.is_finite() && sd >= 0.0 { Ok(sd) } else { err(path, format!("must be finite and >= 0, got {sd}")) }
+    if sd.is_finite() && sd >= 0.0 {
+        Ok(sd)
+    } else {
+        err(path, format!("must be finite and >= 0, got {sd:?}"))
+    }
 }
 
 fn policy_error(e: PolicyError) -> ConfigError {
@@ -558,7 +562,9 @@ fn basis_from(c: &BasisConfig, env: &AnyEnv, prefix: &str) -> CResult<AnyBasis> 
                     AnyBasis::Quadratic(QuadraticBasis::with_scales(s).map_err(perr)?)
                 }
                 (s, None) => {
-                    let s = positive(&p("scale"), s.unwrap_or(1.0))?;
+                    // default: the environment's typical state size (the RMS start state:
+                    // 0.1 on the cart-pole), 1 where it has none
+                    let s = positive(&p("scale"), s.unwrap_or_else(|| env.state_scale().unwrap_or(1.0)))?;
                     AnyBasis::Quadratic(QuadraticBasis::new(n, s).map_err(perr)?)
                 }
             }
@@ -570,7 +576,7 @@ fn basis_from(c: &BasisConfig, env: &AnyEnv, prefix: &str) -> CResult<AnyBasis> 
                     format!("degree {degree} gives more than {MAX_SYSTEM_DIM} features"),
                 );
             }
-            let s = positive(&p("scale"), scale.unwrap_or(1.0))?;
+            let s = positive(&p("scale"), scale.unwrap_or_else(|| env.state_scale().unwrap_or(1.0)))?;
             AnyBasis::Polynomial(PolynomialBasis::new(n, *degree, s).map_err(perr)?)
         }
         BasisConfig::RbfGrid { lo, hi, counts, normalized } => {
@@ -621,7 +627,7 @@ fn schedule(path: &str, s: &ScheduleConfig) -> CResult<Schedule> {
             if !(0.0..=initial).contains(&floor) {
                 return err(
                     format!("{path}.floor"),
-                    format!("must lie in [0, initial = {initial}], got {floor}"),
+                    format!("must lie in [0, initial = {initial}], got {floor:?}"),
                 );
             }
             Schedule::Decaying { initial, tau, power, floor }

@@ -194,7 +194,7 @@ impl EpisodicNacCritic {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "n_rollouts",
                 reason: format!(
-                    "episodic NAC needs at least dim theta + {} = {} rollouts, got {n_rollouts}",
+                    "episodic NAC needs at least dim theta + {} = {} rollouts, got {n_rollouts:?}",
                     self.min_rollouts() - self.batch.num_params(),
                     self.min_rollouts()
                 ),
@@ -384,21 +384,32 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for Episodic
     type Update = EpisodicNacUpdate;
 
     /// One update from `rollouts_per_update` fresh rollouts (the step allowance is not
-    /// checked mid-batch).
+    /// checked mid-batch, so the last batch may overrun the budget by less than a batch).
     ///
-    /// Errors: those of [`EpisodicNacCritic::estimate`] and of the policy's `set_params`
-    /// (the policy is then unchanged).
+    /// Errors: an update whose batch is expected to exceed the whole step budget is refused
+    /// before it starts ([`AlgoError::InvalidHyperparameter`] naming `rollouts_per_update`:
+    /// e.g. the default geometric rollouts at `γ = 1` run to their cap of 10⁴ steps each);
+    /// those of [`EpisodicNacCritic::estimate`] and of the policy's `set_params` (the policy
+    /// is then unchanged).
     fn next_update<R: Rng + ?Sized>(
         &mut self,
         env: &E,
         rng: &mut R,
-        _max_steps: usize,
+        max_steps: usize,
     ) -> Result<crate::learner::Iteration<EpisodicNacUpdate>, AlgoError> {
         // The rollouts (`RolloutBatch`) and the actor step (`ascend`) are the ones of
         // `PolicyGradientAscent`: the same algorithm step, one implementation. What stays
         // apart differs in meaning: the direction is the regression's natural gradient `w`
         // (not a likelihood-ratio estimate of `∇J`), and its step size comes from the step
         // rule on `wᵀF̂w` (not a fixed `α(1 − γ)`).
+        let horizon = self.params.critic.horizon;
+        crate::reinforce::check_batch_fits(
+            horizon,
+            env.discount(),
+            self.rollouts_per_update,
+            self.steps,
+            max_steps,
+        )?;
         let estimate = self.critic.estimate(env, &self.policy, self.rollouts_per_update, rng)?;
         let alpha = self.params.step.alpha(estimate.w_fisher_w);
         let projected = ascend(&mut self.policy, &mut self.theta, alpha, &estimate.w)?;
@@ -420,6 +431,10 @@ impl<E: Environment + ?Sized, P: Policy> crate::learner::Learner<E> for Episodic
 
     fn policy(&self) -> &P {
         &self.policy
+    }
+
+    fn final_radius(&self, env: &E) -> Option<f64> {
+        crate::learner::radius_of(env, &self.policy)
     }
 }
 
