@@ -24,7 +24,7 @@ impl<E: Environment> Restarting<E> {
         if !(p.is_finite() && (0.0..1.0).contains(&p)) {
             return Err(EnvError::InvalidParameter {
                 name: "restart probability",
-                reason: format!("must lie in [0, 1), got {p}"),
+                reason: format!("must lie in [0, 1), got {p:?}"),
             });
         }
         Ok(Self { inner, p })
@@ -74,6 +74,14 @@ impl<E: Environment> Environment for Restarting<E> {
 
     fn discrete_sizes(&self) -> Option<(usize, usize)> {
         self.inner.discrete_sizes()
+    }
+
+    fn gain_radius(&self, gain: &[f64]) -> Option<f64> {
+        self.inner.gain_radius(gain)
+    }
+
+    fn state_scale(&self) -> Option<f64> {
+        self.inner.state_scale()
     }
 }
 
