@@ -5,7 +5,7 @@
 //! run, so a noisy shared machine moves it little; the minimum and maximum are reported
 //! beside it. The workloads (documented in `docs/performance.md`):
 //!
-//! - `nac_steps_per_sec`: the executor running [`Nac`] end to end on `CartPoleLinear::peters2003()`
+//! - `nac_steps_per_sec`: the executor running [`Nac`](nac_algo::Nac) end to end on `CartPoleLinear::peters2003()`
 //!   (noise-free, the paper's Fig. 2 setting): `QuadraticBasis::new(4, 0.1)` (11 value
 //!   features) + 5 policy parameters, so d = 16; `LinearGaussian` with
 //!   `SigmaParam::nc2008()` from `K = K*·[1.3, 0.8, 1.2, 0.7]`, `σ = 0.7`; `ConvergenceTest::nc2008(200)`,
@@ -13,7 +13,7 @@
 //!   with transition noise sd 0.001 and with the exact critic (`Exact { ridge: 1e-9 }`).
 //! - `env_steps_per_sec`: `CartPoleLinear::peters2003().with_noise_sd(0.001)` stepped under the
 //!   deterministic feedback `u = K*x`, resetting on truncation.
-//! - `critic_update_ns`: one [`LstdQ::observe`] + [`LstdQ::solve`] of the recursive critic
+//! - `critic_update_ns`: one [`LstdQ::observe`](nac_algo::LstdQ::observe) + [`LstdQ::solve`](nac_algo::LstdQ::solve) of the recursive critic
 //!   (Sherman–Morrison) at d = 16, 64, 256 (d/2 value + d/2 compatible features, drawn once
 //!   from `U(−1, 1)` into a pool of 64 transitions that is cycled), in nanoseconds.
 //! - `arm_steps_per_sec` (N = 2, 7) and `arm_episode_us` (N = 2, 7, 10): whole deterministic
