@@ -1,5 +1,6 @@
 //! Feature maps of the normalized observation: the identity and random Fourier features.
 
+use super::mlp::MlpFeatures;
 use crate::PolicyError;
 use crate::error::invalid;
 use rand::{Rng, RngExt};
@@ -161,14 +162,18 @@ pub fn median_bandwidth(z: &[f64], n: usize, max_rows: usize) -> Option<f64> {
     (*m > 0.0 && m.is_finite()).then_some(*m)
 }
 
-/// What the Gaussian head's mean is linear in: the normalized observation itself, or random
-/// Fourier features of it. A constant 1 is always appended (the bias).
+/// What the Gaussian head's mean is linear in: the normalized observation itself, random
+/// Fourier features of it, or the output of two tanh layers of it. A constant 1 is always
+/// appended (the bias).
 #[derive(Debug, Clone, PartialEq)]
 pub enum FeatureMap {
     /// `φ(ô) = ô`: the linear policy.
     Linear,
     /// `φ(ô)` = random Fourier features: the RBF policy.
     Fourier(FourierFeatures),
+    /// `φ(ô) = tanh(W₂ tanh(W₁ ô + b₁) + b₂)`: the MLP policy, whose features have parameters
+    /// of their own (part of the policy's θ).
+    Mlp(MlpFeatures),
 }
 
 impl FeatureMap {
@@ -177,14 +182,30 @@ impl FeatureMap {
         match self {
             Self::Linear => n,
             Self::Fourier(f) => f.dim(),
+            Self::Mlp(h) => h.dim(),
         }
     }
 
-    /// A short name: `"linear"` or `"rff"`.
+    /// The parameters of the map itself that the policy's θ carries (0 but for the MLP).
+    pub fn num_params(&self) -> usize {
+        match self {
+            Self::Linear | Self::Fourier(_) => 0,
+            Self::Mlp(h) => h.num_params(),
+        }
+    }
+
+    /// Whether the features depend on θ (the MLP's): then a stored feature row is stale once
+    /// θ moves, and the score needs the observation, not only the row.
+    pub fn has_params(&self) -> bool {
+        matches!(self, Self::Mlp(_))
+    }
+
+    /// A short name: `"linear"`, `"rff"` or `"mlp"`.
     pub fn name(&self) -> &'static str {
         match self {
             Self::Linear => "linear",
             Self::Fourier(_) => "rff",
+            Self::Mlp(_) => "mlp",
         }
     }
 }

@@ -3,6 +3,7 @@
 use super::codec::{ByteReader, ByteWriter, FileError, read, write_atomic};
 use super::features::{FeatureMap, FourierFeatures};
 use super::gaussian::BatchGaussian;
+use super::mlp::MlpFeatures;
 use super::normalizer::ObsNormalizer;
 use std::path::Path;
 
@@ -24,6 +25,7 @@ impl BatchGaussian {
         w.u64(match self.feature_map() {
             FeatureMap::Linear => 0,
             FeatureMap::Fourier(_) => 1,
+            FeatureMap::Mlp(_) => 2,
         });
         w.usize(n);
         w.usize(self.action_dim());
@@ -35,6 +37,11 @@ impl BatchGaussian {
             w.f64(f.bandwidth());
             w.f64s(f.projection());
             w.f64s(f.phases());
+        }
+        if let FeatureMap::Mlp(h) = self.feature_map() {
+            let [h1, h2] = h.hidden();
+            w.usize(h1);
+            w.usize(h2);
         }
         w.f64s(self.params());
     }
@@ -59,6 +66,10 @@ impl BatchGaussian {
                 FeatureMap::Fourier(
                     FourierFeatures::from_parts(n, proj, phase, nu).map_err(|e| r.corrupt(e.to_string()))?,
                 )
+            }
+            2 => {
+                let hidden = [r.usize(MAX_DIM)?, r.usize(MAX_DIM)?];
+                FeatureMap::Mlp(MlpFeatures::new(n, hidden).map_err(|e| r.corrupt(e.to_string()))?)
             }
             k => return Err(r.corrupt(format!("unknown feature map {k}"))),
         };
@@ -109,6 +120,7 @@ mod tests {
         let mut v = vec![
             BatchGaussian::linear(2, 1, &[-0.5]).unwrap(),
             BatchGaussian::fourier(2, 2, 16, &[0.0, 0.3], &mut rng).unwrap(),
+            BatchGaussian::mlp(2, 2, [5, 3], &[0.0, 0.3], &mut rng).unwrap(),
         ];
         for pi in &mut v {
             pi.normalizer_mut().merge_batch(&[1.0, 2.0, 3.0, 5.0, -1.0, 0.25]);

@@ -1,6 +1,7 @@
 //! The Gaussian head over features of the normalized observation: `a ~ N(W φ̃(ô), diag σ²)`.
 
 use super::features::{FeatureMap, FourierFeatures};
+use super::mlp::MlpFeatures;
 use super::normalizer::ObsNormalizer;
 use crate::PolicyError;
 use crate::error::{check_finite, check_len, invalid};
@@ -15,18 +16,29 @@ pub const MAX_LOG_STD: f64 = 10.0;
 /// A Gaussian policy for batches of observations:
 /// `a ~ N(μ(o), diag σ²)`, `μ(o) = W φ̃(ô)`, `φ̃ = [φ(ô), 1]`, `ô` the observation normalized
 /// by the policy's own [`ObsNormalizer`], `φ` a [`FeatureMap`] (the identity for the linear
-/// policy, random Fourier features for the RBF policy), and one state-independent `log σ_i`
-/// per action dimension.
+/// policy, random Fourier features for the RBF policy, two tanh layers for the MLP policy),
+/// and one state-independent `log σ_i` per action dimension.
 ///
-/// Parameters `θ = [W row 0, …, W row m−1, log σ_1, …, log σ_m]` (`W` is `m × F`,
-/// `F = dim φ + 1`), `d = mF + m`. With `ε = a − μ(o)` the score (the compatible features,
-/// the paper's Eq. 5) is `ψ_{W_ij} = ε_i φ̃_j / σ_i²` and `ψ_{log σ_i} = ε_i²/σ_i² − 1`; the
-/// point Fisher is block diagonal, `φ̃φ̃ᵀ/σ_i²` for row `i` of `W` and 2 for each `log σ_i`.
+/// Parameters `θ = [W row 0, …, W row m−1, log σ_1, …, log σ_m, body]` (`W` is `m × F`,
+/// `F = dim φ + 1`), `d = mF + m + p`: `body` holds the `p` parameters of the feature map
+/// itself — none for the linear and RFF maps, the MLP's
+/// `[W₁ (h₁ × n), b₁, W₂ᵀ (h₁ × h₂), b₂]` ([`MlpFeatures`]) for the MLP, so the head `W` and
+/// `log σ` sit at the same place for every map. With `ε = a − μ(o)` the score (the
+/// compatible features, the paper's Eq. 5) is `ψ_{W_ij} = ε_i φ̃_j / σ_i²` and
+/// `ψ_{log σ_i} = ε_i²/σ_i² − 1`, and for the MLP's body the backward pass of
+/// `Σ_i ε_i (W φ̃)_i / σ_i²` through the two layers ([`score`](BatchGaussian::score)); for
+/// the linear and RFF maps the point Fisher is block diagonal, `φ̃φ̃ᵀ/σ_i²` for row `i` of
+/// `W` and 2 for each `log σ_i`.
 ///
 /// The batch methods work on a feature row `φ̃` computed once per observation
 /// ([`features`](BatchGaussian::features)), so a learner keeps the features of its batch and
-/// builds every score from them without allocating. The score uses the sampled action as
-/// drawn; clipping to an environment's bounds happens only when the action is sent.
+/// builds every score from them without allocating. The MLP's features depend on θ
+/// ([`FeatureMap::has_params`]): its rows are those of the θ they were computed at, and its
+/// score, and its means and log-probabilities at another θ, come from the observation
+/// ([`score`](BatchGaussian::score), [`mean`](BatchGaussian::mean),
+/// [`log_prob`](BatchGaussian::log_prob), with a reused [`Workspace`]). The score uses the
+/// sampled action as drawn; clipping to an environment's bounds happens only when the action
+/// is sent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BatchGaussian {
     n: usize,
@@ -46,7 +58,7 @@ impl BatchGaussian {
     /// Errors: `n = 0`, `m = 0`, `log_std` of the wrong length or outside
     /// `[MIN_LOG_STD, MAX_LOG_STD]`.
     pub fn linear(n: usize, m: usize, log_std: &[f64]) -> Result<Self, PolicyError> {
-        Self::with_features(n, m, FeatureMap::Linear, log_std)
+        Self::with_features(n, m, FeatureMap::Linear, log_std, Vec::new())
     }
 
     /// The RBF policy `μ = W [φ(ô), 1]` over `d` random Fourier features drawn from `rng`
@@ -61,10 +73,38 @@ impl BatchGaussian {
         rng: &mut R,
     ) -> Result<Self, PolicyError> {
         let f = FourierFeatures::new(n, d, 1.0, rng)?;
-        Self::with_features(n, m, FeatureMap::Fourier(f), log_std)
+        Self::with_features(n, m, FeatureMap::Fourier(f), log_std, Vec::new())
     }
 
-    fn with_features(n: usize, m: usize, features: FeatureMap, log_std: &[f64]) -> Result<Self, PolicyError> {
+    /// The MLP policy `μ = W [tanh(W₂ tanh(W₁ ô + b₁) + b₂), 1]` with `hidden` units per
+    /// layer, the layers drawn from `rng` ([`MlpFeatures::init`]), the head `W = 0` and
+    /// `σ_i = exp(log_std[i])`.
+    ///
+    /// The head starts at 0, as the linear policy's `W` does, so the first actions are exactly
+    /// 0 whatever the normalization: the learner's first batch then sets the normalizer
+    /// without re-expressing anything (and the layers get their first gradient once the head
+    /// has moved).
+    ///
+    /// Errors: as for [`linear`](BatchGaussian::linear), and a layer of 0 units.
+    pub fn mlp<R: Rng + ?Sized>(
+        n: usize,
+        m: usize,
+        hidden: [usize; 2],
+        log_std: &[f64],
+        rng: &mut R,
+    ) -> Result<Self, PolicyError> {
+        let h = MlpFeatures::new(n, hidden)?;
+        let body = h.init(rng);
+        Self::with_features(n, m, FeatureMap::Mlp(h), log_std, body)
+    }
+
+    fn with_features(
+        n: usize,
+        m: usize,
+        features: FeatureMap,
+        log_std: &[f64],
+        body: Vec<f64>,
+    ) -> Result<Self, PolicyError> {
         if n == 0 || m == 0 {
             return Err(invalid("dims", format!("need obs_dim ≥ 1 and action_dim ≥ 1, got {n}, {m}")));
         }
@@ -72,6 +112,7 @@ impl BatchGaussian {
         let f = features.dim(n) + 1;
         let mut theta = vec![0.0; m * f + m];
         theta[m * f..].copy_from_slice(log_std);
+        theta.extend_from_slice(&body);
         Self::from_parts(ObsNormalizer::new(n), features, theta, m)
     }
 
@@ -89,12 +130,16 @@ impl BatchGaussian {
         if n == 0 || m == 0 {
             return Err(invalid("dims", format!("need obs_dim ≥ 1 and action_dim ≥ 1, got {n}, {m}")));
         }
-        if let FeatureMap::Fourier(f) = &features
-            && f.input_dim() != n
-        {
-            return Err(invalid("features", format!("input dimension {} ≠ obs_dim {n}", f.input_dim())));
+        let input = match &features {
+            FeatureMap::Linear => n,
+            FeatureMap::Fourier(f) => f.input_dim(),
+            FeatureMap::Mlp(h) => h.input_dim(),
+        };
+        if input != n {
+            return Err(invalid("features", format!("input dimension {input} ≠ obs_dim {n}")));
         }
-        let d = m * (features.dim(n) + 1) + m;
+        let d = m * (features.dim(n) + 1) + m + features.num_params();
+        check_len("theta", &theta, d)?;
         let mut pi = Self {
             n,
             m,
@@ -124,7 +169,7 @@ impl BatchGaussian {
         self.features.dim(self.n) + 1
     }
 
-    /// `d = mF + m`, the number of parameters.
+    /// `d = mF + m + p`, the number of parameters (`p` those of the feature map itself).
     pub fn num_params(&self) -> usize {
         self.theta.len()
     }
@@ -138,9 +183,9 @@ impl BatchGaussian {
     /// `[MIN_LOG_STD, MAX_LOG_STD]`; unchanged on error.
     pub fn set_params(&mut self, theta: &[f64]) -> Result<(), PolicyError> {
         let (m, f) = (self.m, self.feature_dim());
-        check_len("theta", theta, m * f + m)?;
+        check_len("theta", theta, m * f + m + self.features.num_params())?;
         check_finite("theta", theta)?;
-        for (i, &l) in theta[m * f..].iter().enumerate() {
+        for (i, &l) in theta[m * f..m * f + m].iter().enumerate() {
             if !(MIN_LOG_STD..=MAX_LOG_STD).contains(&l) {
                 return Err(PolicyError::OutOfBounds {
                     what: "theta",
@@ -175,9 +220,10 @@ impl BatchGaussian {
 
     /// Merges a batch of raw observations (row-major `rows × n`) into the normalizer and
     /// re-expresses the parameters so that the mean `μ(o)` is unchanged for every `o` whose
-    /// normalized components stay inside the clip: the linear policy's `W` and bias, or the
-    /// Fourier map's projection `P` and phases `c` (with `s = 1/√(σ² + 1e-8)`:
-    /// `W'ₖ = Wₖ sₖ/s'ₖ`, `b' = b + Σₖ Wₖ sₖ (μ'ₖ − μₖ)`; `P'ⱼₖ = Pⱼₖ sₖ/s'ₖ`,
+    /// normalized components stay inside the clip: the linear policy's `W` and bias, the
+    /// Fourier map's projection `P` and phases `c`, or the MLP's first layer `W₁`, `b₁`
+    /// (with `s = 1/√(σ² + 1e-8)`: `W'ₖ = Wₖ sₖ/s'ₖ`, `b' = b + Σₖ Wₖ sₖ (μ'ₖ − μₖ)`, the same
+    /// for each row of `W₁`; `P'ⱼₖ = Pⱼₖ sₖ/s'ₖ`,
     /// `c'ⱼ = cⱼ + Σₖ Pⱼₖ sₖ (μ'ₖ − μₖ)/ν`). The statistics then change what the policy's
     /// coordinates mean, never what it does, so a step's KL bound is not undone by them.
     pub fn merge_preserving(&mut self, obs: &[f64]) {
@@ -199,6 +245,10 @@ impl BatchGaussian {
                 }
             }
             FeatureMap::Fourier(ff) => ff.reexpress(&m0, &s0, &m1, &s1),
+            FeatureMap::Mlp(h) => {
+                let head = self.m * (h.dim() + 1) + self.m;
+                h.reexpress(&mut self.theta[head..], &m0, &s0, &m1, &s1);
+            }
         }
     }
 
@@ -207,7 +257,7 @@ impl BatchGaussian {
         &self.features
     }
 
-    /// The feature map, to set a Fourier bandwidth.
+    /// The feature map, to set a Fourier bandwidth. (The MLP's weights are in θ, not here.)
     pub fn feature_map_mut(&mut self) -> &mut FeatureMap {
         &mut self.features
     }
@@ -219,7 +269,19 @@ impl BatchGaussian {
 
     /// `log σ_1, …, log σ_m`.
     pub fn log_std(&self) -> &[f64] {
-        &self.theta[self.m * self.feature_dim()..]
+        let h = self.m * self.feature_dim();
+        &self.theta[h..h + self.m]
+    }
+
+    /// The range of θ that holds `log σ_1, …, log σ_m`.
+    pub fn log_std_range(&self) -> std::ops::Range<usize> {
+        let h = self.m * self.feature_dim();
+        h..h + self.m
+    }
+
+    /// The feature map's own parameters (the MLP's layers; empty for the linear and RFF maps).
+    pub fn body(&self) -> &[f64] {
+        &self.theta[self.m * self.feature_dim() + self.m..]
     }
 
     /// The differential entropy `Σ_i log σ_i + (m/2) ln(2πe)` (nats), the same at every
@@ -248,6 +310,9 @@ impl BatchGaussian {
                 }
             }
             FeatureMap::Fourier(f) => f.eval_with(|k| z.normalize_component(k, obs[k]), &mut out[..last]),
+            FeatureMap::Mlp(h) => {
+                h.forward(self.body(), |k| z.normalize_component(k, obs[k]), |_, _| {}, &mut out[..last])
+            }
         }
         out[last] = 1.0;
     }
@@ -285,7 +350,9 @@ impl BatchGaussian {
         -0.5 * q - self.log_norm
     }
 
-    /// The score `ψ = ∇_θ log π(a | o)` from the feature row of `o`, into `psi` (length `d`).
+    /// The score `ψ = ∇_θ log π(a | o)` from the feature row of `o`, into `psi` (length `d`):
+    /// the linear and RFF maps only, whose features have no parameters (the MLP's score needs
+    /// its backward pass: [`score`](BatchGaussian::score)).
     #[inline]
     pub fn score_from_features(&self, phi: &[f64], a: &[f64], psi: &mut [f64]) {
         let (m, f) = (self.m, phi.len());
@@ -298,6 +365,74 @@ impl BatchGaussian {
                 *p = c * x;
             }
             psi[m * f + i] = e * c - 1.0;
+        }
+    }
+
+    /// The buffers of [`mean`](BatchGaussian::mean), [`log_prob`](BatchGaussian::log_prob)
+    /// and [`score`](BatchGaussian::score), allocated once and reused for every observation.
+    pub fn workspace(&self) -> Workspace {
+        let h1 = match &self.features {
+            FeatureMap::Mlp(h) => h.hidden()[0],
+            _ => 0,
+        };
+        Workspace {
+            z: vec![0.0; self.n],
+            a1: vec![0.0; h1],
+            phi: vec![0.0; self.feature_dim()],
+            g: vec![0.0; self.feature_dim()],
+        }
+    }
+
+    /// The forward pass of a raw observation into `ws`: `ô`, the MLP's first layer, `φ̃`
+    /// (the bits of [`features`](BatchGaussian::features)).
+    fn forward(&self, obs: &[f64], ws: &mut Workspace) {
+        debug_assert_eq!(ws.phi.len(), self.feature_dim());
+        match &self.features {
+            FeatureMap::Mlp(h) => {
+                self.normalizer.normalize(obs, &mut ws.z);
+                let last = ws.phi.len() - 1;
+                let (z, a1) = (&ws.z, &mut ws.a1);
+                h.forward(self.body(), |k| z[k], |l, v| a1[l] = v, &mut ws.phi[..last]);
+                ws.phi[last] = 1.0;
+            }
+            _ => self.features(obs, &mut ws.phi),
+        }
+    }
+
+    /// The mean `μ(o)` of a raw observation into `mu` (length `m`), at the current θ.
+    pub fn mean(&self, obs: &[f64], ws: &mut Workspace, mu: &mut [f64]) {
+        self.forward(obs, ws);
+        self.mean_from_features(&ws.phi, mu);
+    }
+
+    /// `log π(a | o)` of a raw observation, at the current θ.
+    pub fn log_prob(&self, obs: &[f64], a: &[f64], ws: &mut Workspace) -> f64 {
+        self.forward(obs, ws);
+        self.log_prob_from_features(&ws.phi, a)
+    }
+
+    /// The score `ψ = ∇_θ log π(a | o)` of a raw observation into `psi` (length `d`), for
+    /// every feature map: the head's part as in
+    /// [`score_from_features`](BatchGaussian::score_from_features) (the same bits), then for
+    /// the MLP the backward pass of `Σ_i ψ_{W_i,bias} (W φ̃)_i` (`ψ_{W_i,bias} = ε_i/σ_i²`)
+    /// through its two layers ([`MlpFeatures::backward`]). Allocation-free.
+    pub fn score(&self, obs: &[f64], a: &[f64], ws: &mut Workspace, psi: &mut [f64]) {
+        self.forward(obs, ws);
+        let (m, f) = (self.m, ws.phi.len());
+        let head = m * f + m;
+        debug_assert_eq!(psi.len(), self.num_params());
+        self.score_from_features(&ws.phi, a, &mut psi[..head]);
+        if let FeatureMap::Mlp(h) = &self.features {
+            // ∂ log π / ∂φ_k = Σ_i W_ik ε_i/σ_i², the bias entry of row i being ε_i/σ_i²
+            let g = &mut ws.g[..f - 1];
+            g.iter_mut().for_each(|v| *v = 0.0);
+            for i in 0..m {
+                let c = psi[i * f + f - 1];
+                for (gk, w) in g.iter_mut().zip(&self.theta[i * f..(i + 1) * f - 1]) {
+                    *gk += c * w;
+                }
+            }
+            h.backward(self.body(), &ws.z, &ws.a1, &ws.phi, g, &mut psi[head..]);
         }
     }
 
@@ -317,6 +452,18 @@ impl BatchGaussian {
     }
 }
 
+/// The buffers of [`BatchGaussian::mean`], [`log_prob`](BatchGaussian::log_prob) and
+/// [`score`](BatchGaussian::score) (from [`BatchGaussian::workspace`]): the normalized
+/// observation, the MLP's first-layer activations, the feature row and the backward pass's
+/// gradient.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    z: Vec<f64>,
+    a1: Vec<f64>,
+    phi: Vec<f64>,
+    g: Vec<f64>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -326,73 +473,169 @@ mod tests {
         let mut rng = Pcg64::new(3, 0);
         let mut lin = BatchGaussian::linear(3, 2, &[-0.3, 0.2]).unwrap();
         let mut rff = BatchGaussian::fourier(3, 2, 7, &[0.1, -0.5], &mut rng).unwrap();
-        lin.normalizer_mut().merge_batch(&[0.0, 1.0, 2.0, 1.0, 3.0, -2.0, 0.5, 0.0, 0.0]);
-        rff.normalizer_mut().merge_batch(&[0.0, 1.0, 2.0, 1.0, 3.0, -2.0, 0.5, 0.0, 0.0]);
+        let mut mlp = BatchGaussian::mlp(3, 2, [6, 5], &[0.1, -0.5], &mut rng).unwrap();
+        for pi in [&mut lin, &mut rff, &mut mlp] {
+            pi.normalizer_mut().merge_batch(&[0.0, 1.0, 2.0, 1.0, 3.0, -2.0, 0.5, 0.0, 0.0]);
+        }
         if let FeatureMap::Fourier(f) = rff.feature_map_mut() {
             f.set_bandwidth(1.7).unwrap();
         }
-        for pi in [&mut lin, &mut rff] {
-            let theta: Vec<f64> = (0..pi.num_params()).map(|k| ((k as f64) * 0.77).sin() * 0.4).collect();
-            pi.set_params(&theta).unwrap();
-        }
-        vec![lin, rff]
-    }
-
-    /// The score against central differences of `log π`, for both feature maps; and a score
-    /// with a flipped sign (the fault the check guards against) fails the same check.
-    #[test]
-    fn score_matches_finite_differences_and_a_wrong_sign_is_caught() {
-        let mut rng = Pcg64::new(9, 1);
-        for pi in policies() {
-            let (f, d) = (pi.feature_dim(), pi.num_params());
-            let obs = [0.4, 2.0, -1.0];
-            let mut phi = vec![0.0; f];
-            pi.features(&obs, &mut phi);
-            let mut a = vec![0.0; 2];
-            pi.sample_from_features(&phi, &mut rng, &mut a);
-            let mut psi = vec![0.0; d];
-            pi.score_from_features(&phi, &a, &mut psi);
-            let fd: Vec<f64> = (0..d)
+        for pi in [&mut lin, &mut rff, &mut mlp] {
+            // every parameter nonzero (the MLP's biases too), the MLP's units away from saturation
+            let body = pi.num_params() - pi.body().len();
+            let theta: Vec<f64> = (0..pi.num_params())
                 .map(|k| {
-                    let h = 1e-6;
-                    let mut q = pi.clone();
-                    let mut t = pi.params().to_vec();
-                    t[k] += h;
-                    q.set_params(&t).unwrap();
-                    let lp = q.log_prob_from_features(&phi, &a);
-                    t[k] -= 2.0 * h;
-                    q.set_params(&t).unwrap();
-                    (lp - q.log_prob_from_features(&phi, &a)) / (2.0 * h)
+                    let v = ((k as f64) * 0.77).sin();
+                    if k < body { v * 0.4 } else { pi.params()[k] + 0.1 * v }
                 })
                 .collect();
-            let worst = |s: &[f64]| {
-                s.iter().zip(&fd).map(|(a, b)| (a - b).abs() / (1.0 + b.abs())).fold(0.0, f64::max)
-            };
-            assert!(worst(&psi) < 1e-7, "{}: {}", pi.feature_map().name(), worst(&psi));
-            let mut twin = psi.clone();
-            twin[0] = -twin[0];
-            assert!(worst(&twin) > 1e-3, "a wrong sign passes the check");
+            pi.set_params(&theta).unwrap();
+        }
+        vec![lin, rff, mlp]
+    }
+
+    /// `log π(a | o)` by a route of its own: the mean by the forward pass of
+    /// [`features`](BatchGaussian::features), the Gaussian density written out.
+    fn log_density(pi: &BatchGaussian, obs: &[f64], a: &[f64]) -> f64 {
+        let mut phi = vec![0.0; pi.feature_dim()];
+        pi.features(obs, &mut phi);
+        let mut mu = vec![0.0; pi.action_dim()];
+        pi.mean_from_features(&phi, &mut mu);
+        (0..pi.action_dim())
+            .map(|i| {
+                let s = pi.sigma(i);
+                -0.5 * ((a[i] - mu[i]) / s).powi(2) - s.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln()
+            })
+            .sum()
+    }
+
+    /// The score against central differences of `log π` in every parameter (the MLP's
+    /// layers through its forward pass), for every feature map, from two observations (one
+    /// with a clipped component); the score from the observation has the bits of the score
+    /// from the feature row for the linear and RFF maps. Twins of the faults the check guards
+    /// against fail it: a flipped sign, and for the MLP a dropped tanh derivative in either
+    /// layer (the second layer's `1 − a₂²`, the first layer's `1 − a₁²`).
+    #[test]
+    fn score_matches_finite_differences_and_a_wrong_sign_or_a_dropped_tanh_derivative_is_caught() {
+        let mut rng = Pcg64::new(9, 1);
+        for pi in policies() {
+            let (f, d, m) = (pi.feature_dim(), pi.num_params(), pi.action_dim());
+            let mut ws = pi.workspace();
+            for obs in [[0.4, 2.0, -1.0], [30.0, 1.5, 0.2]] {
+                let mut phi = vec![0.0; f];
+                pi.features(&obs, &mut phi);
+                let mut a = vec![0.0; 2];
+                pi.sample_from_features(&phi, &mut rng, &mut a);
+                let mut psi = vec![0.0; d];
+                pi.score(&obs, &a, &mut ws, &mut psi);
+                assert_eq!(pi.log_prob(&obs, &a, &mut ws), pi.log_prob_from_features(&phi, &a));
+                if !pi.feature_map().has_params() {
+                    let mut row = vec![0.0; d];
+                    pi.score_from_features(&phi, &a, &mut row);
+                    assert_eq!(row, psi);
+                }
+                let fd: Vec<f64> = (0..d)
+                    .map(|k| {
+                        let h = 1e-6;
+                        let mut q = pi.clone();
+                        let mut t = pi.params().to_vec();
+                        t[k] += h;
+                        q.set_params(&t).unwrap();
+                        let lp = log_density(&q, &obs, &a);
+                        t[k] -= 2.0 * h;
+                        q.set_params(&t).unwrap();
+                        (lp - log_density(&q, &obs, &a)) / (2.0 * h)
+                    })
+                    .collect();
+                let worst = |s: &[f64]| {
+                    s.iter().zip(&fd).map(|(a, b)| (a - b).abs() / (1.0 + b.abs())).fold(0.0, f64::max)
+                };
+                let name = pi.feature_map().name();
+                assert!(worst(&psi) < 1e-7, "{name}: {}", worst(&psi));
+                let mut twin = psi.clone();
+                twin[0] = -twin[0];
+                assert!(worst(&twin) > 1e-3, "{name}: a wrong sign passes the check");
+                if let FeatureMap::Mlp(h) = pi.feature_map() {
+                    let ([h1, h2], n, body) = (h.hidden(), 3, m * f + m);
+                    let a1: Vec<f64> = (0..h1)
+                        .map(|l| {
+                            let mut s = pi.body()[h1 * n + l];
+                            for j in 0..n {
+                                s += pi.body()[l * n + j] * pi.normalizer().normalize_component(j, obs[j]);
+                            }
+                            s.tanh()
+                        })
+                        .collect();
+                    // second layer: ψ_{b₂,k} and ψ_{W₂ᵀ,lk} without the factor 1 − a₂ₖ²
+                    let mut twin = psi.clone();
+                    let (w2t, b2) = (body + h1 * n + h1, body + h1 * n + h1 + h1 * h2);
+                    for k in 0..h2 {
+                        let dk = 1.0 - phi[k] * phi[k];
+                        twin[b2 + k] /= dk;
+                        for l in 0..h1 {
+                            twin[w2t + l * h2 + k] /= dk;
+                        }
+                    }
+                    assert!(
+                        worst(&twin) > 1e-3,
+                        "a dropped second-layer tanh derivative passes: {}",
+                        worst(&twin)
+                    );
+                    // first layer: ψ_{b₁,l} and ψ_{W₁,lj} without the factor 1 − a₁ₗ²
+                    let mut twin = psi.clone();
+                    for l in 0..h1 {
+                        let dl = 1.0 - a1[l] * a1[l];
+                        twin[body + h1 * n + l] /= dl;
+                        for j in 0..n {
+                            twin[body + l * n + j] /= dl;
+                        }
+                    }
+                    assert!(
+                        worst(&twin) > 1e-3,
+                        "a dropped first-layer tanh derivative passes: {}",
+                        worst(&twin)
+                    );
+                }
+            }
         }
     }
 
+    /// `E[ψ] = 0` under the policy, entry by entry within 5 standard errors (each entry's
+    /// sample variance over the draws); a `log σ` score without its `−1` fails it.
     #[test]
     fn the_score_has_mean_zero_and_entropy_is_the_gaussian_one() {
         for pi in policies() {
             let (f, d) = (pi.feature_dim(), pi.num_params());
+            let obs = [1.0, 0.0, 0.3];
             let mut phi = vec![0.0; f];
-            pi.features(&[1.0, 0.0, 0.3], &mut phi);
+            pi.features(&obs, &mut phi);
             let mut rng = Pcg64::new(4, 4);
-            let (mut a, mut psi, mut sum) = (vec![0.0; 2], vec![0.0; d], vec![0.0; d]);
-            let reps = 200_000;
+            let mut ws = pi.workspace();
+            let (mut a, mut psi) = (vec![0.0; 2], vec![0.0; d]);
+            let (mut sum, mut sq) = (vec![0.0; d], vec![0.0; d]);
+            let reps = 100_000;
             for _ in 0..reps {
                 pi.sample_from_features(&phi, &mut rng, &mut a);
-                pi.score_from_features(&phi, &a, &mut psi);
-                sum.iter_mut().zip(&psi).for_each(|(s, p)| *s += p);
+                pi.score(&obs, &a, &mut ws, &mut psi);
+                for k in 0..d {
+                    sum[k] += psi[k];
+                    sq[k] += psi[k] * psi[k];
+                }
             }
-            // each entry's sd is ≤ max(|φ̃|/σ, √2) ≈ 2; 5 sd of the mean over 2·10⁵ draws
-            for s in &sum {
-                assert!((s / reps as f64).abs() < 5.0 * 2.0 / (reps as f64).sqrt(), "{s}");
+            let r = reps as f64;
+            let se: Vec<f64> = (0..d).map(|k| ((sq[k] / r - (sum[k] / r).powi(2)) / r).sqrt()).collect();
+            for k in 0..d {
+                assert!(se[k] > 0.0, "{}: entry {k} does not vary", pi.feature_map().name());
+                assert!(
+                    (sum[k] / r).abs() < 5.0 * se[k],
+                    "{}: E[ψ_{k}] = {}",
+                    pi.feature_map().name(),
+                    sum[k] / r
+                );
             }
+            // the twin: ψ_{log σ} without its −1 (mean 1) is caught
+            let k = pi.log_std_range().start;
+            assert!((sum[k] / r + 1.0).abs() > 5.0 * se[k], "a score of mean 1 passes");
             let h: f64 =
                 pi.log_std().iter().sum::<f64>() + (2.0 * std::f64::consts::PI * std::f64::consts::E).ln();
             assert!((pi.entropy() - h).abs() < 1e-12);
@@ -402,6 +645,13 @@ mod tests {
     #[test]
     fn merging_a_batch_preserves_the_mean_action() {
         for mut pi in policies() {
+            if let FeatureMap::Mlp(_) = pi.feature_map() {
+                // moderate first-layer weights, so no probe saturates the units
+                let mut t = pi.params().to_vec();
+                let body = t.len() - pi.body().len();
+                t[body..body + 18].iter_mut().for_each(|w| *w *= 0.3);
+                pi.set_params(&t).unwrap();
+            }
             let (mut s, mut a, mut b) = (vec![0.0; pi.feature_dim()], [0.0; 2], [0.0; 2]);
             let probes = [[0.4, 2.0, -1.0], [1.0, 1.5, 0.3], [-0.2, 2.5, 0.0]];
             let before: Vec<[f64; 2]> = probes

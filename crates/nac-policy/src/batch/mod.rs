@@ -6,9 +6,11 @@
 //!   `ô = clip((o − μ)/√(σ² + 1e-8), ±10)`, frozen between merges and stored with the policy;
 //! * [`FeatureMap`]: the identity (the linear policy) or [`FourierFeatures`]
 //!   `φ(ô) = √(2/D) cos(P ô/ν + c)` (the RBF policy; `P`, `c` from the seed, `ν` by the
-//!   [`median_bandwidth`] heuristic);
+//!   [`median_bandwidth`] heuristic), or [`MlpFeatures`] `φ(ô) = tanh(W₂ tanh(W₁ ô + b₁) + b₂)`
+//!   (the MLP policy; its layers are part of θ, with a hand-written backward pass);
 //! * [`BatchGaussian`]: `a ~ N(W [φ(ô), 1], diag σ²)` with one state-independent `log σ`
-//!   per action dimension; feature rows, means, samples and scores without allocation;
+//!   per action dimension; feature rows, means, samples and scores without allocation (from
+//!   a stored feature row, or from the observation with a reused [`Workspace`]);
 //! * the file ([`BatchGaussian::save`], [`BatchGaussian::load`]): versioned, checksummed,
 //!   written atomically ([`codec`]).
 //!
@@ -31,10 +33,12 @@ pub mod codec;
 mod features;
 mod file;
 mod gaussian;
+mod mlp;
 mod normalizer;
 
 pub use codec::FileError;
 pub use features::{FeatureMap, FourierFeatures, median_bandwidth};
 pub use file::{POLICY_FORMAT_VERSION, POLICY_MAGIC};
-pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD};
+pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD, Workspace};
+pub use mlp::MlpFeatures;
 pub use normalizer::{CLIP, ObsNormalizer, VAR_EPS};

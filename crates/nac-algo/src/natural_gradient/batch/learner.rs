@@ -7,7 +7,7 @@ use super::params::{BatchNgParams, NgSolver};
 use super::solve::{CgScratch, FisherBatch, cholesky_solve, conjugate_gradient, dot};
 use crate::error::{AlgoError, check_discount};
 use crate::learner::{Progress, UpdateReport};
-use nac_policy::batch::{BatchGaussian, FeatureMap, MAX_LOG_STD, median_bandwidth};
+use nac_policy::batch::{BatchGaussian, FeatureMap, MAX_LOG_STD, Workspace, median_bandwidth};
 use rand::Rng;
 
 /// The diagnostics of one iteration of [`BatchNaturalGradient`].
@@ -102,6 +102,8 @@ pub struct BatchNaturalGradient {
     theta: Vec<f64>,
     mu_old: Vec<f64>,
     mu_new: Vec<f64>,
+    logp_old: Vec<f64>,
+    ws: Workspace,
     cg: CgScratch,
     pub(super) rollout: super::scratch::RolloutScratch,
 }
@@ -109,9 +111,21 @@ pub struct BatchNaturalGradient {
 impl BatchNaturalGradient {
     /// A learner for `policy` with discount `gamma` (`params.gamma` overrides it).
     ///
-    /// Errors: [`AlgoError::InvalidHyperparameter`] for invalid `params` or `γ ∉ [0, 1)`.
+    /// Errors: [`AlgoError::InvalidHyperparameter`] for invalid `params`, `γ ∉ [0, 1)`, or
+    /// the analytic Fisher with a policy whose features have parameters (the MLP: its
+    /// analytic Fisher is not block diagonal, and only the empirical one is implemented).
     pub fn new(params: BatchNgParams, policy: BatchGaussian, gamma: f64) -> Result<Self, AlgoError> {
         params.validate()?;
+        if params.fisher == super::solve::FisherKind::Analytic && policy.feature_map().has_params() {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "fisher",
+                reason: format!(
+                    "the analytic Fisher is implemented for the linear and RFF policies, not the {} policy: \
+                     use the empirical Fisher",
+                    policy.feature_map().name()
+                ),
+            });
+        }
         let gamma = params.gamma.unwrap_or(gamma);
         check_discount("gamma", gamma)?;
         let (n, m) = (policy.obs_dim(), policy.action_dim());
@@ -119,6 +133,7 @@ impl BatchNaturalGradient {
         let e = params.num_envs;
         let t = params.steps_per_env();
         let cap = e * t;
+        let ws = policy.workspace();
         Ok(Self {
             baseline: LinearBaseline::new(n, params.horizon, params.baseline_ridge),
             params,
@@ -157,6 +172,8 @@ impl BatchNaturalGradient {
             theta: vec![0.0; d],
             mu_old: vec![0.0; cap * m],
             mu_new: vec![0.0; cap * m],
+            logp_old: vec![0.0; cap],
+            ws,
             cg: CgScratch::default(),
             rollout: super::scratch::RolloutScratch::new(e, n, m),
         })
@@ -441,10 +458,16 @@ impl BatchNaturalGradient {
             adv.iter_mut().for_each(|a| *a = (*a - mean) * inv);
         }
 
-        // scores, built once: Ψ (rows × d); ĝ = ΨᵀÂ/N
+        // scores, built once: Ψ (rows × d); ĝ = ΨᵀÂ/N (the MLP's through its backward pass)
+        let learned = self.policy.feature_map().has_params();
         for r in 0..rows {
             let (phi, a) = (&self.phi[r * f..(r + 1) * f], &self.act[r * m..(r + 1) * m]);
-            self.policy.score_from_features(phi, a, &mut self.psi[r * d..(r + 1) * d]);
+            let psi = &mut self.psi[r * d..(r + 1) * d];
+            if learned {
+                self.policy.score(&self.obs[r * n..(r + 1) * n], a, &mut self.ws, psi);
+            } else {
+                self.policy.score_from_features(phi, a, psi);
+            }
         }
         self.grad.iter_mut().for_each(|g| *g = 0.0);
         for r in 0..rows {
@@ -521,9 +544,11 @@ impl BatchNaturalGradient {
             crate::StepRule::KlBounded { epsilon } => Some(epsilon),
             crate::StepRule::Fixed { .. } => None,
         };
+        // the old policy's means and log-probabilities, from the rows (of θ₀ for every map)
         for r in 0..rows {
             let (phi, mu) = (&self.phi[r * f..(r + 1) * f], &mut self.mu_old[r * m..(r + 1) * m]);
             self.policy.mean_from_features(phi, mu);
+            self.logp_old[r] = self.policy.log_prob_from_features(phi, &self.act[r * m..(r + 1) * m]);
         }
         let old = self.policy.clone();
         let mut beta = 1.0;
@@ -539,7 +564,7 @@ impl BatchNaturalGradient {
                 break;
             };
             let kl_ok = kl_bound.is_none_or(|eps| kl <= b.max_kl_ratio * eps);
-            if kl_ok && self.surrogate_gain(&old, rows) >= 0.0 {
+            if kl_ok && self.surrogate_gain(rows) >= 0.0 {
                 stepped = true;
                 break;
             }
@@ -586,11 +611,10 @@ impl BatchNaturalGradient {
 
     /// Sets the policy to `θ₀ + α w`, with each `log σ` kept in `[min_log_std, MAX_LOG_STD]`.
     fn candidate(&mut self, theta0: &[f64], alpha: f64) {
-        let (m, f) = (self.m, self.f);
         for k in 0..self.d {
             self.theta[k] = theta0[k] + alpha * self.w[k];
         }
-        for l in &mut self.theta[m * f..] {
+        for l in &mut self.theta[self.policy.log_std_range()] {
             *l = l.clamp(self.params.min_log_std, MAX_LOG_STD);
         }
         if self.policy.set_params(&self.theta).is_err() {
@@ -598,13 +622,20 @@ impl BatchNaturalGradient {
         }
     }
 
-    /// The batch's mean `KL(π_old ‖ π)` over its states, exact per state for Gaussians.
+    /// The batch's mean `KL(π_old ‖ π)` over its states, exact per state for Gaussians
+    /// (the candidate's means from the feature rows, or from the observations when the
+    /// features moved with θ).
     fn sampled_kl(&mut self, old: &BatchGaussian, rows: usize) -> f64 {
-        let (m, f) = (self.m, self.f);
+        let (n, m, f) = (self.n, self.m, self.f);
+        let learned = self.policy.feature_map().has_params();
         let mut total = 0.0;
         for r in 0..rows {
             let mu = &mut self.mu_new[r * m..(r + 1) * m];
-            self.policy.mean_from_features(&self.phi[r * f..(r + 1) * f], mu);
+            if learned {
+                self.policy.mean(&self.obs[r * n..(r + 1) * n], &mut self.ws, mu);
+            } else {
+                self.policy.mean_from_features(&self.phi[r * f..(r + 1) * f], mu);
+            }
             for i in 0..m {
                 let (s0, s1) = (old.sigma(i), self.policy.sigma(i));
                 let dm = self.mu_old[r * m + i] - mu[i];
@@ -615,13 +646,18 @@ impl BatchNaturalGradient {
     }
 
     /// `mean((π/π_old − 1) Â)`: the importance-weighted surrogate's gain over the old policy.
-    fn surrogate_gain(&self, old: &BatchGaussian, rows: usize) -> f64 {
-        let (m, f) = (self.m, self.f);
+    fn surrogate_gain(&mut self, rows: usize) -> f64 {
+        let (n, m, f) = (self.n, self.m, self.f);
+        let learned = self.policy.feature_map().has_params();
         let mut s = 0.0;
         for r in 0..rows {
             let (phi, a) = (&self.phi[r * f..(r + 1) * f], &self.act[r * m..(r + 1) * m]);
-            let ratio =
-                (self.policy.log_prob_from_features(phi, a) - old.log_prob_from_features(phi, a)).exp();
+            let logp = if learned {
+                self.policy.log_prob(&self.obs[r * n..(r + 1) * n], a, &mut self.ws)
+            } else {
+                self.policy.log_prob_from_features(phi, a)
+            };
+            let ratio = (logp - self.logp_old[r]).exp();
             s += (ratio - 1.0) * self.adv[r];
         }
         s / rows as f64
@@ -632,6 +668,13 @@ impl BatchNaturalGradient {
     pub fn last_batch(&self) -> (usize, &[f64], &[f64], &[f64]) {
         let rows: usize = self.segments.iter().map(|s| s.1).sum();
         (rows, &self.psi[..rows * self.d], &self.phi[..rows * self.f], &self.adv[..rows])
+    }
+
+    /// The batch's raw observations (`rows × n`) and actions as drawn (`rows × m`) of the last
+    /// update (for tests and diagnostics).
+    pub fn last_transitions(&self) -> (&[f64], &[f64]) {
+        let rows: usize = self.segments.iter().map(|s| s.1).sum();
+        (&self.obs[..rows * self.n], &self.act[..rows * self.m])
     }
 
     /// The natural gradient `w` of the last update.

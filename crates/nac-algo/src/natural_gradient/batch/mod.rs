@@ -9,7 +9,10 @@
 //!    batches — a truncation (a time limit, the batch's cut) bootstraps from `V(s')`, a
 //!    termination does not;
 //! 2. **scores** `ψₜ = ∇θ log π(aₜ|sₜ)` as the rows of `Ψ` (`N × d`), built once from the
-//!    feature rows kept since the actions were drawn;
+//!    feature rows kept since the actions were drawn — or, for the MLP policy, whose features
+//!    depend on θ, from the stored observations through its backward pass (the candidate
+//!    steps' means and log-probabilities likewise; the MLP takes the empirical Fisher only,
+//!    and with `d` in the thousands the conjugate-gradient route);
 //! 3. **the natural gradient** `w = (F̂ + λI)⁻¹ ĝ`, `ĝ = ΨᵀÂ/N` — the compatible regression
 //!    of the advantages on the scores (the paper's Eq. 7 and Theorem 1, on a batch), with
 //!    `F̂` the empirical `ΨᵀΨ/N` or the Gaussian's analytic Fisher ([`FisherKind`]) and the

@@ -37,9 +37,10 @@ pub struct FisherBatch<'a> {
 }
 
 impl FisherBatch<'_> {
-    /// `d`, the number of parameters.
+    /// `d`, the number of parameters: the length of a row of `Ψ` (`m(F + 1)` for an empty
+    /// batch — the analytic kind's parameter count, the linear and RFF heads').
     pub fn dim(&self) -> usize {
-        self.inv_var.len() * (self.f + 1)
+        self.psi.len().checked_div(self.rows).unwrap_or(self.inv_var.len() * (self.f + 1))
     }
 
     /// `out = F v` without forming `F`; `tmp` has length `rows`.

@@ -27,10 +27,7 @@ fn params(e: usize, n: usize) -> BatchNgParams {
 fn batch_of(kind: FeatureMap) -> (BatchNaturalGradient, BatchNaturalGradient) {
     let env = lqr(0.95);
     let mut rng = Pcg64::new(11, 3);
-    let pi = match kind {
-        FeatureMap::Linear => BatchGaussian::linear(2, 1, &[0.0]).unwrap(),
-        FeatureMap::Fourier(_) => BatchGaussian::fourier(2, 1, 40, &[0.0], &mut rng).unwrap(),
-    };
+    let pi = policy_of(&kind, &mut rng);
     let mut l = BatchNaturalGradient::new(params(4, 800), pi, env.discount()).unwrap();
     // RunSummary is #[must_use] since issue 23 (silent): this helper only warms the learner up
     let _warm_up = run(&mut l, &env, &mut rng, Budget::updates(3));
@@ -41,7 +38,26 @@ fn batch_of(kind: FeatureMap) -> (BatchNaturalGradient, BatchNaturalGradient) {
 
 fn feature_maps() -> Vec<FeatureMap> {
     let f = nac_policy::batch::FourierFeatures::new(2, 3, 1.0, &mut Pcg64::new(0, 0)).unwrap();
-    vec![FeatureMap::Linear, FeatureMap::Fourier(f)]
+    let h = nac_policy::batch::MlpFeatures::new(2, [6, 4]).unwrap();
+    vec![FeatureMap::Linear, FeatureMap::Fourier(f), FeatureMap::Mlp(h)]
+}
+
+/// A fresh 2-input, 1-action policy of the kind of `kind` (RFF: 40 features; MLP: its sizes).
+fn policy_of(kind: &FeatureMap, rng: &mut Pcg64) -> BatchGaussian {
+    match kind {
+        FeatureMap::Linear => BatchGaussian::linear(2, 1, &[0.0]).unwrap(),
+        FeatureMap::Fourier(_) => BatchGaussian::fourier(2, 1, 40, &[0.0], rng).unwrap(),
+        FeatureMap::Mlp(h) => BatchGaussian::mlp(2, 1, h.hidden(), &[0.0], rng).unwrap(),
+    }
+}
+
+/// The Fisher kinds the learner admits for a feature map (the MLP: the empirical one).
+fn fisher_kinds(kind: &FeatureMap) -> Vec<FisherKind> {
+    if kind.has_params() {
+        vec![FisherKind::Empirical]
+    } else {
+        vec![FisherKind::Empirical, FisherKind::Analytic]
+    }
 }
 
 fn view<'a>(l: &'a BatchNaturalGradient, kind: FisherKind, inv_var: &'a [f64]) -> FisherBatch<'a> {
@@ -65,9 +81,10 @@ fn gradient(l: &BatchNaturalGradient) -> Vec<f64> {
 #[test]
 fn direct_and_conjugate_gradient_solves_agree_to_1e_8() {
     for kind in feature_maps() {
+        let kinds = fisher_kinds(&kind);
         let (before, l) = batch_of(kind);
         let inv_var = [1.0 / before.policy().sigma(0).powi(2)];
-        for fk in [FisherKind::Empirical, FisherKind::Analytic] {
+        for fk in kinds {
             let fb = view(&l, fk, &inv_var);
             let d = fb.dim();
             let g = gradient(&l);
@@ -114,6 +131,7 @@ fn direct_and_conjugate_gradient_solves_agree_to_1e_8() {
 #[test]
 fn the_fisher_vector_product_agrees_with_the_explicit_fisher() {
     for kind in feature_maps() {
+        let kinds = fisher_kinds(&kind);
         let (before, l) = batch_of(kind);
         let pi = before.policy();
         let (rows, psi, phi, _) = l.last_batch();
@@ -140,6 +158,9 @@ fn the_fisher_vector_product_agrees_with_the_explicit_fisher() {
         }
         let mut rng = Pcg64::new(5, 5);
         for (fk, explicit) in [(FisherKind::Empirical, &emp), (FisherKind::Analytic, &ana)] {
+            if !kinds.contains(&fk) {
+                continue;
+            }
             let fb = view(&l, fk, &inv_var);
             let mut mat = vec![0.0; d * d];
             fb.matrix(&mut mat);
@@ -161,7 +182,8 @@ fn the_fisher_vector_product_agrees_with_the_explicit_fisher() {
             }
         }
         // the two Fishers differ on a finite batch but agree in expectation: same diagonal scale
-        assert!((emp[d * d - 1] - 2.0).abs() < 0.5, "E[ψ_σ²] = {} should be near 2", emp[d * d - 1]);
+        let s = pi.log_std_range().start;
+        assert!((emp[s * d + s] - 2.0).abs() < 0.5, "E[ψ_σ²] = {} should be near 2", emp[s * d + s]);
     }
 }
 
@@ -175,29 +197,24 @@ fn the_policy_gradient_is_the_surrogates_gradient_and_a_wrong_score_sign_is_caug
         let old = before.policy();
         let (rows, _, phi, adv) = l.last_batch();
         let (d, f, m) = (old.num_params(), old.feature_dim(), old.action_dim());
-        // the batch's actions, recovered from the learner that drew them
-        let acts: Vec<f64> = {
-            let psi = l.last_batch().1;
-            // ψ_logσ = ε²/σ² − 1 and ψ_W,bias = ε/σ²: ε = σ² ψ_bias
-            (0..rows)
-                .map(|r| {
-                    let mut mu = vec![0.0; m];
-                    old.mean_from_features(&phi[r * f..(r + 1) * f], &mut mu);
-                    mu[0] + old.sigma(0).powi(2) * psi[r * d + f - 1]
-                })
-                .collect()
+        let (obs, acts) = l.last_transitions();
+        // the actions as drawn agree with the scores: ψ_W,bias = ε/σ² (the row's φ̃ of θ_old)
+        for r in 0..rows {
+            let mut mu = vec![0.0; m];
+            old.mean_from_features(&phi[r * f..(r + 1) * f], &mut mu);
+            let a = mu[0] + old.sigma(0).powi(2) * l.last_batch().1[r * d + f - 1];
+            assert!((a - acts[r]).abs() < 1e-9 * (1.0 + a.abs()), "row {r}: {a} vs {}", acts[r]);
+        }
+        // log π from the observation, through the features' own forward pass at θ
+        let log_pi = |p: &BatchGaussian, r: usize| {
+            let mut x = vec![0.0; f];
+            p.features(&obs[r * 2..(r + 1) * 2], &mut x);
+            p.log_prob_from_features(&x, &acts[r..r + 1])
         };
         let surrogate = |theta: &[f64]| {
             let mut p = old.clone();
             p.set_params(theta).unwrap();
-            (0..rows)
-                .map(|r| {
-                    let x = &phi[r * f..(r + 1) * f];
-                    let a = &acts[r..r + 1];
-                    (p.log_prob_from_features(x, a) - old.log_prob_from_features(x, a)).exp() * adv[r]
-                })
-                .sum::<f64>()
-                / rows as f64
+            (0..rows).map(|r| (log_pi(&p, r) - log_pi(old, r)).exp() * adv[r]).sum::<f64>() / rows as f64
         };
         let fd: Vec<f64> = (0..d)
             .map(|k| {
@@ -330,12 +347,7 @@ fn the_same_seed_gives_the_same_bits_and_a_checkpoint_resumes_them() {
         }
     };
     for kind in feature_maps() {
-        let pi = match &kind {
-            FeatureMap::Linear => BatchGaussian::linear(2, 1, &[0.0]).unwrap(),
-            FeatureMap::Fourier(_) => {
-                BatchGaussian::fourier(2, 1, 30, &[0.0], &mut Pcg64::new(2, 2)).unwrap()
-            }
-        };
+        let pi = policy_of(&kind, &mut Pcg64::new(2, 2));
         let mut a = BatchNaturalGradient::new(params(3, 300), pi.clone(), 0.95).unwrap();
         go(&mut a, 0, 6);
         let mut b = BatchNaturalGradient::new(params(3, 300), pi, 0.95).unwrap();
@@ -381,4 +393,75 @@ fn next_step_reset_transitions_are_dropped_and_truncations_bootstrap() {
     l.begin_batch();
     assert!(l.act(&[0.0], &mut rng, &mut a).is_err());
     assert!(l.act(&[f64::INFINITY, 0.0], &mut rng, &mut a).is_err());
+}
+
+/// A contextual bandit with a nonlinear best action: `x ~ U(−1, 1)`, reward
+/// `−(u − sin 3x)²`, every episode one step. The best linear policy leaves the residual
+/// variance of `sin 3x` about its linear fit, ≈ 0.165, in the reward; an MLP need not.
+#[derive(Debug, Clone)]
+struct SineBandit;
+
+impl Environment for SineBandit {
+    fn state_dim(&self) -> usize {
+        1
+    }
+    fn action_dim(&self) -> usize {
+        1
+    }
+    fn discount(&self) -> f64 {
+        0.9
+    }
+    fn reset<R: Rng + ?Sized>(&self, rng: &mut R, x: &mut [f64]) {
+        x[0] = 2.0 * rng.random::<f64>() - 1.0;
+    }
+    fn step<R: Rng + ?Sized>(&self, x: &[f64], u: &[f64], _rng: &mut R, next: &mut [f64]) -> Step {
+        next[0] = x[0];
+        Step { reward: -(u[0] - (3.0 * x[0]).sin()).powi(2), terminated: true, truncated: false }
+    }
+}
+
+/// The MLP policy on the learner: the analytic Fisher is refused with a typed error; with the
+/// empirical one (conjugate gradients, `d` past the direct limit) and backtracking, the
+/// learner fits the sine bandit's nonlinear best action, beyond what the linear policy
+/// reaches with the same settings (the check the MLP's extra capacity must pass); its hidden
+/// layers move and its θ stays finite.
+#[test]
+fn the_mlp_policy_beats_the_linear_one_on_a_nonlinear_bandit_and_refuses_the_analytic_fisher() {
+    let env = SineBandit;
+    let mut rng = Pcg64::new(3, 1);
+    let mlp = BatchGaussian::mlp(1, 1, [16, 16], &[(0.5f64).ln()], &mut rng).unwrap();
+    let analytic = BatchNgParams { fisher: FisherKind::Analytic, ..params(4, 800) };
+    match BatchNaturalGradient::new(analytic, mlp.clone(), 0.9) {
+        Err(crate::AlgoError::InvalidHyperparameter { name: "fisher", .. }) => {}
+        other => panic!("the analytic Fisher with the MLP: {other:?}"),
+    }
+    assert!(mlp.num_params() > 256, "d = {} should take the CG route", mlp.num_params());
+    let p = BatchNgParams { backtracking: Some(Backtracking::default()), ..params(4, 1000) };
+    let train = |pi: &BatchGaussian| {
+        let mut l = BatchNaturalGradient::new(p, pi.clone(), 0.9).unwrap();
+        for it in 0..60 {
+            let u = l.next_update(&env, &mut iteration_rng(9, it), usize::MAX).unwrap().update.unwrap();
+            assert!(u.kl < 0.1, "{u:?}");
+        }
+        // the deterministic policy's mean squared error on a grid
+        let mut s = vec![0.0; l.policy().feature_dim()];
+        let mse = (0..200)
+            .map(|k| {
+                let x = -1.0 + (k as f64 + 0.5) / 100.0;
+                let mut a = [0.0];
+                l.policy().act(&[x], &mut s, &mut a);
+                (a[0] - (3.0 * x).sin()).powi(2)
+            })
+            .sum::<f64>()
+            / 200.0;
+        (l, mse)
+    };
+    let (l, mse_mlp) = train(&mlp);
+    let (_, mse_lin) = train(&BatchGaussian::linear(1, 1, &[(0.5f64).ln()]).unwrap());
+    eprintln!("sine bandit, mean squared error of μ: MLP {mse_mlp:.4}, linear {mse_lin:.4}");
+    assert!(mse_lin > 0.12, "the linear policy fits sin 3x ({mse_lin})");
+    assert!(mse_mlp < 0.5 * mse_lin, "MLP {mse_mlp} vs linear {mse_lin}");
+    let moved = l.policy().body().iter().zip(mlp.body()).filter(|(a, b)| a != b).count();
+    assert!(moved > mlp.body().len() / 2, "the hidden layers did not move ({moved})");
+    assert!(l.policy().params().iter().all(|v| v.is_finite()));
 }

@@ -1,0 +1,220 @@
+//! The hidden layers of the MLP policy: `h(ô) = tanh(W₂ tanh(W₁ ô + b₁) + b₂)`, its forward
+//! pass, its hand-written backward pass and its re-expression under a new normalization.
+
+use crate::PolicyError;
+use crate::error::invalid;
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// The architecture of the MLP policy's two tanh layers
+/// `h(ô) = tanh(W₂ tanh(W₁ ô + b₁) + b₂)` (`h₁` then `h₂` units) of an `n`-dimensional
+/// normalized observation.
+///
+/// The weights are not held here: they are part of the policy's parameters θ (so the natural
+/// gradient moves them), and every method takes them as the slice `body` laid out as
+/// `[W₁ (h₁ × n, row-major), b₁ (h₁), W₂ᵀ (h₁ × h₂, row-major), b₂ (h₂)]` — the second layer
+/// stored transposed, entry `(l, k)` the weight from first-layer unit `l` to second-layer
+/// unit `k`, so that the forward and the backward pass both read it contiguously.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MlpFeatures {
+    n: usize,
+    h1: usize,
+    h2: usize,
+}
+
+impl MlpFeatures {
+    /// Two tanh layers of `hidden[0]` and `hidden[1]` units over `n` inputs.
+    ///
+    /// Errors: `n = 0` or a layer of 0 units.
+    pub fn new(n: usize, hidden: [usize; 2]) -> Result<Self, PolicyError> {
+        let [h1, h2] = hidden;
+        if n == 0 || h1 == 0 || h2 == 0 {
+            return Err(invalid(
+                "hidden",
+                format!("need n ≥ 1 and layers of ≥ 1 unit, got n = {n}, {hidden:?}"),
+            ));
+        }
+        Ok(Self { n, h1, h2 })
+    }
+
+    /// The input dimension `n`.
+    pub fn input_dim(&self) -> usize {
+        self.n
+    }
+
+    /// The layer sizes `[h₁, h₂]`.
+    pub fn hidden(&self) -> [usize; 2] {
+        [self.h1, self.h2]
+    }
+
+    /// The number of features `h₂` (the head's input before the bias).
+    pub fn dim(&self) -> usize {
+        self.h2
+    }
+
+    /// The number of weights and biases, `h₁n + h₁ + h₁h₂ + h₂`.
+    pub fn num_params(&self) -> usize {
+        self.h1 * self.n + self.h1 + self.h1 * self.h2 + self.h2
+    }
+
+    /// Initial weights (layout in the type's docs): `W₁ ~ N(0, 1/n)`, `W₂ ~ N(0, 1/h₁)`
+    /// entrywise (LeCun's scaling, which keeps the pre-activations of unit variance for
+    /// inputs of unit variance), biases 0; drawn from `rng` in the layout's order.
+    pub fn init<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64> {
+        let mut body = vec![0.0; self.num_params()];
+        let (w1, rest) = body.split_at_mut(self.h1 * self.n);
+        let (_, rest) = rest.split_at_mut(self.h1);
+        let (w2t, _) = rest.split_at_mut(self.h1 * self.h2);
+        let s1 = 1.0 / (self.n as f64).sqrt();
+        for w in w1 {
+            let x: f64 = StandardNormal.sample(rng);
+            *w = s1 * x;
+        }
+        let s2 = 1.0 / (self.h1 as f64).sqrt();
+        for w in w2t {
+            let x: f64 = StandardNormal.sample(rng);
+            *w = s2 * x;
+        }
+        body
+    }
+
+    fn split<'a>(&self, body: &'a [f64]) -> (&'a [f64], &'a [f64], &'a [f64], &'a [f64]) {
+        debug_assert_eq!(body.len(), self.num_params());
+        let (w1, rest) = body.split_at(self.h1 * self.n);
+        let (b1, rest) = rest.split_at(self.h1);
+        let (w2t, b2) = rest.split_at(self.h1 * self.h2);
+        (w1, b1, w2t, b2)
+    }
+
+    /// The forward pass: `h(ô)` into `out` (length `h₂`), reading component `k` of the
+    /// normalized observation as `z(k)`, and each first-layer activation `tanh(W₁ ô + b₁)_l`
+    /// handed to `keep(l, value)` (for a backward pass; `|_, _| {}` otherwise).
+    ///
+    /// The second layer is accumulated unit by unit of the first, so no buffer is needed;
+    /// every caller gets the same bits.
+    #[inline]
+    pub fn forward(
+        &self,
+        body: &[f64],
+        z: impl Fn(usize) -> f64,
+        mut keep: impl FnMut(usize, f64),
+        out: &mut [f64],
+    ) {
+        let (w1, b1, w2t, b2) = self.split(body);
+        let (n, h2) = (self.n, self.h2);
+        let out = &mut out[..h2];
+        out.copy_from_slice(b2);
+        for (l, (row, b)) in w1.chunks_exact(n).zip(b1).enumerate() {
+            let mut s = *b;
+            for (k, w) in row.iter().enumerate() {
+                s += w * z(k);
+            }
+            let a = s.tanh();
+            keep(l, a);
+            for (o, w) in out.iter_mut().zip(&w2t[l * h2..(l + 1) * h2]) {
+                *o += w * a;
+            }
+        }
+        for o in out {
+            *o = o.tanh();
+        }
+    }
+
+    /// The backward pass: the gradient of a scalar with respect to `body`, into `grad`
+    /// (length [`num_params`](Self::num_params), same layout), given the normalized
+    /// observation `z`, the first-layer activations `a1` and the output `a2 = h(ô)` of the
+    /// forward pass, and `g` = the scalar's gradient with respect to `a2` (overwritten by the
+    /// gradient with respect to the second layer's pre-activations).
+    ///
+    /// With `δ₂ = g ⊙ (1 − a₂²)` and `δ₁ = (W₂ᵀ δ₂) ⊙ (1 − a₁²)`: `∂b₂ = δ₂`,
+    /// `∂W₂ᵀ_{lk} = a₁ₗ δ₂ₖ`, `∂b₁ = δ₁`, `∂W₁_{lj} = δ₁ₗ zⱼ`.
+    #[inline]
+    pub fn backward(&self, body: &[f64], z: &[f64], a1: &[f64], a2: &[f64], g: &mut [f64], grad: &mut [f64]) {
+        let (_, _, w2t, _) = self.split(body);
+        let (n, h1, h2) = (self.n, self.h1, self.h2);
+        debug_assert_eq!(grad.len(), self.num_params());
+        let g = &mut g[..h2];
+        for (gk, a) in g.iter_mut().zip(&a2[..h2]) {
+            *gk *= 1.0 - a * a;
+        }
+        let (gw1, rest) = grad.split_at_mut(h1 * n);
+        let (gb1, rest) = rest.split_at_mut(h1);
+        let (gw2t, gb2) = rest.split_at_mut(h1 * h2);
+        gb2.copy_from_slice(g);
+        for l in 0..h1 {
+            let col = &w2t[l * h2..(l + 1) * h2];
+            let a = a1[l];
+            let mut s = 0.0;
+            for ((p, w), d) in gw2t[l * h2..(l + 1) * h2].iter_mut().zip(col).zip(g.iter()) {
+                s += w * d;
+                *p = a * d;
+            }
+            let d1 = s * (1.0 - a * a);
+            gb1[l] = d1;
+            for (p, zj) in gw1[l * n..(l + 1) * n].iter_mut().zip(z) {
+                *p = d1 * zj;
+            }
+        }
+    }
+
+    /// Re-expresses `W₁` and `b₁` for a normalization that changed from mean `m0`, inverse
+    /// scale `s0` to `m1`, `s1`, keeping `W₁ ô + b₁` the same function of the raw
+    /// observation (inside the clip): `W₁'ₗₖ = W₁ₗₖ sₖ/s'ₖ`, `b₁'ₗ = b₁ₗ + Σₖ W₁ₗₖ sₖ (μ'ₖ − μₖ)`.
+    pub(crate) fn reexpress(&self, body: &mut [f64], m0: &[f64], s0: &[f64], m1: &[f64], s1: &[f64]) {
+        let (n, h1) = (self.n, self.h1);
+        let (w1, rest) = body.split_at_mut(h1 * n);
+        let b1 = &mut rest[..h1];
+        for (row, b) in w1.chunks_exact_mut(n).zip(b1) {
+            let mut shift = 0.0;
+            for k in 0..n {
+                shift += row[k] * s0[k] * (m1[k] - m0[k]);
+                row[k] *= s0[k] / s1[k];
+            }
+            *b += shift;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_pcg::Pcg64;
+
+    /// The forward pass against a plain layer-by-layer evaluation, and the backward pass
+    /// against central differences of a linear function of the output.
+    #[test]
+    fn forward_and_backward_match_a_plain_evaluation_and_finite_differences() {
+        let net = MlpFeatures::new(3, [5, 4]).unwrap();
+        let mut body = net.init(&mut Pcg64::new(1, 1));
+        for (k, b) in body.iter_mut().enumerate() {
+            *b += 0.1 * (k as f64 * 0.3).cos(); // nonzero biases
+        }
+        let z = [0.3, -1.2, 0.8];
+        let c = [0.7, -0.4, 1.1, 0.2]; // the scalar c·h(ô)
+        let plain = |body: &[f64]| -> Vec<f64> {
+            let (w1, b1, w2t, b2) = net.split(body);
+            let a1: Vec<f64> =
+                (0..5).map(|l| (b1[l] + (0..3).map(|j| w1[l * 3 + j] * z[j]).sum::<f64>()).tanh()).collect();
+            (0..4).map(|k| (b2[k] + (0..5).map(|l| w2t[l * 4 + k] * a1[l]).sum::<f64>()).tanh()).collect()
+        };
+        let (mut a1, mut a2) = (vec![0.0; 5], vec![0.0; 4]);
+        net.forward(&body, |k| z[k], |l, v| a1[l] = v, &mut a2);
+        for (x, y) in a2.iter().zip(plain(&body)) {
+            assert!((x - y).abs() < 1e-14, "{x} vs {y}");
+        }
+        let mut g = c.to_vec();
+        let mut grad = vec![0.0; net.num_params()];
+        net.backward(&body, &z, &a1, &a2, &mut g, &mut grad);
+        for k in 0..net.num_params() {
+            let h = 1e-6;
+            let f = |body: &[f64]| plain(body).iter().zip(&c).map(|(a, b)| a * b).sum::<f64>();
+            body[k] += h;
+            let up = f(&body);
+            body[k] -= 2.0 * h;
+            let fd = (up - f(&body)) / (2.0 * h);
+            body[k] += h;
+            assert!((grad[k] - fd).abs() < 1e-8, "∂[{k}]: {} vs {fd}", grad[k]);
+        }
+        assert!(MlpFeatures::new(3, [0, 4]).is_err() && MlpFeatures::new(0, [2, 2]).is_err());
+    }
+}
