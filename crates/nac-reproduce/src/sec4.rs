@@ -7,7 +7,9 @@
 //! - **Bradtke (4.2):** one NAC step `k + αw_k`, `α = 1/(2σ²h)`, with `w` from NAC's
 //!   *sampled* LSTD-Q critic, against the greedy gain `BradtkeLearner` computes from its
 //!   *own* sampled Q-function for the same policy ([`bradtke_step`]), on the cart-pole and
-//!   random single-input systems; and Bradtke's Q-learning converges to the Riccati gain.
+//!   random single-input systems; and Bradtke's Q-learning, learning from *noisy* sampled
+//!   transitions, converges to the Riccati gain within the spread of its replicas
+//!   ([`bradtke_learning`]).
 //! - **Sutton's actor-critic (4.1):** the natural gradient of the tabular Gibbs policy
 //!   estimated from samples — NAC's LSTD-Q `w`, and the mean TD error per `(x, u)` of the
 //!   actor-critic's TD(0) critic (`E[δ|x,u] = A(x,u)`) — against the advantage of the discrete
@@ -16,8 +18,10 @@
 //!   actor-critic, ε-soft SARSA and NAC are compared by the oracle's return of their
 //!   learned policies.
 //!
-//! [`Fault`] injects a wrong advantage, a wrong γ in the tabular oracle or a wrong greedy
-//! gain; the tests below show each makes its claim fail.
+//! [`Fault`] injects a fault on either side of a comparison: on the exact side a wrong
+//! advantage or a wrong γ in the tabular oracle; on the sampled side a wrong greedy gain,
+//! samples of the wrong system (`B` off by 5%) or samples with negated rewards. Every claim
+//! has a twin on its sampled side; the tests below show each fault makes its claim fail.
 
 use crate::{Claim, ClaimKind, Experiment, ExperimentOutput, rng_for};
 use nac_algo::bradtke::bradtke_step_size;
@@ -56,6 +60,47 @@ pub enum Fault {
     WrongGamma,
     /// 4.2: Bradtke's greedy gain is off by 1% in its first component.
     WrongGreedyGain,
+    /// Sampled side, 4.2: the learner's transitions come from the system with `B` scaled by
+    /// [`WRONG_B_SCALE`] (NAC's in `bradtke_step`, Bradtke's in `bradtke_learning`); the
+    /// other side and the oracle keep the true system.
+    WrongSampledDynamics,
+    /// Sampled side, 4.1: the learners sample rewards of the opposite sign (NAC's and the
+    /// actor-critic's estimates in `natural_gradient`, the three learners of
+    /// `actor_critic`); the oracle evaluates the true MDP.
+    NegatedSampledRewards,
+}
+
+/// The input matrix of [`Fault::WrongSampledDynamics`]'s system is `B` times this.
+pub const WRONG_B_SCALE: f64 = 1.05;
+
+/// `mdp` with its rewards negated (the same transitions, start and discount).
+fn negated(mdp: &DiscreteMdp) -> Result<DiscreteMdp, String> {
+    let r: Vec<f64> = mdp.rewards().iter().map(|r| -r).collect();
+    DiscreteMdp::new(mdp.n_states(), mdp.n_actions(), mdp.transitions(), &r, mdp.start(), mdp.discount())
+        .map_err(err)
+}
+
+/// The MDP the learners sample: `mdp`, or its negation under [`Fault::NegatedSampledRewards`].
+fn sampled_mdp(mdp: &DiscreteMdp, fault: Fault) -> Result<DiscreteMdp, String> {
+    if fault == Fault::NegatedSampledRewards { negated(mdp) } else { Ok(mdp.clone()) }
+}
+
+/// `lqr` with its input matrix scaled by `b_scale` and transition noise `W = sd² I` (the
+/// same `A`, `Q`, `R`, `γ` and start distribution).
+fn lqr_variant(lqr: &Lqr, b_scale: f64, noise_sd: f64) -> Result<Lqr, String> {
+    let n = lqr.n();
+    let mut p = LqrParams::new(
+        lqr.a().clone(),
+        lqr.b().scaled(b_scale),
+        lqr.q().clone(),
+        lqr.r().clone(),
+        lqr.gamma(),
+    );
+    p.mu0 = Some(lqr.mu0().to_vec());
+    p.s0 = Some(lqr.s0().clone());
+    p.w =
+        Some(if noise_sd > 0.0 { Matrix::identity(n).scaled(noise_sd * noise_sd) } else { lqr.w().clone() });
+    Lqr::new(p).map_err(err)
 }
 
 /// Sampled-vs-exact agreement of one estimator over replicas: per entry, the replica mean of
@@ -165,6 +210,8 @@ pub fn tabular_check(seed: u64, quick: bool, fault: Fault) -> Result<TabularChec
             Ok(oracle_mdp.evaluate(&policy_table(&p, n, m).map_err(err)?).map_err(err)?.j_norm)
         };
         let mut evaluation = oracle_mdp.evaluate(&policy_table(&pi, n, m).map_err(err)?).map_err(err)?;
+        // what the estimators sample (or its injected fault)
+        let sampled = sampled_mdp(&mdp, fault)?;
         if fault == Fault::WrongAdvantage {
             evaluation.advantage.iter_mut().for_each(|a| *a *= 1.25);
         }
@@ -192,10 +239,10 @@ pub fn tabular_check(seed: u64, quick: bool, fault: Fault) -> Result<TabularChec
                     ..NacParams::fixed(0.1)
                 };
                 let mut nac =
-                    Nac::new(params, &mdp, pi.clone(), OneHotBasis::new(n).map_err(err)?).map_err(err)?;
+                    Nac::new(params, &sampled, pi.clone(), OneHotBasis::new(n).map_err(err)?).map_err(err)?;
                 let mut rng = rng_for(seed, &format!("sec4-ng-nac-{g}"), r as u64);
                 for _ in 0..samples {
-                    nac.step(&mdp, &mut rng).map_err(err)?;
+                    nac.step(&sampled, &mut rng).map_err(err)?;
                 }
                 let mut critic = nac.critic().clone();
                 // one null direction per state (the Gibbs scores sum to zero over actions)
@@ -218,17 +265,17 @@ pub fn tabular_check(seed: u64, quick: bool, fault: Fault) -> Result<TabularChec
                     restart_probability: 1.0 - mdp.discount(),
                     ..ActorCriticParams::default()
                 };
-                let mut ac = ActorCritic::new(learn, &mdp, pi.clone()).map_err(err)?;
+                let mut ac = ActorCritic::new(learn, &sampled, pi.clone()).map_err(err)?;
                 let mut rng = rng_for(seed, &format!("sec4-ng-ac-{g}"), r as u64);
                 for _ in 0..samples {
-                    ac.step(&mdp, &mut rng).map_err(err)?;
+                    ac.step(&sampled, &mut rng).map_err(err)?;
                 }
                 let frozen = ActorCriticParams { critic_step: Schedule::Constant(0.0), ..learn };
-                let mut probe = ActorCritic::new(frozen, &mdp, pi.clone()).map_err(err)?;
+                let mut probe = ActorCritic::new(frozen, &sampled, pi.clone()).map_err(err)?;
                 probe.set_values(ac.values()).map_err(err)?;
                 let (mut sum, mut count) = (vec![0.0; n * m], vec![0usize; n * m]);
                 for _ in 0..samples {
-                    let tr = probe.step(&mdp, &mut rng).map_err(err)?;
+                    let tr = probe.step(&sampled, &mut rng).map_err(err)?;
                     sum[tr.state * m + tr.action] += tr.td_error;
                     count[tr.state * m + tr.action] += 1;
                 }
@@ -269,7 +316,12 @@ pub fn bradtke_step(seed: u64, quick: bool, fault: Fault, csv: &mut Csv) -> Resu
             let alpha = bradtke_step_size(&ev).map_err(err)?;
             // NAC's critic on the noise-free system (restarts with probability 0.05 keep the
             // states near the start distribution; a truncation, so the critic stays exact)
-            let env = nac_env::Restarting::new(lqr.clone(), 0.05).map_err(err)?;
+            let nac_system = if fault == Fault::WrongSampledDynamics {
+                lqr_variant(lqr, WRONG_B_SCALE, 0.0)?
+            } else {
+                lqr.clone()
+            };
+            let env = nac_env::Restarting::new(nac_system, 0.05).map_err(err)?;
             let policy = LinearGaussian::new(n, 1, k, &[sigma], SigmaParam::Direct).map_err(err)?;
             let params = NacParams {
                 solver: CriticSolver::Exact { ridge: 0.0 },
@@ -347,35 +399,119 @@ pub fn bradtke_step(seed: u64, quick: bool, fault: Fault, csv: &mut Csv) -> Resu
     Ok(worst)
 }
 
-/// Bradtke's Q-learning on the cart-pole: (relative gain error, iterations, per-iteration errors).
-fn bradtke_learning(seed: u64) -> Result<(f64, usize, Curve), String> {
+/// Standard deviation of the transition noise Bradtke's Q-learning learns from in
+/// [`bradtke_learning`] (`W = sd² I` on the cart-pole's states, whose start spread is 0.1).
+/// The TD targets carry the noise through `2x'ᵀPw` with `P`'s entries in the thousands, so
+/// already `10⁻⁴` gives the learned gain a spread of about 0.5% over replicas (`10⁻³`, the
+/// noisy Fig. 2's, leaves the 10 000-sample evaluations too noisy to keep `H_uu` definite).
+pub const BRADTKE_NOISE_SD: f64 = 1e-4;
+/// Independent replicas (sampling streams) of [`bradtke_learning`].
+pub const BRADTKE_REPLICAS: usize = 20;
+/// Transitions per policy evaluation of [`bradtke_learning`].
+pub const BRADTKE_SAMPLES: usize = 10_000;
+/// Policy-iteration steps per replica of [`bradtke_learning`] (noise-free, policy iteration
+/// from its start settles in 5).
+pub const BRADTKE_ITERATIONS: usize = 10;
+/// Largest relative error `‖mean K̂ − K*‖/‖K*‖` of the replicas' mean gain
+/// [`bradtke_learning`] allows besides the `z` bound: an estimator too noisy to say anything
+/// cannot pass by the width of its spread alone.
+pub const BRADTKE_MEAN_TOLERANCE: f64 = 1e-2;
+
+/// What Section 4.2's learning check measured: Bradtke's Q-learning from noisy samples,
+/// [`BRADTKE_REPLICAS`] replicas, against the Riccati gain `K*`.
+#[derive(Debug, Clone, Default)]
+pub struct BradtkeLearning {
+    /// Largest `|mean K̂_i − K*_i| / SE_i` over the gain's components (SE = the replicas'
+    /// standard deviation / √replicas): the tolerance is the estimator's own spread.
+    pub max_z: f64,
+    /// `‖mean K̂ − K*‖ / ‖K*‖`.
+    pub mean_rel_error: f64,
+    /// The replicas' spread `‖sd K̂‖ / ‖K*‖` (per-component standard deviations).
+    pub rel_spread: f64,
+    /// The median over replicas of `‖K̂ − K*‖ / ‖K*‖`.
+    pub median_rel_error: f64,
+    /// Policy-iteration steps per replica (the largest).
+    pub iterations: usize,
+    /// Replicas.
+    pub replicas: usize,
+    /// Per iteration, the median over replicas of `‖K_i − K*‖ / ‖K*‖`.
+    pub curve: Curve,
+}
+
+impl BradtkeLearning {
+    /// The pass rule of `sec4.bradtke_learning`.
+    pub fn pass(&self) -> bool {
+        self.max_z <= MAX_Z && self.mean_rel_error <= BRADTKE_MEAN_TOLERANCE
+    }
+}
+
+/// Bradtke's Q-learning on the cart-pole's linear model (its LQR) with transition noise of
+/// [`BRADTKE_NOISE_SD`] (the noise leaves the optimal gain unchanged; LSTD-Q's instrumental
+/// variables keep the estimate consistent): [`BRADTKE_REPLICAS`] replicas from
+/// `K*·(1.3, 0.7, 1.3, 1.3)`, [`BRADTKE_ITERATIONS`] policy-iteration steps of
+/// [`BRADTKE_SAMPLES`] samples each, their final gains against `K*` in units of the
+/// replicas' standard error.
+pub fn bradtke_learning(seed: u64, fault: Fault) -> Result<BradtkeLearning, String> {
     let cp = CartPoleLinear::peters2003();
     let k_star = cp.lqr().optimal().map_err(err)?.k.into_vec();
+    let b_scale = if fault == Fault::WrongSampledDynamics { WRONG_B_SCALE } else { 1.0 };
+    let system = lqr_variant(cp.lqr(), b_scale, BRADTKE_NOISE_SD)?;
     let k0: Vec<f64> = k_star.iter().zip([1.3, 0.7, 1.3, 1.3]).map(|(k, f)| k * f).collect();
     let params = BradtkeParams {
-        sigma_explore: 0.5,
-        samples_per_iteration: 200,
+        sigma_explore: 1.0,
+        samples_per_iteration: BRADTKE_SAMPLES,
         rollout_length: 100,
         feature_scales: Some(vec![0.1, 0.1, 0.1, 0.1, 1.0]),
         ..BradtkeParams::default()
     };
-    let mut learner = BradtkeLearner::new(params, &cp, &k0).map_err(err)?;
-    let mut history = Vec::new();
-    // the policy-iteration budget the library's default used to carry
-    let summary = Executor::new(Budget::updates(50))
-        .observe_every(1, |_: &BradtkeLearner, it: &BradtkeIteration| {
-            history.push(it.gain.clone());
-            true
-        })
-        .run(&mut learner, &cp, &mut rng_for(seed, "sec4-bradtke-learning", 0))
-        .into_result()
-        .map_err(err)?;
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let k_norm = norm(&k_star);
     let rel = |k: &[f64]| {
-        let d: f64 = k.iter().zip(&k_star).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-        d / k_star.iter().map(|v| v * v).sum::<f64>().sqrt()
+        let d: Vec<f64> = k.iter().zip(&k_star).map(|(a, b)| a - b).collect();
+        norm(&d) / k_norm
     };
-    let curve = history.iter().enumerate().map(|(i, g)| ((i + 1) as f64, rel(g))).collect();
-    Ok((rel(learner.gain()), summary.updates, curve))
+    let runs: Vec<(Vec<f64>, Vec<Vec<f64>>)> = (0..BRADTKE_REPLICAS)
+        .into_par_iter()
+        .map(|r| -> Result<_, String> {
+            let mut learner = BradtkeLearner::new(params.clone(), &system, &k0).map_err(err)?;
+            let mut history = Vec::new();
+            // a replica that fails (diverges, or ends on an unstable gain) fails the study
+            let _ended = Executor::new(Budget::updates(BRADTKE_ITERATIONS))
+                .observe_every(1, |_: &BradtkeLearner, it: &BradtkeIteration| {
+                    history.push(it.gain.clone());
+                    true
+                })
+                .run(&mut learner, &system, &mut rng_for(seed, "sec4-bradtke-learning", r as u64))
+                .into_result()
+                .map_err(err)?;
+            Ok((learner.gain().to_vec(), history))
+        })
+        .collect::<Result<_, _>>()?;
+    let r = runs.len() as f64;
+    let mut out = BradtkeLearning { replicas: runs.len(), ..BradtkeLearning::default() };
+    let mut mean = vec![0.0; k_star.len()];
+    let mut sd = vec![0.0; k_star.len()];
+    for (i, (m, s)) in mean.iter_mut().zip(&mut sd).enumerate() {
+        *m = runs.iter().map(|(k, _)| k[i]).sum::<f64>() / r;
+        *s = (runs.iter().map(|(k, _)| (k[i] - *m).powi(2)).sum::<f64>() / (r - 1.0)).sqrt();
+        let err = (*m - k_star[i]).abs();
+        let z = if err == 0.0 { 0.0 } else { err / (*s / r.sqrt()) };
+        out.max_z = out.max_z.max(z);
+    }
+    out.mean_rel_error = rel(&mean);
+    out.rel_spread = norm(&sd) / k_norm;
+    let mut finals: Vec<f64> = runs.iter().map(|(k, _)| rel(k)).collect();
+    finals.sort_by(f64::total_cmp);
+    out.median_rel_error = finals[finals.len() / 2];
+    out.iterations = runs.iter().map(|(_, h)| h.len()).max().unwrap_or(0);
+    out.curve = (0..out.iterations)
+        .map(|i| {
+            let mut e: Vec<f64> = runs.iter().filter_map(|(_, h)| h.get(i).map(|k| rel(k))).collect();
+            e.sort_by(f64::total_cmp);
+            ((i + 1) as f64, e[e.len() / 2])
+        })
+        .collect();
+    Ok(out)
 }
 
 fn j_norm_of<P: Policy>(mdp: &DiscreteMdp, policy: &P) -> Result<f64, String> {
@@ -383,10 +519,13 @@ fn j_norm_of<P: Policy>(mdp: &DiscreteMdp, policy: &P) -> Result<f64, String> {
     Ok(mdp.evaluate(&policy_table(policy, n, m).map_err(err)?).map_err(err)?.j_norm)
 }
 
-/// Learning curves `(steps, J_norm)` of the three tabular learners on one GARNET.
-fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
+/// Learning curves `(steps, J_norm)` of the three tabular learners on one GARNET; the
+/// learners sample [`sampled_mdp`] (the GARNET, or its injected fault), the oracle
+/// evaluates their policies on the GARNET itself.
+fn tabular_learning(seed: u64, fault: Fault) -> Result<(f64, [Curve; 3]), String> {
     let mdp =
         DiscreteMdp::garnet(8, 3, 3, 0.9, &mut rng_for(seed, "sec4-garnet-learning", 0)).map_err(err)?;
+    let sampled = sampled_mdp(&mdp, fault)?;
     let (n, m) = (mdp.n_states(), mdp.n_actions());
     let j_star = mdp.optimal().map_err(err)?.j_norm;
     let total: u64 = 300_000;
@@ -403,7 +542,8 @@ fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
         restart_probability: 1.0 - mdp.discount(),
         ..ActorCriticParams::default()
     };
-    let mut ac = ActorCritic::new(ac_cfg, &mdp, GibbsTabular::uniform(n, m).map_err(err)?).map_err(err)?;
+    let mut ac =
+        ActorCritic::new(ac_cfg, &sampled, GibbsTabular::uniform(n, m).map_err(err)?).map_err(err)?;
     ac.set_values(&vec![v0; n]).map_err(err)?;
     let mut rng = rng_for(seed, "sec4-actor-critic", 0);
     let mut ac_curve = vec![(0.0, j_norm_of(&mdp, ac.policy())?)];
@@ -414,7 +554,7 @@ fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
         restart_probability: 1.0 - mdp.discount(),
         ..SarsaParams::default()
     };
-    let mut sarsa = Sarsa::with_q(sarsa_cfg, &mdp, &vec![v0; n * m]).map_err(err)?;
+    let mut sarsa = Sarsa::with_q(sarsa_cfg, &sampled, &vec![v0; n * m]).map_err(err)?;
     let mut rng_s = rng_for(seed, "sec4-sarsa", 0);
     let mut sarsa_curve = vec![(0.0, j_norm_of(&mdp, sarsa.policy())?)];
     let mut t = 0;
@@ -422,8 +562,8 @@ fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
         t += chunk;
         // chunks of the one executor; a chunk that ends early is a failure here
         for (summary, name) in [
-            (nac_algo::run(&mut ac, &mdp, &mut rng, Budget::steps(t as usize)), "actor-critic"),
-            (nac_algo::run(&mut sarsa, &mdp, &mut rng_s, Budget::steps(t as usize)), "SARSA"),
+            (nac_algo::run(&mut ac, &sampled, &mut rng, Budget::steps(t as usize)), "actor-critic"),
+            (nac_algo::run(&mut sarsa, &sampled, &mut rng_s, Budget::steps(t as usize)), "SARSA"),
         ] {
             if summary.reason != Termination::StepBudget {
                 return Err(format!("sec4: {name} on the GARNET ended with {:?}", summary.reason));
@@ -442,9 +582,13 @@ fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
         max_state_norm: 1e9,
         ..NacParams::fixed(0.5)
     };
-    let mut nac =
-        Nac::new(config, &mdp, GibbsTabular::uniform(n, m).map_err(err)?, OneHotBasis::new(n).map_err(err)?)
-            .map_err(err)?;
+    let mut nac = Nac::new(
+        config,
+        &sampled,
+        GibbsTabular::uniform(n, m).map_err(err)?,
+        OneHotBasis::new(n).map_err(err)?,
+    )
+    .map_err(err)?;
     let mut nac_curve = vec![(0.0, j_norm_of(&mdp, nac.policy())?)];
     let mut evals = Vec::new();
     let summary = Executor::new(Budget::steps(total as usize))
@@ -452,7 +596,7 @@ fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
             evals.push((d.step as f64, j_norm_of(&mdp, l.policy())));
             true
         })
-        .run(&mut nac, &mdp, &mut rng_for(seed, "sec4-nac", 0));
+        .run(&mut nac, &sampled, &mut rng_for(seed, "sec4-nac", 0));
     for (s, j) in evals {
         nac_curve.push((s, j?));
     }
@@ -460,6 +604,15 @@ fn tabular_learning(seed: u64) -> Result<(f64, [Curve; 3]), String> {
         return Err(format!("sec4: NAC on the GARNET ended with {:?}", summary.reason));
     }
     Ok((j_star, [ac_curve, sarsa_curve, nac_curve]))
+}
+
+/// The largest final relative return gap `(J* − J)/|J*|` of the actor-critic's learned
+/// policy `sec4.actor_critic` allows.
+pub const ACTOR_CRITIC_GAP: f64 = 0.02;
+
+/// The final relative return gaps `(J* − J)/|J*|` of the three learners' curves.
+fn final_gaps(j_star: f64, curves: &[Curve; 3]) -> [f64; 3] {
+    curves.each_ref().map(|c| c.last().map_or(f64::NAN, |&(_, j)| (j_star - j) / j_star.abs()))
 }
 
 /// The parameters of Section 4.
@@ -482,36 +635,39 @@ pub fn run(params: &Sec4Params) -> Result<ExperimentOutput, String> {
         return Err("sec4: the Bradtke comparison checked no system".into());
     }
     files.csv("sec4/bradtke_step.csv", &step_csv);
-    let (gain_err, iterations, gain_curve) = bradtke_learning(seed)?;
-    let mut gcsv = Csv::new(&["iteration", "relative_gain_error"]);
-    for &(i, e) in &gain_curve {
+    let bl = bradtke_learning(seed, Fault::None)?;
+    let mut gcsv = Csv::new(&["iteration", "median_relative_gain_error"]);
+    for &(i, e) in &bl.curve {
         gcsv.row(&[fmt_num(i), fmt_num(e)]);
     }
     let figure = Figure::lines(
         PlotSpec {
-            title: "Bradtke's Q-learning on the cart-pole",
+            title: "Bradtke's Q-learning on the noisy cart-pole (median of the replicas)",
             x_label: "policy-iteration step",
             y_label: "‖K − K*‖ / ‖K*‖",
             x_scale: Scale::Linear,
             y_scale: Scale::Log,
         },
-        vec![Series { name: "Bradtke (LSTD on quadratic Q features)".into(), points: gain_curve, color: 0 }],
+        vec![Series {
+            name: "Bradtke (LSTD on quadratic Q features)".into(),
+            points: bl.curve.clone(),
+            color: 0,
+        }],
     );
     files.figure("sec4/bradtke_learning", &figure, Some(&gcsv))?;
     let ng = tabular_check(seed, quick, Fault::None)?;
-    let (j_star, curves) = tabular_learning(seed)?;
+    let (j_star, curves) = tabular_learning(seed, Fault::None)?;
     let names = ["Sutton's actor-critic", "epsilon-soft SARSA", "NAC (LSTD-Q, min-norm)"];
     let mut lcsv = Csv::new(&["method", "steps", "J_norm", "relative_gap"]);
     let mut series = Vec::new();
-    let mut gaps = Vec::new();
     for (i, (name, c)) in names.iter().zip(&curves).enumerate() {
         for &(s, j) in c {
             lcsv.row(&[name.to_string(), fmt_num(s), fmt_num(j), fmt_num((j_star - j) / j_star.abs())]);
         }
         let pts = c.iter().map(|&(s, j)| (s.max(1.0), ((j_star - j) / j_star.abs()).max(1e-6))).collect();
         series.push(Series { name: name.to_string(), points: pts, color: i });
-        gaps.push(c.last().map_or(f64::NAN, |&(_, j)| (j_star - j) / j_star.abs()));
     }
+    let gaps = final_gaps(j_star, &curves);
     let figure = Figure::lines(
         PlotSpec {
             title: "GARNET(8 states, 3 actions): relative return gap of the learned policy",
@@ -537,10 +693,19 @@ pub fn run(params: &Sec4Params) -> Result<ExperimentOutput, String> {
         },
         Claim {
             id: "sec4.bradtke_learning".into(),
-            description: "Bradtke's Q-learning (sampled) compared with the Riccati gain of the cart-pole (discounted DARE)".into(),
-            target: "gain_rel_error <= 1e-3".into(),
-            measured: json!({ "gain_rel_error": gain_err, "iterations": iterations }),
-            pass: gain_err <= 1e-3,
+            description: format!(
+                "Bradtke's Q-learning from noisy samples (transition noise sd {BRADTKE_NOISE_SD} on the cart-pole's \
+                 linear model), {BRADTKE_REPLICAS} replicas, compared with the Riccati gain of the cart-pole \
+                 (discounted DARE) in standard errors of the replicas' mean"
+            ),
+            target: format!(
+                "max over gain components |mean K - K*| / SE <= {MAX_Z} (SE = replica spread / sqrt {BRADTKE_REPLICAS}), \
+                 and ||mean K - K*|| / ||K*|| <= {BRADTKE_MEAN_TOLERANCE:e}"
+            ),
+            measured: json!({ "max_z": bl.max_z, "mean_rel_error": bl.mean_rel_error, "rel_spread": bl.rel_spread,
+                              "median_rel_error": bl.median_rel_error, "iterations": bl.iterations,
+                              "replicas": bl.replicas }),
+            pass: bl.pass(),
             kind: ClaimKind::Paper,
         },
         Claim {
@@ -563,21 +728,27 @@ pub fn run(params: &Sec4Params) -> Result<ExperimentOutput, String> {
             description: "The return of the policy Sutton's actor-critic learns (oracle evaluation) compared with the \
                           optimum J* (policy iteration) on a GARNET(8, 3)"
                 .into(),
-            target: "final_return_gap <= 0.02".into(),
+            target: format!("final_return_gap <= {ACTOR_CRITIC_GAP}"),
             measured: json!({ "final_return_gap": gaps[0], "sarsa_return_gap": gaps[1], "nac_return_gap": gaps[2] }),
-            pass: gaps[0] <= 0.02,
+            pass: gaps[0] <= ACTOR_CRITIC_GAP,
             kind: ClaimKind::Paper,
         },
     ];
     let report = format!(
         "![Bradtke](bradtke_learning.svg)\n\n![tabular](tabular_learning.svg)\n\n\
          Sampled NAC step vs Bradtke's greedy gain from its own sampled Q: max relative difference {step_diff:.2e} \
-         over {} systems. Bradtke's Q-learning: relative gain error {gain_err:.2e} after {iterations} policy-iteration \
-         steps. Section 4.1 on {} GARNETs, {} replicas of {} samples: NAC's LSTD-Q w vs the oracle's advantage \
+         over {} systems. Bradtke's Q-learning from noisy samples ({} replicas, {} policy-iteration steps): the replicas' mean gain \
+         {:.2e} from K* (relative; max z {:.2}), spread {:.2e}, median replica error {:.2e}. Section 4.1 on {} GARNETs, {} replicas of {} samples: NAC's LSTD-Q w vs the oracle's advantage \
          (mod per-state constant) max error {:.2e} (SE {:.1e}, max z {:.2}); the actor-critic's mean TD error max \
          error {:.2e} (SE {:.1e}, max z {:.2}); the advantages reach {:.2}. Oracle gradient vs finite differences: \
          {:.1e}. Final relative return gaps: actor-critic {:.4}, SARSA {:.4}, NAC {:.4}.",
         step_csv.len(),
+        bl.replicas,
+        bl.iterations,
+        bl.mean_rel_error,
+        bl.max_z,
+        bl.rel_spread,
+        bl.median_rel_error,
         ng.garnets,
         ng.replicas,
         ng.samples,
@@ -598,7 +769,9 @@ pub fn run(params: &Sec4Params) -> Result<ExperimentOutput, String> {
         claims,
         files,
         settings: json!({
-            "bradtke": { "sigma_explore": 0.5, "samples_per_iteration": 200, "start": "K*(1.3, 0.7, 1.3, 1.3)" },
+            "bradtke": { "sigma_explore": 1.0, "samples_per_iteration": BRADTKE_SAMPLES,
+                         "start": "K*(1.3, 0.7, 1.3, 1.3)", "noise_sd": BRADTKE_NOISE_SD,
+                         "replicas": BRADTKE_REPLICAS, "policy_iterations": BRADTKE_ITERATIONS },
             "garnet": { "states": 8, "actions": 3, "branching": 3, "gamma": 0.9, "steps": 300_000 },
             "actor_critic": "alpha1 = 0.1/(1+t/1e4)^0.6, alpha2 = 0.5/(1+t/1e4)^0.6, restart 1-gamma, V0 = max R/(1-gamma)",
             "sarsa": "alpha = 0.5/(1+t/1e4)^0.6, temperature 1/(1+t/2e3) floored at 0.002, Q0 = max R/(1-gamma)",
@@ -628,14 +801,51 @@ mod tests {
         assert!(wrong_g.nac.max_z > MAX_Z && wrong_g.actor_critic.max_z > MAX_Z, "{wrong_g:?}");
     }
 
-    /// The Section 4.2 check passes as reported and fails when Bradtke's greedy gain is off
-    /// by 1%.
+    /// The Section 4.1 check fails when the sampled side is wrong: the learners sample
+    /// negated rewards (the oracle, and so the finite-difference check, are untouched).
     #[test]
-    fn section_4_2_fails_on_a_wrong_greedy_gain() {
+    fn section_4_1_fails_on_wrong_samples() {
+        let bad = tabular_check(2003, true, Fault::NegatedSampledRewards).unwrap();
+        assert!(!bad.pass(), "negated sampled rewards passed: {bad:?}");
+        assert!(bad.nac.max_z > MAX_Z && bad.actor_critic.max_z > MAX_Z, "{bad:?}");
+        assert!(bad.fd_rel_error <= FD_TOLERANCE, "{bad:?}");
+    }
+
+    /// The Section 4.2 check passes as reported and fails when Bradtke's greedy gain is off
+    /// by 1%, or when NAC's samples come from a system whose `B` is off by 5%.
+    #[test]
+    fn section_4_2_fails_on_a_wrong_greedy_gain_or_wrong_samples() {
         let mut csv = Csv::new(&["system", "sigma", "relative_diff"]);
         let good = bradtke_step(2003, true, Fault::None, &mut csv).unwrap();
         assert!(good <= BRADTKE_TOLERANCE, "{good:e}");
         let bad = bradtke_step(2003, true, Fault::WrongGreedyGain, &mut csv).unwrap();
         assert!(bad > BRADTKE_TOLERANCE, "a wrong greedy gain passed: {bad:e}");
+        let bad = bradtke_step(2003, true, Fault::WrongSampledDynamics, &mut csv).unwrap();
+        assert!(bad > BRADTKE_TOLERANCE, "NAC sampling the wrong system passed: {bad:e}");
+    }
+
+    /// Bradtke's Q-learning from noisy samples passes within its replicas' spread (which is
+    /// not zero: the samples are noisy), and fails when it samples the wrong system.
+    #[test]
+    fn bradtke_learning_passes_within_its_spread_and_fails_on_wrong_samples() {
+        let good = bradtke_learning(2003, Fault::None).unwrap();
+        eprintln!("{good:?}");
+        assert!(good.pass(), "{good:?}");
+        assert!(good.rel_spread > 0.0 && good.median_rel_error > 0.0, "noise-free in effect: {good:?}");
+        let bad = bradtke_learning(2003, Fault::WrongSampledDynamics).unwrap();
+        eprintln!("{bad:?}");
+        assert!(!bad.pass() && bad.max_z > MAX_Z, "Bradtke sampling the wrong system passed: {bad:?}");
+    }
+
+    /// The actor-critic's learned policy passes the return-gap rule, and fails it when the
+    /// learner samples negated rewards.
+    #[test]
+    fn actor_critic_fails_on_wrong_samples() {
+        let bad = tabular_learning(2003, Fault::NegatedSampledRewards).unwrap();
+        let gaps = final_gaps(bad.0, &bad.1);
+        assert!(gaps[0] > ACTOR_CRITIC_GAP, "an actor-critic learning from negated rewards passed: {gaps:?}");
+        let good = tabular_learning(2003, Fault::None).unwrap();
+        let gaps = final_gaps(good.0, &good.1);
+        assert!(gaps[0] <= ACTOR_CRITIC_GAP, "{gaps:?}");
     }
 }

@@ -77,14 +77,24 @@ pub enum Fig2Error {
 
 /// The policies of the full run, which the paper claim requires (`fig2.nac_vs_vanilla`).
 pub const FULL_POLICIES: usize = 100;
+/// The paper's speed-up: vanilla's median steps to the target at least this many times
+/// NAC's (the full run measures 14.2).
+pub const PAPER_RATIO: f64 = 5.0;
+/// The speed-up the quick run requires. With 12 policies instead of 100 the success rule
+/// locates a larger vanilla rate (fewer chances for one policy to diverge: 1.62 instead of
+/// 0.70), so a quick ratio is biased low (4.8 in the quick run): the quick run checks that
+/// NAC is at least 3 times faster, which a NAC that needed 60% more steps, or a vanilla
+/// baseline 60% faster, would fail.
+pub const QUICK_RATIO: f64 = 3.0;
 
 /// The sizes of Fig. 2 or its noisy extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Fig2Settings {
     /// The extension with transition noise of standard deviation 0.001.
     pub noise: bool,
-    /// The quick run: its claim reports the vanilla/NAC ratio without requiring it (see
-    /// [`judge`]) and does not require [`FULL_POLICIES`] policies.
+    /// The quick run: its claim requires the vanilla/NAC ratio of [`QUICK_RATIO`] instead of
+    /// [`PAPER_RATIO`] (see [`Fig2Settings::required_ratio`]) and does not require
+    /// [`FULL_POLICIES`] policies.
     pub quick: bool,
     /// Initial policies.
     pub n_policies: usize,
@@ -109,6 +119,12 @@ impl Fig2Settings {
                 (true, true) => (6, 60_000, 1_000, 1_000, 3),
             };
         Self { noise, quick, n_policies, nac_step_budget, min_samples, vanilla_updates, window_policies }
+    }
+
+    /// The smallest vanilla/NAC ratio of median steps the claim requires: [`PAPER_RATIO`], or
+    /// [`QUICK_RATIO`] in the quick run.
+    pub fn required_ratio(&self) -> f64 {
+        if self.quick { QUICK_RATIO } else { PAPER_RATIO }
     }
 
     fn validate(&self) -> Result<(), String> {
@@ -252,27 +268,25 @@ use vanilla::{VanillaRun, vanilla_trial};
 
 /// The pass rule of `fig2.nac_vs_vanilla` (given the full number of policies): no typed
 /// failure, NAC's median within [`NAC_STEP_TARGET`] steps, at least 95% of NAC's runs within
-/// it, and vanilla's median at least 5× NAC's — where a vanilla median beyond the budget
-/// (`None`) counts only if the median step count at the budget (`van_bound`) is itself at
-/// least 5× NAC's.
+/// it, and vanilla's median at least `min_ratio` × NAC's — where a vanilla median beyond the
+/// budget (`None`) counts only if the median step count at the budget (`van_bound`) is
+/// itself at least `min_ratio` × NAC's.
 ///
-/// `require_ratio` is false in the quick run only: with a dozen policies the success rule
-/// locates a larger vanilla rate than with 100 (fewer chances to diverge), so the ratio of
-/// a quick run says nothing about the paper's claim; it is still reported.
+/// `min_ratio` is [`Fig2Settings::required_ratio`]: [`PAPER_RATIO`] in the full run,
+/// [`QUICK_RATIO`] in the quick run (whose dozen policies bias the ratio low).
 pub fn judge(
     nac_median: Option<f64>,
     van_median: Option<f64>,
     van_bound: Option<f64>,
     nac_success: f64,
     failures: &[String],
-    require_ratio: bool,
+    min_ratio: f64,
 ) -> bool {
     let Some(nac) = nac_median else { return false };
-    let ratio_ok = !require_ratio
-        || match van_median {
-            Some(v) => v >= 5.0 * nac,
-            None => van_bound.is_some_and(|b| b >= 5.0 * nac),
-        };
+    let ratio_ok = match van_median {
+        Some(v) => v >= min_ratio * nac,
+        None => van_bound.is_some_and(|b| b >= min_ratio * nac),
+    };
     failures.is_empty() && nac <= NAC_STEP_TARGET as f64 && nac_success >= 0.95 && ratio_ok
 }
 
@@ -626,8 +640,8 @@ pub fn run(s: &Fig2Settings, seed: u64, progress: &dyn Progress) -> Result<Exper
         .as_ref()
         .and_then(|v| median_or_record(v, "vanilla's steps at the first failing rate", &mut failures));
     let failing_ratio = ratio(nac_median, failing_median);
-    let pass =
-        enough_policies(s, n) && judge(nac_median, van_median, van_bound, success, &failures, !s.quick);
+    let pass = enough_policies(s, n)
+        && judge(nac_median, van_median, van_bound, success, &failures, s.required_ratio());
     let mut claims = Vec::new();
     if !noise {
         let gains: Vec<f64> = k_star.clone();
@@ -656,8 +670,8 @@ pub fn run(s: &Fig2Settings, seed: u64, progress: &dyn Progress) -> Result<Exper
         ),
         target: format!(
             "100 policies (full run), no typed failure, NAC median <= {NAC_STEP_TARGET} steps, >= 95% of policies within \
-             {NAC_STEP_TARGET} steps, vanilla median >= 5x NAC's at the bisected rate (full run only: a quick run's \
-             dozen policies cannot locate the rate)"
+             {NAC_STEP_TARGET} steps, vanilla median >= {PAPER_RATIO}x NAC's at the bisected rate ({QUICK_RATIO}x in \
+             the quick run, whose dozen policies bias the ratio low)"
         ),
         measured: json!({
             "n_policies": n,

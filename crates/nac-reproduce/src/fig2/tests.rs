@@ -30,23 +30,32 @@ fn vanilla_steps_borrow_nacs_count_then_continue_at_its_mean() {
 
 #[test]
 fn a_typed_failure_or_nan_fails_the_claim_never_passes_it() {
-    let ok = |f: &[String]| judge(Some(3500.0), Some(300_000.0), None, 0.97, f, true);
+    let ok = |f: &[String]| judge(Some(3500.0), Some(300_000.0), None, 0.97, f, PAPER_RATIO);
     assert!(ok(&[]));
     assert!(!ok(&["policy 3: NAC made no actor update".into()]));
     // a NaN in a median is an error, never "beyond the budget"
     assert_eq!(median_opt(&[Some(1.0), Some(f64::NAN), None]), Err(()));
     // a vanilla median beyond the budget passes only if the bound at the budget does
-    assert!(judge(Some(3500.0), None, Some(20_000.0), 0.97, &[], true));
-    assert!(!judge(Some(3500.0), None, Some(10_000.0), 0.97, &[], true));
-    assert!(!judge(Some(3500.0), None, None, 0.97, &[], true));
+    assert!(judge(Some(3500.0), None, Some(20_000.0), 0.97, &[], PAPER_RATIO));
+    assert!(!judge(Some(3500.0), None, Some(10_000.0), 0.97, &[], PAPER_RATIO));
+    assert!(!judge(Some(3500.0), None, None, 0.97, &[], PAPER_RATIO));
     // no NAC median, too few NAC successes, a ratio below 5
-    assert!(!judge(None, Some(1e6), None, 0.97, &[], true));
-    assert!(!judge(Some(3500.0), Some(1e6), None, 0.94, &[], true));
-    assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], true));
-    // the quick run reports the ratio without requiring it, and nothing else is relaxed
-    assert!(judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], false));
-    assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.94, &[], false));
-    assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &["x".into()], false));
+    assert!(!judge(None, Some(1e6), None, 0.97, &[], PAPER_RATIO));
+    assert!(!judge(Some(3500.0), Some(1e6), None, 0.94, &[], PAPER_RATIO));
+    assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], PAPER_RATIO));
+    // the quick run requires its smaller ratio (4.86 passes), and nothing else is relaxed
+    let quick = Fig2Settings::new(true, false).required_ratio();
+    assert!(judge(Some(3500.0), Some(17_000.0), None, 0.97, &[], quick));
+    assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.94, &[], quick));
+    assert!(!judge(Some(3500.0), Some(17_000.0), None, 0.97, &["x".into()], quick));
+    // a quick ratio that falls short fails the quick claim (2.9 < 3), beyond the budget too
+    assert!(!judge(Some(3500.0), Some(10_000.0), None, 0.97, &[], quick));
+    assert!(!judge(Some(3500.0), None, Some(10_000.0), 0.97, &[], quick));
+    assert!(judge(Some(3500.0), None, Some(10_500.0), 0.97, &[], quick));
+    // the noisy quick extension is held to the same ratio, the full runs to the paper's
+    assert_eq!(Fig2Settings::new(true, true).required_ratio(), QUICK_RATIO);
+    assert_eq!(Fig2Settings::new(false, false).required_ratio(), PAPER_RATIO);
+    assert_eq!(Fig2Settings::new(false, true).required_ratio(), PAPER_RATIO);
 }
 
 /// A synthetic monotone success rule with a known threshold.
@@ -199,4 +208,14 @@ fn the_noisy_extension_reports_the_window_test_as_an_extension() {
     let w = claim(&out, "fig2noise.window_test");
     assert_eq!(w.measured["policies"], 2);
     assert!(out.files.get("fig2-noise/by_time.svg").is_some());
+}
+
+/// A vanilla budget of one update: no rate on the grid gets NAC's success count of policies
+/// to the target, so the rate search refuses and the study ends with that error (no claim
+/// computed from a rate that was never found).
+#[test]
+fn a_rate_search_that_finds_no_rate_ends_the_study_with_its_error() {
+    let s = Fig2Settings { vanilla_updates: 1, ..tiny(false) };
+    let e = run(&s, 2003, &Silent).unwrap_err();
+    assert!(e.contains("no vanilla learning rate on the grid"), "{e}");
 }
