@@ -14,7 +14,7 @@ use nac_algo::natural_gradient::batch::{
     Backtracking, BatchNaturalGradient, BatchNgParams, BatchNgUpdate, FisherKind, NgSolver, iteration_rng,
 };
 use nac_algo::{AlgoError, StepRule};
-use nac_policy::batch::{BatchGaussian, FileError};
+use nac_policy::batch::{BatchGaussian, FeatureMap, FileError};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
@@ -37,7 +37,8 @@ fn learn_error(e: AlgoError) -> PyErr {
     }
 }
 
-/// A trained policy: `a ~ N(W φ̃(ô), diag σ²)` with its observation normalization.
+/// A trained policy: `a ~ N(W φ̃(ô), diag σ²)` with its observation normalization (`φ̃` the
+/// normalized observation, random Fourier features of it, or the MLP's two tanh layers).
 #[pyclass(module = "nac", name = "Policy", frozen)]
 pub struct PyPolicy {
     pub(crate) inner: BatchGaussian,
@@ -105,13 +106,23 @@ impl PyPolicy {
         self.inner.action_dim()
     }
 
-    /// `"linear"` or `"rff"`.
+    /// `"linear"`, `"rff"` or `"mlp"`.
     #[getter]
     fn kind(&self) -> &'static str {
         self.inner.feature_map().name()
     }
 
-    /// The parameters θ = [W row-major, log σ].
+    /// The MLP's layer sizes `(h₁, h₂)`; `None` for the linear and RFF policies.
+    #[getter]
+    fn hidden(&self) -> Option<(usize, usize)> {
+        match self.inner.feature_map() {
+            FeatureMap::Mlp(h) => Some((h.hidden()[0], h.hidden()[1])),
+            _ => None,
+        }
+    }
+
+    /// The parameters θ = [W row-major, log σ, the MLP's layers `W₁, b₁, W₂ᵀ, b₂` (none for
+    /// the linear and RFF policies)].
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, self.inner.params())
@@ -221,11 +232,12 @@ fn update_dict<'py>(py: Python<'py>, u: &BatchNgUpdate) -> PyResult<Bound<'py, P
 #[pymethods]
 impl BatchLearner {
     /// A learner for `obs_dim`-dimensional observations and `action_dim` actions; `policy`
-    /// `"linear"` or `"rff"` (`features` random Fourier features drawn from `seed`), initial
+    /// `"linear"`, `"rff"` (`features` random Fourier features drawn from `seed`) or `"mlp"`
+    /// (two tanh layers of `hidden` units, default `(64, 64)`, drawn from `seed`), initial
     /// `log σ` per action `log_std`; the hyperparameters as in `BatchNgParams`.
     #[new]
     #[pyo3(signature = (
-        obs_dim, action_dim, seed, *, policy = "linear", features = 300, log_std,
+        obs_dim, action_dim, seed, *, policy = "linear", features = 300, hidden = None, log_std,
         num_envs, batch_steps, gamma = 0.99, lam = 0.97, epsilon = 0.05, fisher = "analytic",
         solver = "auto", cg_iterations = 25, ridge = 1e-4, backtracking = false,
         normalize_advantages = true, baseline_ridge = 1e-5, horizon = 1000.0, min_log_std = -5.0,
@@ -236,6 +248,7 @@ impl BatchLearner {
         seed: u64,
         policy: &str,
         features: usize,
+        hidden: Option<Vec<usize>>,
         log_std: PyReadonlyArray1<'_, f64>,
         num_envs: usize,
         batch_steps: usize,
@@ -258,9 +271,21 @@ impl BatchLearner {
         let pi = match policy {
             "linear" => BatchGaussian::linear(obs_dim, action_dim, &ls),
             "rff" => BatchGaussian::fourier(obs_dim, action_dim, features, &ls, &mut prng),
+            "mlp" => {
+                let hidden = match hidden.as_deref() {
+                    None => [64, 64],
+                    Some(&[h1, h2]) => [h1, h2],
+                    Some(other) => {
+                        return Err(crate::errors::ConfigError::new_err(format!(
+                            "hidden: {other:?} is not two layer sizes (h1, h2)"
+                        )));
+                    }
+                };
+                BatchGaussian::mlp(obs_dim, action_dim, hidden, &ls, &mut prng)
+            }
             other => {
                 return Err(crate::errors::ConfigError::new_err(format!(
-                    "policy: {other:?} is not 'linear' or 'rff'"
+                    "policy: {other:?} is not 'linear', 'rff' or 'mlp'"
                 )));
             }
         }

@@ -18,7 +18,8 @@ class PolicyFileError(NacError): ...
 class UnsupportedSpaceError(ConfigError): ...
 
 class Policy:
-    """A trained batch policy a ~ N(W φ̃(ô), diag σ²) with its observation normalization."""
+    """A trained batch policy a ~ N(W φ̃(ô), diag σ²) with its observation normalization
+    (φ̃ linear, random Fourier features or the MLP's two tanh layers of ô)."""
     def act(self, obs: np.ndarray) -> np.ndarray: ...
     def save(self, path: Any) -> None: ...
     def to_bytes(self) -> bytes: ...
@@ -27,6 +28,7 @@ class Policy:
     obs_dim: int
     action_dim: int
     kind: str
+    hidden: Optional[tuple[int, int]]
     params: np.ndarray
     log_std: np.ndarray
     obs_mean: np.ndarray
@@ -37,7 +39,7 @@ def load_policy(path: Any) -> Policy: ...
 
 class BatchLearner:
     def __init__(self, obs_dim: int, action_dim: int, seed: int, *, policy: str = "linear",
-                 features: int = 300, log_std: np.ndarray, num_envs: int, batch_steps: int,
+                 features: int = 300, hidden: Optional[Sequence[int]] = None, log_std: np.ndarray, num_envs: int, batch_steps: int,
                  gamma: float = 0.99, lam: float = 0.97, epsilon: float = 0.05, fisher: str = "analytic",
                  solver: str = "auto", cg_iterations: int = 25, ridge: float = 1e-4,
                  backtracking: bool = False, normalize_advantages: bool = True,

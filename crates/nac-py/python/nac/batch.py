@@ -48,7 +48,12 @@ DEFAULTS: dict[str, Any] = {
     "min_log_std": -5.0,
 }
 
-_HYPER = set(DEFAULTS) - {"policy", "init_std"}
+#: The layer sizes of ``policy="mlp"`` unless ``hidden=(h1, h2)`` is given. Not in
+#: :data:`DEFAULTS`: only the MLP reads it, and the defaults (the linear policy) do not
+#: change with it.
+MLP_HIDDEN = (64, 64)
+
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden"}
 
 
 def default_hyperparams(env_id: Optional[str] = None) -> dict[str, Any]:
@@ -157,6 +162,16 @@ def _make_vector_env(env, num_envs, vectorization) -> tuple[VectorEnv, bool]:
             raise ConfigError("num_envs: a single gymnasium.Env instance is one copy; pass an env id or a VectorEnv")
         return gym.vector.SyncVectorEnv([lambda: env], autoreset_mode=AutoresetMode.SAME_STEP), True
     raise TypeError(f"env: expected an env id, a gymnasium.Env or a gymnasium.vector.VectorEnv, got {type(env).__name__}")
+
+
+def _hidden(hp) -> Optional[list]:
+    """The MLP's layer sizes (``None`` for the other policies, which have none)."""
+    if hp["policy"] != "mlp":
+        return None
+    h = hp.get("hidden", MLP_HIDDEN)
+    if isinstance(h, (str, bytes)) or not hasattr(h, "__len__") or len(h) != 2:
+        raise ConfigError(f"hidden: {h!r} is not two layer sizes (h1, h2)")
+    return [_check.count("hidden", v, 1) for v in h]
 
 
 def _horizon(envs: VectorEnv) -> float:
@@ -268,7 +283,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
                               f"this env has {E}")
     else:
         learner = BatchLearner(
-            n, m, seed, policy=hp["policy"], features=int(hp["features"]), log_std=log_std,
+            n, m, seed, policy=hp["policy"], features=int(hp["features"]), hidden=_hidden(hp), log_std=log_std,
             num_envs=E, batch_steps=batch, gamma=float(hp["gamma"]), lam=float(hp["lam"]),
             epsilon=float(hp["epsilon"]), fisher=hp["fisher"], solver=hp["solver"],
             cg_iterations=int(hp["cg_iterations"]), ridge=float(hp["ridge"]),

@@ -124,7 +124,8 @@ def train(
       ``env`` — an env id, a ``gymnasium.Env`` or a ``gymnasium.vector.VectorEnv`` with
       ``Box`` spaces — for ``total_steps`` steps; returns a
       :class:`nac.batch.BatchTrainResult` (``res.policy``, ``res.history``). Keywords:
-      ``policy`` (``"linear"`` or ``"rff"``), ``num_envs``, ``vectorization``, ``progress``,
+      ``policy`` (``"linear"``, ``"rff"`` or ``"mlp"``), ``hidden`` (the MLP's two layer
+      sizes, ``(64, 64)`` unless given), ``num_envs``, ``vectorization``, ``progress``,
       ``callback``, ``checkpoint``, ``checkpoint_every``, ``resume`` and the
       hyperparameters of :data:`nac.batch.DEFAULTS` (docs/python.md).
     * ``"episodic_nac"``, ``"nac"``, ``"reinforce"``, ``"gpomdp"``: the paper's learners on a

@@ -49,11 +49,11 @@ impl FisherBatch<'_> {
         let n = self.rows as f64;
         match self.kind {
             FisherKind::Empirical => {
+                // one pass over Ψ: each row's ψᵀv, then its share of Ψᵀ(Ψv)/N while the row is
+                // in cache (Ψ is N × d, tens of MB for the MLP)
+                out.iter_mut().for_each(|o| *o = 0.0);
                 for (t, row) in tmp.iter_mut().zip(self.psi.chunks_exact(d)) {
                     *t = dot(row, v);
-                }
-                out.iter_mut().for_each(|o| *o = 0.0);
-                for (t, row) in tmp.iter().zip(self.psi.chunks_exact(d)) {
                     axpy(*t / n, row, out);
                 }
             }

@@ -1,0 +1,71 @@
+"""The MLP policy from Python (``policy="mlp"``, two tanh layers of ``hidden`` units): a short
+run, its actions, the policy file and checkpoint + resume. (The score's finite-difference
+tests are Rust's: crates/nac-policy/src/batch/.)"""
+
+import numpy as np
+import pytest
+
+import nac
+
+SMALL = dict(batch_steps=512, progress=False, policy="mlp", hidden=(8, 6))
+
+
+def test_a_short_mlp_run_acts_finitely_and_its_file_round_trips_to_the_bits(tmp_path):
+    res = nac.train("Pendulum-v1", total_steps=3 * 512, seed=3, **SMALL)
+    pi = res.policy
+    assert pi.kind == "mlp" and pi.hidden == (8, 6) and len(res.history) == 3
+    # θ = [W (1 × 7), log σ, W₁ (8 × 3), b₁, W₂ᵀ (8 × 6), b₂]
+    assert pi.params.shape == (7 + 1 + 24 + 8 + 48 + 6,) and np.all(np.isfinite(pi.params))
+    assert all(np.isfinite(r["kl"]) and r["kl"] > 0 for r in res.history)
+    obs = np.random.default_rng(0).normal(size=(64, 3)) * 3.0
+    a = pi.act(obs)
+    assert a.shape == (64, 1) and np.all(np.isfinite(a)) and np.ptp(a) > 0
+    assert pi.act(obs[0]).tobytes() == a[0].tobytes()
+    path = tmp_path / "mlp.nacpol"
+    pi.save(path)
+    back = nac.load_policy(path)
+    assert back == pi and back.kind == "mlp" and back.hidden == (8, 6)
+    assert back.act(obs).tobytes() == a.tobytes()
+    assert nac.Policy.from_bytes(pi.to_bytes()).act(obs).tobytes() == a.tobytes()
+    # the twin: another seed's policy acts differently (the comparison can fail)
+    other = nac.train("Pendulum-v1", total_steps=3 * 512, seed=4, **SMALL).policy
+    assert other.act(obs).tobytes() != a.tobytes()
+    # a corrupt file is the named error
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 1
+    (tmp_path / "bad").write_bytes(bytes(data))
+    with pytest.raises(nac.PolicyFileError, match="corrupt"):
+        nac.load_policy(tmp_path / "bad")
+    # the linear policy has no layers
+    assert nac.train("Pendulum-v1", total_steps=512, seed=3, batch_steps=512, progress=False).policy.hidden is None
+
+
+def test_mlp_checkpoint_and_resume_give_the_bits_of_an_uninterrupted_run(tmp_path):
+    kw = dict(seed=5, num_envs=2, **SMALL)
+    full = nac.train("Pendulum-v1", total_steps=5 * 512, **kw)
+    ck = tmp_path / "run.ckpt"
+    part = nac.train("Pendulum-v1", total_steps=5 * 512, checkpoint=ck, checkpoint_every=2,
+                     callback=lambda info: info.iteration < 3, **kw)
+    assert part.termination == "stopped" and len(part.history) == 3
+    resumed = nac.train("Pendulum-v1", total_steps=5 * 512, resume=ck, **kw)
+    assert len(resumed.history) == 5
+    assert resumed.policy.params.tobytes() == full.policy.params.tobytes()
+    assert resumed.policy == full.policy
+    keys = ["step", "mean_return", "kl", "entropy", "step_norm"]
+    assert [[r[k] for k in keys] for r in resumed.history] == [[r[k] for k in keys] for r in full.history]
+    # the twin: another seed does not give these bits
+    other = nac.train("Pendulum-v1", total_steps=5 * 512, **dict(kw, seed=6))
+    assert other.policy.params.tobytes() != full.policy.params.tobytes()
+
+
+def test_bad_mlp_settings_are_named_errors():
+    with pytest.raises(nac.ConfigError, match="hidden"):
+        nac.train("Pendulum-v1", total_steps=512, **dict(SMALL, hidden=(8,)))
+    with pytest.raises(nac.ConfigError, match="hidden"):
+        nac.train("Pendulum-v1", total_steps=512, **dict(SMALL, hidden="64"))
+    with pytest.raises(nac.NacError, match="hidden"):
+        nac.train("Pendulum-v1", total_steps=512, **dict(SMALL, hidden=(0, 4)))
+    with pytest.raises(nac.ConfigError, match="analytic Fisher"):
+        nac.train("Pendulum-v1", total_steps=512, fisher="analytic", **SMALL)
+    with pytest.raises(nac.ConfigError, match="'linear', 'rff' or 'mlp'"):
+        nac.train("Pendulum-v1", total_steps=512, policy="cnn", batch_steps=512, progress=False)
