@@ -196,25 +196,36 @@ pub fn prepare(src: &str, default_name: &str, ov: Overrides) -> CResult<Prepared
     Ok(prepared)
 }
 
+/// A number in a message: the shortest decimal that reads back as `v` when that is short (at
+/// most 12 characters: `1`, `-0.1`, `NaN`), else scientific notation (`1e-300`, not 300 zeros).
+fn num(v: f64) -> String {
+    let plain = v.to_string();
+    if plain.len() <= 12 { plain } else { format!("{v:e}") }
+}
+
 fn finite(path: &str, v: f64) -> CResult<f64> {
-    if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {v:?}")) }
+    if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {}", num(v))) }
 }
 
 fn positive(path: &str, v: f64) -> CResult<f64> {
-    if v.is_finite() && v > 0.0 { Ok(v) } else { err(path, format!("must be finite and > 0, got {v:?}")) }
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        err(path, format!("must be finite and > 0, got {}", num(v)))
+    }
 }
 
 fn discount(path: &str, v: f64) -> CResult<f64> {
     if v.is_finite() && (0.0..1.0).contains(&v) {
         Ok(v)
     } else {
-        err(path, format!("must lie in [0, 1), got {v:?}"))
+        err(path, format!("must lie in [0, 1), got {}", num(v)))
     }
 }
 
 fn finite_vec(path: &str, v: &[f64]) -> CResult<()> {
     match v.iter().position(|x| !x.is_finite()) {
-        Some(i) => err(format!("{path}[{i}]"), format!("must be a finite number, got {}", v[i])),
+        Some(i) => err(format!("{path}[{i}]"), format!("must be a finite number, got {}", num(v[i]))),
         None => Ok(()),
     }
 }
@@ -332,7 +343,7 @@ fn noise(path: &str, sd: f64) -> CResult<f64> {
     if sd.is_finite() && sd >= 0.0 {
         Ok(sd)
     } else {
-        err(path, format!("must be finite and >= 0, got {sd:?}"))
+        err(path, format!("must be finite and >= 0, got {}", num(sd)))
     }
 }
 
@@ -627,7 +638,7 @@ fn schedule(path: &str, s: &ScheduleConfig) -> CResult<Schedule> {
             if !(0.0..=initial).contains(&floor) {
                 return err(
                     format!("{path}.floor"),
-                    format!("must lie in [0, initial = {initial}], got {floor:?}"),
+                    format!("must lie in [0, initial = {}], got {}", num(initial), num(floor)),
                 );
             }
             Schedule::Decaying { initial, tau, power, floor }
