@@ -858,3 +858,39 @@ fn parameter_space_learners_never_allocate_per_evaluation() {
     eprintln!("CMA-ES: {a} allocations in 25 generations (5 decompositions), {b} in 50 (10)");
     assert!(a > 0 && b == 2 * a, "{a} vs {b}");
 }
+
+/// The batch learner's policies through the [`Policy`] trait (the paper's learners on them):
+/// feature rows up to `STACK_FEATURE_ROW` long live on the stack, so the policy's methods and
+/// NAC with the normalized quadratic critic never allocate, counted from the first call; a
+/// longer row allocates its per-thread scratch once, at the thread's first call, and never
+/// again.
+#[test]
+fn batch_policies_through_the_policy_trait_never_allocate_per_step() {
+    use nac::policy::batch::{BatchGaussian, NormalizedQuadraticBasis, STACK_FEATURE_ROW};
+    let xs: Vec<Vec<f64>> = vec![vec![0.3, -0.2, 1.0, 0.5], vec![-1.0, 0.4, 0.0, 2.0], vec![0.0; 4]];
+    let obs: Vec<f64> = xs.iter().flatten().copied().collect();
+    let mut rng = Pcg64::new(3, 3);
+    let mut small = BatchGaussian::linear(4, 1, &[-0.5]).unwrap();
+    let mut rff = BatchGaussian::fourier(4, 1, 300, &[-0.5], &mut rng).unwrap();
+    let mut long = BatchGaussian::fourier(4, 1, STACK_FEATURE_ROW + 10, &[-0.5], &mut rng).unwrap();
+    for pi in [&mut small, &mut rff, &mut long] {
+        pi.initialize_normalization(&obs).unwrap();
+        let theta: Vec<f64> = (0..pi.num_params()).map(|k| 0.01 * ((k % 7) as f64 - 3.0)).collect();
+        pi.set_params(&[&theta[..theta.len() - 1], &[-0.5]].concat()).unwrap();
+    }
+    assert_policy_allocation_free("BatchGaussian linear", &small, &xs);
+    assert_policy_allocation_free("BatchGaussian rff (300 features)", &rff, &xs);
+    // the long row: the first call on this thread sizes the scratch; afterwards nothing
+    let (first, _) = allocations_in(|| black_box(Policy::log_prob(&long, &xs[0], &[0.1])));
+    assert!(first <= 1, "{first} allocations for the per-thread scratch");
+    assert_policy_allocation_free("BatchGaussian rff (long row, after the first call)", &long, &xs);
+
+    // NAC on the cart-pole's states, from its very first step
+    let env = CartPoleLinear::peters2003();
+    for (what, pi) in [("NAC on BatchGaussian linear", small), ("NAC on BatchGaussian rff", rff)] {
+        let basis = NormalizedQuadraticBasis::new(pi.normalizer().clone()).unwrap();
+        let params = NacParams { convergence: ConvergenceTest::Every { n: 50 }, ..NacParams::default() };
+        let mut nac = Nac::new(params, &env, pi, basis).unwrap();
+        assert_nac_allocation_free(what, &mut nac, &env, 9, 2_000, 5);
+    }
+}

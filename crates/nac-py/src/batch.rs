@@ -30,7 +30,8 @@ fn file_error(e: FileError) -> PyErr {
     }
 }
 
-fn learn_error(e: AlgoError) -> PyErr {
+/// A learner's error as its exception (a non-finite observation or reward: `NonFiniteError`).
+pub(crate) fn learn_error(e: AlgoError) -> PyErr {
     match e {
         AlgoError::NonFiniteInput { .. } => NonFiniteError::new_err(e.to_string()),
         e => algo_error(e, "natural_gradient"),

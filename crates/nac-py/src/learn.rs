@@ -35,6 +35,17 @@ pub struct CallbackEnv<'py> {
 }
 
 impl<'py> CallbackEnv<'py> {
+    /// The environment behind `adapter`: `n`-dimensional states, `m` actions, discount
+    /// `gamma` (checked by the caller).
+    pub(crate) fn new(adapter: Bound<'py, PyAny>, n: usize, m: usize, gamma: f64) -> Self {
+        Self { adapter, n, m, gamma, error: RefCell::new(None) }
+    }
+
+    /// The first exception the adapter raised, if any (taken: the next call sees `None`).
+    pub(crate) fn take_error(&self) -> Option<PyErr> {
+        self.error.borrow_mut().take()
+    }
+
     fn fail(&self, e: PyErr) {
         let mut slot = self.error.borrow_mut();
         if slot.is_none() {
@@ -119,7 +130,7 @@ struct Settings {
     basis_scale: f64,
 }
 
-fn step_rule(step: &str, alpha: Option<f64>, epsilon: Option<f64>) -> PyResult<StepRule> {
+pub(crate) fn step_rule(step: &str, alpha: Option<f64>, epsilon: Option<f64>) -> PyResult<StepRule> {
     match step {
         "kl" => Ok(StepRule::KlBounded { epsilon: epsilon.unwrap_or(0.01) }),
         "fixed" => match alpha {
@@ -141,7 +152,22 @@ struct Curve {
     sigmas: Vec<f64>,
 }
 
-impl Curve {
+/// What [`drive`] records of a run, per policy type: one row per update, the policy's part
+/// of the callback's `info`, and the result's arrays and final policy.
+pub(crate) trait Record<P> {
+    /// Environment steps taken before the learner's (counted in `steps` and `total_steps`).
+    fn steps_before(&self) -> usize {
+        0
+    }
+    /// Records the update just made.
+    fn push(&mut self, progress: Progress, report: &impl UpdateReport, policy: &P);
+    /// Adds the policy's entries to the callback's `info`.
+    fn info<'py>(&self, py: Python<'py>, policy: &P, info: &Bound<'py, PyDict>) -> PyResult<()>;
+    /// Adds the recorded rows and the final policy to the result.
+    fn finish<'py>(self, py: Python<'py>, policy: &P, d: &Bound<'py, PyDict>) -> PyResult<()>;
+}
+
+impl Record<LinearGaussian> for Curve {
     fn push(&mut self, progress: Progress, report: &impl UpdateReport, policy: &LinearGaussian) {
         self.updates.push(progress.updates);
         self.steps.push(progress.steps);
@@ -151,6 +177,26 @@ impl Curve {
         for i in 0..policy.action_dim() {
             self.sigmas.push(policy.sigma(i));
         }
+    }
+
+    fn info<'py>(&self, py: Python<'py>, policy: &LinearGaussian, info: &Bound<'py, PyDict>) -> PyResult<()> {
+        let (gain, sigma) = policy_arrays(py, policy)?;
+        info.set_item("gain", gain)?;
+        info.set_item("sigma", sigma)
+    }
+
+    fn finish<'py>(self, py: Python<'py>, policy: &LinearGaussian, d: &Bound<'py, PyDict>) -> PyResult<()> {
+        let (n, m) = (policy.state_dim(), policy.action_dim());
+        d.set_item("updates", self.updates)?;
+        d.set_item("steps", self.steps)?;
+        d.set_item("estimated_j", to_py1(py, &self.estimated_j))?;
+        d.set_item("step_norm", to_py1(py, &self.step_norm))?;
+        let rows = self.estimated_j.len();
+        d.set_item("gains", PyArray1::from_slice(py, &self.gains).reshape([rows, m, n])?)?;
+        d.set_item("sigmas", PyArray1::from_slice(py, &self.sigmas).reshape([rows, m])?)?;
+        let (gain, sigma) = policy_arrays(py, policy)?;
+        d.set_item("gain", gain)?;
+        d.set_item("sigma", sigma)
     }
 }
 
@@ -165,18 +211,24 @@ fn policy_arrays<'py>(py: Python<'py>, policy: &LinearGaussian) -> PyResult<Poli
     Ok((to_py2(py, &k)?, to_py1(py, &s)))
 }
 
-fn drive<'py, L>(
+/// Runs `learner` on `env` under the executor (the learner's generator seeded by `seed`),
+/// recording every update in `curve`, checking for Ctrl-C and calling `callback(info)`
+/// after each; re-raises the adapter's or the callback's exception; returns the result dict.
+pub(crate) fn drive<'py, L, C>(
     py: Python<'py>,
     mut learner: L,
     env: &CallbackEnv<'py>,
     seed: u64,
     budget: Budget,
     callback: Option<&Bound<'py, PyAny>>,
+    curve: C,
 ) -> PyResult<Bound<'py, PyDict>>
 where
-    L: Learner<CallbackEnv<'py>, Policy = LinearGaussian>,
+    L: Learner<CallbackEnv<'py>>,
+    C: Record<L::Policy>,
 {
-    let curve = RefCell::new(Curve::default());
+    let before = curve.steps_before();
+    let curve = RefCell::new(curve);
     let stopped_by_callback: RefCell<Option<PyErr>> = RefCell::new(None);
     let mut rng = Pcg64::new(u128::from(seed), 0);
     let summary = Executor::new(budget)
@@ -194,15 +246,10 @@ where
             let fill = || -> PyResult<bool> {
                 let p = l.progress();
                 info.set_item("update", p.updates)?;
-                info.set_item("steps", p.steps)?;
+                info.set_item("steps", before + p.steps)?;
                 info.set_item("estimated_j", u.estimated_j())?;
                 info.set_item("step_norm", u.step_norm())?;
-                let k =
-                    Matrix::from_row_major(policy.action_dim(), policy.state_dim(), policy.gain().to_vec())
-                        .map_err(|e| NacError::new_err(e.to_string()))?;
-                info.set_item("gain", to_py2(py, &k)?)?;
-                let s: Vec<f64> = (0..policy.action_dim()).map(|i| policy.sigma(i)).collect();
-                info.set_item("sigma", to_py1(py, &s))?;
+                curve.borrow().info(py, policy, &info)?;
                 let ret = cb.call1((info.clone(),))?;
                 Ok(ret.is_none() || ret.is_truthy()?)
             };
@@ -215,7 +262,7 @@ where
             }
         })
         .run(&mut learner, env, &mut rng);
-    if let Some(e) = env.error.borrow_mut().take() {
+    if let Some(e) = env.take_error() {
         return Err(e);
     }
     if let Some(e) = stopped_by_callback.borrow_mut().take() {
@@ -224,25 +271,13 @@ where
     if let Termination::Error(e) = summary.reason {
         return Err(crate::errors::algo_error(e, "train"));
     }
-    let curve = curve.into_inner();
-    let policy = learner.policy();
-    let (n, m) = (policy.state_dim(), policy.action_dim());
     let d = PyDict::new(py);
     d.set_item("termination", summary.reason.name())?;
     d.set_item("detail", summary.reason.detail())?;
-    d.set_item("total_steps", summary.steps)?;
+    d.set_item("total_steps", before + summary.steps)?;
     d.set_item("total_updates", summary.updates)?;
     d.set_item("final_policy_stable", summary.final_policy_stable)?;
-    d.set_item("updates", curve.updates)?;
-    d.set_item("steps", curve.steps)?;
-    d.set_item("estimated_j", to_py1(py, &curve.estimated_j))?;
-    d.set_item("step_norm", to_py1(py, &curve.step_norm))?;
-    let rows = curve.estimated_j.len();
-    d.set_item("gains", PyArray1::from_slice(py, &curve.gains).reshape([rows, m, n])?)?;
-    d.set_item("sigmas", PyArray1::from_slice(py, &curve.sigmas).reshape([rows, m])?)?;
-    let (gain, sigma) = policy_arrays(py, policy)?;
-    d.set_item("gain", gain)?;
-    d.set_item("sigma", sigma)?;
+    curve.into_inner().finish(py, learner.policy(), &d)?;
     Ok(d)
 }
 
@@ -339,14 +374,14 @@ pub fn train<'py>(
         normalized,
         basis_scale,
     };
-    let env = CallbackEnv { adapter, n: obs_dim, m: action_dim, gamma, error: RefCell::new(None) };
+    let env = CallbackEnv::new(adapter, obs_dim, action_dim, gamma);
     let cb = callback.as_ref();
     match learner {
         "nac" => {
             let basis = QuadraticBasis::new(obs_dim, settings.basis_scale).py_err("basis_scale")?;
             let params = NacParams { step: settings.step, ..NacParams::default() };
             let l = Nac::new(params, &env, policy, basis).py_err("nac")?;
-            drive(py, l, &env, seed, budget, cb)
+            drive(py, l, &env, seed, budget, cb, Curve::default())
         }
         "episodic_nac" => {
             let params = EpisodicNacParams {
@@ -355,7 +390,7 @@ pub fn train<'py>(
                 rollouts_per_update: settings.rollouts_per_update,
             };
             let l = EpisodicNac::new(params, &env, policy).py_err("episodic_nac")?;
-            drive(py, l, &env, seed, budget, cb)
+            drive(py, l, &env, seed, budget, cb, Curve::default())
         }
         "reinforce" | "gpomdp" => {
             let defaults = PolicyGradientParams::default();
@@ -370,7 +405,7 @@ pub fn train<'py>(
                 rollouts_per_update: settings.rollouts_per_update.unwrap_or(defaults.rollouts_per_update),
             };
             let l = PolicyGradientAscent::new(params, &env, policy).py_err(learner)?;
-            drive(py, l, &env, seed, budget, cb)
+            drive(py, l, &env, seed, budget, cb, Curve::default())
         }
         other => Err(ConfigError::new_err(format!(
             "learner: {other:?} is not one of 'nac', 'episodic_nac', 'reinforce', 'gpomdp'"

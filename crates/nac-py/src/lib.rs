@@ -13,6 +13,7 @@ pub mod env;
 pub mod errors;
 pub mod experiment;
 pub mod learn;
+pub mod learn_batch_policy;
 pub mod oracle;
 pub mod sweep;
 
@@ -27,6 +28,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<env::NativeVectorEnv>()?;
     learn::register(m)?;
+    learn_batch_policy::register(m)?;
     batch::register(m)?;
     m.add_function(wrap_pyfunction!(experiment::run_config, m)?)?;
     sweep::register(m)?;

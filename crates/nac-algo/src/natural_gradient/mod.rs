@@ -11,9 +11,13 @@
 //! - [`episodic_nac`]: episodic NAC (NC-2008 Table 2).
 //! - [`batch`]: the batch natural gradient (the compatible regression on a batch of scores,
 //!   GAE advantages, a KL-bounded step) for vectorized environments (issue 22).
+//! - [`initial_normalization`]: the frozen normalization of a batch policy
+//!   ([`BatchGaussian`](nac_policy::batch::BatchGaussian)) set from a batch of its initial
+//!   behaviour, so that NAC and episodic NAC learn on the batch learner's policies.
 
 pub mod batch;
 pub mod convergence;
 pub mod episodic_nac;
+pub mod initial_normalization;
 pub mod lstd_q;
 pub mod nac;

@@ -10,7 +10,12 @@
 //! * [`BatchGaussian`]: `a ~ N(W [φ(ô), 1], diag σ²)` with one state-independent `log σ`
 //!   per action dimension; feature rows, means, samples and scores without allocation;
 //! * the file ([`BatchGaussian::save`], [`BatchGaussian::load`]): versioned, checksummed,
-//!   written atomically ([`codec`]).
+//!   written atomically ([`codec`]);
+//! * [`BatchGaussian`] as a [`Policy`](crate::Policy) (`as_policy.rs`): the state is the raw
+//!   observation, normalized inside by the frozen normalizer
+//!   ([`BatchGaussian::initialize_normalization`]), so the paper's learners (NAC, episodic
+//!   NAC) run on the same policies as the batch learner; [`NormalizedQuadraticBasis`], the
+//!   value basis of NAC's critic over the same normalized observation.
 //!
 //! ```
 //! use nac_policy::batch::BatchGaussian;
@@ -27,14 +32,18 @@
 //! assert_eq!(back, pi);
 //! ```
 
+mod as_policy;
 pub mod codec;
 mod features;
 mod file;
 mod gaussian;
 mod normalizer;
+mod value_basis;
 
+pub use as_policy::STACK_FEATURE_ROW;
 pub use codec::FileError;
 pub use features::{FeatureMap, FourierFeatures, median_bandwidth};
 pub use file::{POLICY_FORMAT_VERSION, POLICY_MAGIC};
 pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD};
 pub use normalizer::{CLIP, ObsNormalizer, VAR_EPS};
+pub use value_basis::NormalizedQuadraticBasis;

@@ -7,7 +7,8 @@
   environment (:class:`nac.vector.NacVectorEnv`);
 * the batch natural gradient on any Gymnasium environment with ``Box`` spaces
   (:func:`train`, :func:`evaluate`, :class:`Policy`, :func:`load_policy`), the paper's
-  learners through a per-step callback (``train(env, "episodic_nac", …)``), and
+  learners through a per-step callback (``train(env, "episodic_nac", …)``; with
+  ``policy="linear"|"rff"`` on the batch learner's policies, :class:`PaperTrainResult`), and
   ``cargo xtask run`` configs (:func:`run`).
 
 Errors are :class:`NacError` (a ``ValueError``) and its subclasses; wrong types raise
@@ -39,6 +40,7 @@ from .oracles import (
     gibbs_policy,
 )
 from .learn import TrainResult, train
+from .paper_learners import PaperTrainResult
 from .batch import BatchTrainResult, EvaluationResult, IterationInfo, default_hyperparams, evaluate, load_policy
 from .experiment import RunResult, Trial, run
 from . import envs, registry, vector
@@ -50,5 +52,5 @@ __all__ = [
     "Policy", "BatchTrainResult", "EvaluationResult", "IterationInfo", "default_hyperparams", "evaluate",
     "load_policy", "NotStabilizableError", "SingularError", "UnstablePolicyError",
     "FisherVectorCheck", "GibbsNaturalGradient", "Lqr", "LqrEvaluation", "LqrOptimum", "Mdp", "MdpEvaluation",
-    "MdpOptimum", "gibbs_policy", "TrainResult", "train", "RunResult", "Trial", "run", "envs", "vector", "__version__",
+    "MdpOptimum", "gibbs_policy", "TrainResult", "PaperTrainResult", "train", "RunResult", "Trial", "run", "envs", "vector", "__version__",
 ]

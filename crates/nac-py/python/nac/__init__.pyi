@@ -24,6 +24,7 @@ from .batch import (
 )
 from .experiment import RunResult as RunResult, Trial as Trial, run as run
 from .learn import TrainResult as TrainResult, train as train
+from .paper_learners import PaperTrainResult as PaperTrainResult
 from .oracles import (
     FisherVectorCheck as FisherVectorCheck,
     GibbsNaturalGradient as GibbsNaturalGradient,

@@ -116,6 +116,14 @@ def train(adapter: Any, obs_dim: int, action_dim: int, gamma: float, learner: st
           rollouts_per_update: Optional[int] = None, baseline: bool = True, normalized: bool = True,
           basis_scale: float = 1.0, callback: Optional[Callable[[dict[str, Any]], Optional[bool]]] = None) -> dict[str, Any]: ...
 
+def train_batch_policy(adapter: Any, obs_dim: int, action_dim: int, gamma: float, learner: str, seed: int, *,
+                       policy: str = "linear", features: int = 300, log_std: np.ndarray,
+                       normalizer_steps: int = 1000, max_updates: Optional[int] = None,
+                       max_steps: Optional[int] = None, step: str = "kl", alpha: Optional[float] = None,
+                       epsilon: Optional[float] = None, horizon: Optional[int] = None,
+                       rollouts_per_update: Optional[int] = None, baseline: bool = True, lam: float = 0.0,
+                       callback: Optional[Callable[[dict[str, Any]], Optional[bool]]] = None) -> dict[str, Any]: ...
+
 def run_config(*, toml: Optional[str] = None, json: Optional[str] = None, label: str = "<config>",
                out: Optional[str] = None) -> dict[str, Any]: ...
 

@@ -127,7 +127,14 @@ def train(
       ``policy`` (``"linear"`` or ``"rff"``), ``num_envs``, ``vectorization``, ``progress``,
       ``callback``, ``checkpoint``, ``checkpoint_every``, ``resume`` and the
       hyperparameters of :data:`nac.batch.DEFAULTS` (docs/python.md).
-    * ``"episodic_nac"``, ``"nac"``, ``"reinforce"``, ``"gpomdp"``: the paper's learners on a
+    * ``"episodic_nac"`` or ``"nac"`` with ``policy="linear"`` or ``"rff"``: the paper's
+      learner on the batch learner's policies (normalization frozen from an initial batch of
+      the initial policy), on an env id or a ``gymnasium.Env``, stepped one transition at a
+      time through the per-step callback (:func:`nac.paper_learners.train_paper`); returns a
+      :class:`nac.paper_learners.PaperTrainResult` (``res.policy`` a :class:`nac.Policy`,
+      ``res.history``).
+    * ``"episodic_nac"``, ``"nac"``, ``"reinforce"``, ``"gpomdp"`` without ``policy``: the
+      paper's learners on a linear-Gaussian policy over hand-made ``features`` of a
       ``gymnasium.Env`` through a per-step callback (:func:`train_callback`); returns a
       :class:`TrainResult`.
     """
@@ -138,11 +145,18 @@ def train(
             vectorization=vectorization, progress=progress, callback=callback, checkpoint=checkpoint,
             checkpoint_every=checkpoint_every, resume=resume, **kwargs,
         )
-    for name, value in [("policy", policy), ("num_envs", num_envs), ("vectorization", vectorization),
+    for name, value in [("num_envs", num_envs), ("vectorization", vectorization),
                         ("progress", progress), ("checkpoint", checkpoint),
                         ("checkpoint_every", checkpoint_every), ("resume", resume)]:
         if value is not None:
             raise ConfigError(f"{name}: only the batch natural gradient (learner=None) takes it")
+    if policy is not None:
+        if learner not in ("episodic_nac", "nac"):
+            raise ConfigError(f"policy: only the batch natural gradient (learner=None) and learner='episodic_nac' "
+                              f"or 'nac' take it, not learner={learner!r}")
+        from .paper_learners import train_paper
+        return train_paper(env, learner, policy=policy, total_steps=total_steps, seed=seed, callback=callback,
+                           **kwargs)
     if total_steps is not None:
         kwargs.setdefault("max_steps", total_steps)
     return train_callback(env, learner, seed=seed, callback=callback, **kwargs)

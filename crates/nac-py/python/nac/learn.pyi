@@ -9,6 +9,7 @@ from gymnasium.vector import VectorEnv
 from numpy.typing import ArrayLike, NDArray
 
 from .batch import BatchTrainResult, IterationInfo
+from .paper_learners import PaperTrainResult
 
 _Array = NDArray[np.float64]
 Features = Union[str, Callable[[_Array], ArrayLike]]
@@ -68,6 +69,17 @@ def mean_return(
 
 _PaperLearner = Literal["episodic_nac", "nac", "reinforce", "gpomdp"]
 
+@overload
+def train(
+    env: Union[str, gym.Env[Any, Any]],
+    learner: Literal["episodic_nac", "nac"],
+    *,
+    policy: Literal["linear", "rff"],
+    total_steps: Optional[int] = None,
+    seed: int = 0,
+    callback: Optional[Callable[[dict[str, Any]], Optional[bool]]] = None,
+    **kwargs: Any,
+) -> PaperTrainResult: ...
 @overload
 def train(
     env: gym.Env[Any, Any],
