@@ -17,6 +17,7 @@ class Trial:
     initial_params: NDArray[np.float64]
     final_params: NDArray[np.float64]
     final_j: Optional[float]
+    final_policy_stable: Optional[bool]
     curve: dict[str, NDArray[np.float64]]
     diagnostics: dict[str, Any]
 

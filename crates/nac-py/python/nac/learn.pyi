@@ -31,6 +31,7 @@ class TrainResult:
     sigma: _Array
     total_steps: int
     total_updates: int
+    final_policy_stable: Optional[bool] = None
     def act(self, features: ArrayLike) -> _Array: ...
 
 def train_callback(
