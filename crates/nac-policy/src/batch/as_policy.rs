@@ -12,8 +12,12 @@
 //!   ([`sample_from_features`](BatchGaussian::sample_from_features),
 //!   [`log_prob_from_features`](BatchGaussian::log_prob_from_features),
 //!   [`score_from_features`](BatchGaussian::score_from_features)) on the feature row of `x`;
-//! * the point Fisher is the closed form of the type's docs: block diagonal, `φ̃φ̃ᵀ/σ_i²` for
-//!   row `i` of `W` and 2 for each `log σ_i`;
+//!   for the MLP, whose features have parameters, the score is the type's backward pass
+//!   ([`BatchGaussian::score`]);
+//! * the point Fisher: for the linear and Fourier maps the closed form of the type's docs,
+//!   block diagonal, `φ̃φ̃ᵀ/σ_i²` for row `i` of `W` and 2 for each `log σ_i`; for the MLP
+//!   `JᵀΣ⁻¹J` over the mean's parameters (`J = ∂μ/∂θ`) and `2I` over `log σ`, with the rows
+//!   of `J` read off `m` scores: at `u = μ(x) + σ_i e_i` the score's mean part is `J_iᵀ/σ_i`;
 //! * [`project_params`](Policy::project_params) clamps each `log σ_i` into
 //!   `[MIN_LOG_STD, MAX_LOG_STD]`, so an actor step never ends a run on the bound.
 //!
@@ -29,10 +33,13 @@
 //! and is reused afterwards: no allocation per step, only at a thread's first call with a
 //! longer row. A thread-local rather than a `RefCell` in the policy, so the policy stays
 //! `Sync` and its equality and file format do not see a cache; the closure that reads the row
-//! never re-enters this module, so the `RefCell` borrow cannot fail.
+//! never re-enters this module, so the `RefCell` borrow cannot fail. The MLP's score and
+//! Fisher need the type's [`Workspace`] (the forward pass's activations): one per thread
+//! likewise, made at the thread's first call for a policy of those sizes (and again only when
+//! the thread switches to a policy of other sizes).
 
 use super::features::{FeatureMap, median_bandwidth};
-use super::gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD};
+use super::gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD, Workspace};
 use crate::error::invalid;
 use crate::{Policy, PolicyError};
 use std::cell::RefCell;
@@ -44,8 +51,38 @@ pub const STACK_FEATURE_ROW: usize = 512;
 /// The short stack tier (module docs).
 const SMALL_ROW: usize = 32;
 
+/// The sizes a [`Workspace`] scratch fits: `(n, first hidden layer, F, d, m)`.
+type WorkspaceKey = (usize, usize, usize, usize, usize);
+
+/// The MLP's per-thread scratch: its workspace, a score of length `d`, an action of length `m`.
+struct MlpScratch {
+    key: WorkspaceKey,
+    ws: Workspace,
+    psi: Vec<f64>,
+    u: Vec<f64>,
+}
+
 thread_local! {
     static LONG_ROW: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    static MLP_SCRATCH: RefCell<Option<MlpScratch>> = const { RefCell::new(None) };
+}
+
+/// Runs `f` with this thread's [`MlpScratch`] for `pi` (made on first use, or for a policy
+/// of other sizes).
+fn with_mlp_scratch<T>(pi: &BatchGaussian, f: impl FnOnce(&mut MlpScratch) -> T) -> T {
+    let h1 = match pi.feature_map() {
+        FeatureMap::Mlp(h) => h.hidden()[0],
+        _ => 0,
+    };
+    let (m, d) = (BatchGaussian::action_dim(pi), BatchGaussian::num_params(pi));
+    let key = (pi.obs_dim(), h1, pi.feature_dim(), d, m);
+    MLP_SCRATCH.with(|cell| {
+        let mut slot = cell.borrow_mut();
+        if slot.as_ref().is_none_or(|s| s.key != key) {
+            *slot = Some(MlpScratch { key, ws: pi.workspace(), psi: vec![0.0; d], u: vec![0.0; m] });
+        }
+        f(slot.as_mut().expect("made above"))
+    })
 }
 
 /// Runs `f` on the feature row of the raw observation `x` in a stack array of `N` entries.
@@ -153,15 +190,46 @@ impl Policy for BatchGaussian {
 
     #[inline]
     fn score(&self, x: &[f64], u: &[f64], psi: &mut [f64]) {
-        with_row(self, x, |phi| self.score_from_features(phi, u, psi))
+        if self.feature_map().has_params() {
+            with_mlp_scratch(self, |s| BatchGaussian::score(self, x, u, &mut s.ws, psi))
+        } else {
+            with_row(self, x, |phi| self.score_from_features(phi, u, psi))
+        }
     }
 
-    /// Block diagonal: `φ̃φ̃ᵀ/σ_i²` for row `i` of `W`, 2 for each `log σ_i`.
+    /// Linear and Fourier maps: block diagonal, `φ̃φ̃ᵀ/σ_i²` for row `i` of `W`, 2 for each
+    /// `log σ_i`. The MLP: `JᵀΣ⁻¹J` over the mean's parameters from `m` scores, `2I` over
+    /// `log σ` (module docs).
     fn all_action_fisher(&self, x: &[f64], out: &mut [f64]) {
         let (m, f, d) =
             (BatchGaussian::action_dim(self), self.feature_dim(), BatchGaussian::num_params(self));
         debug_assert_eq!(out.len(), d * d);
         out.fill(0.0);
+        let logs = self.log_std_range();
+        if self.feature_map().has_params() {
+            with_mlp_scratch(self, |s| {
+                self.mean(x, &mut s.ws, &mut s.u);
+                for i in 0..m {
+                    let mu_i = s.u[i];
+                    s.u[i] = mu_i + self.sigma(i);
+                    BatchGaussian::score(self, x, &s.u, &mut s.ws, &mut s.psi);
+                    s.u[i] = mu_i;
+                    // v = J_iᵀ/σ_i outside the log σ entries: F += v vᵀ (the same bits in
+                    // both triangles)
+                    let v = &s.psi;
+                    for k in (0..d).filter(|k| !logs.contains(k)) {
+                        let row = &mut out[k * d..(k + 1) * d];
+                        for l in (0..d).filter(|l| !logs.contains(l)) {
+                            row[l] += v[k] * v[l];
+                        }
+                    }
+                }
+            });
+            for k in logs {
+                out[k * d + k] = 2.0;
+            }
+            return;
+        }
         with_row(self, x, |phi| {
             for i in 0..m {
                 let s = self.sigma(i);
@@ -183,9 +251,8 @@ impl Policy for BatchGaussian {
     /// Clamps each `log σ_i` into `[MIN_LOG_STD, MAX_LOG_STD]` (non-finite entries are left
     /// for [`set_params`](Policy::set_params) to refuse).
     fn project_params(&self, theta: &mut [f64]) -> bool {
-        let start = BatchGaussian::action_dim(self) * self.feature_dim();
         let mut changed = false;
-        for l in theta.iter_mut().skip(start) {
+        for l in &mut theta[self.log_std_range()] {
             if l.is_finite() && !(MIN_LOG_STD..=MAX_LOG_STD).contains(l) {
                 *l = l.clamp(MIN_LOG_STD, MAX_LOG_STD);
                 changed = true;
@@ -201,8 +268,9 @@ mod tests {
     use crate::testutil::{check_score_fd, fd_score};
     use rand_pcg::Pcg64;
 
-    /// A linear and two Fourier policies (one with a row too long for the stack), with
-    /// normalization statistics and generic parameters.
+    /// A linear, two Fourier (one with a row too long for the stack) and an MLP policy, with
+    /// normalization statistics and generic parameters (every one nonzero: the MLP's layers
+    /// get a gradient).
     fn policies() -> Vec<BatchGaussian> {
         let mut rng = Pcg64::new(11, 0);
         let obs = [0.0, 1.0, 2.0, 1.0, 3.0, -2.0, 0.5, 0.0, 0.0, -1.0, 2.0, 1.0];
@@ -210,6 +278,7 @@ mod tests {
             BatchGaussian::linear(3, 2, &[-0.3, 0.2]).unwrap(),
             BatchGaussian::fourier(3, 2, 7, &[0.1, -0.5], &mut rng).unwrap(),
             BatchGaussian::fourier(3, 1, STACK_FEATURE_ROW + 40, &[0.0], &mut rng).unwrap(),
+            BatchGaussian::mlp(3, 2, [4, 3], &[0.1, -0.2], &mut rng).unwrap(),
         ];
         for pi in &mut v {
             pi.initialize_normalization(&obs).unwrap();
@@ -244,7 +313,11 @@ mod tests {
                 );
                 let (mut psi, mut own) = (vec![0.0; d], vec![0.0; d]);
                 Policy::score(&pi, &x, &u, &mut psi);
-                pi.score_from_features(&phi, &u, &mut own);
+                if pi.feature_map().has_params() {
+                    BatchGaussian::score(&pi, &x, &u, &mut pi.workspace(), &mut own);
+                } else {
+                    pi.score_from_features(&phi, &u, &mut own);
+                }
                 assert_eq!(psi, own);
                 check_score_fd(&pi, &x, &u, 1e-6);
                 // the fault twin: one sign wrong, at the entry with the largest gradient
@@ -266,7 +339,7 @@ mod tests {
     /// entry's sign flipped (the fault twin) lies outside those bounds.
     #[test]
     fn the_point_fisher_is_the_mean_of_the_score_outer_product_and_a_wrong_sign_is_caught() {
-        for pi in policies().into_iter().take(2) {
+        for pi in policies().into_iter().filter(|pi| pi.feature_dim() <= STACK_FEATURE_ROW) {
             let d = Policy::num_params(&pi);
             let x = [1.0, 0.0, 0.3];
             let mut f = vec![0.0; d * d];
@@ -302,7 +375,9 @@ mod tests {
                     assert_eq!(f[k * d + l], f[l * d + k]);
                 }
             }
-            assert_eq!(f[d * d - 1], 2.0);
+            for k in pi.log_std_range() {
+                assert_eq!(f[k * d + k], 2.0);
+            }
             let big = (0..d * d)
                 .filter(|&i| i / d != i % d)
                 .max_by(|&a, &b| f[a].abs().total_cmp(&f[b].abs()))
@@ -340,6 +415,14 @@ mod tests {
         assert_eq!((theta[3], theta[0]), (MAX_LOG_STD, 1e9));
         theta[3] = f64::NAN;
         assert!(!pi.project_params(&mut theta), "non-finite entries are set_params' to refuse");
+        // the MLP's layers follow log σ in θ and are not bounded
+        let mlp = BatchGaussian::mlp(2, 1, [2, 2], &[0.0], &mut Pcg64::new(2, 2)).unwrap();
+        let mut theta = Policy::params(&mlp).to_vec();
+        theta[mlp.log_std_range().end] = 50.0;
+        assert!(!mlp.project_params(&mut theta));
+        theta[mlp.log_std_range().start] = -50.0;
+        assert!(mlp.project_params(&mut theta));
+        assert_eq!(theta[mlp.log_std_range().start], MIN_LOG_STD);
         assert_eq!(pi.linear_gain(), None);
     }
 }
