@@ -2,7 +2,7 @@
 //! batch of observations of the initial policy, before NAC or episodic NAC learn on it.
 //!
 //! The batch natural gradient merges every batch into its policy's normalizer; the paper's
-//! learners see the policy only through [`Policy`](nac_policy::Policy), which never changes
+//! learners see the policy only through [`Policy`], which never changes
 //! the statistics (a moving normalization would change the meaning of the critic's features
 //! and of every stored score while the critic accumulates them). So they run on a
 //! normalization frozen at the start: [`initialize_normalization`] rolls the initial policy
