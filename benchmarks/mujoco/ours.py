@@ -71,7 +71,9 @@ def run(trial: Trial, progress=None) -> dict:
         state.update(env_s=float(info.env_seconds), step=int(info.step), policy=info.policy)
         record(state["step"])
 
-    res = nac.train(trial.task, total_steps=trial.budget, seed=trial.seed, callback=on_iteration, progress=False)
+    # an ablation (ablate.py) changes some defaults: they are part of the trial's key
+    overrides = dict(trial.hyperparams.get("overrides", {}))
+    res = nac.train(trial.task, total_steps=trial.budget, seed=trial.seed, callback=on_iteration, progress=False, **overrides)
     # the API makes only full batches (never more than total_steps): the final policy is in
     # force at the budget's last checkpoints when the last batch ends short of them
     state["policy"] = res.policy

@@ -4,6 +4,7 @@
 #   benchmarks/mujoco/run.sh                       # every unfinished trial, then the report
 #   benchmarks/mujoco/run.sh --learner trpo        # only the peer
 #   benchmarks/mujoco/run.sh --shard 1/3           # one shard of the plan (k mod 3 = 1)
+#   benchmarks/mujoco/run.sh ablate --task Hopper-v5  # the ablations (ablate.py), then their table
 #
 # Makes its own venv, target/bench-venv (gymnasium[mujoco], sb3-contrib with torch, and this
 # project's package: pip install ./crates/nac-py), re-installing only what changed; then runs
@@ -36,6 +37,13 @@ if [ "${BENCH_SKIP_NAC:-0}" != 1 ] && [ "$(cat "$VENV/.bench-nac" 2>/dev/null)" 
     echo "$stamp_nac" > "$VENV/.bench-nac"
 fi
 
+if [ "${1:-}" = ablate ]; then
+    shift
+    status=0
+    nice -n 19 "$PY" benchmarks/mujoco/ablate.py run "$@" || status=$?
+    "$PY" benchmarks/mujoco/ablate.py report
+    exit $status
+fi
 nice -n 19 "$PY" benchmarks/mujoco/bench.py env > /dev/null
 status=0
 nice -n 19 "$PY" benchmarks/mujoco/bench.py run "$@" || status=$?

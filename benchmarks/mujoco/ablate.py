@@ -1,0 +1,138 @@
+"""Ablations of this project's learner: one hyperparameter changed at a time from the defaults
+(`nac.default_hyperparams()`), scored by the benchmark's protocol at 300 000 steps
+(docs/mujoco.md, "Ablations").
+
+    python ablate.py run    [--variant V,…] [--task T,…] [--seed S,…] [--list]
+    python ablate.py report
+
+Normally started as `benchmarks/mujoco/run.sh ablate …`, which makes the venv first. Trials
+are keyed like the benchmark's (plan.Trial: the protocol, the defaults, the overrides, task,
+budget, seed) and stored in docs/mujoco/ablation/runs/: a finished trial is never rerun, an
+interrupted one starts over, so the command resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import plan  # noqa: E402
+import stats  # noqa: E402
+import store  # noqa: E402
+
+OUT = HERE.parents[1] / "docs" / "mujoco" / "ablation"
+BUDGET = 300_000
+SEEDS = [0, 1]
+
+#: One change each from the defaults; "defaults" is the reference row.
+VARIANTS: dict[str, dict] = {
+    "defaults": {},
+    "gamma=0.995": {"gamma": 0.995},
+    "epsilon=0.02": {"epsilon": 0.02},
+    "init_std=0.5": {"init_std": 0.5},
+    "policy=rff": {"policy": "rff"},
+    "gamma=0.999": {"gamma": 0.999},
+    "epsilon=0.01": {"epsilon": 0.01},
+    "batch_steps=4096": {"batch_steps": 4096},
+    "lam=0.95": {"lam": 0.95},
+    "epsilon=0.1": {"epsilon": 0.1},
+    "backtracking": {"backtracking": True},
+    "fisher=analytic": {"fisher": "analytic"},
+}
+
+
+def trials(variants=None, tasks=None, seeds=None) -> list[tuple[str, plan.Trial]]:
+    import ours
+
+    out = []
+    for v in variants or VARIANTS:
+        if v not in VARIANTS:
+            raise SystemExit(f"--variant: unknown {v!r}; expected some of {', '.join(VARIANTS)}")
+        for task in tasks or plan.TASKS:
+            base = ours.hyperparams(task)
+            hp = {**base, "overrides": VARIANTS[v]} if VARIANTS[v] else base
+            for s in seeds or SEEDS:
+                out.append((v, plan.Trial("nac", task, BUDGET, s, hp)))
+    return out
+
+
+def cmd_run(args) -> int:
+    import bench
+
+    runs = OUT / "runs"
+    sel = trials(_split(args.variant), _split(args.task), [int(s) for s in _split(args.seed)] or None)
+    # variant by variant (in VARIANTS' order, most telling first), cheapest task first: a
+    # partial run fills whole rows of the table
+    sel.sort(key=lambda vt: (vt[1].seed, list(VARIANTS).index(vt[0]), plan.TASKS.index(vt[1].task)))
+    todo = [(v, t) for v, t in sel if not store.is_finished(runs, t.name)]
+    print(f"{len(sel)} ablation trial(s), {len(sel) - len(todo)} finished, {len(todo)} to run", flush=True)
+    failed = 0
+    for k, (v, t) in enumerate(todo):
+        print(f"[{k + 1}/{len(todo)}] {v}: {t.name}", flush=True)
+        if args.list:
+            continue
+        try:
+            bench.run_one(t, runs)
+        except KeyboardInterrupt:
+            raise
+        except Exception as e:  # noqa: BLE001 — one failing trial must not stop the others
+            failed += 1
+            print(f"  failed: {e!r}", file=sys.stderr, flush=True)
+    return 1 if failed else 0
+
+
+def cmd_report(args) -> int:
+    runs = OUT / "runs"
+    rows = {}
+    for v, t in trials():
+        d = runs / t.name
+        if not store.is_finished(runs, t.name):
+            continue
+        curve = store.read_curve(d / store.CURVE_FILE)
+        final = [r for r in curve if r["step"] == BUDGET]
+        if final:
+            rows.setdefault((v, t.task), []).append(float(final[0]["eval_mean"]))
+    tasks = [t for t in plan.TASKS if any(k[1] == t for k in rows)]
+    lines = [
+        f"| variant | {' | '.join(tasks)} |",
+        "|---|" + "---|" * len(tasks),
+    ]
+    for v in VARIANTS:
+        cells = []
+        for task in tasks:
+            xs = rows.get((v, task))
+            cells.append("—" if not xs else f"{stats.iqm(xs):.1f} (n={len(xs)})")
+        if any(c != "—" for c in cells):
+            lines.append(f"| {v} | {' | '.join(cells)} |")
+    text = "\n".join(lines) + "\n"
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "table.md").write_text(text)
+    (OUT / "variants.json").write_text(json.dumps(VARIANTS, indent=1) + "\n")
+    print(text)
+    return 0
+
+
+def _split(s: str) -> list[str]:
+    return [x for x in (s or "").split(",") if x]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--variant", default="")
+    r.add_argument("--task", default="")
+    r.add_argument("--seed", default="")
+    r.add_argument("--list", action="store_true")
+    sub.add_parser("report")
+    args = p.parse_args(argv)
+    return {"run": cmd_run, "report": cmd_report}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
