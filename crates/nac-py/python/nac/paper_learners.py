@@ -152,6 +152,11 @@ def train_paper(
     environment steps (the ``normalizer_steps`` of the frozen normalization included) and/or
     ``max_updates`` updates (module docs).
 
+    The normalization is frozen: the statistics (and the ``"rff"`` bandwidth) come from
+    ``normalizer_steps`` steps of the initial policy ``W = 0`` before learning and never
+    change; ``normalizer_steps=0`` keeps the identity. Episodic NAC finishes its last batch of
+    rollouts, so its run may exceed ``total_steps`` by less than one batch; NAC stops at it.
+
     ``env``: an env id or a ``gymnasium.Env`` with 1-D ``Box`` spaces. The initial ``σ`` is
     ``init_std`` times the action space's half-range. The step is KL-bounded (``epsilon``,
     default 0.01) unless ``step="fixed"`` with ``alpha``. Episodic NAC: rollouts of
