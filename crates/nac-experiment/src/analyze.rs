@@ -175,7 +175,21 @@ mod tests {
     use super::*;
     use serde_json::Value;
 
-    const SCALAR: &str = include_str!("../../../docs/examples/analyze-scalar.json");
+    /// The scalar example (the Fig. 1 system at k = −0.5, σ = 0.2), as in
+    /// `docs/examples/analyze-scalar.json`; kept here so the packaged crate's tests need no
+    /// file outside the crate.
+    pub(super) const SCALAR: &str = r#"{
+  "A": [[1.0]],
+  "B": [[1.0]],
+  "Q": [[0.5]],
+  "R": [[0.05]],
+  "gamma": 0.95,
+  "mu0": [0.3],
+  "S0": [[0.0001]],
+  "K": [[-0.5]],
+  "sigma": [0.2]
+}
+"#;
 
     fn with(field: &str, value: &str) -> String {
         let mut v: Value = serde_json::from_str(SCALAR).unwrap();
@@ -283,7 +297,7 @@ mod properties {
             which in 0usize..12,
         ) {
             let _ = analyze_str(&s);
-            let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples/analyze-scalar.json")).unwrap();
+            let base = super::tests::SCALAR;
             let mut chars: Vec<char> = base.chars().collect();
             let at = cut % (chars.len() + 1);
             let end = (at + len).min(chars.len());
@@ -300,7 +314,7 @@ mod properties {
             out[i] = format!("{key}: {v}{comma}");
             let _ = analyze_str(&out.join("\n"));
             // a hostile value in place of one number inside a matrix or vector
-            let numbers: Vec<(usize, usize)> = number_spans(&base);
+            let numbers: Vec<(usize, usize)> = number_spans(base);
             prop_assert!(numbers.len() >= 10, "found only {} numbers", numbers.len());
             let (a, b) = numbers[which % numbers.len()];
             let _ = analyze_str(&format!("{}{v}{}", &base[..a], &base[b..]));
