@@ -23,3 +23,11 @@ def test_pendulum_example_runs_and_reports_its_curve(tmp_path):
               "--json", str(tmp_path / "curve.json"))
     assert "improvement over the initial policy" in out
     assert (tmp_path / "curve.json").exists()
+
+
+def test_batch_example_trains_saves_loads_and_evaluates(tmp_path):
+    policy = tmp_path / "pendulum.nacpol"
+    out = run("examples/python/batch_pendulum.py", "--steps", "4096", "--out", str(policy))
+    assert "step_budget after 4096 steps" in out, out
+    assert "loaded policy: mean return" in out and "over 10 episodes" in out, out
+    assert policy.stat().st_size > 0

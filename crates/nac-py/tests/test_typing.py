@@ -40,7 +40,8 @@ def test_mypy_strict_catches_a_misuse_of_the_oracle(tmp_path):
 
 def test_the_stubs_of_the_python_modules_match_the_runtime():
     # every public name, signature and dataclass field of nac's Python modules, as imported
-    cmd = [sys.executable, "-m", "mypy.stubtest", "nac", "--ignore-missing-stub",
+    # (no --ignore-missing-stub: a public runtime name the stubs lack is an error)
+    cmd = [sys.executable, "-m", "mypy.stubtest", "nac",
            "--allowlist", str(ROOT / "crates/nac-py/stubtest-allowlist.txt"),
            "--mypy-config-file", str(ROOT / "examples/python/mypy.ini")]
     out = subprocess.run(cmd, cwd=ROOT / "target", capture_output=True, text=True, timeout=600)

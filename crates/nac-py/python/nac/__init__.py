@@ -52,5 +52,6 @@ __all__ = [
     "Policy", "BatchTrainResult", "EvaluationResult", "IterationInfo", "default_hyperparams", "evaluate",
     "load_policy", "NotStabilizableError", "SingularError", "UnstablePolicyError",
     "FisherVectorCheck", "GibbsNaturalGradient", "Lqr", "LqrEvaluation", "LqrOptimum", "Mdp", "MdpEvaluation",
-    "MdpOptimum", "gibbs_policy", "TrainResult", "PaperTrainResult", "train", "RunResult", "Trial", "run", "envs", "vector", "__version__",
+    "MdpOptimum", "gibbs_policy", "TrainResult", "PaperTrainResult", "train", "RunResult", "Trial", "run", "envs",
+    "registry", "vector", "__version__",
 ]

@@ -37,4 +37,11 @@ from .oracles import (
     gibbs_policy as gibbs_policy,
 )
 
-__all__: list[str]
+__all__ = [
+    "ConfigError", "LearnerError", "NacError", "NonFiniteError", "PolicyFileError", "UnsupportedSpaceError",
+    "Policy", "BatchTrainResult", "EvaluationResult", "IterationInfo", "default_hyperparams", "evaluate",
+    "load_policy", "NotStabilizableError", "SingularError", "UnstablePolicyError",
+    "FisherVectorCheck", "GibbsNaturalGradient", "Lqr", "LqrEvaluation", "LqrOptimum", "Mdp", "MdpEvaluation",
+    "MdpOptimum", "gibbs_policy", "TrainResult", "PaperTrainResult", "train", "RunResult", "Trial", "run", "envs",
+    "registry", "vector", "__version__",
+]

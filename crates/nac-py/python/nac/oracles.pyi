@@ -6,6 +6,8 @@ from typing import Any, Callable, Optional
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._native import SingularError as SingularError
+
 _Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
@@ -123,3 +125,8 @@ class Mdp:
     def gibbs_natural_gradient(self, theta: ArrayLike, solve: str = "min_norm") -> GibbsNaturalGradient: ...
 
 def gibbs_policy(theta: ArrayLike) -> _Array: ...
+
+__all__ = [
+    "Lqr", "LqrEvaluation", "LqrOptimum", "FisherVectorCheck",
+    "Mdp", "MdpEvaluation", "MdpOptimum", "GibbsNaturalGradient", "gibbs_policy", "SingularError",
+]
