@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from ._native import Policy
 
 DEFAULTS: dict[str, Any]
+MLP_HIDDEN: tuple[int, int]
 
 def default_hyperparams(env_id: Optional[str] = None) -> dict[str, Any]: ...
 
