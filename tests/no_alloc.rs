@@ -597,12 +597,27 @@ fn tabular_learners_never_allocate_per_step() {
 #[test]
 fn an_executor_run_of_nac_allocates_a_constant_not_per_step() {
     let solver = CriticSolver::Recursive { delta: 1e-12 };
-    let (env, mut nac) = cartpole_nac(solver, 0.0);
-    let s = assert_no_allocation("NAC executor run, no observer", || {
-        nac::algo::run(&mut nac, &env, &mut Pcg64::new(42, 1), Budget::steps(20_000))
-    });
-    assert_eq!((s.reason, s.steps), (Termination::StepBudget, 20_000));
-    assert!(s.updates >= 10, "only {} actor updates in the counted run: vacuous", s.updates);
+    // A run ends with one stability check of the final gain (`Learner::final_radius`: an
+    // eigenvalue problem, once per run, issue 23). Counted by a second route, the check
+    // alone on the same gain must make every allocation the whole run makes.
+    let unobserved = |steps: usize| {
+        let (env, mut nac) = cartpole_nac(solver, 0.0);
+        let (n, s) =
+            allocations_in(|| nac::algo::run(&mut nac, &env, &mut Pcg64::new(42, 1), Budget::steps(steps)));
+        assert_eq!((s.reason, s.steps), (Termination::StepBudget, steps));
+        let gain = nac.policy().linear_gain().expect("a linear-Gaussian policy has a gain").to_vec();
+        let (check, radius) = allocations_in(|| env.gain_radius(&gain));
+        assert!(radius.is_some(), "the cart-pole has an oracle for the gain's stability");
+        (n, check, s.updates)
+    };
+    let (n, check, updates) = unobserved(20_000);
+    assert!(updates >= 10, "only {updates} actor updates in the counted run: vacuous");
+    assert_eq!(
+        n, check,
+        "NAC executor run, no observer: {n} heap allocation(s), of which the end-of-run stability check \
+         makes {check}: the rest are inside the per-step loop"
+    );
+    assert_eq!(unobserved(2_000).0, n, "the executor's allocations grow with the steps");
     let observed = |steps: usize| {
         let (env, mut nac) = cartpole_nac(solver, 0.0);
         let mut seen = 0;
@@ -624,7 +639,10 @@ fn an_executor_run_of_nac_allocates_a_constant_not_per_step() {
     );
     assert!(long_updates >= 10 && long_updates > short_updates, "{short_updates} vs {long_updates}: vacuous");
     assert_eq!(short, long, "the executor's allocations grow with the steps");
-    assert!(long <= 2, "{long} allocations: more than the observer's box and list");
+    assert!(
+        long <= 2 + check,
+        "{long} allocations: more than the observer's box and list and the end-of-run check"
+    );
 }
 
 /// The batch learners (REINFORCE/GPOMDP ascent, episodic NAC) return their estimate in
