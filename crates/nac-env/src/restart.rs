@@ -23,8 +23,8 @@ impl<E: Environment> Restarting<E> {
     pub fn new(inner: E, p: f64) -> Result<Self, EnvError> {
         if !(p.is_finite() && (0.0..1.0).contains(&p)) {
             return Err(EnvError::InvalidParameter {
-                name: "restart probability",
-                reason: format!("must lie in [0, 1), got {p:?}"),
+                name: "p",
+                reason: format!("the restart probability must lie in [0, 1), got {p:?}"),
             });
         }
         Ok(Self { inner, p })
