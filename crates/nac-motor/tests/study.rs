@@ -1,5 +1,6 @@
-//! The scaling study's own tests: every method learns the 2-link reach, the statistics, the
-//! determinism across thread counts, and the settings' errors.
+//! The scaling study's own tests: the 2-link reach (every method reaches the threshold, every
+//! final primitive but REINFORCE's ends within 10 cm), the statistics, the determinism across
+//! thread counts, and the settings' errors.
 
 use nac_motor::study::{
     Method, StudyError, StudySettings, Trial, TrialSpec, cell_episode, quantile, run_study, run_trial,

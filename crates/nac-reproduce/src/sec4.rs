@@ -831,7 +831,8 @@ mod tests {
         let good = bradtke_learning(2003, Fault::None).unwrap();
         eprintln!("{good:?}");
         assert!(good.pass(), "{good:?}");
-        assert!(good.rel_spread > 0.0 && good.median_rel_error > 0.0, "noise-free in effect: {good:?}");
+        // noise-free, the replicas agree to rounding (spread 2e-11): this one is a statistic
+        assert!(good.rel_spread > 1e-4 && good.median_rel_error > 1e-4, "noise-free in effect: {good:?}");
         let bad = bradtke_learning(2003, Fault::WrongSampledDynamics).unwrap();
         eprintln!("{bad:?}");
         assert!(!bad.pass() && bad.max_z > MAX_Z, "Bradtke sampling the wrong system passed: {bad:?}");
