@@ -153,8 +153,12 @@ mod tests {
             let reps = 400;
             for _ in 0..reps {
                 let x: Vec<f64> = (0..20).map(|_| StandardNormal.sample(&mut data_rng)).collect();
-                let pool = if broken { 10 } else { 20 };
-                let e = resample_from(&x, pool, Statistic::Mean, 1000, &mut boot_rng);
+                // the bootstrap itself, or the twin drawing from the first half only
+                let e = if broken {
+                    resample_from(&x, 10, Statistic::Mean, 1000, &mut boot_rng)
+                } else {
+                    bootstrap(&x, Statistic::Mean, 1000, &mut boot_rng)
+                };
                 covered += usize::from(e.lo <= 0.0 && 0.0 <= e.hi);
                 width += (e.hi - e.lo) / reps as f64;
             }

@@ -183,8 +183,11 @@ where
         .observe_every(1, |l: &L, u: &L::Update| {
             let policy = l.policy();
             curve.borrow_mut().push(l.progress(), u, policy);
-            // Ctrl-C: the GIL is held (the adapter is Python), so a pending signal's handler
-            // runs here after every update and its exception (KeyboardInterrupt) ends the run
+            // Ctrl-C: the GIL is held and the adapter is Python, so the interpreter raises a
+            // pending KeyboardInterrupt inside the adapter's next `step` (which ends the run
+            // with it, see `CallbackEnv::fail`); this check after every update is a second line
+            // for an update that calls no Python. test_interrupt.py measures the first: with
+            // this check removed it still passes (measured), with the adapter it cannot fail
             if let Err(e) = py.check_signals() {
                 *stopped_by_callback.borrow_mut() = Some(e);
                 return false;

@@ -303,6 +303,10 @@ impl<E: Environment + ?Sized, P: Policy> Learner<E> for ActorCritic<P> {
         rng: &mut R,
         max_steps: usize,
     ) -> Result<Iteration<Transition>, AlgoError> {
+        // The loop is SARSA's (`TabularCore::next_update`, one implementation); the rule stays
+        // apart because it differs in meaning: its TD error bootstraps on a separate critic
+        // `V(x')` and moves both the critic and the Gibbs actor, where SARSA's bootstraps on
+        // `Q(x', u')` and moves the policy's own Q-table.
         let params = self.params.loop_params();
         let (core, mut rule) = self.parts();
         core.next_update(&mut rule, env, rng, max_steps, params)
