@@ -6,11 +6,18 @@
 //!   `ô = clip((o − μ)/√(σ² + 1e-8), ±10)`, frozen between merges and stored with the policy;
 //! * [`FeatureMap`]: the identity (the linear policy) or [`FourierFeatures`]
 //!   `φ(ô) = √(2/D) cos(P ô/ν + c)` (the RBF policy; `P`, `c` from the seed, `ν` by the
-//!   [`median_bandwidth`] heuristic);
+//!   [`median_bandwidth`] heuristic), or [`MlpFeatures`] `φ(ô) = tanh(W₂ tanh(W₁ ô + b₁) + b₂)`
+//!   (the MLP policy; its layers are part of θ, with a hand-written backward pass);
 //! * [`BatchGaussian`]: `a ~ N(W [φ(ô), 1], diag σ²)` with one state-independent `log σ`
-//!   per action dimension; feature rows, means, samples and scores without allocation;
+//!   per action dimension; feature rows, means, samples and scores without allocation (from
+//!   a stored feature row, or from the observation with a reused [`Workspace`]);
 //! * the file ([`BatchGaussian::save`], [`BatchGaussian::load`]): versioned, checksummed,
-//!   written atomically ([`codec`]).
+//!   written atomically ([`codec`]);
+//! * [`BatchGaussian`] as a [`Policy`](crate::Policy) (`as_policy.rs`): the state is the raw
+//!   observation, normalized inside by the frozen normalizer
+//!   ([`BatchGaussian::initialize_normalization`]), so the paper's learners (NAC, episodic
+//!   NAC) run on the same policies as the batch learner; [`NormalizedQuadraticBasis`], the
+//!   value basis of NAC's critic over the same normalized observation.
 //!
 //! ```
 //! use nac_policy::batch::BatchGaussian;
@@ -27,14 +34,20 @@
 //! assert_eq!(back, pi);
 //! ```
 
+mod as_policy;
 pub mod codec;
 mod features;
 mod file;
 mod gaussian;
+mod mlp;
 mod normalizer;
+mod value_basis;
 
+pub use as_policy::STACK_FEATURE_ROW;
 pub use codec::FileError;
 pub use features::{FeatureMap, FourierFeatures, median_bandwidth};
 pub use file::{POLICY_FORMAT_VERSION, POLICY_MAGIC};
-pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD};
+pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD, Workspace};
+pub use mlp::MlpFeatures;
 pub use normalizer::{CLIP, ObsNormalizer, VAR_EPS};
+pub use value_basis::NormalizedQuadraticBasis;
