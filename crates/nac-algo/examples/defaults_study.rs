@@ -42,8 +42,10 @@
 //! `--no-residuals` brings back the misses, all on two-input systems with coupled inputs:
 //! the cross term of the advantage enters `w` as noise and a constant-KL step walks the gain
 //! around `K*` (more samples do not help: the KL step divides the noise out again).
-//! `--cp-scale 1` (raw monomials on the cart-pole, condition 10⁹–10¹⁰) reaches 1% of `J*`
-//! and then leaves it: the run's best gap is tiny, its final gain unstable (`diverged`).
+//! `--cp-scale 1` (raw monomials on the cart-pole; `--random 1 --cartpoles 8`, seed 11): 6 of
+//! the 8 starts reach 1% of `J*` (best gap 2·10⁻³–9·10⁻³) and then leave it, 2 never do (best
+//! 2.8·10⁻² and 4.3·10⁻²), and all 8 end on an unstable gain (`diverged`, final gap ∞); the
+//! critic's largest condition estimate over a run is 7·10¹⁵–2·10¹⁶.
 
 #[path = "../tests/support/defaults_cases.rs"]
 mod cases;
