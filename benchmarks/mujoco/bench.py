@@ -190,7 +190,11 @@ def cmd_report(args) -> int:
     files = report.write(out, planned=plan.plan(learner_hyperparams()))
     doc = out.parent / "mujoco.md"
     if out.resolve() == DEFAULT_OUT.resolve() and doc.exists():
-        planned = plan.plan({"trpo": plan.trpo_hyperparams, "nac": lambda task: {}})
+        # the status counts trials under their keys; without an installed `nac` its
+        # trials' keys are unknown, so none of its runs can be shown to be the plan's
+        hps = learner_hyperparams()
+        hps.setdefault("nac", lambda task: {"nac": "not installed"})
+        planned = plan.plan(hps)
         report.update_doc(doc, out, planned)
         files.append(str(doc.relative_to(ROOT)))
     print((pathlib.Path(args.out) / "table.md").read_text())

@@ -270,11 +270,13 @@ def splice(doc: str, marker: str, text: str) -> str:
 
 
 def status_markdown(trials, planned) -> str:
-    """Which planned trials have finished, per learner, task and budget."""
-    done = {(m["learner"], m["task"], m["budget"], m["seed"]) for m, _ in trials}
+    """Which planned trials have finished, per learner, task and budget. A trial counts only
+    under its own key: a finished run of the same learner, task, budget and seed with other
+    hyperparameters (older defaults) is stale, not finished."""
+    done = {m["key"] for m, _ in trials}
     groups: dict[tuple, list] = {}
     for t in planned:
-        groups.setdefault((t.learner, t.task, t.budget), []).append((t.learner, t.task, t.budget, t.seed) in done)
+        groups.setdefault((t.learner, t.task, t.budget), []).append(t.key in done)
     out = ["| learner | task | budget | finished seeds |", "|---|---|---|---|"]
     for (learner, task, budget), flags in groups.items():
         out.append(f"| {learner} | {task} | {_budget(budget)} | {sum(flags)}/{len(flags)} |")

@@ -347,3 +347,16 @@ def test_trials_of_an_old_plan_are_not_aggregated():
     other = dict(meta("nac", "Hopper-v5", 1_000_000, 0), key="whatever")  # learner not in this plan: kept
     kept, stale = report.current([(old, []), (now, []), (other, [])], planned)
     assert [m for m, _ in kept] == [now, other] and [m for m, _ in stale] == [old]
+
+
+def test_the_status_counts_a_trial_only_under_its_own_key():
+    """A finished run of the same learner, task, budget and seed made with other
+    hyperparameters (e.g. older defaults) is stale: the status must not count it as the
+    plan's trial (it did, matching on learner/task/budget/seed, and showed this project's
+    runs of old defaults as finished)."""
+    planned = [t for t in plan.plan() if t.task == "Hopper-v5"]
+    key0 = next(t.key for t in planned if t.seed == 0)
+    stale = dict(meta("trpo", "Hopper-v5", 300_000, 1), key="an-older-key")
+    current = dict(meta("trpo", "Hopper-v5", 300_000, 0), key=key0)
+    text = report.status_markdown([(stale, []), (current, [])], planned)
+    assert "| trpo | Hopper-v5 | 300k | 1/3 |" in text, text
