@@ -196,12 +196,7 @@ pub fn prepare(src: &str, default_name: &str, ov: Overrides) -> CResult<Prepared
     Ok(prepared)
 }
 
-/// A number in a message: the shortest decimal that reads back as `v` when that is short (at
-/// most 12 characters: `1`, `-0.1`, `NaN`), else scientific notation (`1e-300`, not 300 zeros).
-fn num(v: f64) -> String {
-    let plain = v.to_string();
-    if plain.len() <= 12 { plain } else { format!("{v:e}") }
-}
+use nac_policy::compact_number as num;
 
 fn finite(path: &str, v: f64) -> CResult<f64> {
     if v.is_finite() { Ok(v) } else { err(path, format!("must be a finite number, got {}", num(v))) }

@@ -70,7 +70,7 @@ pub enum PolicyError {
 
 /// A number in a message: the shortest decimal that reads back as `v` when it is short (at
 /// most 12 characters), else scientific notation (`f64::MAX` would be 309 digits).
-pub(crate) fn compact(v: f64) -> String {
+pub fn compact(v: f64) -> String {
     let plain = v.to_string();
     if plain.len() <= 12 { plain } else { format!("{v:e}") }
 }

@@ -70,7 +70,7 @@ pub use basis::{
 };
 pub use dmp::{DMP_SUBSTEPS, Dmp, DmpParams, GoalParam, MAX_JOINTS, PrimitiveController, PrimitivePolicy};
 pub use epsilon_soft::EpsilonSoft;
-pub use error::PolicyError;
+pub use error::{PolicyError, compact as compact_number};
 pub use features::{OneHotActionFeatures, StateActionFeatures};
 pub use gibbs::GibbsTabular;
 pub use gibbs_linear::GibbsLinear;

@@ -130,6 +130,20 @@ struct Settings {
     basis_scale: f64,
 }
 
+/// The environment's dimensions (at least 1) and discount (in `[0, 1)`), as both callback
+/// paths (hand-made features and the batch policies) take them from Python.
+pub(crate) fn check_env(obs_dim: usize, action_dim: usize, gamma: f64) -> PyResult<()> {
+    if obs_dim == 0 || action_dim == 0 {
+        return Err(NacError::new_err(format!(
+            "obs_dim, action_dim: must be at least 1 (got {obs_dim}, {action_dim})"
+        )));
+    }
+    if !(gamma.is_finite() && (0.0..1.0).contains(&gamma)) {
+        return Err(NacError::new_err(format!("gamma: {gamma} is not in [0, 1)")));
+    }
+    Ok(())
+}
+
 pub(crate) fn step_rule(step: &str, alpha: Option<f64>, epsilon: Option<f64>) -> PyResult<StepRule> {
     match step {
         "kl" => Ok(StepRule::KlBounded { epsilon: epsilon.unwrap_or(0.01) }),
@@ -326,14 +340,7 @@ pub fn train<'py>(
     basis_scale: f64,
     callback: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if obs_dim == 0 || action_dim == 0 {
-        return Err(NacError::new_err(format!(
-            "obs_dim, action_dim: must be at least 1 (got {obs_dim}, {action_dim})"
-        )));
-    }
-    if !(gamma.is_finite() && (0.0..1.0).contains(&gamma)) {
-        return Err(NacError::new_err(format!("gamma: {gamma} is not in [0, 1)")));
-    }
+    check_env(obs_dim, action_dim, gamma)?;
     let budget = match (max_updates, max_steps) {
         (None, None) => return Err(ConfigError::new_err("max_updates, max_steps: give at least one budget")),
         (u, s) => Budget {

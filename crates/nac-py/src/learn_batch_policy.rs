@@ -17,8 +17,8 @@
 
 use crate::batch::{PyPolicy, learn_error};
 use crate::convert::to_py1;
-use crate::errors::{ConfigError, IntoPy, NacError};
-use crate::learn::{CallbackEnv, Record, drive, step_rule};
+use crate::errors::{ConfigError, IntoPy};
+use crate::learn::{CallbackEnv, Record, check_env, drive, step_rule};
 use nac_algo::natural_gradient::batch::iteration_rng;
 use nac_algo::natural_gradient::initial_normalization::initialize_normalization;
 use nac_algo::prelude::*;
@@ -114,14 +114,7 @@ pub fn train_batch_policy<'py>(
     lam: f64,
     callback: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if obs_dim == 0 || action_dim == 0 {
-        return Err(NacError::new_err(format!(
-            "obs_dim, action_dim: must be at least 1 (got {obs_dim}, {action_dim})"
-        )));
-    }
-    if !(gamma.is_finite() && (0.0..1.0).contains(&gamma)) {
-        return Err(NacError::new_err(format!("gamma: {gamma} is not in [0, 1)")));
-    }
+    check_env(obs_dim, action_dim, gamma)?;
     if !matches!(learner, "episodic_nac" | "nac") {
         return Err(ConfigError::new_err(format!(
             "learner: {learner:?} does not run on policy=; the paper's learners on the batch policies \
