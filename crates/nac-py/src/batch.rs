@@ -225,6 +225,7 @@ fn update_dict<'py>(py: Python<'py>, u: &BatchNgUpdate) -> PyResult<Bound<'py, P
     d.set_item("w_norm", u.w_norm)?;
     d.set_item("cg_iterations", u.cg_iterations)?;
     d.set_item("residual", u.residual)?;
+    d.set_item("baseline_explained_variance", u.baseline_explained_variance)?;
     d.set_item("backtracks", u.backtracks)?;
     d.set_item("stepped", u.stepped)?;
     Ok(d)
@@ -242,6 +243,7 @@ impl BatchLearner {
         num_envs, batch_steps, gamma = 0.99, lam = 0.97, epsilon = 0.05, fisher = "analytic",
         solver = "auto", cg_iterations = 25, ridge = 1e-4, backtracking = false,
         normalize_advantages = true, baseline_ridge = 1e-5, horizon = 1000.0, min_log_std = -5.0,
+        baseline_features = 0,
     ))]
     fn new(
         obs_dim: usize,
@@ -265,6 +267,7 @@ impl BatchLearner {
         baseline_ridge: f64,
         horizon: f64,
         min_log_std: f64,
+        baseline_features: usize,
     ) -> PyResult<Self> {
         let ls: Vec<f64> = log_std.as_array().iter().copied().collect();
         // the policy's random features come from their own stream of the seed
@@ -323,6 +326,9 @@ impl BatchLearner {
             normalize_advantages,
             baseline_ridge,
             horizon,
+            baseline_features,
+            // the baseline's random features come from a stream of the seed of their own
+            baseline_seed: iteration_rng(seed, u64::MAX - 1).random(),
             min_log_std,
         };
         let learner = BatchNaturalGradient::new(params, pi, gamma).py_err("natural_gradient")?;

@@ -142,3 +142,23 @@ def test_history_splits_the_wall_time_and_evaluate_reports_episodes():
     again = nac.evaluate(res.policy, gym.make("Pendulum-v1"), episodes=3, seed=7)
     assert again.returns.tobytes() == ev.returns.tobytes()
     assert nac.default_hyperparams("Hopper-v5")["epsilon"] > 0
+
+
+def test_a_fourier_baseline_changes_the_critic_reports_its_fit_and_resumes(tmp_path):
+    kw = dict(seed=2, baseline_features=64, **SMALL)
+    plain = nac.train("Pendulum-v1", total_steps=4 * 512, **dict(kw, baseline_features=0))
+    four = nac.train("Pendulum-v1", total_steps=4 * 512, **kw)
+    ev = [r["baseline_explained_variance"] for r in four.history]
+    # the first batch meets a zero baseline (explains nothing); later ones a fitted one
+    assert ev[0] <= 0.0 and all(np.isfinite(e) and e <= 1.0 for e in ev)
+    assert [r["baseline_explained_variance"] for r in plain.history] != ev
+    assert four.policy.params.tobytes() != plain.policy.params.tobytes()
+    ck = tmp_path / "four.ckpt"
+    nac.train("Pendulum-v1", total_steps=4 * 512, checkpoint=ck, checkpoint_every=2,
+              callback=lambda info: info.iteration < 2, **kw)
+    resumed = nac.train("Pendulum-v1", total_steps=4 * 512, resume=ck, **kw)
+    assert resumed.policy.params.tobytes() == four.policy.params.tobytes()
+    with pytest.raises(nac.NacError, match="baseline_features"):
+        nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline_features=-1))
+    with pytest.raises(TypeError, match="baseline_features"):
+        nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline_features=2.5))

@@ -53,7 +53,12 @@ DEFAULTS: dict[str, Any] = {
 #: change with it.
 MLP_HIDDEN = (64, 64)
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden"}
+#: ``baseline_features=K`` adds ``K`` random Fourier features of the normalized observation to
+#: the value baseline (a kernel critic; 0 unless given). Not in :data:`DEFAULTS` for the same
+#: reason as :data:`MLP_HIDDEN`: the defaults do not use it.
+BASELINE_FEATURES = 0
+
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features"}
 
 
 def default_hyperparams(env_id: Optional[str] = None) -> dict[str, Any]:
@@ -290,6 +295,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             backtracking=bool(hp["backtracking"]), normalize_advantages=bool(hp["normalize_advantages"]),
             baseline_ridge=float(hp["baseline_ridge"]), horizon=_horizon(envs),
             min_log_std=float(hp["min_log_std"]),
+            baseline_features=_check.count("baseline_features", hp.get("baseline_features", BASELINE_FEATURES), 0),
         )
         history = []
     T = learner.steps_per_env

@@ -1,19 +1,24 @@
 //! The linear value baseline: ridge least squares on features of the normalized
-//! observation and of the time in the episode (rllab's and mjrl's `LinearBaseline`).
+//! observation and of the time in the episode (rllab's and mjrl's `LinearBaseline`),
+//! optionally with random Fourier features of the observation (a kernel critic).
 
-use super::solve::cholesky_solve;
-use nac_policy::batch::ObsNormalizer;
+use super::solve::{axpy, cholesky_solve};
+use nac_policy::batch::{FourierFeatures, ObsNormalizer};
+use rand::SeedableRng;
 
-/// `V(s) = vᵀ x(s)` with `x = [ô, ô², τ, τ², τ³, 1]`, `ô` the policy's normalized
+/// `V(s) = vᵀ x(s)` with `x = [ô, ô², τ, τ², τ³, 1, c(ô)]`, `ô` the policy's normalized
 /// observation (clipped to ±10), `τ = t/H` the time in the episode over the horizon scale
-/// `H`. Fitted by ridge least squares, the ridge `ridge · tr(XᵀX)/p` raised ×10 until the
-/// Cholesky factorization succeeds (a component that never varies makes `XᵀX` singular;
-/// the ridge makes that harmless). Zero before the first fit.
+/// `H`, and `c(ô)` the `K` random Fourier features of `ô` (an RBF kernel of bandwidth
+/// `√n`, the projection drawn from a seed; none when `K = 0`). Fitted by ridge least
+/// squares, the ridge `ridge · tr(XᵀX)/p` raised ×10 until the Cholesky factorization
+/// succeeds (a component that never varies makes `XᵀX` singular; the ridge makes that
+/// harmless). Zero before the first fit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinearBaseline {
     n: usize,
     horizon: f64,
     ridge: f64,
+    fourier: Option<FourierFeatures>,
     weights: Vec<f64>,
     // scratch, reused every batch
     xtx: Vec<f64>,
@@ -25,11 +30,23 @@ impl LinearBaseline {
     /// A zero baseline for `n`-dimensional observations, time scale `horizon`, relative
     /// ridge `ridge`.
     pub fn new(n: usize, horizon: f64, ridge: f64) -> Self {
-        let p = 2 * n + 4;
+        Self::with_fourier(n, horizon, ridge, 0, 0)
+    }
+
+    /// As [`new`](Self::new), with `k` random Fourier features of the normalized observation
+    /// (bandwidth `√n`, the projection and phases drawn from a PCG-64 generator seeded with
+    /// `seed`, so the same `(k, seed)` gives the same baseline features). `k = 0`: none.
+    pub fn with_fourier(n: usize, horizon: f64, ridge: f64, k: usize, seed: u64) -> Self {
+        let fourier = (k > 0 && n > 0).then(|| {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            FourierFeatures::new(n, k, (n as f64).sqrt(), &mut rng).expect("n ≥ 1, k ≥ 1, bandwidth √n > 0")
+        });
+        let p = 2 * n + 4 + fourier.as_ref().map_or(0, FourierFeatures::dim);
         Self {
             n,
             horizon,
             ridge,
+            fourier,
             weights: vec![0.0; p],
             xtx: vec![0.0; p * p],
             xty: vec![0.0; p],
@@ -37,9 +54,14 @@ impl LinearBaseline {
         }
     }
 
-    /// The number of features `p = 2n + 4`.
+    /// The number of features `p = 2n + 4 + K`.
     pub fn dim(&self) -> usize {
-        2 * self.n + 4
+        self.weights.len()
+    }
+
+    /// `K`, the number of random Fourier features.
+    pub fn fourier_features(&self) -> usize {
+        self.fourier.as_ref().map_or(0, FourierFeatures::dim)
     }
 
     /// The weights `v`.
@@ -56,7 +78,15 @@ impl LinearBaseline {
         true
     }
 
-    fn features(n: usize, horizon: f64, z: &ObsNormalizer, obs: &[f64], t: f64, x: &mut [f64]) {
+    fn features(
+        n: usize,
+        horizon: f64,
+        fourier: Option<&FourierFeatures>,
+        z: &ObsNormalizer,
+        obs: &[f64],
+        t: f64,
+        x: &mut [f64],
+    ) {
         for k in 0..n {
             let o = z.normalize_component(k, obs[k]);
             x[k] = o;
@@ -67,11 +97,15 @@ impl LinearBaseline {
         x[2 * n + 1] = tau * tau;
         x[2 * n + 2] = tau * tau * tau;
         x[2 * n + 3] = 1.0;
+        if let Some(ff) = fourier {
+            let (head, tail) = x.split_at_mut(2 * n + 4);
+            ff.eval_with(|k| head[k], tail);
+        }
     }
 
     /// `V` of a raw observation at time `t` of its episode.
     pub fn value(&mut self, z: &ObsNormalizer, obs: &[f64], t: f64) -> f64 {
-        Self::features(self.n, self.horizon, z, obs, t, &mut self.x);
+        Self::features(self.n, self.horizon, self.fourier.as_ref(), z, obs, t, &mut self.x);
         self.x.iter().zip(&self.weights).map(|(a, b)| a * b).sum()
     }
 
@@ -83,13 +117,11 @@ impl LinearBaseline {
         self.xtx.iter_mut().for_each(|v| *v = 0.0);
         self.xty.iter_mut().for_each(|v| *v = 0.0);
         for ((o, &t), &y) in obs.chunks_exact(n).zip(times).zip(targets) {
-            Self::features(n, self.horizon, z, o, t, &mut self.x);
+            Self::features(n, self.horizon, self.fourier.as_ref(), z, o, t, &mut self.x);
             for a in 0..p {
                 let xa = self.x[a];
                 self.xty[a] += xa * y;
-                for b in a..p {
-                    self.xtx[a * p + b] += xa * self.x[b];
-                }
+                axpy(xa, &self.x[a..], &mut self.xtx[a * p + a..(a + 1) * p]);
             }
         }
         for a in 0..p {
@@ -112,6 +144,18 @@ impl LinearBaseline {
         }
         None
     }
+}
+
+/// The share of the variance of the targets `y` that the predictions `v` explain,
+/// `1 − Var(y − v)/Var(y)` (NaN when `y` is constant).
+pub fn explained_variance(y: &[f64], v: &[f64]) -> f64 {
+    let n = y.len() as f64;
+    let mean = |it: &mut dyn Iterator<Item = f64>| it.sum::<f64>() / n;
+    let my = mean(&mut y.iter().copied());
+    let vy = mean(&mut y.iter().map(|a| (a - my) * (a - my)));
+    let me = mean(&mut y.iter().zip(v).map(|(a, b)| a - b));
+    let ve = mean(&mut y.iter().zip(v).map(|(a, b)| (a - b - me) * (a - b - me)));
+    if vy > 0.0 { 1.0 - ve / vy } else { f64::NAN }
 }
 
 #[cfg(test)]
@@ -138,5 +182,53 @@ mod tests {
         for (o, (&t, &y)) in obs.chunks(2).zip(times.iter().zip(&targets)).step_by(17) {
             assert!((b.value(&z, o, t) - y).abs() < 1e-5, "{} vs {y}", b.value(&z, o, t));
         }
+    }
+
+    /// A value that is not quadratic in the observation (`sin 3ô₀ · cos 2ô₁`): held out, the
+    /// quadratic baseline explains little of it, the one with Fourier features most of it;
+    /// the same seed gives the same features, another seed other ones.
+    #[test]
+    fn fourier_features_let_the_baseline_fit_a_value_the_quadratic_one_cannot() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let rows = 3000;
+        let obs: Vec<f64> = (0..rows * 2).map(|_| rng.random::<f64>() * 4.0 - 2.0).collect();
+        let mut z = ObsNormalizer::new(2);
+        z.merge_batch(&obs);
+        let times = vec![0.0; rows];
+        let value = |o: &[f64]| {
+            let (u, v) = (z.normalize_component(0, o[0]), z.normalize_component(1, o[1]));
+            (3.0 * u).sin() * (2.0 * v).cos()
+        };
+        let targets: Vec<f64> = obs.chunks(2).map(value).collect();
+        let (fit_rows, test) = (2000, 2000..rows);
+        let held_out = |b: &mut LinearBaseline| {
+            assert!(b.fit(&z, &obs[..fit_rows * 2], &times[..fit_rows], &targets[..fit_rows]).is_some());
+            let v: Vec<f64> = test.clone().map(|r| b.value(&z, &obs[r * 2..r * 2 + 2], 0.0)).collect();
+            explained_variance(&targets[test.clone()], &v)
+        };
+        let mut quad = LinearBaseline::new(2, 100.0, 1e-9);
+        let mut four = LinearBaseline::with_fourier(2, 100.0, 1e-9, 200, 11);
+        assert_eq!((quad.fourier_features(), four.fourier_features(), four.dim()), (0, 200, 208));
+        let (eq, ef) = (held_out(&mut quad), held_out(&mut four));
+        assert!(eq < 0.2, "the quadratic baseline explains {eq}");
+        assert!(ef > 0.9, "the Fourier baseline explains only {ef}");
+        let mut again = LinearBaseline::with_fourier(2, 100.0, 1e-9, 200, 11);
+        held_out(&mut again);
+        assert_eq!(again.weights(), four.weights());
+        let mut other = LinearBaseline::with_fourier(2, 100.0, 1e-9, 200, 12);
+        held_out(&mut other);
+        assert_ne!(other.weights(), four.weights());
+    }
+
+    #[test]
+    fn explained_variance_is_one_for_a_perfect_fit_zero_for_the_mean_and_nan_for_constants() {
+        let y = [1.0, 2.0, 4.0, 7.0];
+        assert_eq!(explained_variance(&y, &y), 1.0);
+        assert!(explained_variance(&y, &[3.5; 4]).abs() < 1e-15);
+        // a shift is explained (only the variance of the error counts), a sign flip is not
+        assert!((explained_variance(&y, &[2.0, 3.0, 5.0, 8.0]) - 1.0).abs() < 1e-15);
+        assert!((explained_variance(&y, &[-1.0, -2.0, -4.0, -7.0]) - -3.0).abs() < 1e-12);
+        assert!(explained_variance(&[2.0; 3], &[1.0, 2.0, 3.0]).is_nan());
     }
 }

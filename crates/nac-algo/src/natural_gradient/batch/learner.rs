@@ -1,7 +1,7 @@
 //! The batch natural-gradient learner: its state, the push interface (one call per vector
 //! step, one per iteration) and the update.
 
-use super::baseline::LinearBaseline;
+use super::baseline::{LinearBaseline, explained_variance};
 use super::gae::{StepEnd, gae};
 use super::params::{BatchNgParams, NgSolver};
 use super::solve::{CgScratch, FisherBatch, cholesky_solve, conjugate_gradient, dot};
@@ -40,6 +40,11 @@ pub struct BatchNgUpdate {
     pub cg_iterations: usize,
     /// The solve's relative residual `‖ĝ − (F̂ + λI)w‖/‖ĝ‖`.
     pub residual: f64,
+    /// How much of the variance of the batch's value targets (the λ-returns) the baseline
+    /// explained before it was refitted on them, `1 − Var(y − V)/Var(y)`: an out-of-sample
+    /// measure of the critic (1: perfect, 0: no better than a constant, negative: worse;
+    /// NaN when the targets do not vary).
+    pub baseline_explained_variance: f64,
     /// Backtracking shrinks applied (0 without backtracking or when the full step passed).
     pub backtracks: usize,
     /// Whether a step was taken (backtracking may refuse every try).
@@ -135,7 +140,13 @@ impl BatchNaturalGradient {
         let cap = e * t;
         let ws = policy.workspace();
         Ok(Self {
-            baseline: LinearBaseline::new(n, params.horizon, params.baseline_ridge),
+            baseline: LinearBaseline::with_fourier(
+                n,
+                params.horizon,
+                params.baseline_ridge,
+                params.baseline_features,
+                params.baseline_seed,
+            ),
             params,
             gamma,
             policy,
@@ -450,6 +461,7 @@ impl BatchNaturalGradient {
         for r in 0..rows {
             self.tmp[r] = self.adv[r] + self.values[r];
         }
+        let baseline_explained_variance = explained_variance(&self.tmp[..rows], &self.values[..rows]);
         let adv = &mut self.adv[..rows];
         if self.params.normalize_advantages {
             let mean = adv.iter().sum::<f64>() / rows as f64;
@@ -602,6 +614,7 @@ impl BatchNaturalGradient {
             w_norm: dot(&self.w, &self.w).sqrt(),
             cg_iterations,
             residual,
+            baseline_explained_variance,
             backtracks,
             stepped,
         };

@@ -76,6 +76,12 @@ pub struct BatchNgParams {
     /// The time scale `H` of the baseline's time features `t/H` (episode length of the
     /// task, e.g. a time limit).
     pub horizon: f64,
+    /// `K`, random Fourier features of the normalized observation added to the baseline's
+    /// features (0: the quadratic-and-time baseline alone).
+    pub baseline_features: usize,
+    /// The seed of the baseline's random Fourier projection (read only when
+    /// `baseline_features > 0`).
+    pub baseline_seed: u64,
     /// The floor under each `log σ` after a step.
     pub min_log_std: f64,
 }
@@ -95,6 +101,8 @@ impl Default for BatchNgParams {
             normalize_advantages: true,
             baseline_ridge: 1e-5,
             horizon: 1000.0,
+            baseline_features: 0,
+            baseline_seed: 0,
             min_log_std: -5.0,
         }
     }

@@ -346,11 +346,15 @@ fn the_same_seed_gives_the_same_bits_and_a_checkpoint_resumes_them() {
             l.next_update(&env, &mut rng, usize::MAX).unwrap();
         }
     };
-    for kind in feature_maps() {
+    let kinds = feature_maps().into_iter().map(|k| (k, 0)).chain([(FeatureMap::Linear, 16)]);
+    for (kind, k) in kinds {
+        // k > 0: a baseline with Fourier features, whose projection the checkpoint rebuilds
+        let p = BatchNgParams { baseline_features: k, baseline_seed: 7, ..params(3, 300) };
         let pi = policy_of(&kind, &mut Pcg64::new(2, 2));
-        let mut a = BatchNaturalGradient::new(params(3, 300), pi.clone(), 0.95).unwrap();
+        let mut a = BatchNaturalGradient::new(p, pi.clone(), 0.95).unwrap();
+        assert_eq!(a.baseline().fourier_features(), k);
         go(&mut a, 0, 6);
-        let mut b = BatchNaturalGradient::new(params(3, 300), pi, 0.95).unwrap();
+        let mut b = BatchNaturalGradient::new(p, pi, 0.95).unwrap();
         go(&mut b, 0, 3);
         let bytes = b.to_checkpoint(b"history");
         let (mut c, extra) = BatchNaturalGradient::from_checkpoint(&bytes).unwrap();
