@@ -65,7 +65,20 @@ def test_bad_mlp_settings_are_named_errors():
         nac.train("Pendulum-v1", total_steps=512, **dict(SMALL, hidden="64"))
     with pytest.raises(nac.NacError, match="hidden"):
         nac.train("Pendulum-v1", total_steps=512, **dict(SMALL, hidden=(0, 4)))
-    with pytest.raises(nac.ConfigError, match="analytic Fisher"):
-        nac.train("Pendulum-v1", total_steps=512, fisher="analytic", **SMALL)
     with pytest.raises(nac.ConfigError, match="'linear', 'rff' or 'mlp'"):
         nac.train("Pendulum-v1", total_steps=512, policy="cnn", batch_steps=512, progress=False)
+
+
+def test_the_analytic_fisher_of_the_mlp_runs_and_is_not_the_empirical_one():
+    kw = dict(SMALL, seed=4, backtracking=True)
+    emp = nac.train("Pendulum-v1", total_steps=4 * 512, **kw)
+    ana = nac.train("Pendulum-v1", total_steps=4 * 512, fisher="analytic", **kw)
+    assert len(ana.history) == 4 and np.all(np.isfinite(ana.policy.params))
+    # the same batches up to the first step; the step differs with the Fisher
+    assert ana.history[0]["mean_return"] == emp.history[0]["mean_return"]
+    assert ana.policy.params.tobytes() != emp.policy.params.tobytes()
+    # with backtracking every step keeps the sampled KL within 1.5 ε (without it, an exact
+    # solve with the small default ridge overshoots: KL 2.7-12.6 against ε = 0.05 here)
+    eps = nac.default_hyperparams()["epsilon"]
+    assert all(r["kl"] <= 1.5 * eps for r in ana.history if r["stepped"])
+    assert any(r["stepped"] for r in ana.history)

@@ -380,12 +380,15 @@ impl BatchGaussian {
             a1: vec![0.0; h1],
             phi: vec![0.0; self.feature_dim()],
             g: vec![0.0; self.feature_dim()],
+            da1: vec![0.0; h1],
+            da2: vec![0.0; self.feature_dim()],
+            body_grad: vec![0.0; self.body().len()],
         }
     }
 
     /// The forward pass of a raw observation into `ws`: `ô`, the MLP's first layer, `φ̃`
     /// (the bits of [`features`](BatchGaussian::features)).
-    fn forward(&self, obs: &[f64], ws: &mut Workspace) {
+    pub(super) fn forward(&self, obs: &[f64], ws: &mut Workspace) {
         debug_assert_eq!(ws.phi.len(), self.feature_dim());
         match &self.features {
             FeatureMap::Mlp(h) => {
@@ -458,10 +461,14 @@ impl BatchGaussian {
 /// gradient.
 #[derive(Debug, Clone, Default)]
 pub struct Workspace {
-    z: Vec<f64>,
-    a1: Vec<f64>,
-    phi: Vec<f64>,
-    g: Vec<f64>,
+    pub(super) z: Vec<f64>,
+    pub(super) a1: Vec<f64>,
+    pub(super) phi: Vec<f64>,
+    pub(super) g: Vec<f64>,
+    // the Fisher–vector product's (fisher.rs): ȧ₁, ȧ₂, and the layers' share of Jᵀu
+    pub(super) da1: Vec<f64>,
+    pub(super) da2: Vec<f64>,
+    pub(super) body_grad: Vec<f64>,
 }
 
 #[cfg(test)]

@@ -157,6 +157,46 @@ impl MlpFeatures {
         }
     }
 
+    /// The forward-mode derivative (a Jacobian–vector product) of `h(ô)` in the direction
+    /// `v` of the layers' parameters (same layout as `body`), into `da2` (length `h₂`), given
+    /// the normalized observation `z`, the first-layer activations `a1` and the output `a2`
+    /// of the forward pass; `da1` (length `h₁`) is scratch.
+    ///
+    /// With `ȧ₁ = (1 − a₁²) ⊙ (V₁ z + v_{b₁})`: `ȧ₂ = (1 − a₂²) ⊙ (V₂ a₁ + W₂ ȧ₁ + v_{b₂})`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn tangent(
+        &self,
+        body: &[f64],
+        v: &[f64],
+        z: &[f64],
+        a1: &[f64],
+        a2: &[f64],
+        da1: &mut [f64],
+        da2: &mut [f64],
+    ) {
+        let (_, _, w2t, _) = self.split(body);
+        let (vw1, vb1, vw2t, vb2) = self.split(v);
+        let (n, h2) = (self.n, self.h2);
+        let da2 = &mut da2[..h2];
+        da2.copy_from_slice(vb2);
+        for (l, (row, b)) in vw1.chunks_exact(n).zip(vb1).enumerate() {
+            let mut s = *b;
+            for (w, zj) in row.iter().zip(z) {
+                s += w * zj;
+            }
+            let (a, d1) = (a1[l], s * (1.0 - a1[l] * a1[l]));
+            da1[l] = d1;
+            let (vc, wc) = (&vw2t[l * h2..(l + 1) * h2], &w2t[l * h2..(l + 1) * h2]);
+            for ((o, vw), w) in da2.iter_mut().zip(vc).zip(wc) {
+                *o += vw * a + w * d1;
+            }
+        }
+        for (o, a) in da2.iter_mut().zip(&a2[..h2]) {
+            *o *= 1.0 - a * a;
+        }
+    }
+
     /// Re-expresses `W₁` and `b₁` for a normalization that changed from mean `m0`, inverse
     /// scale `s0` to `m1`, `s1`, keeping `W₁ ô + b₁` the same function of the raw
     /// observation (inside the clip): `W₁'ₗₖ = W₁ₗₖ sₖ/s'ₖ`, `b₁'ₗ = b₁ₗ + Σₖ W₁ₗₖ sₖ (μ'ₖ − μₖ)`.

@@ -38,6 +38,7 @@ mod as_policy;
 pub mod codec;
 mod features;
 mod file;
+mod fisher;
 mod gaussian;
 mod mlp;
 mod normalizer;

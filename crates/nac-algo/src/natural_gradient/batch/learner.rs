@@ -3,8 +3,9 @@
 
 use super::baseline::{LinearBaseline, explained_variance};
 use super::gae::{StepEnd, gae};
+use super::gauss_newton::GaussNewtonBatch;
 use super::params::{BatchNgParams, NgSolver};
-use super::solve::{CgScratch, FisherBatch, cholesky_solve, conjugate_gradient, dot};
+use super::solve::{CgScratch, FisherBatch, FisherKind, cholesky_solve, conjugate_gradient, dot};
 use crate::error::{AlgoError, check_discount};
 use crate::learner::{Progress, UpdateReport};
 use nac_policy::batch::{BatchGaussian, FeatureMap, MAX_LOG_STD, Workspace, median_bandwidth};
@@ -116,21 +117,9 @@ pub struct BatchNaturalGradient {
 impl BatchNaturalGradient {
     /// A learner for `policy` with discount `gamma` (`params.gamma` overrides it).
     ///
-    /// Errors: [`AlgoError::InvalidHyperparameter`] for invalid `params`, `γ ∉ [0, 1)`, or
-    /// the analytic Fisher with a policy whose features have parameters (the MLP: its
-    /// analytic Fisher is not block diagonal, and only the empirical one is implemented).
+    /// Errors: [`AlgoError::InvalidHyperparameter`] for invalid `params` or `γ ∉ [0, 1)`.
     pub fn new(params: BatchNgParams, policy: BatchGaussian, gamma: f64) -> Result<Self, AlgoError> {
         params.validate()?;
-        if params.fisher == super::solve::FisherKind::Analytic && policy.feature_map().has_params() {
-            return Err(AlgoError::InvalidHyperparameter {
-                name: "fisher",
-                reason: format!(
-                    "the analytic Fisher is implemented for the linear and RFF policies, not the {} policy: \
-                     use the empirical Fisher",
-                    policy.feature_map().name()
-                ),
-            });
-        }
         let gamma = params.gamma.unwrap_or(gamma);
         check_discount("gamma", gamma)?;
         let (n, m) = (policy.obs_dim(), policy.action_dim());
@@ -486,15 +475,23 @@ impl BatchNaturalGradient {
             super::solve::axpy(self.adv[r] / rows as f64, &self.psi[r * d..(r + 1) * d], &mut self.grad);
         }
 
-        // the natural gradient w = (F̂ + λI)⁻¹ ĝ
+        // the natural gradient w = (F̂ + λI)⁻¹ ĝ; the analytic Fisher of a policy whose
+        // features have parameters is the Gauss–Newton product (gauss_newton.rs), its trace
+        // for the ridge estimated by the empirical one's (tr ΨᵀΨ/N, the same expectation)
         let inv_var: Vec<f64> = (0..m).map(|i| 1.0 / (self.policy.sigma(i) * self.policy.sigma(i))).collect();
+        let gauss_newton = self.params.fisher == FisherKind::Analytic && learned;
         let fb = FisherBatch {
-            kind: self.params.fisher,
+            kind: if gauss_newton { FisherKind::Empirical } else { self.params.fisher },
             rows,
             psi: &self.psi[..rows * d],
             phi: &self.phi[..rows * f],
             f,
             inv_var: &inv_var,
+        };
+        let gn = GaussNewtonBatch { policy: &self.policy, obs: &self.obs[..rows * n], rows };
+        let ws = &mut self.ws;
+        let mut apply = |v: &[f64], tmp: &mut [f64], out: &mut [f64]| {
+            if gauss_newton { gn.apply(v, ws, out) } else { fb.apply(v, tmp, out) }
         };
         let ridge = self.params.ridge * fb.trace() / d as f64;
         let direct = match self.params.solver {
@@ -505,9 +502,22 @@ impl BatchNaturalGradient {
         let mut cg_iterations = 0;
         if direct {
             let mut fmat = vec![0.0; d * d];
+            let (mut e, mut col) = (vec![0.0; d], vec![0.0; d]);
             let mut lam = ridge;
             loop {
-                fb.matrix(&mut fmat);
+                if gauss_newton {
+                    // one product per unit vector (a small network: d ≤ max_direct)
+                    for k in 0..d {
+                        e[k] = 1.0;
+                        apply(&e, &mut self.rowtmp[..rows], &mut col);
+                        e[k] = 0.0;
+                        for (r, c) in col.iter().enumerate() {
+                            fmat[r * d + k] = *c;
+                        }
+                    }
+                } else {
+                    fb.matrix(&mut fmat);
+                }
                 self.w.copy_from_slice(&self.grad);
                 if cholesky_solve(&mut fmat, d, lam, &mut self.w) {
                     break;
@@ -522,7 +532,7 @@ impl BatchNaturalGradient {
             };
             self.w.copy_from_slice(&self.grad);
             let rep = conjugate_gradient(
-                |v, tmp, out| fb.apply(v, tmp, out),
+                &mut apply,
                 rows,
                 ridge,
                 &self.grad,
@@ -534,16 +544,16 @@ impl BatchNaturalGradient {
             cg_iterations = rep.iterations;
         }
         // the residual, and wᵀF̂w (without the ridge) for the step
-        fb.apply(&self.w, &mut self.rowtmp[..rows], &mut self.fv);
+        apply(&self.w, &mut self.rowtmp[..rows], &mut self.fv);
         let w_f_w = dot(&self.w, &self.fv);
-        let gn = dot(&self.grad, &self.grad).sqrt();
-        let residual = if gn > 0.0 {
+        let gnorm = dot(&self.grad, &self.grad).sqrt();
+        let residual = if gnorm > 0.0 {
             let mut s = 0.0;
             for k in 0..d {
                 let r = self.grad[k] - self.fv[k] - ridge * self.w[k];
                 s += r * r;
             }
-            s.sqrt() / gn
+            s.sqrt() / gnorm
         } else {
             0.0
         };

@@ -11,12 +11,14 @@
 //! 2. **scores** `ψₜ = ∇θ log π(aₜ|sₜ)` as the rows of `Ψ` (`N × d`), built once from the
 //!    feature rows kept since the actions were drawn — or, for the MLP policy, whose features
 //!    depend on θ, from the stored observations through its backward pass (the candidate
-//!    steps' means and log-probabilities likewise; the MLP takes the empirical Fisher only,
-//!    and with `d` in the thousands the conjugate-gradient route);
+//!    steps' means and log-probabilities likewise; with `d` in the thousands the MLP takes
+//!    the conjugate-gradient route);
 //! 3. **the natural gradient** `w = (F̂ + λI)⁻¹ ĝ`, `ĝ = ΨᵀÂ/N` — the compatible regression
 //!    of the advantages on the scores (the paper's Eq. 7 and Theorem 1, on a batch), with
-//!    `F̂` the empirical `ΨᵀΨ/N` or the Gaussian's analytic Fisher ([`FisherKind`]) and the
-//!    ridge `λ = ridge · tr(F̂)/d` (raised ×10 until the Cholesky factorization succeeds, so
+//!    `F̂` the empirical `ΨᵀΨ/N` or the Gaussian's analytic Fisher ([`FisherKind`]: the
+//!    block-diagonal `ΦᵀΦ/(Nσᵢ²) ⊕ 2I` for the linear and RFF policies, the Gauss–Newton
+//!    product [`GaussNewtonBatch`] for the MLP, its trace taken as the empirical one's) and
+//!    the ridge `λ = ridge · tr(F̂)/d` (raised ×10 until the Cholesky factorization succeeds, so
 //!    an observation component that never varies is harmless): solved directly for
 //!    `d ≤ 256`, by conjugate gradients on the matrix-free `F̂v` above ([`NgSolver`]);
 //! 4. **the step** `Δ = α w` with the [`StepRule`](crate::StepRule) (KL-bounded:
@@ -50,6 +52,7 @@
 mod baseline;
 mod checkpoint;
 mod gae;
+mod gauss_newton;
 mod learner;
 mod params;
 mod rollout;
@@ -61,6 +64,7 @@ mod tests;
 pub use baseline::LinearBaseline;
 pub use checkpoint::{CHECKPOINT_FORMAT_VERSION, CHECKPOINT_MAGIC};
 pub use gae::{StepEnd, gae};
+pub use gauss_newton::GaussNewtonBatch;
 pub use learner::{BatchNaturalGradient, BatchNgUpdate};
 pub use params::{Backtracking, BatchNgParams, NgSolver};
 pub use solve::FisherKind;

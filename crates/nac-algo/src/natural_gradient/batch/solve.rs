@@ -219,7 +219,7 @@ pub struct CgScratch {
 /// started from `x` as given, at most `max_iter` iterations or until the residual falls
 /// below `tol · ‖b‖`.
 pub fn conjugate_gradient(
-    apply: impl Fn(&[f64], &mut [f64], &mut [f64]),
+    mut apply: impl FnMut(&[f64], &mut [f64], &mut [f64]),
     tmp_len: usize,
     ridge: f64,
     b: &[f64],

@@ -51,7 +51,8 @@ fn policy_of(kind: &FeatureMap, rng: &mut Pcg64) -> BatchGaussian {
     }
 }
 
-/// The Fisher kinds the learner admits for a feature map (the MLP: the empirical one).
+/// The Fisher kinds whose matrix the rows' [`FisherBatch`] forms for a feature map (the
+/// MLP's analytic one is the Gauss–Newton product instead, tested on its own).
 fn fisher_kinds(kind: &FeatureMap) -> Vec<FisherKind> {
     if kind.has_params() {
         vec![FisherKind::Empirical]
@@ -126,6 +127,99 @@ fn direct_and_conjugate_gradient_solves_agree_to_1e_8() {
             assert!(err2 > 1e-8 * norm, "{fk:?}: two CG iterations already agree ({err2:e})");
         }
     }
+}
+
+/// `Fv` of the batch's analytic Fisher by the per-observation Gauss–Newton product, for the
+/// policy the batch was drawn with.
+fn gauss_newton_apply(before: &BatchNaturalGradient, l: &BatchNaturalGradient, v: &[f64]) -> Vec<f64> {
+    let (rows, ..) = l.last_batch();
+    let (obs, _) = l.last_transitions();
+    let gn = GaussNewtonBatch { policy: before.policy(), obs, rows };
+    let mut out = vec![0.0; v.len()];
+    gn.apply(v, &mut before.policy().workspace(), &mut out);
+    out
+}
+
+/// The analytic Fisher by two routes where both exist (the linear and RFF policies): the
+/// rows' block-diagonal `ΦᵀΦ/(Nσ²) ⊕ 2I` and the per-observation Gauss–Newton product
+/// `(1/N) Σ J(o)ᵀΣ⁻¹J(o) ⊕ 2I` agree to 1e-12 on the same batch.
+#[test]
+fn the_gauss_newton_product_is_the_block_diagonal_analytic_fisher_for_fixed_features() {
+    let mut rng = Pcg64::new(4, 4);
+    for kind in feature_maps().into_iter().filter(|k| !k.has_params()) {
+        let (before, l) = batch_of(kind);
+        let inv_var = [1.0 / before.policy().sigma(0).powi(2)];
+        let fb = view(&l, FisherKind::Analytic, &inv_var);
+        let v: Vec<f64> = (0..fb.dim()).map(|_| rng.random::<f64>() - 0.5).collect();
+        let mut want = vec![0.0; v.len()];
+        fb.apply(&v, &mut vec![0.0; fb.rows], &mut want);
+        let got = gauss_newton_apply(&before, &l, &v);
+        let scale = want.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+            assert!((a - b).abs() <= 1e-12 * scale, "entry {k}: {a} vs {b}");
+        }
+    }
+}
+
+/// The MLP's analytic (Gauss–Newton) Fisher in the learner: its `w` with `solver = direct`
+/// equals the one solved here from the dense matrix of the products (symmetric; the ridge
+/// from the empirical trace, as the learner takes it); conjugate gradients on the products
+/// give the same `w` to 1e-8 here and to 1e-6 in the learner (its residual tolerance); the
+/// empirical Fisher gives another `w` on the same batch.
+#[test]
+fn the_mlps_analytic_fisher_solves_directly_and_by_conjugate_gradients_alike() {
+    let kind = feature_maps().pop().unwrap();
+    let (before, _) = batch_of(kind);
+    let env = lqr(0.95);
+    let step = |fisher, solver| {
+        let mut x = before.clone();
+        x.params.fisher = fisher;
+        x.params.solver = solver;
+        x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap();
+        x
+    };
+    let xd = step(FisherKind::Analytic, NgSolver::Direct);
+    let d = before.policy().num_params();
+    let g = gradient(&xd);
+    let mut fmat = vec![0.0; d * d];
+    let mut e = vec![0.0; d];
+    for k in 0..d {
+        e[k] = 1.0;
+        let col = gauss_newton_apply(&before, &xd, &e);
+        e[k] = 0.0;
+        for r in 0..d {
+            fmat[r * d + k] = col[r];
+        }
+    }
+    for r in 0..d {
+        for c in 0..r {
+            let (a, b) = (fmat[r * d + c], fmat[c * d + r]);
+            assert!((a - b).abs() <= 1e-12 * (a.abs() + b.abs()).max(1e-300), "F[{r},{c}] {a} vs {b}");
+        }
+    }
+    let inv_var = [1.0 / before.policy().sigma(0).powi(2)];
+    let ridge = 1e-4 * view(&xd, FisherKind::Empirical, &inv_var).trace() / d as f64;
+    let mut direct = g.clone();
+    assert!(cholesky_solve(&mut fmat, d, ridge, &mut direct));
+    let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();
+    let norm = direct.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let learner_err = dist(&direct, xd.last_natural_gradient());
+    assert!(learner_err <= 1e-10 * norm, "the learner's direct w is {learner_err:e} off (‖w‖ = {norm:e})");
+    let (rows, ..) = xd.last_batch();
+    let (obs, _) = xd.last_transitions();
+    let gn = GaussNewtonBatch { policy: before.policy(), obs, rows };
+    let mut ws = before.policy().workspace();
+    let mut cg = g.clone();
+    let apply = |v: &[f64], _: &mut [f64], o: &mut [f64]| gn.apply(v, &mut ws, o);
+    conjugate_gradient(apply, rows, ridge, &g, &mut cg, 10 * d, 1e-14, &mut CgScratch::default());
+    let err = dist(&direct, &cg);
+    assert!(err <= 1e-8 * norm, "‖w_direct − w_cg‖ = {err:e}, ‖w‖ = {norm:e}");
+    let xc = step(FisherKind::Analytic, NgSolver::ConjugateGradient { iterations: 10 * d });
+    let e2 = dist(xd.last_natural_gradient(), xc.last_natural_gradient());
+    assert!(e2 <= 1e-6 * norm, "learner: direct vs cg {e2:e} of {norm:e}");
+    let xe = step(FisherKind::Empirical, NgSolver::Direct);
+    let e3 = dist(xd.last_natural_gradient(), xe.last_natural_gradient());
+    assert!(e3 > 1e-3 * norm, "the analytic and empirical w agree ({e3:e})");
 }
 
 #[test]
@@ -424,48 +518,46 @@ impl Environment for SineBandit {
     }
 }
 
-/// The MLP policy on the learner: the analytic Fisher is refused with a typed error; with the
-/// empirical one (conjugate gradients, `d` past the direct limit) and backtracking, the
-/// learner fits the sine bandit's nonlinear best action, beyond what the linear policy
-/// reaches with the same settings (the check the MLP's extra capacity must pass); its hidden
-/// layers move and its θ stays finite.
+/// The MLP policy on the learner: with either Fisher (conjugate gradients, `d` past the
+/// direct limit) and backtracking, the learner fits the sine bandit's nonlinear best action,
+/// beyond what the linear policy reaches with the same settings (the check the MLP's extra
+/// capacity must pass); its hidden layers move and its θ stays finite.
 #[test]
-fn the_mlp_policy_beats_the_linear_one_on_a_nonlinear_bandit_and_refuses_the_analytic_fisher() {
+fn the_mlp_policy_beats_the_linear_one_on_a_nonlinear_bandit_with_either_fisher() {
     let env = SineBandit;
     let mut rng = Pcg64::new(3, 1);
     let mlp = BatchGaussian::mlp(1, 1, [16, 16], &[(0.5f64).ln()], &mut rng).unwrap();
-    let analytic = BatchNgParams { fisher: FisherKind::Analytic, ..params(4, 800) };
-    match BatchNaturalGradient::new(analytic, mlp.clone(), 0.9) {
-        Err(crate::AlgoError::InvalidHyperparameter { name: "fisher", .. }) => {}
-        other => panic!("the analytic Fisher with the MLP: {other:?}"),
-    }
     assert!(mlp.num_params() > 256, "d = {} should take the CG route", mlp.num_params());
-    let p = BatchNgParams { backtracking: Some(Backtracking::default()), ..params(4, 1000) };
-    let train = |pi: &BatchGaussian| {
-        let mut l = BatchNaturalGradient::new(p, pi.clone(), 0.9).unwrap();
-        for it in 0..60 {
-            let u = l.next_update(&env, &mut iteration_rng(9, it), usize::MAX).unwrap().update.unwrap();
-            assert!(u.kl < 0.1, "{u:?}");
-        }
-        // the deterministic policy's mean squared error on a grid
-        let mut s = vec![0.0; l.policy().feature_dim()];
-        let mse = (0..200)
-            .map(|k| {
-                let x = -1.0 + (k as f64 + 0.5) / 100.0;
-                let mut a = [0.0];
-                l.policy().act(&[x], &mut s, &mut a);
-                (a[0] - (3.0 * x).sin()).powi(2)
-            })
-            .sum::<f64>()
-            / 200.0;
-        (l, mse)
-    };
-    let (l, mse_mlp) = train(&mlp);
-    let (_, mse_lin) = train(&BatchGaussian::linear(1, 1, &[(0.5f64).ln()]).unwrap());
-    eprintln!("sine bandit, mean squared error of μ: MLP {mse_mlp:.4}, linear {mse_lin:.4}");
-    assert!(mse_lin > 0.12, "the linear policy fits sin 3x ({mse_lin})");
-    assert!(mse_mlp < 0.5 * mse_lin, "MLP {mse_mlp} vs linear {mse_lin}");
-    let moved = l.policy().body().iter().zip(mlp.body()).filter(|(a, b)| a != b).count();
-    assert!(moved > mlp.body().len() / 2, "the hidden layers did not move ({moved})");
-    assert!(l.policy().params().iter().all(|v| v.is_finite()));
+    for fisher in [FisherKind::Empirical, FisherKind::Analytic] {
+        let p = BatchNgParams { backtracking: Some(Backtracking::default()), fisher, ..params(4, 1000) };
+        let train = |pi: &BatchGaussian| {
+            let mut l = BatchNaturalGradient::new(p, pi.clone(), 0.9).unwrap();
+            for it in 0..60 {
+                let u = l.next_update(&env, &mut iteration_rng(9, it), usize::MAX).unwrap().update.unwrap();
+                assert!(u.kl < 0.1, "{u:?}");
+            }
+            // the deterministic policy's mean squared error on a grid
+            let mut s = vec![0.0; l.policy().feature_dim()];
+            let mse = (0..200)
+                .map(|k| {
+                    let x = -1.0 + (k as f64 + 0.5) / 100.0;
+                    let mut a = [0.0];
+                    l.policy().act(&[x], &mut s, &mut a);
+                    (a[0] - (3.0 * x).sin()).powi(2)
+                })
+                .sum::<f64>()
+                / 200.0;
+            (l, mse)
+        };
+        let (l, mse_mlp) = train(&mlp);
+        let (_, mse_lin) = train(&BatchGaussian::linear(1, 1, &[(0.5f64).ln()]).unwrap());
+        eprintln!(
+            "sine bandit ({fisher:?} Fisher), mean squared error of μ: MLP {mse_mlp:.4}, linear {mse_lin:.4}"
+        );
+        assert!(mse_lin > 0.12, "{fisher:?}: the linear policy fits sin 3x ({mse_lin})");
+        assert!(mse_mlp < 0.5 * mse_lin, "{fisher:?}: MLP {mse_mlp} vs linear {mse_lin}");
+        let moved = l.policy().body().iter().zip(mlp.body()).filter(|(a, b)| a != b).count();
+        assert!(moved > mlp.body().len() / 2, "{fisher:?}: the hidden layers did not move ({moved})");
+        assert!(l.policy().params().iter().all(|v| v.is_finite()));
+    }
 }
