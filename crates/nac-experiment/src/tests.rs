@@ -1,6 +1,11 @@
-//! Tests of the experiment library: every shipped config runs, bad input gives located
-//! one-line errors, hostile input never panics (property tests), and outputs are
-//! byte-identical across repeats and thread counts.
+//! Tests of the experiment library: bad input gives located one-line errors, hostile input
+//! never panics (property tests on random text and on the configs embedded in this crate),
+//! and outputs are byte-identical across repeats and thread counts.
+//!
+//! Nothing here reads a file outside the crate (the tests must pass from the packaged
+//! `.crate`): the tests of the configs shipped in the repository's `docs/configs/` (each runs,
+//! two reproduce their published numbers, their mutations never panic) are in the
+//! unpublished crate `nac-docs`, `crates/nac-docs/tests/shipped_configs.rs`.
 
 use crate::prepare::{Overrides, prepare};
 use crate::run::*;
@@ -8,107 +13,16 @@ use proptest::prelude::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-fn configs_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/configs")
-}
-
-fn shipped() -> Vec<(String, String)> {
-    let mut v: Vec<(String, String)> = std::fs::read_dir(configs_dir())
-        .expect("docs/configs exists")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .map(|p| {
-            (p.file_stem().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).unwrap())
-        })
-        .collect();
-    v.sort();
-    v
-}
-
-/// Small enough to be quick, large enough for one batch of every shipped config (the
-/// episodic NAC config's 40 geometric rollouts take about 4 000 steps; a batch larger than
-/// the whole budget is refused).
+/// Small enough to be quick, large enough for one batch of every embedded config (and of
+/// every shipped one, for which `nac-docs` uses the same caps: the episodic NAC config's 40
+/// geometric rollouts take about 4 000 steps; a batch larger than the whole budget is
+/// refused).
 const TINY: Overrides = Overrides { max_steps: Some(5_000), max_updates: Some(15), trials: Some(2) };
 
 fn tmp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("nac-run-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
-}
-
-#[test]
-fn every_shipped_config_parses_and_runs_with_a_tiny_budget() {
-    let configs = shipped();
-    assert!(configs.len() >= 8, "expected one config per algorithm, found {}", configs.len());
-    let mut kinds = std::collections::BTreeSet::new();
-    for (stem, src) in &configs {
-        let out = tmp_dir(stem);
-        let report = run_source(src, stem, stem, &out, TINY).unwrap_or_else(|e| panic!("{stem}: {e}"));
-        for f in OUTPUT_FILES.iter().chain(&["manifest.json"]) {
-            assert!(out.join(f).is_file(), "{stem}: {f} missing");
-        }
-        let summary: Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-        kinds.insert(summary["algorithm"].as_str().unwrap().to_string());
-        for o in &report.outcomes {
-            assert_ne!(o.termination, "error", "{stem} trial {}: {:?}", o.trial, o.detail);
-            assert!(o.final_params.iter().all(|v| v.is_finite()), "{stem}: non-finite parameters");
-            assert!(o.curve.len() >= 2, "{stem}: curve has {} points", o.curve.len());
-        }
-        // the oracle's J of the final policy is reported wherever there is an oracle
-        if summary["j_star"].is_number() {
-            assert!(summary["results"][0]["final_j"].is_number(), "{stem}: {}", summary["results"][0]);
-        }
-        let csv = std::fs::read_to_string(out.join("curve.csv")).unwrap();
-        assert!(csv.starts_with("trial,update,steps,j,j_estimate\n"));
-        assert!(std::fs::read_to_string(out.join("curve.svg")).unwrap().contains("<svg"));
-        let _ = std::fs::remove_dir_all(&out);
-    }
-    for k in [
-        "nac",
-        "true_gradient",
-        "policy_gradient",
-        "episodic_nac",
-        "actor_critic",
-        "sarsa",
-        "tabular_natural",
-        "bradtke",
-    ] {
-        assert!(kinds.contains(k), "no shipped config for {k}");
-    }
-}
-
-/// The shipped configs' results are meaningful, not just produced: the Fig. 1 natural
-/// ascent reaches k ≈ −0.903 (the spec's independent implementations).
-#[test]
-fn the_fig1_config_reproduces_the_spec() {
-    let src = std::fs::read_to_string(configs_dir().join("true-gradient-fig1.toml")).unwrap();
-    let p = prepare(&src, "fig1", Overrides::default()).unwrap();
-    let o = &execute(&p)[0];
-    assert_eq!(o.termination, "sigma_below");
-    assert_eq!(o.updates, 3445);
-    assert!((o.final_params[0] + 0.903).abs() < 5e-4, "k = {}", o.final_params[0]);
-}
-
-/// NAC with a `gibbs_linear` policy learns the 2-state MDP: every trial ends within 1% of
-/// `J*` (0.1–0.2% measured), and the tabular learners refuse that policy by name.
-#[test]
-fn the_gibbs_linear_config_learns_and_tabular_learners_refuse_it() {
-    let src = std::fs::read_to_string(configs_dir().join("nac-gibbs-linear-two-state.toml")).unwrap();
-    let p = prepare(&src, "gl", Overrides::default()).unwrap();
-    let j_star = p.j_star.expect("the discrete oracle has J*");
-    let outcomes = execute(&p);
-    assert_eq!(outcomes.len(), 4);
-    for o in &outcomes {
-        let j = o.final_j().expect("oracle J");
-        assert!((j_star - j) <= 0.01 * j_star.abs(), "trial {}: J = {j}, J* = {j_star}", o.trial);
-        let j0 = o.curve[0].j.unwrap();
-        assert!(j > j0, "trial {}: no improvement from {j0}", o.trial);
-    }
-    let ac = src.split("[algorithm]").next().unwrap().replace("[basis]\nkind = \"one_hot\"\n", "")
-        + "[algorithm]\nkind = \"actor_critic\"\nactor_step = { kind = \"constant\", value = 0.1 }\ncritic_step = { kind = \"constant\", value = 0.1 }\n[budget]\nmax_steps = 100\n";
-    let e = error_of(&ac);
-    assert!(e.contains("policy.kind") && e.contains("gibbs_linear"), "{e}");
 }
 
 /// `algorithm.max_condition` reaches the critic: a limit of 1 refuses every solve (the actor
@@ -309,9 +223,215 @@ pub(crate) const HOSTILE_NUMBERS: &[&str] = &[
     "[[1.0, 2.0], [3.0]]",
 ];
 
-fn any_shipped() -> impl Strategy<Value = String> {
-    let all: Vec<String> = shipped().into_iter().map(|(_, s)| s).chain([GOOD.to_string()]).collect();
-    proptest::sample::select(all)
+/// One small config per learner (and per policy family), embedded so that the mutation
+/// property tests below need no file and run from the packaged crate; `nac-docs` mutates the
+/// configs shipped in `docs/configs/` the same way.
+const TRUE_GRADIENT: &str = r#"
+seed = 2
+[environment]
+kind = "lqr"
+a = [[1.0]]
+b = [[1.0]]
+q = [[1.0]]
+r = [[0.1]]
+gamma = 0.9
+s0 = [[1.0]]
+[policy]
+kind = "linear_gaussian"
+gain = [[-0.2]]
+sigma = [0.4]
+[algorithm]
+kind = "true_gradient"
+direction = "natural"
+alpha = 0.1
+[budget]
+max_updates = 20
+"#;
+
+const POLICY_GRADIENT: &str = r#"
+seed = 3
+trials = 2
+[environment]
+kind = "lqr"
+a = [[1.0]]
+b = [[1.0]]
+q = [[0.5]]
+r = [[0.05]]
+gamma = 0.95
+mu0 = [0.3]
+s0 = [[0.04]]
+[policy]
+kind = "linear_gaussian"
+gain = [[-0.3]]
+sigma = [0.5]
+sigma_param = "log"
+[algorithm]
+kind = "policy_gradient"
+estimator = "gpomdp"
+baseline = "variance_optimal"
+horizon = { kind = "geometric", max_steps = 200 }
+alpha = 0.05
+normalized = false
+rollouts_per_update = 5
+[budget]
+max_updates = 10
+"#;
+
+const EPISODIC_NAC: &str = r#"
+seed = 4
+[environment]
+kind = "cartpole_linear"
+[policy]
+kind = "linear_gaussian"
+gain_spread = 0.3
+sigma = [0.5]
+sigma_param = "bounded"
+[algorithm]
+kind = "episodic_nac"
+horizon = { kind = "fixed", steps = 100 }
+baseline = true
+alpha = 0.1
+rollouts_per_update = 8
+[budget]
+max_updates = 10
+"#;
+
+const ACTOR_CRITIC: &str = r#"
+seed = 5
+trials = 2
+[environment]
+kind = "two_state"
+gamma = 0.9
+[policy]
+kind = "gibbs_tabular"
+[algorithm]
+kind = "actor_critic"
+actor_step = { kind = "constant", value = 0.1 }
+critic_step = { kind = "constant", value = 0.2 }
+restart_probability = 0.1
+[budget]
+max_steps = 2000
+record_every = 100
+"#;
+
+const SARSA: &str = r#"
+seed = 6
+[environment]
+kind = "riverswim"
+gamma = 0.95
+[policy]
+kind = "epsilon_soft"
+epsilon = 1.0
+[algorithm]
+kind = "sarsa"
+step = { kind = "constant", value = 0.1 }
+temperature = { kind = "decaying", initial = 1.0, tau = 500.0, power = 1.0, floor = 0.05 }
+restart_probability = 0.05
+[budget]
+max_steps = 3000
+record_every = 100
+"#;
+
+const TABULAR_NATURAL: &str = r#"
+seed = 8
+[environment]
+kind = "garnet"
+n_states = 6
+n_actions = 3
+branching = 2
+gamma = 0.9
+seed = 2
+[policy]
+kind = "gibbs_tabular"
+[algorithm]
+kind = "tabular_natural"
+alpha = 0.2
+solve = { kind = "most_probable" }
+[budget]
+max_updates = 10
+"#;
+
+const BRADTKE: &str = r#"
+seed = 9
+[environment]
+kind = "cartpole_linear"
+[policy]
+kind = "linear_gaussian"
+gain_spread = 0.3
+[algorithm]
+kind = "bradtke"
+sigma_explore = 0.5
+samples_per_iteration = 100
+rollout_length = 50
+feature_scales = [0.1, 0.1, 0.1, 0.1, 1.0]
+target_action = "current_gain"
+critic = { kind = "exact" }
+[budget]
+max_updates = 5
+"#;
+
+const GIBBS_LINEAR: &str = r#"
+seed = 10
+[environment]
+kind = "two_state"
+gamma = 0.9
+[policy]
+kind = "gibbs_linear"
+features = { kind = "one_hot" }
+[basis]
+kind = "one_hot"
+[algorithm]
+kind = "nac"
+alpha = 0.5
+beta = 0.0
+lambda = 0.0
+solver = { kind = "min_norm", rcond = 1e-10 }
+convergence = { kind = "one_step", epsilon = 0.0175, min_samples = 100 }
+[budget]
+max_steps = 2000
+"#;
+
+/// Every config embedded in this crate's tests, the bases of the mutation property tests.
+const EMBEDDED: &[&str] = &[
+    GOOD,
+    CART,
+    TRUE_GRADIENT,
+    POLICY_GRADIENT,
+    EPISODIC_NAC,
+    ACTOR_CRITIC,
+    SARSA,
+    TABULAR_NATURAL,
+    BRADTKE,
+    GIBBS_LINEAR,
+];
+
+/// The bases of the mutation tests are valid (a mutation of a refused config reaches less of
+/// the validation) and cover every learner.
+#[test]
+fn every_embedded_config_is_accepted_and_every_learner_has_one() {
+    let mut kinds = std::collections::BTreeSet::new();
+    for src in EMBEDDED {
+        let p = prepare(src, "e", TINY).unwrap_or_else(|e| panic!("{}\n{src}", e.render("e.toml", src)));
+        assert!(p.trials >= 1);
+        let value: toml::Value = toml::from_str(src).unwrap();
+        kinds.insert(value["algorithm"]["kind"].as_str().unwrap().to_string());
+    }
+    for k in [
+        "nac",
+        "true_gradient",
+        "policy_gradient",
+        "episodic_nac",
+        "actor_critic",
+        "sarsa",
+        "tabular_natural",
+        "bradtke",
+    ] {
+        assert!(kinds.contains(k), "no embedded config for {k}");
+    }
+}
+
+fn any_embedded() -> impl Strategy<Value = &'static str> {
+    proptest::sample::select(EMBEDDED)
 }
 
 /// Every parser entry point: must return, never panic.
@@ -337,7 +457,7 @@ proptest! {
     }
 
     #[test]
-    fn mutated_configs_never_panic(base in any_shipped(), cut in 0usize..4000, len in 0usize..40, insert in "\\PC{0,12}") {
+    fn mutated_embedded_configs_never_panic(base in any_embedded(), cut in 0usize..4000, len in 0usize..40, insert in "\\PC{0,12}") {
         let mut chars: Vec<char> = base.chars().collect();
         let at = cut % (chars.len() + 1);
         let end = (at + len).min(chars.len());
@@ -346,7 +466,7 @@ proptest! {
     }
 
     #[test]
-    fn hostile_values_never_panic(base in any_shipped(), which in 0usize..200, value in proptest::sample::select(HOSTILE_NUMBERS)) {
+    fn hostile_values_in_embedded_configs_never_panic(base in any_embedded(), which in 0usize..200, value in proptest::sample::select(HOSTILE_NUMBERS)) {
         // replace the value of the `which`-th `key = value` line
         let lines: Vec<&str> = base.lines().collect();
         let assigns: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ")).collect();
