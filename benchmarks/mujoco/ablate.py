@@ -43,7 +43,19 @@ VARIANTS: dict[str, dict] = {
     "epsilon=0.1": {"epsilon": 0.1},
     "backtracking": {"backtracking": True},
     "fisher=analytic": {"fisher": "analytic"},
+    # added with the options of the session of 2026-12-24 (names join changes with "+")
+    "gamma=0.9999+lam=0.99": {"gamma": 0.9999, "lam": 0.99},
+    "baseline_features=200": {"baseline_features": 200},
+    "policy=mlp": {"policy": "mlp"},
+    "policy=mlp+fisher=analytic+ridge=0.1": {"policy": "mlp", "fisher": "analytic", "ridge": 0.1},
+    "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95,
+    },
 }
+
+#: The seeds the report reads (a variant may be run on more seeds than SEEDS, e.g. to see
+#: whether a single seed's result holds).
+REPORT_SEEDS = [0, 1, 2, 3, 4]
 
 
 def trials(variants=None, tasks=None, seeds=None) -> list[tuple[str, plan.Trial]]:
@@ -89,7 +101,7 @@ def cmd_run(args) -> int:
 def cmd_report(args) -> int:
     runs = OUT / "runs"
     rows = {}
-    for v, t in trials():
+    for v, t in trials(seeds=REPORT_SEEDS):
         d = runs / t.name
         if not store.is_finished(runs, t.name):
             continue
