@@ -51,6 +51,10 @@ VARIANTS: dict[str, dict] = {
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95,
     },
+    "baseline=mlp": {"baseline": "mlp"},
+    "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+    },
 }
 
 #: The seeds the report reads (a variant may be run on more seeds than SEEDS, e.g. to see

@@ -11,7 +11,8 @@
 
 use crate::errors::{IntoPy, NonFiniteError, PolicyFileError, algo_error};
 use nac_algo::natural_gradient::batch::{
-    Backtracking, BatchNaturalGradient, BatchNgParams, BatchNgUpdate, FisherKind, NgSolver, iteration_rng,
+    Backtracking, BatchNaturalGradient, BatchNgParams, BatchNgUpdate, FisherKind, MlpBaselineParams,
+    NgSolver, iteration_rng,
 };
 use nac_algo::{AlgoError, StepRule};
 use nac_policy::batch::{BatchGaussian, FeatureMap, FileError};
@@ -243,7 +244,7 @@ impl BatchLearner {
         num_envs, batch_steps, gamma = 0.99, lam = 0.97, epsilon = 0.05, fisher = "analytic",
         solver = "auto", cg_iterations = 25, ridge = 1e-4, backtracking = false,
         normalize_advantages = true, baseline_ridge = 1e-5, horizon = 1000.0, min_log_std = -5.0,
-        baseline_features = 0,
+        baseline_features = 0, baseline = "linear",
     ))]
     fn new(
         obs_dim: usize,
@@ -268,6 +269,7 @@ impl BatchLearner {
         horizon: f64,
         min_log_std: f64,
         baseline_features: usize,
+        baseline: &str,
     ) -> PyResult<Self> {
         let ls: Vec<f64> = log_std.as_array().iter().copied().collect();
         // the policy's random features come from their own stream of the seed
@@ -313,6 +315,15 @@ impl BatchLearner {
                 )));
             }
         };
+        let baseline_mlp = match baseline {
+            "linear" => None,
+            "mlp" => Some(MlpBaselineParams::default()),
+            other => {
+                return Err(crate::errors::ConfigError::new_err(format!(
+                    "baseline: {other:?} is not 'linear' or 'mlp'"
+                )));
+            }
+        };
         let params = BatchNgParams {
             num_envs,
             batch_steps,
@@ -329,6 +340,7 @@ impl BatchLearner {
             baseline_features,
             // the baseline's random features come from a stream of the seed of their own
             baseline_seed: iteration_rng(seed, u64::MAX - 1).random(),
+            baseline_mlp,
             min_log_std,
         };
         let learner = BatchNaturalGradient::new(params, pi, gamma).py_err("natural_gradient")?;

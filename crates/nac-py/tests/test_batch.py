@@ -162,3 +162,23 @@ def test_a_fourier_baseline_changes_the_critic_reports_its_fit_and_resumes(tmp_p
         nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline_features=-1))
     with pytest.raises(TypeError, match="baseline_features"):
         nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline_features=2.5))
+
+
+def test_an_mlp_critic_is_an_option_that_fits_resumes_and_refuses_unknown_kinds(tmp_path):
+    kw = dict(seed=3, baseline="mlp", **SMALL)
+    full = nac.train("Pendulum-v1", total_steps=4 * 512, **kw)
+    ev = [r["baseline_explained_variance"] for r in full.history]
+    # a zero critic first, then one fitted on earlier batches that predicts a new batch
+    # better than a constant (0.38 at the second batch; the Adam-fitted critic is still on
+    # its early plateau after four small batches, so no stronger claim is made here — the
+    # fit itself is tested in Rust, mlp_baseline.rs)
+    assert ev[0] <= 0.0 and max(ev[1:]) > 0.3 and all(np.isfinite(ev)), ev
+    linear = nac.train("Pendulum-v1", total_steps=4 * 512, **dict(kw, baseline="linear"))
+    assert linear.policy.params.tobytes() != full.policy.params.tobytes()
+    ck = tmp_path / "mlp-critic.ckpt"
+    nac.train("Pendulum-v1", total_steps=4 * 512, checkpoint=ck, checkpoint_every=2,
+              callback=lambda info: info.iteration < 2, **kw)
+    resumed = nac.train("Pendulum-v1", total_steps=4 * 512, resume=ck, **kw)
+    assert resumed.policy.params.tobytes() == full.policy.params.tobytes()
+    with pytest.raises(nac.ConfigError, match="baseline"):
+        nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline="gp"))

@@ -58,7 +58,12 @@ MLP_HIDDEN = (64, 64)
 #: reason as :data:`MLP_HIDDEN`: the defaults do not use it.
 BASELINE_FEATURES = 0
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features"}
+#: ``baseline="mlp"`` fits an MLP critic (64-64 tanh, Adam at 1e-3, 20 epochs of minibatches
+#: of 128 per update: sb3-contrib TRPO's) instead of the linear baseline; ``"linear"`` unless
+#: given, not in :data:`DEFAULTS` either.
+BASELINE = "linear"
+
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "baseline"}
 
 
 def default_hyperparams(env_id: Optional[str] = None) -> dict[str, Any]:
@@ -296,6 +301,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             baseline_ridge=float(hp["baseline_ridge"]), horizon=_horizon(envs),
             min_log_std=float(hp["min_log_std"]),
             baseline_features=_check.count("baseline_features", hp.get("baseline_features", BASELINE_FEATURES), 0),
+            baseline=str(hp.get("baseline", BASELINE)),
         )
         history = []
     T = learner.steps_per_env

@@ -14,6 +14,7 @@ from ._native import Policy
 DEFAULTS: dict[str, Any]
 MLP_HIDDEN: tuple[int, int]
 BASELINE_FEATURES: int
+BASELINE: str
 
 def default_hyperparams(env_id: Optional[str] = None) -> dict[str, Any]: ...
 

@@ -28,7 +28,7 @@ impl BatchNaturalGradient {
         w.bytes(&params);
         w.f64(self.gamma);
         self.policy.write_to(&mut w);
-        w.f64s(self.baseline.weights());
+        w.f64s(&self.baseline.weights());
         w.usize(self.progress.steps);
         w.usize(self.progress.updates);
         w.bytes(extra);

@@ -4,8 +4,10 @@
 use super::baseline::{LinearBaseline, explained_variance};
 use super::gae::{StepEnd, gae};
 use super::gauss_newton::GaussNewtonBatch;
+use super::mlp_baseline::MlpBaseline;
 use super::params::{BatchNgParams, NgSolver};
 use super::solve::{CgScratch, FisherBatch, FisherKind, cholesky_solve, conjugate_gradient, dot};
+use super::value_baseline::Baseline;
 use crate::error::{AlgoError, check_discount};
 use crate::learner::{Progress, UpdateReport};
 use nac_policy::batch::{BatchGaussian, FeatureMap, MAX_LOG_STD, Workspace, median_bandwidth};
@@ -72,7 +74,7 @@ pub struct BatchNaturalGradient {
     pub(super) params: BatchNgParams,
     pub(super) gamma: f64,
     pub(super) policy: BatchGaussian,
-    pub(super) baseline: LinearBaseline,
+    pub(super) baseline: Baseline,
     pub(super) progress: Progress,
     n: usize,
     m: usize,
@@ -128,14 +130,21 @@ impl BatchNaturalGradient {
         let t = params.steps_per_env();
         let cap = e * t;
         let ws = policy.workspace();
-        Ok(Self {
-            baseline: LinearBaseline::with_fourier(
+        let baseline = match params.baseline_mlp {
+            None => Baseline::Linear(LinearBaseline::with_fourier(
                 n,
                 params.horizon,
                 params.baseline_ridge,
                 params.baseline_features,
                 params.baseline_seed,
+            )),
+            Some(p) => Baseline::Mlp(
+                MlpBaseline::new(n, params.horizon, p, params.baseline_seed)
+                    .map_err(|reason| AlgoError::InvalidHyperparameter { name: "baseline_mlp", reason })?,
             ),
+        };
+        Ok(Self {
+            baseline,
             params,
             gamma,
             policy,
@@ -195,7 +204,7 @@ impl BatchNaturalGradient {
     }
 
     /// The value baseline.
-    pub fn baseline(&self) -> &LinearBaseline {
+    pub fn baseline(&self) -> &Baseline {
         &self.baseline
     }
 
@@ -605,7 +614,7 @@ impl BatchNaturalGradient {
             self.policy.merge_preserving(&self.obs[..rows * n]);
         }
         let z = self.policy.normalizer().clone();
-        self.baseline.fit(&z, &self.obs[..rows * n], &self.time[..rows], &self.tmp[..rows]);
+        let _fitted = self.baseline.fit(&z, &self.obs[..rows * n], &self.time[..rows], &self.tmp[..rows]);
 
         self.progress.steps += rows;
         self.progress.updates += 1;

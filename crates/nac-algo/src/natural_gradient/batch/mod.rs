@@ -54,20 +54,24 @@ mod checkpoint;
 mod gae;
 mod gauss_newton;
 mod learner;
+mod mlp_baseline;
 mod params;
 mod rollout;
 mod scratch;
 pub mod solve;
 #[cfg(test)]
 mod tests;
+mod value_baseline;
 
 pub use baseline::LinearBaseline;
 pub use checkpoint::{CHECKPOINT_FORMAT_VERSION, CHECKPOINT_MAGIC};
 pub use gae::{StepEnd, gae};
 pub use gauss_newton::GaussNewtonBatch;
 pub use learner::{BatchNaturalGradient, BatchNgUpdate};
+pub use mlp_baseline::{MlpBaseline, MlpBaselineParams};
 pub use params::{Backtracking, BatchNgParams, NgSolver};
 pub use solve::FisherKind;
+pub use value_baseline::Baseline;
 
 /// The generator of iteration `iteration` of a run seeded `seed`: a [`Pcg64`](rand_pcg::Pcg64)
 /// whose state mixes both (SplitMix64), so a run that draws every random number of an

@@ -82,6 +82,9 @@ pub struct BatchNgParams {
     /// The seed of the baseline's random Fourier projection (read only when
     /// `baseline_features > 0`).
     pub baseline_seed: u64,
+    /// `Some`: the MLP critic instead of the linear baseline (its layers drawn from
+    /// `baseline_seed`; `baseline_features` is then not read).
+    pub baseline_mlp: Option<super::mlp_baseline::MlpBaselineParams>,
     /// The floor under each `log σ` after a step.
     pub min_log_std: f64,
 }
@@ -103,6 +106,7 @@ impl Default for BatchNgParams {
             horizon: 1000.0,
             baseline_features: 0,
             baseline_seed: 0,
+            baseline_mlp: None,
             min_log_std: -5.0,
         }
     }

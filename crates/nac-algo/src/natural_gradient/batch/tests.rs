@@ -440,13 +440,19 @@ fn the_same_seed_gives_the_same_bits_and_a_checkpoint_resumes_them() {
             l.next_update(&env, &mut rng, usize::MAX).unwrap();
         }
     };
-    let kinds = feature_maps().into_iter().map(|k| (k, 0)).chain([(FeatureMap::Linear, 16)]);
-    for (kind, k) in kinds {
-        // k > 0: a baseline with Fourier features, whose projection the checkpoint rebuilds
-        let p = BatchNgParams { baseline_features: k, baseline_seed: 7, ..params(3, 300) };
+    let critic = MlpBaselineParams { hidden: [8, 6], epochs: 2, minibatch: 64, learning_rate: 1e-3 };
+    let kinds = feature_maps()
+        .into_iter()
+        .map(|k| (k, 0, None))
+        .chain([(FeatureMap::Linear, 16, None), (FeatureMap::Linear, 0, Some(critic))]);
+    for (kind, k, mlp) in kinds {
+        // k > 0: a baseline with Fourier features, whose projection the checkpoint rebuilds;
+        // an MLP critic, whose weights, Adam moments and target scale it carries
+        let p = BatchNgParams { baseline_features: k, baseline_seed: 7, baseline_mlp: mlp, ..params(3, 300) };
         let pi = policy_of(&kind, &mut Pcg64::new(2, 2));
         let mut a = BatchNaturalGradient::new(p, pi.clone(), 0.95).unwrap();
         assert_eq!(a.baseline().fourier_features(), k);
+        assert_eq!(matches!(a.baseline(), Baseline::Mlp(_)), mlp.is_some());
         go(&mut a, 0, 6);
         let mut b = BatchNaturalGradient::new(p, pi, 0.95).unwrap();
         go(&mut b, 0, 3);

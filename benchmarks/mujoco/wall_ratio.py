@@ -1,0 +1,103 @@
+"""This project's wall time against TRPO's for the same training steps, measured side by
+side (docs/mujoco.md, "Speed at equal steps"): issue 22's target is ≤ ⅓.
+
+    python wall_ratio.py [--steps N] [--repeats R] [--task T,…] [--out FILE]
+
+The benchmark's own runs (bench.py) also time both learners, but at different moments of a
+shared machine's load; here each task trains `nac.train` with its defaults and sb3-contrib's
+TRPO with the zoo's hyperparameters (plan.trpo_hyperparams, one torch thread) for the same
+budget, seed 0, with no evaluation, in turn (interleaved `repeats` times, so a change of the
+machine's load hits both alike). The table gives the median wall time of each and their
+ratio. Run it inside the benchmark's venv (run.sh makes it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import statistics
+import sys
+import time
+
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import plan  # noqa: E402
+from vector_speed import cpu_name  # noqa: E402
+
+OUT = HERE.parents[1] / "docs" / "mujoco" / "wall-ratio.md"
+TASKS = ["InvertedPendulum-v5", "Hopper-v5", "HalfCheetah-v5"]
+
+
+def nac_wall(task: str, steps: int) -> tuple[float, int]:
+    import nac
+
+    t = time.perf_counter()
+    res = nac.train(task, total_steps=steps, seed=0, progress=False)
+    return time.perf_counter() - t, int(res.total_steps)
+
+
+def trpo_wall(task: str, steps: int) -> tuple[float, int]:
+    import torch
+    from sb3_contrib import TRPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(1)
+    hp = dict(plan.trpo_hyperparams(task))
+    normalize, n_envs, policy = hp.pop("normalize"), hp.pop("n_envs"), hp.pop("policy")
+    t = time.perf_counter()
+    venv = make_vec_env(task, n_envs=n_envs, seed=0)
+    if normalize:
+        venv = VecNormalize(venv, gamma=hp["gamma"])
+    model = TRPO(policy, venv, seed=0, device="cpu", verbose=0, **hp).learn(total_timesteps=steps)
+    return time.perf_counter() - t, int(model.num_timesteps)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=50_000)
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--task", default=",".join(TASKS))
+    p.add_argument("--out", default=str(OUT))
+    args = p.parse_args(argv)
+    tasks = [t for t in args.task.split(",") if t]
+    walls: dict = {}
+    for r in range(args.repeats):
+        for task in tasks:
+            for name, fn in (("nac", nac_wall), ("trpo", trpo_wall)):
+                w, n = fn(task, args.steps)
+                walls.setdefault((task, name), []).append((w, n))
+                print(f"[{r + 1}/{args.repeats}] {task} {name}: {w:.1f} s for {n} steps", flush=True)
+    load = os.getloadavg()
+    lines = [
+        "# This project's wall time against TRPO's, side by side (benchmarks/mujoco/wall_ratio.py)",
+        "",
+        f"CPU: {cpu_name()}, {os.cpu_count()} logical CPUs; load average at the end "
+        f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1 / 5 / 15 min).",
+        f"Budget {args.steps} training steps, seed 0, no evaluation; median of {args.repeats} interleaved runs; "
+        "nac with its defaults, TRPO with the zoo's hyperparameters (one torch thread).",
+        "",
+        "Each learner makes whole batches: nac's last batch ends at or before the budget, TRPO's at or",
+        "after it, so the ratio is of the wall time per step.",
+        "",
+        "| task | nac wall s (steps) | TRPO wall s (steps) | nac / TRPO per step |",
+        "|---|---|---|---|",
+    ]
+    for task in tasks:
+        (a, na), (b, nb) = (
+            (statistics.median(w for w, _ in walls[(task, k)]), walls[(task, k)][0][1]) for k in ("nac", "trpo")
+        )
+        lines.append(f"| {task} | {a:.1f} ({na}) | {b:.1f} ({nb}) | {(a / na) / (b / nb):.3f} |")
+    text = "\n".join(lines) + "\n"
+    pathlib.Path(args.out).write_text(text)
+    pathlib.Path(args.out).with_suffix(".json").write_text(
+        json.dumps({f"{k[0]}|{k[1]}": v for k, v in walls.items()}, indent=1) + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
