@@ -46,6 +46,13 @@ def cpu_name() -> str:
     return platform.processor() or "unknown"
 
 
+def machine_line() -> str:
+    """The CPU, its logical CPU count and the load average now, for a results file's header."""
+    load = os.getloadavg()
+    return (f"CPU: {cpu_name()}, {os.cpu_count()} logical CPUs; load average at the end "
+            f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1 / 5 / 15 min).")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=40_960)
@@ -62,12 +69,10 @@ def main(argv=None) -> int:
                 results.setdefault((task, mode, n), []).append(x)
                 print(f"[{r + 1}/{args.repeats}] {task} {mode}×{n}: {x['steps'] / x['wall_s']:.0f} steps/s "
                       f"(env {x['env_s']:.1f} s of {x['wall_s']:.1f} s)", flush=True)
-    load = os.getloadavg()
     lines = [
         "# Sync against Async vector environments (benchmarks/mujoco/vector_speed.py)",
         "",
-        f"CPU: {cpu_name()}, {os.cpu_count()} logical CPUs; load average at the end "
-        f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1 / 5 / 15 min).",
+        machine_line(),
         f"Budget {args.steps} steps, seed 0, the defaults otherwise; median of {args.repeats} interleaved runs.",
         "",
         "| task | vectorization | copies | steps/s (whole run) | env share of wall |",

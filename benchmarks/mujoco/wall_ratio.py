@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
 import statistics
 import sys
@@ -25,7 +24,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import plan  # noqa: E402
-from vector_speed import cpu_name  # noqa: E402
+from vector_speed import machine_line  # noqa: E402
 
 OUT = HERE.parents[1] / "docs" / "mujoco" / "wall-ratio.md"
 TASKS = ["InvertedPendulum-v5", "Hopper-v5", "HalfCheetah-v5"]
@@ -71,12 +70,10 @@ def main(argv=None) -> int:
                 w, n = fn(task, args.steps)
                 walls.setdefault((task, name), []).append((w, n))
                 print(f"[{r + 1}/{args.repeats}] {task} {name}: {w:.1f} s for {n} steps", flush=True)
-    load = os.getloadavg()
     lines = [
         "# This project's wall time against TRPO's, side by side (benchmarks/mujoco/wall_ratio.py)",
         "",
-        f"CPU: {cpu_name()}, {os.cpu_count()} logical CPUs; load average at the end "
-        f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1 / 5 / 15 min).",
+        machine_line(),
         f"Budget {args.steps} training steps, seed 0, no evaluation; median of {args.repeats} interleaved runs; "
         "nac with its defaults, TRPO with the zoo's hyperparameters (one torch thread).",
         "",

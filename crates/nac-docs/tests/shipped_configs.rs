@@ -121,32 +121,8 @@ fn the_gibbs_linear_config_learns_and_tabular_learners_refuse_it() {
 
 // ---------- property tests: mutated shipped configs never panic ----------
 
-/// Values that break naive parsers and checks (the same list as `nac-experiment`'s own
-/// property tests, which mutate the configs embedded in that crate).
-const HOSTILE_NUMBERS: &[&str] = &[
-    "0",
-    "-0",
-    "-1",
-    "1e308",
-    "-1e308",
-    "1e-320",
-    "nan",
-    "inf",
-    "-inf",
-    "9223372036854775807",
-    "-9223372036854775808",
-    "4294967296",
-    "\"x\"",
-    "[]",
-    "[[]]",
-    "{}",
-    "true",
-    "1.5",
-    "0.999999999",
-    "[1e308, -1e308]",
-    "[[nan]]",
-    "[[1.0, 2.0], [3.0]]",
-];
+// the hostile values and the two mutations, shared with nac-experiment's own property tests
+include!("../../nac-experiment/src/hostile_input.rs");
 
 fn any_shipped() -> impl Strategy<Value = String> {
     let all: Vec<String> = shipped().into_iter().map(|(_, s)| s).collect();
@@ -168,23 +144,14 @@ proptest! {
 
     #[test]
     fn mutated_configs_never_panic(base in any_shipped(), cut in 0usize..4000, len in 0usize..40, insert in "\\PC{0,12}") {
-        let mut chars: Vec<char> = base.chars().collect();
-        let at = cut % (chars.len() + 1);
-        let end = (at + len).min(chars.len());
-        chars.splice(at..end, insert.chars());
-        feed(&chars.into_iter().collect::<String>());
+        feed(&splice_text(&base, cut, len, &insert));
     }
 
     #[test]
     fn hostile_values_never_panic(base in any_shipped(), which in 0usize..200, value in proptest::sample::select(HOSTILE_NUMBERS)) {
         // replace the value of the `which`-th `key = value` line
-        let lines: Vec<&str> = base.lines().collect();
-        let assigns: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ")).collect();
-        prop_assume!(!assigns.is_empty());
-        let i = assigns[which % assigns.len()];
-        let key = lines[i].split(" = ").next().unwrap();
-        let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
-        out[i] = format!("{key} = {value}");
-        feed(&out.join("\n"));
+        let src = with_value(&base, which, value);
+        prop_assume!(src.is_some());
+        feed(&src.unwrap());
     }
 }

@@ -197,31 +197,7 @@ max_steps = 3000
 
 // ---------- property tests: hostile input never panics ----------
 
-/// Values that break naive parsers and checks (also used by `analyze`'s property test).
-pub(crate) const HOSTILE_NUMBERS: &[&str] = &[
-    "0",
-    "-0",
-    "-1",
-    "1e308",
-    "-1e308",
-    "1e-320",
-    "nan",
-    "inf",
-    "-inf",
-    "9223372036854775807",
-    "-9223372036854775808",
-    "4294967296",
-    "\"x\"",
-    "[]",
-    "[[]]",
-    "{}",
-    "true",
-    "1.5",
-    "0.999999999",
-    "[1e308, -1e308]",
-    "[[nan]]",
-    "[[1.0, 2.0], [3.0]]",
-];
+include!("hostile_input.rs");
 
 /// One small config per learner (and per policy family), embedded so that the mutation
 /// property tests below need no file and run from the packaged crate; `nac-docs` mutates the
@@ -458,24 +434,15 @@ proptest! {
 
     #[test]
     fn mutated_embedded_configs_never_panic(base in any_embedded(), cut in 0usize..4000, len in 0usize..40, insert in "\\PC{0,12}") {
-        let mut chars: Vec<char> = base.chars().collect();
-        let at = cut % (chars.len() + 1);
-        let end = (at + len).min(chars.len());
-        chars.splice(at..end, insert.chars());
-        feed(&chars.into_iter().collect::<String>());
+        feed(&splice_text(base, cut, len, &insert));
     }
 
     #[test]
     fn hostile_values_in_embedded_configs_never_panic(base in any_embedded(), which in 0usize..200, value in proptest::sample::select(HOSTILE_NUMBERS)) {
         // replace the value of the `which`-th `key = value` line
-        let lines: Vec<&str> = base.lines().collect();
-        let assigns: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ")).collect();
-        prop_assume!(!assigns.is_empty());
-        let i = assigns[which % assigns.len()];
-        let key = lines[i].split(" = ").next().unwrap();
-        let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
-        out[i] = format!("{key} = {value}");
-        feed(&out.join("\n"));
+        let src = with_value(base, which, value);
+        prop_assume!(src.is_some());
+        feed(&src.unwrap());
     }
 
     #[test]

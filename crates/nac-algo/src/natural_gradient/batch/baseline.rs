@@ -149,12 +149,13 @@ impl LinearBaseline {
 /// The share of the variance of the targets `y` that the predictions `v` explain,
 /// `1 − Var(y − v)/Var(y)` (NaN when `y` is constant).
 pub fn explained_variance(y: &[f64], v: &[f64]) -> f64 {
+    fn variance(xs: impl Iterator<Item = f64> + Clone, n: f64) -> f64 {
+        let mean = xs.clone().sum::<f64>() / n;
+        xs.map(|x| (x - mean) * (x - mean)).sum::<f64>() / n
+    }
     let n = y.len() as f64;
-    let mean = |it: &mut dyn Iterator<Item = f64>| it.sum::<f64>() / n;
-    let my = mean(&mut y.iter().copied());
-    let vy = mean(&mut y.iter().map(|a| (a - my) * (a - my)));
-    let me = mean(&mut y.iter().zip(v).map(|(a, b)| a - b));
-    let ve = mean(&mut y.iter().zip(v).map(|(a, b)| (a - b - me) * (a - b - me)));
+    let vy = variance(y.iter().copied(), n);
+    let ve = variance(y.iter().zip(v).map(|(a, b)| a - b), n);
     if vy > 0.0 { 1.0 - ve / vy } else { f64::NAN }
 }
 

@@ -13,10 +13,8 @@ use nac_policy::batch::{BatchGaussian, Workspace};
 pub struct GaussNewtonBatch<'a> {
     /// The policy at the batch's θ.
     pub policy: &'a BatchGaussian,
-    /// The batch's raw observations.
+    /// The batch's raw observations (its rows: `obs.len() / n`).
     pub obs: &'a [f64],
-    /// Rows of the batch.
-    pub rows: usize,
 }
 
 impl GaussNewtonBatch<'_> {
@@ -24,10 +22,8 @@ impl GaussNewtonBatch<'_> {
     pub fn apply(&self, v: &[f64], ws: &mut Workspace, out: &mut [f64]) {
         let n = self.policy.obs_dim();
         out.iter_mut().for_each(|o| *o = 0.0);
-        for o in self.obs[..self.rows * n].chunks_exact(n) {
-            self.policy.fisher_vector_at(o, v, ws, out);
-        }
-        let inv = 1.0 / self.rows as f64;
+        let rows = self.obs.chunks_exact(n).map(|o| self.policy.fisher_vector_at(o, v, ws, out)).count();
+        let inv = 1.0 / rows as f64;
         out.iter_mut().for_each(|o| *o *= inv);
     }
 }

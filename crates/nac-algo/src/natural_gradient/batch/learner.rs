@@ -497,12 +497,13 @@ impl BatchNaturalGradient {
             f,
             inv_var: &inv_var,
         };
-        let gn = GaussNewtonBatch { policy: &self.policy, obs: &self.obs[..rows * n], rows };
+        let gn = GaussNewtonBatch { policy: &self.policy, obs: &self.obs[..rows * n] };
         let ws = &mut self.ws;
         let mut apply = |v: &[f64], tmp: &mut [f64], out: &mut [f64]| {
             if gauss_newton { gn.apply(v, ws, out) } else { fb.apply(v, tmp, out) }
         };
-        let ridge = self.params.ridge * fb.trace() / d as f64;
+        let trace = fb.trace();
+        let ridge = self.params.ridge * trace / d as f64;
         let direct = match self.params.solver {
             NgSolver::Direct => true,
             NgSolver::ConjugateGradient { .. } => false,
@@ -510,28 +511,31 @@ impl BatchNaturalGradient {
         };
         let mut cg_iterations = 0;
         if direct {
+            // F once; each try with a larger ridge factors a fresh copy of it
+            let mut f_batch = vec![0.0; d * d];
+            if gauss_newton {
+                // one product per unit vector (a small network: d ≤ max_direct)
+                let (mut e, mut col) = (vec![0.0; d], vec![0.0; d]);
+                for k in 0..d {
+                    e[k] = 1.0;
+                    apply(&e, &mut self.rowtmp[..rows], &mut col);
+                    e[k] = 0.0;
+                    for (r, c) in col.iter().enumerate() {
+                        f_batch[r * d + k] = *c;
+                    }
+                }
+            } else {
+                fb.matrix(&mut f_batch);
+            }
             let mut fmat = vec![0.0; d * d];
-            let (mut e, mut col) = (vec![0.0; d], vec![0.0; d]);
             let mut lam = ridge;
             loop {
-                if gauss_newton {
-                    // one product per unit vector (a small network: d ≤ max_direct)
-                    for k in 0..d {
-                        e[k] = 1.0;
-                        apply(&e, &mut self.rowtmp[..rows], &mut col);
-                        e[k] = 0.0;
-                        for (r, c) in col.iter().enumerate() {
-                            fmat[r * d + k] = *c;
-                        }
-                    }
-                } else {
-                    fb.matrix(&mut fmat);
-                }
+                fmat.copy_from_slice(&f_batch);
                 self.w.copy_from_slice(&self.grad);
                 if cholesky_solve(&mut fmat, d, lam, &mut self.w) {
                     break;
                 }
-                lam = if lam > 0.0 { lam * 10.0 } else { 1e-12 * fb.trace().max(1.0) };
+                lam = if lam > 0.0 { lam * 10.0 } else { 1e-12 * trace.max(1.0) };
             }
         } else {
             let iters = match self.params.solver {

@@ -132,9 +132,8 @@ fn direct_and_conjugate_gradient_solves_agree_to_1e_8() {
 /// `Fv` of the batch's analytic Fisher by the per-observation Gauss–Newton product, for the
 /// policy the batch was drawn with.
 fn gauss_newton_apply(before: &BatchNaturalGradient, l: &BatchNaturalGradient, v: &[f64]) -> Vec<f64> {
-    let (rows, ..) = l.last_batch();
     let (obs, _) = l.last_transitions();
-    let gn = GaussNewtonBatch { policy: before.policy(), obs, rows };
+    let gn = GaussNewtonBatch { policy: before.policy(), obs };
     let mut out = vec![0.0; v.len()];
     gn.apply(v, &mut before.policy().workspace(), &mut out);
     out
@@ -207,7 +206,7 @@ fn the_mlps_analytic_fisher_solves_directly_and_by_conjugate_gradients_alike() {
     assert!(learner_err <= 1e-10 * norm, "the learner's direct w is {learner_err:e} off (‖w‖ = {norm:e})");
     let (rows, ..) = xd.last_batch();
     let (obs, _) = xd.last_transitions();
-    let gn = GaussNewtonBatch { policy: before.policy(), obs, rows };
+    let gn = GaussNewtonBatch { policy: before.policy(), obs };
     let mut ws = before.policy().workspace();
     let mut cg = g.clone();
     let apply = |v: &[f64], _: &mut [f64], o: &mut [f64]| gn.apply(v, &mut ws, o);
