@@ -14,7 +14,9 @@
 //!   (on average, for the geometric horizon), episodic NAC (20 rollouts of 100 steps), one
 //!   update of the exact tabular natural-gradient ascent on a GARNET(20, 3) (oracle
 //!   evaluation, `F`, `∇J` and the solve), and one policy-iteration step of Bradtke's
-//!   Q-learning (200 samples).
+//!   Q-learning (200 samples);
+//! - `batch_ng_update_hopper_shape`: one update of the batch natural gradient on 2 048 rows
+//!   of Hopper's shape, the MLP with the Gauss–Newton Fisher and the linear policy.
 
 use divan::{Bencher, black_box};
 use nac_algo::convergence::{ConvergenceMonitor, ConvergenceTest};
@@ -290,4 +292,68 @@ fn bradtke_iteration_200_samples(bencher: Bencher) {
         let mut learner = BradtkeLearner::new(params.clone(), &cp, &k).unwrap();
         black_box(learner.next_update(&cp, &mut rng, usize::MAX).unwrap())
     });
+}
+
+/// A batch natural-gradient learner holding a full batch of 2 048 synthetic transitions of
+/// Hopper's shape (11 observations, 3 actions; smooth observations, random rewards, an
+/// episode cut every 500 steps), after one update (so the normalizer is set).
+fn batch_ng_with_batch(
+    policy: nac_policy::batch::BatchGaussian,
+    fisher: nac_algo::natural_gradient::batch::FisherKind,
+    cg_iterations: usize,
+) -> nac_algo::natural_gradient::batch::BatchNaturalGradient {
+    use nac_algo::natural_gradient::batch::{BatchNaturalGradient, BatchNgParams, NgSolver};
+    let params = BatchNgParams {
+        batch_steps: 2048,
+        fisher,
+        ridge: 10.0,
+        step: StepRule::KlBounded { epsilon: 0.01 },
+        lambda: 0.95,
+        solver: NgSolver::Auto { max_direct: 256, cg_iterations },
+        ..BatchNgParams::default()
+    };
+    let mut l = BatchNaturalGradient::new(params, policy, 0.99).unwrap();
+    let mut rng = Pcg64::new(3, 5);
+    let (mut obs, mut next, mut act) = (vec![0.0; 11], vec![0.0; 11], vec![0.0; 3]);
+    for _ in 0..2 {
+        l.begin_batch();
+        for t in 0..2048 {
+            l.act(&obs, &mut rng, &mut act).unwrap();
+            for (k, o) in next.iter_mut().enumerate() {
+                *o = (0.01 * t as f64 * (k + 1) as f64).sin() + 0.1 * act[k % 3];
+            }
+            let r = [rng.random::<f64>()];
+            l.observe(&r, &[false], &[t % 500 == 499], &next, None).unwrap();
+            obs.copy_from_slice(&next);
+        }
+        if l.policy().normalizer().count() == 0.0 {
+            l.update().unwrap();
+        }
+    }
+    l
+}
+
+/// One update of the batch natural gradient on a full batch of 2 048 rows of Hopper's shape:
+/// the MLP policy (64-64 tanh, d = 5 123) with the analytic (Gauss–Newton) Fisher and 25
+/// conjugate-gradient products (and 1 or 10, which separate the products' cost from the
+/// rest of the update), and the linear policy (d = 39) with the empirical Fisher. Each
+/// sample updates a fresh clone of the learner, whose first writes to its cloned buffers
+/// (Ψ is 84 MB for the MLP) fault pages in: a learner in a run reuses them, so a run's
+/// update is faster than this.
+#[divan::bench(args = ["mlp_analytic", "mlp_analytic_cg1", "mlp_analytic_cg10", "linear_empirical"], sample_count = 10)]
+fn batch_ng_update_hopper_shape(bencher: Bencher, kind: &str) {
+    use nac_algo::natural_gradient::batch::FisherKind;
+    use nac_policy::batch::BatchGaussian;
+    let mut rng = Pcg64::new(1, 1);
+    let l = match kind {
+        "linear_empirical" => {
+            batch_ng_with_batch(BatchGaussian::linear(11, 3, &[0.0; 3]).unwrap(), FisherKind::Empirical, 25)
+        }
+        mlp => {
+            let cg = mlp.strip_prefix("mlp_analytic_cg").map_or(25, |c| c.parse().unwrap());
+            let pi = BatchGaussian::mlp(11, 3, [64, 64], &[0.0; 3], &mut rng).unwrap();
+            batch_ng_with_batch(pi, FisherKind::Analytic, cg)
+        }
+    };
+    bencher.with_inputs(|| l.clone()).bench_local_values(|mut l| black_box(l.update().unwrap()));
 }

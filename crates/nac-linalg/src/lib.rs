@@ -10,6 +10,7 @@
 //! |---|---|---|
 //! | square solve (LU, partial pivoting) with condition check | [`solve()`], [`Lu`] | `solve.rs` |
 //! | allocation-free in-place LU solve for hot loops | [`lu_solve_in_place`] | `dense_lu.rs` |
+//! | matrix products on row-major slices (a batch's layers) | [`gemm()`], [`RowMajor`] | `gemm.rs` |
 //! | SPD solve (Cholesky) with condition check | [`solve_spd`], [`solve_spd_with`] | `solve.rs` |
 //! | ridge solve `(A + δI)x = b`, δ explicit | [`solve_ridge`] | `solve.rs` |
 //! | least squares, minimum-norm least squares | [`lstsq()`], [`lstsq_min_norm`] | `lstsq.rs` |
@@ -27,6 +28,7 @@
 pub mod dense_lu;
 pub mod eigen;
 pub mod error;
+pub mod gemm;
 pub mod helpers;
 pub mod lstsq;
 pub mod lyapunov;
@@ -39,6 +41,7 @@ pub mod solve;
 pub use dense_lu::{condition_in_place, lu_invert_in_place, lu_solve_in_place, norm_1_row_major};
 pub use eigen::{SymmetricEigen, jacobi_eigen_in_place, symmetric_eigen};
 pub use error::{LinalgError, Result};
+pub use gemm::{RowMajor, gemm};
 pub use helpers::{
     block_from_params, block_into_params, kron, spectral_radius, symmetric_eigenvalues, symmetric_part,
 };

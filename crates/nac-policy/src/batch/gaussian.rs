@@ -386,9 +386,11 @@ impl BatchGaussian {
         }
     }
 
-    /// The forward pass of a raw observation into `ws`: `ô`, the MLP's first layer, `φ̃`
-    /// (the bits of [`features`](BatchGaussian::features)).
-    pub(super) fn forward(&self, obs: &[f64], ws: &mut Workspace) {
+    /// The forward pass of a raw observation into `ws`: for the MLP `ô` and the first
+    /// layer's activations, for every map the feature row `φ̃` (the bits of
+    /// [`features`](BatchGaussian::features)); read them with [`Workspace::normalized`],
+    /// [`Workspace::first_layer`] and [`Workspace::feature_row`]. Allocation-free.
+    pub fn forward(&self, obs: &[f64], ws: &mut Workspace) {
         debug_assert_eq!(ws.phi.len(), self.feature_dim());
         match &self.features {
             FeatureMap::Mlp(h) => {
@@ -469,6 +471,25 @@ pub struct Workspace {
     pub(super) da1: Vec<f64>,
     pub(super) da2: Vec<f64>,
     pub(super) body_grad: Vec<f64>,
+}
+
+impl Workspace {
+    /// The normalized observation `ô` of the last [`BatchGaussian::forward`] of an MLP
+    /// policy (length `n`; not written for the other maps).
+    pub fn normalized(&self) -> &[f64] {
+        &self.z
+    }
+
+    /// The MLP's first-layer activations `tanh(W₁ ô + b₁)` of the last
+    /// [`BatchGaussian::forward`] (length `h₁`; empty for the other maps).
+    pub fn first_layer(&self) -> &[f64] {
+        &self.a1
+    }
+
+    /// The feature row `φ̃ = [φ(ô), 1]` of the last [`BatchGaussian::forward`] (length `F`).
+    pub fn feature_row(&self) -> &[f64] {
+        &self.phi
+    }
 }
 
 #[cfg(test)]

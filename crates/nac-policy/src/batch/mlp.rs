@@ -78,6 +78,15 @@ impl MlpFeatures {
         body
     }
 
+    /// The four parts of `body` (or of a direction in the same layout), in the layout of the
+    /// type's docs: `(W₁ (h₁ × n, row-major), b₁, W₂ᵀ (h₁ × h₂, row-major), b₂)`.
+    ///
+    /// # Panics
+    /// If `body` is shorter than [`num_params`](Self::num_params).
+    pub fn layers<'a>(&self, body: &'a [f64]) -> (&'a [f64], &'a [f64], &'a [f64], &'a [f64]) {
+        self.split(body)
+    }
+
     fn split<'a>(&self, body: &'a [f64]) -> (&'a [f64], &'a [f64], &'a [f64], &'a [f64]) {
         debug_assert_eq!(body.len(), self.num_params());
         let (w1, rest) = body.split_at(self.h1 * self.n);

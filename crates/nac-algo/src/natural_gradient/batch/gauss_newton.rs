@@ -1,29 +1,284 @@
-//! The analytic Fisher matrix of a batch for a policy whose features have parameters (the
-//! MLP): the average over the batch's observations of the per-observation analytic Fisher
-//! `J(o)ᵀ Σ⁻¹ J(o) ⊕ 2I` ([`BatchGaussian::fisher_vector_at`]), matrix-free — a
-//! forward-mode and a backward pass per row and product, `O(N · cost of the network)`, with
-//! no `N × d` matrix. This is the Fisher TRPO uses (the Hessian of the mean KL divergence).
-//! It is not block diagonal, so the rows' [`FisherBatch`](super::solve::FisherBatch) cannot
-//! form it.
+//! The analytic Fisher matrix of a batch, `F = (1/N) Σₜ J(oₜ)ᵀ Σ⁻¹ J(oₜ) ⊕ 2I`, as a
+//! matrix-free product over the whole batch at once: the per-observation product of
+//! [`BatchGaussian::fisher_vector_at`] (nac-policy) summed over the rows, with the forward
+//! pass kept from [`prepare`](GaussNewton::prepare) and every layer's share a matrix product
+//! over the batch ([`nac_linalg::gemm`]).
+//!
+//! For the MLP (`Φ = [A₂, 1]`, `A₁`, `A₂` the layers' activations over the rows, `Ẑ` the
+//! normalized observations, `Dₗ = 1 − Aₗ²`, `V` the direction, `W` the head without its bias
+//! column), the forward-mode pass is `Ȧ₁ = D₁ ⊙ (Ẑ V₁ᵀ + v_{b₁})`,
+//! `Ȧ₂ = D₂ ⊙ (A₁ V₂ + Ȧ₁ W₂ + v_{b₂})`, `U = (Φ V_headᵀ + Ȧ₂ Wᵀ) Σ⁻¹ / N`; the backward
+//! pass is `Uᵀ Φ` (head), `G₂ = D₂ ⊙ (U W)`, `A₁ᵀ G₂`, `1ᵀ G₂` (second layer),
+//! `G₁ = D₁ ⊙ (G₂ W₂ᵀ)`, `G₁ᵀ Ẑ`, `1ᵀ G₁` (first layer); the `log σ` block is `2v`. For the
+//! linear and RFF maps only the head's terms remain (the block-diagonal `ΦᵀΦ/(Nσᵢ²)`).
+//! About 36 multiply-adds per row and network weight with the forward pass kept; the
+//! row-by-row route costs about half as much again and runs at scalar speed.
 
-use nac_policy::batch::{BatchGaussian, Workspace};
+use crate::error::AlgoError;
+use nac_linalg::{RowMajor, gemm};
+use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures, Workspace};
 
-/// A view of the batch: the policy and the raw observations (row-major `rows × n`).
-#[derive(Debug, Clone, Copy)]
-pub struct GaussNewtonBatch<'a> {
-    /// The policy at the batch's θ.
-    pub policy: &'a BatchGaussian,
-    /// The batch's raw observations (its rows: `obs.len() / n`).
-    pub obs: &'a [f64],
+/// The analytic Fisher of one batch at one θ, ready for products (see the module's docs).
+///
+/// [`prepare`](Self::prepare) runs the forward pass of every row and copies the weights it
+/// needs, so a product reads the policy as it was then, whatever happens to the policy
+/// afterwards. The buffers are kept between batches (no allocation once they have grown to
+/// a batch's size).
+#[derive(Debug, Clone, Default)]
+pub struct GaussNewton {
+    rows: usize,
+    n: usize,
+    m: usize,
+    f: usize,
+    mlp: Option<MlpFeatures>,
+    // per row: Ẑ, A₁, Φ = [A₂, 1], D₁ = 1 − A₁², D₂ = 1 − A₂²
+    z: Vec<f64>,
+    a1: Vec<f64>,
+    phi: Vec<f64>,
+    d1: Vec<f64>,
+    d2: Vec<f64>,
+    // θ's parts: the head without its bias column (m × h₂), the layers, 1/σᵢ²
+    w_head: Vec<f64>,
+    body: Vec<f64>,
+    inv_var: Vec<f64>,
+    // a product's scratch: Ȧ₁, Ȧ₂, U, G₂, G₁
+    da1: Vec<f64>,
+    da2: Vec<f64>,
+    u: Vec<f64>,
+    g2: Vec<f64>,
+    g1: Vec<f64>,
 }
 
-impl GaussNewtonBatch<'_> {
-    /// `out = F v`, `F = (1/N) Σₜ F(oₜ)`.
-    pub fn apply(&self, v: &[f64], ws: &mut Workspace, out: &mut [f64]) {
-        let n = self.policy.obs_dim();
-        out.iter_mut().for_each(|o| *o = 0.0);
-        let rows = self.obs.chunks_exact(n).map(|o| self.policy.fisher_vector_at(o, v, ws, out)).count();
-        let inv = 1.0 / rows as f64;
-        out.iter_mut().for_each(|o| *o *= inv);
+fn fit(v: &mut Vec<f64>, len: usize) {
+    v.clear();
+    v.resize(len, 0.0);
+}
+
+impl GaussNewton {
+    /// An empty operator (call [`prepare`](Self::prepare) before a product).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The rows of the prepared batch.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// The parameter count `d` of the prepared policy (the length of a product's vectors).
+    pub fn dim(&self) -> usize {
+        self.m * self.f + self.m + self.body.len()
+    }
+
+    /// Takes the batch `obs` (raw observations, row-major `rows × n`) at the policy's current
+    /// θ: the forward pass of every row (the bits of [`BatchGaussian::features`]), and the
+    /// weights and standard deviations a product needs.
+    ///
+    /// Errors: [`AlgoError::DimensionMismatch`] for an empty batch or a length that is not a
+    /// multiple of `n`.
+    pub fn prepare(
+        &mut self,
+        policy: &BatchGaussian,
+        obs: &[f64],
+        ws: &mut Workspace,
+    ) -> Result<(), AlgoError> {
+        let (n, m, f) = (policy.obs_dim(), policy.action_dim(), policy.feature_dim());
+        if obs.is_empty() || !obs.len().is_multiple_of(n) {
+            return Err(AlgoError::DimensionMismatch {
+                what: "observations (rows × obs_dim, rows ≥ 1)",
+                expected: n * obs.len().div_ceil(n).max(1),
+                found: obs.len(),
+            });
+        }
+        let rows = obs.len() / n;
+        (self.rows, self.n, self.m, self.f) = (rows, n, m, f);
+        self.mlp = match policy.feature_map() {
+            FeatureMap::Mlp(h) => Some(*h),
+            _ => None,
+        };
+        let h1 = self.mlp.map_or(0, |h| h.hidden()[0]);
+        let h2 = f - 1;
+        fit(&mut self.phi, rows * f);
+        fit(&mut self.z, if self.mlp.is_some() { rows * n } else { 0 });
+        fit(&mut self.a1, rows * h1);
+        for (r, o) in obs.chunks_exact(n).enumerate() {
+            policy.forward(o, ws);
+            self.phi[r * f..(r + 1) * f].copy_from_slice(ws.feature_row());
+            if self.mlp.is_some() {
+                self.z[r * n..(r + 1) * n].copy_from_slice(ws.normalized());
+                self.a1[r * h1..(r + 1) * h1].copy_from_slice(&ws.first_layer()[..h1]);
+            }
+        }
+        fit(&mut self.d1, rows * h1);
+        fit(&mut self.d2, rows * h2);
+        if self.mlp.is_some() {
+            for (d, a) in self.d1.iter_mut().zip(&self.a1) {
+                *d = 1.0 - a * a;
+            }
+            for (d, row) in self.d2.chunks_exact_mut(h2).zip(self.phi.chunks_exact(f)) {
+                for (d, a) in d.iter_mut().zip(row) {
+                    *d = 1.0 - a * a;
+                }
+            }
+        }
+        self.w_head.clear();
+        for row in policy.weights().chunks_exact(f) {
+            self.w_head.extend_from_slice(&row[..h2]);
+        }
+        self.body.clear();
+        self.body.extend_from_slice(policy.body());
+        self.inv_var.clear();
+        self.inv_var.extend((0..m).map(|i| 1.0 / (policy.sigma(i) * policy.sigma(i))));
+        fit(&mut self.u, rows * m);
+        fit(&mut self.da1, rows * h1);
+        fit(&mut self.da2, if self.mlp.is_some() { rows * h2 } else { 0 });
+        fit(&mut self.g2, if self.mlp.is_some() { rows * h2 } else { 0 });
+        fit(&mut self.g1, rows * h1);
+        Ok(())
+    }
+
+    /// `out = F v` (both of length [`dim`](Self::dim)) for the prepared batch. Allocation-free.
+    ///
+    /// # Panics
+    /// If `v` or `out` is not of length [`dim`](Self::dim) (a caller's bug: the lengths are
+    /// the policy's).
+    pub fn apply(&mut self, v: &[f64], out: &mut [f64]) {
+        let (rows, n, m, f) = (self.rows, self.n, self.m, self.f);
+        let d = self.dim();
+        assert!(v.len() == d && out.len() == d, "GaussNewton::apply: vectors of length {d}");
+        let head = m * f;
+        let ok = "shapes fixed by prepare";
+        let phi = RowMajor::new(&self.phi, rows, f).expect(ok);
+        // U = Φ V_headᵀ (+ Ȧ₂ Wᵀ for the MLP)
+        gemm(&mut self.u, false, 1.0, phi, RowMajor::new(&v[..head], m, f).expect(ok).t()).expect(ok);
+        let layers = self.mlp.map(|h| {
+            let [h1, h2] = h.hidden();
+            (h, h1, h2)
+        });
+        if let Some((h, h1, h2)) = layers {
+            let (_, _, w2t, _) = h.layers(&self.body);
+            let (vw1, vb1, vw2t, vb2) = h.layers(&v[head + m..]);
+            let z = RowMajor::new(&self.z, rows, n).expect(ok);
+            let a1 = RowMajor::new(&self.a1, rows, h1).expect(ok);
+            gemm(&mut self.da1, false, 1.0, z, RowMajor::new(vw1, h1, n).expect(ok).t()).expect(ok);
+            for (row, d) in self.da1.chunks_exact_mut(h1).zip(self.d1.chunks_exact(h1)) {
+                for ((x, b), d) in row.iter_mut().zip(vb1).zip(d) {
+                    *x = (*x + b) * d;
+                }
+            }
+            gemm(&mut self.da2, false, 1.0, a1, RowMajor::new(vw2t, h1, h2).expect(ok)).expect(ok);
+            let da1 = RowMajor::new(&self.da1, rows, h1).expect(ok);
+            gemm(&mut self.da2, true, 1.0, da1, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
+            for (row, d) in self.da2.chunks_exact_mut(h2).zip(self.d2.chunks_exact(h2)) {
+                for ((x, b), d) in row.iter_mut().zip(vb2).zip(d) {
+                    *x = (*x + b) * d;
+                }
+            }
+            let da2 = RowMajor::new(&self.da2, rows, h2).expect(ok);
+            gemm(&mut self.u, true, 1.0, da2, RowMajor::new(&self.w_head, m, h2).expect(ok).t()).expect(ok);
+        }
+        let inv_n = 1.0 / rows as f64;
+        for row in self.u.chunks_exact_mut(m) {
+            for (x, iv) in row.iter_mut().zip(&self.inv_var) {
+                *x *= iv * inv_n;
+            }
+        }
+        let u = RowMajor::new(&self.u, rows, m).expect(ok);
+        gemm(&mut out[..head], false, 1.0, u.t(), phi).expect(ok);
+        for i in 0..m {
+            out[head + i] = 2.0 * v[head + i];
+        }
+        if let Some((h, h1, h2)) = layers {
+            let (_, _, w2t, _) = h.layers(&self.body);
+            gemm(&mut self.g2, false, 1.0, u, RowMajor::new(&self.w_head, m, h2).expect(ok)).expect(ok);
+            self.g2.iter_mut().zip(&self.d2).for_each(|(g, d)| *g *= d);
+            let body = &mut out[head + m..];
+            let (ow1, rest) = body.split_at_mut(h1 * n);
+            let (ob1, rest) = rest.split_at_mut(h1);
+            let (ow2t, ob2) = rest.split_at_mut(h1 * h2);
+            let g2 = RowMajor::new(&self.g2, rows, h2).expect(ok);
+            gemm(ow2t, false, 1.0, RowMajor::new(&self.a1, rows, h1).expect(ok).t(), g2).expect(ok);
+            column_sums(&self.g2, h2, ob2);
+            gemm(&mut self.g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(ok).t()).expect(ok);
+            self.g1.iter_mut().zip(&self.d1).for_each(|(g, d)| *g *= d);
+            column_sums(&self.g1, h1, ob1);
+            let g1 = RowMajor::new(&self.g1, rows, h1).expect(ok);
+            gemm(ow1, false, 1.0, g1.t(), RowMajor::new(&self.z, rows, n).expect(ok)).expect(ok);
+        }
+    }
+}
+
+fn column_sums(a: &[f64], cols: usize, out: &mut [f64]) {
+    out.iter_mut().for_each(|o| *o = 0.0);
+    for row in a.chunks_exact(cols) {
+        for (o, x) in out.iter_mut().zip(row) {
+            *o += x;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    /// The batch's product against the per-observation route
+    /// ([`BatchGaussian::fisher_vector_at`], row by row, tested against finite-difference
+    /// Jacobians in fisher.rs) averaged over the rows, for the three feature maps; and the
+    /// product reads the policy as prepared, not as it is later.
+    #[test]
+    fn the_batch_product_is_the_average_of_the_per_observation_products() {
+        let mut rng = Pcg64::seed_from_u64(21);
+        let lin = BatchGaussian::linear(4, 2, &[-0.3, 0.2]).unwrap();
+        let rff = BatchGaussian::fourier(4, 2, 9, &[0.1, -0.5], &mut rng).unwrap();
+        let mlp = BatchGaussian::mlp(4, 2, [7, 5], &[0.1, -0.5], &mut rng).unwrap();
+        let rows = 37;
+        let obs: Vec<f64> = (0..rows * 4).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
+        for mut pi in [lin, rff, mlp] {
+            pi.normalizer_mut().merge_batch(&obs[..40]);
+            let theta: Vec<f64> =
+                (0..pi.num_params())
+                    .map(|k| {
+                        if pi.log_std_range().contains(&k) {
+                            pi.params()[k]
+                        } else {
+                            rng.random::<f64>() - 0.5
+                        }
+                    })
+                    .collect();
+            pi.set_params(&theta).unwrap();
+            let d = pi.num_params();
+            let mut ws = pi.workspace();
+            let mut gn = GaussNewton::new();
+            gn.prepare(&pi, &obs, &mut ws).unwrap();
+            assert_eq!((gn.rows(), gn.dim()), (rows, d));
+            for _ in 0..3 {
+                let v: Vec<f64> = (0..d).map(|_| rng.random::<f64>() - 0.5).collect();
+                let mut want = vec![0.0; d];
+                for o in obs.chunks_exact(4) {
+                    pi.fisher_vector_at(o, &v, &mut ws, &mut want);
+                }
+                want.iter_mut().for_each(|w| *w /= rows as f64);
+                let mut got = vec![0.0; d];
+                gn.apply(&v, &mut got);
+                let scale = want.iter().fold(0.0_f64, |s, w| s.max(w.abs()));
+                for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                    assert!((g - w).abs() <= 1e-12 * scale, "entry {k} of {d}: {g} vs {w}");
+                }
+            }
+            // a later change of θ does not reach the prepared operator
+            let v: Vec<f64> = (0..d).map(|k| (k as f64).sin()).collect();
+            let (mut before, mut after) = (vec![0.0; d], vec![0.0; d]);
+            gn.apply(&v, &mut before);
+            let moved: Vec<f64> = pi.params().iter().map(|t| t + 0.1).collect();
+            pi.set_params(&moved).unwrap();
+            gn.apply(&v, &mut after);
+            assert_eq!(before, after);
+        }
+        let pi = BatchGaussian::linear(4, 2, &[0.0, 0.0]).unwrap();
+        let mut ws = pi.workspace();
+        assert!(GaussNewton::new().prepare(&pi, &[], &mut ws).is_err());
+        assert!(GaussNewton::new().prepare(&pi, &[0.0; 6], &mut ws).is_err());
     }
 }

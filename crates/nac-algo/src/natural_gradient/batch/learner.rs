@@ -3,7 +3,7 @@
 
 use super::baseline::{LinearBaseline, explained_variance};
 use super::gae::{StepEnd, gae};
-use super::gauss_newton::GaussNewtonBatch;
+use super::gauss_newton::GaussNewton;
 use super::mlp_baseline::MlpBaseline;
 use super::params::{BatchNgParams, NgSolver};
 use super::solve::{CgScratch, FisherBatch, FisherKind, cholesky_solve, conjugate_gradient, dot};
@@ -113,6 +113,7 @@ pub struct BatchNaturalGradient {
     logp_old: Vec<f64>,
     ws: Workspace,
     cg: CgScratch,
+    gauss_newton: GaussNewton,
     pub(super) rollout: super::scratch::RolloutScratch,
 }
 
@@ -184,6 +185,7 @@ impl BatchNaturalGradient {
             logp_old: vec![0.0; cap],
             ws,
             cg: CgScratch::default(),
+            gauss_newton: GaussNewton::new(),
             rollout: super::scratch::RolloutScratch::new(e, n, m),
         })
     }
@@ -497,10 +499,12 @@ impl BatchNaturalGradient {
             f,
             inv_var: &inv_var,
         };
-        let gn = GaussNewtonBatch { policy: &self.policy, obs: &self.obs[..rows * n] };
-        let ws = &mut self.ws;
+        if gauss_newton {
+            self.gauss_newton.prepare(&self.policy, &self.obs[..rows * n], &mut self.ws)?;
+        }
+        let gn = &mut self.gauss_newton;
         let mut apply = |v: &[f64], tmp: &mut [f64], out: &mut [f64]| {
-            if gauss_newton { gn.apply(v, ws, out) } else { fb.apply(v, tmp, out) }
+            if gauss_newton { gn.apply(v, out) } else { fb.apply(v, tmp, out) }
         };
         let trace = fb.trace();
         let ridge = self.params.ridge * trace / d as f64;

@@ -17,7 +17,7 @@
 //!    of the advantages on the scores (the paper's Eq. 7 and Theorem 1, on a batch), with
 //!    `F̂` the empirical `ΨᵀΨ/N` or the Gaussian's analytic Fisher ([`FisherKind`]: the
 //!    block-diagonal `ΦᵀΦ/(Nσᵢ²) ⊕ 2I` for the linear and RFF policies, the Gauss–Newton
-//!    product [`GaussNewtonBatch`] for the MLP, its trace taken as the empirical one's) and
+//!    product [`GaussNewton`] for the MLP, its trace taken as the empirical one's) and
 //!    the ridge `λ = ridge · tr(F̂)/d` (raised ×10 until the Cholesky factorization succeeds, so
 //!    an observation component that never varies is harmless): solved directly for
 //!    `d ≤ 256`, by conjugate gradients on the matrix-free `F̂v` above ([`NgSolver`]);
@@ -66,7 +66,7 @@ mod value_baseline;
 pub use baseline::LinearBaseline;
 pub use checkpoint::{CHECKPOINT_FORMAT_VERSION, CHECKPOINT_MAGIC};
 pub use gae::{StepEnd, gae};
-pub use gauss_newton::GaussNewtonBatch;
+pub use gauss_newton::GaussNewton;
 pub use learner::{BatchNaturalGradient, BatchNgUpdate};
 pub use mlp_baseline::{MlpBaseline, MlpBaselineParams};
 pub use params::{Backtracking, BatchNgParams, NgSolver};

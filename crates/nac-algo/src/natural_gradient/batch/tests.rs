@@ -129,13 +129,20 @@ fn direct_and_conjugate_gradient_solves_agree_to_1e_8() {
     }
 }
 
-/// `Fv` of the batch's analytic Fisher by the per-observation Gauss–Newton product, for the
+/// `Fv` of the batch's analytic Fisher by another route than the learner's
+/// ([`GaussNewton`], matrix products over the batch): the per-observation
+/// Gauss–Newton product [`BatchGaussian::fisher_vector_at`] row by row, averaged, for the
 /// policy the batch was drawn with.
 fn gauss_newton_apply(before: &BatchNaturalGradient, l: &BatchNaturalGradient, v: &[f64]) -> Vec<f64> {
     let (obs, _) = l.last_transitions();
-    let gn = GaussNewtonBatch { policy: before.policy(), obs };
+    per_observation_products(before.policy(), obs, v)
+}
+
+fn per_observation_products(pi: &BatchGaussian, obs: &[f64], v: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; v.len()];
-    gn.apply(v, &mut before.policy().workspace(), &mut out);
+    let mut ws = pi.workspace();
+    let rows = obs.chunks_exact(pi.obs_dim()).map(|o| pi.fisher_vector_at(o, v, &mut ws, &mut out)).count();
+    out.iter_mut().for_each(|o| *o /= rows as f64);
     out
 }
 
@@ -203,13 +210,16 @@ fn the_mlps_analytic_fisher_solves_directly_and_by_conjugate_gradients_alike() {
     let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();
     let norm = direct.iter().map(|v| v * v).sum::<f64>().sqrt();
     let learner_err = dist(&direct, xd.last_natural_gradient());
-    assert!(learner_err <= 1e-10 * norm, "the learner's direct w is {learner_err:e} off (‖w‖ = {norm:e})");
+    // the learner forms F by matrix products over the batch, this test row by row: the two
+    // agree to rounding (1e-12, nac_policy's gauss_newton tests), which the solve of the
+    // barely-damped F (ridge 1e-4 · tr F/d) amplifies by its condition number to about 2e-10
+    assert!(learner_err <= 1e-8 * norm, "the learner's direct w is {learner_err:e} off (‖w‖ = {norm:e})");
     let (rows, ..) = xd.last_batch();
     let (obs, _) = xd.last_transitions();
-    let gn = GaussNewtonBatch { policy: before.policy(), obs };
-    let mut ws = before.policy().workspace();
     let mut cg = g.clone();
-    let apply = |v: &[f64], _: &mut [f64], o: &mut [f64]| gn.apply(v, &mut ws, o);
+    let apply = |v: &[f64], _: &mut [f64], o: &mut [f64]| {
+        o.copy_from_slice(&per_observation_products(before.policy(), obs, v))
+    };
     conjugate_gradient(apply, rows, ridge, &g, &mut cg, 10 * d, 1e-14, &mut CgScratch::default());
     let err = dist(&direct, &cg);
     assert!(err <= 1e-8 * norm, "‖w_direct − w_cg‖ = {err:e}, ‖w‖ = {norm:e}");

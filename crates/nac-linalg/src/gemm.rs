@@ -1,0 +1,154 @@
+//! Matrix products on row-major slices, `C ← αAB (+ C)`, by faer's blocked kernels.
+//!
+//! For the batch learners, whose matrices are slices they own (`rows × cols`, row-major) and
+//! whose products are too large for hand-written loops to be fast: the MLP's Gauss–Newton
+//! product over a batch is a handful of `N × 64 × 64` products per conjugate-gradient step.
+//! Sequential (faer's `Par::Seq`): the bits do not depend on a thread count, and a batch
+//! learner already shares the machine with its environments. faer chooses the kernel by the
+//! instruction set at run time, so the last bits can differ between machines of different
+//! instruction sets (never between two runs on one machine).
+
+use crate::error::{LinalgError, Result};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+
+/// A row-major `rows × cols` operand, read as itself or as its transpose.
+#[derive(Debug, Clone, Copy)]
+pub struct RowMajor<'a> {
+    data: &'a [f64],
+    rows: usize,
+    cols: usize,
+    transposed: bool,
+}
+
+impl<'a> RowMajor<'a> {
+    /// `data` as a row-major `rows × cols` matrix.
+    ///
+    /// Errors: [`LinalgError::DimensionMismatch`] when `data.len() ≠ rows · cols`.
+    pub fn new(data: &'a [f64], rows: usize, cols: usize) -> Result<Self> {
+        if rows.checked_mul(cols) != Some(data.len()) {
+            return Err(LinalgError::DimensionMismatch {
+                what: "RowMajor",
+                expected: format!("{rows}x{cols} = {} entries", rows.saturating_mul(cols)),
+                found: format!("{}", data.len()),
+            });
+        }
+        Ok(Self { data, rows, cols, transposed: false })
+    }
+
+    /// The same storage read as the transpose.
+    pub fn t(self) -> Self {
+        Self { transposed: !self.transposed, ..self }
+    }
+
+    /// Rows of the operand as read (after any transpose).
+    pub fn nrows(&self) -> usize {
+        if self.transposed { self.cols } else { self.rows }
+    }
+
+    /// Columns of the operand as read (after any transpose).
+    pub fn ncols(&self) -> usize {
+        if self.transposed { self.rows } else { self.cols }
+    }
+
+    fn view(&self) -> MatRef<'a, f64> {
+        let m = MatRef::from_row_major_slice(self.data, self.rows, self.cols);
+        if self.transposed { m.transpose() } else { m }
+    }
+}
+
+/// `C ← α·A·B`, or `C ← C + α·A·B` with `accumulate`, for `C` row-major
+/// (`a.nrows() × b.ncols()`).
+///
+/// Errors: [`LinalgError::DimensionMismatch`] when `A`'s columns are not `B`'s rows or `C`
+/// has not `a.nrows() · b.ncols()` entries.
+pub fn gemm(c: &mut [f64], accumulate: bool, alpha: f64, a: RowMajor<'_>, b: RowMajor<'_>) -> Result<()> {
+    if a.ncols() != b.nrows() {
+        return Err(LinalgError::DimensionMismatch {
+            what: "gemm: A's columns and B's rows",
+            expected: format!("{}", a.ncols()),
+            found: format!("{}", b.nrows()),
+        });
+    }
+    let (m, n) = (a.nrows(), b.ncols());
+    if m.checked_mul(n) != Some(c.len()) {
+        return Err(LinalgError::DimensionMismatch {
+            what: "gemm: C",
+            expected: format!("{m}x{n}"),
+            found: format!("{} entries", c.len()),
+        });
+    }
+    let dst = MatMut::from_row_major_slice_mut(c, m, n);
+    let beta = if accumulate { Accum::Add } else { Accum::Replace };
+    matmul(dst, beta, a.view(), b.view(), alpha, Par::Seq);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plain(
+        a: &[f64],
+        (ar, ac): (usize, usize),
+        ta: bool,
+        b: &[f64],
+        (br, bc): (usize, usize),
+        tb: bool,
+    ) -> Vec<f64> {
+        let at = |i: usize, k: usize| if ta { a[k * ac + i] } else { a[i * ac + k] };
+        let bt = |k: usize, j: usize| if tb { b[j * bc + k] } else { b[k * bc + j] };
+        let (m, kk) = if ta { (ac, ar) } else { (ar, ac) };
+        let n = if tb { br } else { bc };
+        let mut c = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                c[i * n + j] = (0..kk).map(|k| at(i, k) * bt(k, j)).sum();
+            }
+        }
+        c
+    }
+
+    /// Every transpose combination against the triple loop, replacing and accumulating, on
+    /// shapes past faer's small-matrix path; and every shape error is typed.
+    #[test]
+    fn products_match_the_triple_loop_and_bad_shapes_are_typed_errors() {
+        let (m, k, n) = (37, 70, 19);
+        let a: Vec<f64> = (0..m * k).map(|i| ((i * 7919) % 113) as f64 / 57.0 - 1.0).collect();
+        let b: Vec<f64> = (0..k * n).map(|i| ((i * 104729) % 97) as f64 / 49.0 - 1.0).collect();
+        for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
+            // the same numbers, stored so that the transposed read gives A (m × k) and B (k × n)
+            let a_st: Vec<f64> =
+                if ta { (0..k * m).map(|i| a[(i % m) * k + i / m]).collect() } else { a.clone() };
+            let b_st: Vec<f64> =
+                if tb { (0..n * k).map(|i| b[(i % k) * n + i / k]).collect() } else { b.clone() };
+            let (ash, bsh) = (if ta { (k, m) } else { (m, k) }, if tb { (n, k) } else { (k, n) });
+            let mut av = RowMajor::new(&a_st, ash.0, ash.1).unwrap();
+            let mut bv = RowMajor::new(&b_st, bsh.0, bsh.1).unwrap();
+            if ta {
+                av = av.t();
+            }
+            if tb {
+                bv = bv.t();
+            }
+            let want = plain(&a_st, ash, ta, &b_st, bsh, tb);
+            let mut c = vec![1.0; m * n];
+            gemm(&mut c, false, 2.0, av, bv).unwrap();
+            for (x, y) in c.iter().zip(&want) {
+                assert!((x - 2.0 * y).abs() < 1e-12, "{ta} {tb}: {x} vs {}", 2.0 * y);
+            }
+            gemm(&mut c, true, -1.0, av, bv).unwrap();
+            for (x, y) in c.iter().zip(&want) {
+                assert!((x - y).abs() < 1e-12, "accumulate {ta} {tb}: {x} vs {y}");
+            }
+        }
+        let a = RowMajor::new(&[0.0; 6], 2, 3).unwrap();
+        assert!(RowMajor::new(&[0.0; 5], 2, 3).is_err());
+        assert!(matches!(gemm(&mut [0.0; 4], false, 1.0, a, a), Err(LinalgError::DimensionMismatch { .. })));
+        assert!(matches!(
+            gemm(&mut [0.0; 5], false, 1.0, a, a.t()),
+            Err(LinalgError::DimensionMismatch { .. })
+        ));
+        gemm(&mut [0.0; 4], false, 1.0, a, a.t()).unwrap();
+    }
+}
