@@ -57,6 +57,15 @@ VARIANTS: dict[str, dict] = {
     "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95": {
         "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95,
     },
+    "policy=mlp+fisher=analytic+ridge=30+epsilon=0.01+lam=0.95": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 30.0, "epsilon": 0.01, "lam": 0.95,
+    },
+    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+backtracking": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "backtracking": True,
+    },
+    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+    },
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",

@@ -1,8 +1,10 @@
 //! The analytic Fisher matrix of a batch, `F = (1/N) Σₜ J(oₜ)ᵀ Σ⁻¹ J(oₜ) ⊕ 2I`, as a
 //! matrix-free product over the whole batch at once: the per-observation product of
 //! [`BatchGaussian::fisher_vector_at`] (nac-policy) summed over the rows, with the forward
-//! pass kept from [`prepare`](GaussNewton::prepare) and every layer's share a matrix product
-//! over the batch ([`nac_linalg::gemm`]).
+//! pass kept from [`prepare`](GaussNewton::prepare) ([`BatchForward`]) and every layer's
+//! share a matrix product over the batch ([`nac_linalg::gemm`]); and, from the same pass,
+//! the scores' moments `ĝ = ΨᵀÂ/N` and `tr(ΨᵀΨ)/N` without forming `Ψ`
+//! ([`score_moments`](GaussNewton::score_moments)).
 //!
 //! For the MLP (`Φ = [A₂, 1]`, `A₁`, `A₂` the layers' activations over the rows, `Ẑ` the
 //! normalized observations, `Dₗ = 1 − Aₗ²`, `V` the direction, `W` the head without its bias
@@ -11,16 +13,19 @@
 //! pass is `Uᵀ Φ` (head), `G₂ = D₂ ⊙ (U W)`, `A₁ᵀ G₂`, `1ᵀ G₂` (second layer),
 //! `G₁ = D₁ ⊙ (G₂ W₂ᵀ)`, `G₁ᵀ Ẑ`, `1ᵀ G₁` (first layer); the `log σ` block is `2v`. For the
 //! linear and RFF maps only the head's terms remain (the block-diagonal `ΦᵀΦ/(Nσᵢ²)`).
-//! About 36 multiply-adds per row and network weight with the forward pass kept; the
-//! row-by-row route costs about half as much again and runs at scalar speed.
+//! The scores' moments are the same backward pass with `Uₜᵢ = Âₜ εₜᵢ/(σᵢ² N)`
+//! (`ε = a − μ`); a score's squared norm is a sum of products of per-row norms
+//! (`‖∂W₁‖² = ‖δ₁‖²‖ẑ‖²`, …). About 36 multiply-adds per row and network weight per
+//! product; the row-by-row route costs half as much again and runs at scalar speed.
 
+use super::forward::{BatchForward, fit};
 use crate::error::AlgoError;
 use nac_linalg::{RowMajor, gemm};
-use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures, Workspace};
+use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures};
 
 /// The analytic Fisher of one batch at one θ, ready for products (see the module's docs).
 ///
-/// [`prepare`](Self::prepare) runs the forward pass of every row and copies the weights it
+/// [`prepare`](Self::prepare) runs the forward pass over the rows and copies the weights it
 /// needs, so a product reads the policy as it was then, whatever happens to the policy
 /// afterwards. The buffers are kept between batches (no allocation once they have grown to
 /// a batch's size).
@@ -31,13 +36,12 @@ pub struct GaussNewton {
     m: usize,
     f: usize,
     mlp: Option<MlpFeatures>,
-    // per row: Ẑ, A₁, Φ = [A₂, 1], D₁ = 1 − A₁², D₂ = 1 − A₂²
-    z: Vec<f64>,
-    a1: Vec<f64>,
-    phi: Vec<f64>,
+    // per row: Ẑ, A₁, Φ = [A₂, 1] (the pass), D₁ = 1 − A₁², D₂ = 1 − A₂²
+    pass: BatchForward,
     d1: Vec<f64>,
     d2: Vec<f64>,
-    // θ's parts: the head without its bias column (m × h₂), the layers, 1/σᵢ²
+    // θ's parts: the head (m × F), the head without its bias column (m × h₂), the layers, 1/σᵢ²
+    weights: Vec<f64>,
     w_head: Vec<f64>,
     body: Vec<f64>,
     inv_var: Vec<f64>,
@@ -47,11 +51,6 @@ pub struct GaussNewton {
     u: Vec<f64>,
     g2: Vec<f64>,
     g1: Vec<f64>,
-}
-
-fn fit(v: &mut Vec<f64>, len: usize) {
-    v.clear();
-    v.resize(len, 0.0);
 }
 
 impl GaussNewton {
@@ -71,26 +70,15 @@ impl GaussNewton {
     }
 
     /// Takes the batch `obs` (raw observations, row-major `rows × n`) at the policy's current
-    /// θ: the forward pass of every row (the bits of [`BatchGaussian::features`]), and the
-    /// weights and standard deviations a product needs.
+    /// θ: the forward pass over the rows ([`BatchForward`]), and the weights and standard
+    /// deviations a product needs.
     ///
     /// Errors: [`AlgoError::DimensionMismatch`] for an empty batch or a length that is not a
     /// multiple of `n`.
-    pub fn prepare(
-        &mut self,
-        policy: &BatchGaussian,
-        obs: &[f64],
-        ws: &mut Workspace,
-    ) -> Result<(), AlgoError> {
+    pub fn prepare(&mut self, policy: &BatchGaussian, obs: &[f64]) -> Result<(), AlgoError> {
+        self.pass.run(policy, obs)?;
         let (n, m, f) = (policy.obs_dim(), policy.action_dim(), policy.feature_dim());
-        if obs.is_empty() || !obs.len().is_multiple_of(n) {
-            return Err(AlgoError::DimensionMismatch {
-                what: "observations (rows × obs_dim, rows ≥ 1)",
-                expected: n * obs.len().div_ceil(n).max(1),
-                found: obs.len(),
-            });
-        }
-        let rows = obs.len() / n;
+        let rows = self.pass.rows();
         (self.rows, self.n, self.m, self.f) = (rows, n, m, f);
         self.mlp = match policy.feature_map() {
             FeatureMap::Mlp(h) => Some(*h),
@@ -98,29 +86,20 @@ impl GaussNewton {
         };
         let h1 = self.mlp.map_or(0, |h| h.hidden()[0]);
         let h2 = f - 1;
-        fit(&mut self.phi, rows * f);
-        fit(&mut self.z, if self.mlp.is_some() { rows * n } else { 0 });
-        fit(&mut self.a1, rows * h1);
-        for (r, o) in obs.chunks_exact(n).enumerate() {
-            policy.forward(o, ws);
-            self.phi[r * f..(r + 1) * f].copy_from_slice(ws.feature_row());
-            if self.mlp.is_some() {
-                self.z[r * n..(r + 1) * n].copy_from_slice(ws.normalized());
-                self.a1[r * h1..(r + 1) * h1].copy_from_slice(&ws.first_layer()[..h1]);
-            }
-        }
         fit(&mut self.d1, rows * h1);
-        fit(&mut self.d2, rows * h2);
+        fit(&mut self.d2, if self.mlp.is_some() { rows * h2 } else { 0 });
         if self.mlp.is_some() {
-            for (d, a) in self.d1.iter_mut().zip(&self.a1) {
+            for (d, a) in self.d1.iter_mut().zip(self.pass.first_layer()) {
                 *d = 1.0 - a * a;
             }
-            for (d, row) in self.d2.chunks_exact_mut(h2).zip(self.phi.chunks_exact(f)) {
+            for (d, row) in self.d2.chunks_exact_mut(h2).zip(self.pass.features().chunks_exact(f)) {
                 for (d, a) in d.iter_mut().zip(row) {
                     *d = 1.0 - a * a;
                 }
             }
         }
+        self.weights.clear();
+        self.weights.extend_from_slice(policy.weights());
         self.w_head.clear();
         for row in policy.weights().chunks_exact(f) {
             self.w_head.extend_from_slice(&row[..h2]);
@@ -148,18 +127,15 @@ impl GaussNewton {
         assert!(v.len() == d && out.len() == d, "GaussNewton::apply: vectors of length {d}");
         let head = m * f;
         let ok = "shapes fixed by prepare";
-        let phi = RowMajor::new(&self.phi, rows, f).expect(ok);
+        let phi = RowMajor::new(self.pass.features(), rows, f).expect(ok);
         // U = Φ V_headᵀ (+ Ȧ₂ Wᵀ for the MLP)
         gemm(&mut self.u, false, 1.0, phi, RowMajor::new(&v[..head], m, f).expect(ok).t()).expect(ok);
-        let layers = self.mlp.map(|h| {
+        if let Some(h) = self.mlp {
             let [h1, h2] = h.hidden();
-            (h, h1, h2)
-        });
-        if let Some((h, h1, h2)) = layers {
             let (_, _, w2t, _) = h.layers(&self.body);
             let (vw1, vb1, vw2t, vb2) = h.layers(&v[head + m..]);
-            let z = RowMajor::new(&self.z, rows, n).expect(ok);
-            let a1 = RowMajor::new(&self.a1, rows, h1).expect(ok);
+            let z = RowMajor::new(self.pass.normalized(), rows, n).expect(ok);
+            let a1 = RowMajor::new(self.pass.first_layer(), rows, h1).expect(ok);
             gemm(&mut self.da1, false, 1.0, z, RowMajor::new(vw1, h1, n).expect(ok).t()).expect(ok);
             for (row, d) in self.da1.chunks_exact_mut(h1).zip(self.d1.chunks_exact(h1)) {
                 for ((x, b), d) in row.iter_mut().zip(vb1).zip(d) {
@@ -183,28 +159,100 @@ impl GaussNewton {
                 *x *= iv * inv_n;
             }
         }
-        let u = RowMajor::new(&self.u, rows, m).expect(ok);
-        gemm(&mut out[..head], false, 1.0, u.t(), phi).expect(ok);
         for i in 0..m {
             out[head + i] = 2.0 * v[head + i];
         }
-        if let Some((h, h1, h2)) = layers {
+        self.backward(out);
+    }
+
+    /// `out`'s head and layer blocks (not `log σ`'s) `= Σₜ Jₜᵀ uₜ` for the rows `uₜ` of `U`
+    /// (`self.u`): the head's `UᵀΦ` and the MLP's backward pass (module docs).
+    fn backward(&mut self, out: &mut [f64]) {
+        let (rows, n, m, f) = (self.rows, self.n, self.m, self.f);
+        let head = m * f;
+        let ok = "shapes fixed by prepare";
+        let phi = RowMajor::new(self.pass.features(), rows, f).expect(ok);
+        let u = RowMajor::new(&self.u, rows, m).expect(ok);
+        gemm(&mut out[..head], false, 1.0, u.t(), phi).expect(ok);
+        let Some(h) = self.mlp else { return };
+        let [h1, h2] = h.hidden();
+        let (_, _, w2t, _) = h.layers(&self.body);
+        gemm(&mut self.g2, false, 1.0, u, RowMajor::new(&self.w_head, m, h2).expect(ok)).expect(ok);
+        self.g2.iter_mut().zip(&self.d2).for_each(|(g, d)| *g *= d);
+        let body = &mut out[head + m..];
+        let (ow1, rest) = body.split_at_mut(h1 * n);
+        let (ob1, rest) = rest.split_at_mut(h1);
+        let (ow2t, ob2) = rest.split_at_mut(h1 * h2);
+        let g2 = RowMajor::new(&self.g2, rows, h2).expect(ok);
+        gemm(ow2t, false, 1.0, RowMajor::new(self.pass.first_layer(), rows, h1).expect(ok).t(), g2)
+            .expect(ok);
+        column_sums(&self.g2, h2, ob2);
+        gemm(&mut self.g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(ok).t()).expect(ok);
+        self.g1.iter_mut().zip(&self.d1).for_each(|(g, d)| *g *= d);
+        column_sums(&self.g1, h1, ob1);
+        let g1 = RowMajor::new(&self.g1, rows, h1).expect(ok);
+        gemm(ow1, false, 1.0, g1.t(), RowMajor::new(self.pass.normalized(), rows, n).expect(ok)).expect(ok);
+    }
+
+    /// The scores' moments of the prepared batch without forming `Ψ`: `ĝ = (1/N) Σₜ Âₜ ψₜ`
+    /// into `grad` (length [`dim`](Self::dim)), and `tr(ΨᵀΨ)/N = (1/N) Σₜ ‖ψₜ‖²` returned,
+    /// for the actions `actions` (`rows × m`, as drawn) and the weights `adv` (`rows`), with
+    /// `ψₜ = ∇θ log π(aₜ | oₜ)` at the prepared θ ([`BatchGaussian::score`]'s quantity).
+    /// Allocation-free.
+    ///
+    /// # Panics
+    /// If the lengths are not the prepared batch's (a caller's bug).
+    pub fn score_moments(&mut self, actions: &[f64], adv: &[f64], grad: &mut [f64]) -> f64 {
+        let (rows, n, m, f) = (self.rows, self.n, self.m, self.f);
+        assert!(
+            actions.len() == rows * m && adv.len() == rows && grad.len() == self.dim(),
+            "score_moments: lengths"
+        );
+        let head = m * f;
+        let ok = "shapes fixed by prepare";
+        // U ← M = Φ Wᵀ, then C = (a − μ)/σ² per entry; the log σ scores ε²/σ² − 1
+        let phi = RowMajor::new(self.pass.features(), rows, f).expect(ok);
+        gemm(&mut self.u, false, 1.0, phi, RowMajor::new(&self.weights, m, f).expect(ok).t()).expect(ok);
+        let inv_n = 1.0 / rows as f64;
+        grad[head..head + m].iter_mut().for_each(|g| *g = 0.0);
+        let mut sq = 0.0;
+        for (r, (c, a)) in self.u.chunks_exact_mut(m).zip(actions.chunks_exact(m)).enumerate() {
+            let mut cc = 0.0;
+            for i in 0..m {
+                let e = a[i] - c[i];
+                c[i] = e * self.inv_var[i];
+                let s = e * c[i] - 1.0;
+                grad[head + i] += adv[r] * s * inv_n;
+                sq += s * s;
+                cc += c[i] * c[i];
+            }
+            let pp: f64 = self.pass.features()[r * f..(r + 1) * f].iter().map(|p| p * p).sum();
+            sq += cc * pp;
+        }
+        if let Some(h) = self.mlp {
+            // the layers' squared norms per row, from the unweighted δ₂ = D₂ ⊙ (C W), δ₁
+            let [h1, h2] = h.hidden();
             let (_, _, w2t, _) = h.layers(&self.body);
-            gemm(&mut self.g2, false, 1.0, u, RowMajor::new(&self.w_head, m, h2).expect(ok)).expect(ok);
+            let c = RowMajor::new(&self.u, rows, m).expect(ok);
+            gemm(&mut self.g2, false, 1.0, c, RowMajor::new(&self.w_head, m, h2).expect(ok)).expect(ok);
             self.g2.iter_mut().zip(&self.d2).for_each(|(g, d)| *g *= d);
-            let body = &mut out[head + m..];
-            let (ow1, rest) = body.split_at_mut(h1 * n);
-            let (ob1, rest) = rest.split_at_mut(h1);
-            let (ow2t, ob2) = rest.split_at_mut(h1 * h2);
             let g2 = RowMajor::new(&self.g2, rows, h2).expect(ok);
-            gemm(ow2t, false, 1.0, RowMajor::new(&self.a1, rows, h1).expect(ok).t(), g2).expect(ok);
-            column_sums(&self.g2, h2, ob2);
             gemm(&mut self.g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(ok).t()).expect(ok);
             self.g1.iter_mut().zip(&self.d1).for_each(|(g, d)| *g *= d);
-            column_sums(&self.g1, h1, ob1);
-            let g1 = RowMajor::new(&self.g1, rows, h1).expect(ok);
-            gemm(ow1, false, 1.0, g1.t(), RowMajor::new(&self.z, rows, n).expect(ok)).expect(ok);
+            for r in 0..rows {
+                let norm = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>();
+                let a1 = norm(&self.pass.first_layer()[r * h1..(r + 1) * h1]);
+                let z = norm(&self.pass.normalized()[r * n..(r + 1) * n]);
+                let (d2, d1) = (norm(&self.g2[r * h2..(r + 1) * h2]), norm(&self.g1[r * h1..(r + 1) * h1]));
+                sq += d2 * (a1 + 1.0) + d1 * (z + 1.0);
+            }
         }
+        // ĝ: the backward pass of the rows Âₜ Cₜ / N
+        for (c, a) in self.u.chunks_exact_mut(m).zip(adv) {
+            c.iter_mut().for_each(|x| *x *= a * inv_n);
+        }
+        self.backward(grad);
+        sq * inv_n
     }
 }
 
@@ -251,7 +299,7 @@ mod tests {
             let d = pi.num_params();
             let mut ws = pi.workspace();
             let mut gn = GaussNewton::new();
-            gn.prepare(&pi, &obs, &mut ws).unwrap();
+            gn.prepare(&pi, &obs).unwrap();
             assert_eq!((gn.rows(), gn.dim()), (rows, d));
             for _ in 0..3 {
                 let v: Vec<f64> = (0..d).map(|_| rng.random::<f64>() - 0.5).collect();
@@ -277,8 +325,45 @@ mod tests {
             assert_eq!(before, after);
         }
         let pi = BatchGaussian::linear(4, 2, &[0.0, 0.0]).unwrap();
-        let mut ws = pi.workspace();
-        assert!(GaussNewton::new().prepare(&pi, &[], &mut ws).is_err());
-        assert!(GaussNewton::new().prepare(&pi, &[0.0; 6], &mut ws).is_err());
+        assert!(GaussNewton::new().prepare(&pi, &[]).is_err());
+        assert!(GaussNewton::new().prepare(&pi, &[0.0; 6]).is_err());
+    }
+    /// The scores' moments against the row-by-row scores ([`BatchGaussian::score`], tested
+    /// against finite differences of `log π` in nac-policy): `ĝ = Σ Âψ/N` and
+    /// `Σ ‖ψ‖²/N`, for the three feature maps.
+    #[test]
+    fn the_score_moments_are_those_of_the_row_by_row_scores() {
+        let mut rng = Pcg64::seed_from_u64(33);
+        let lin = BatchGaussian::linear(3, 2, &[-0.3, 0.2]).unwrap();
+        let rff = BatchGaussian::fourier(3, 2, 8, &[0.1, -0.5], &mut rng).unwrap();
+        let mlp = BatchGaussian::mlp(3, 2, [6, 4], &[0.1, -0.5], &mut rng).unwrap();
+        let rows = 31;
+        let obs: Vec<f64> = (0..rows * 3).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
+        let act: Vec<f64> = (0..rows * 2).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
+        let adv: Vec<f64> = (0..rows).map(|_| rng.random::<f64>() - 0.5).collect();
+        for mut pi in [lin, rff, mlp] {
+            pi.normalizer_mut().merge_batch(&obs[..30]);
+            let theta: Vec<f64> = (0..pi.num_params()).map(|_| rng.random::<f64>() - 0.5).collect();
+            pi.set_params(&theta).unwrap();
+            let d = pi.num_params();
+            let (mut want_g, mut want_sq, mut psi, mut ws) =
+                (vec![0.0; d], 0.0, vec![0.0; d], pi.workspace());
+            for r in 0..rows {
+                pi.score(&obs[r * 3..(r + 1) * 3], &act[r * 2..(r + 1) * 2], &mut ws, &mut psi);
+                for (g, p) in want_g.iter_mut().zip(&psi) {
+                    *g += adv[r] * p / rows as f64;
+                }
+                want_sq += psi.iter().map(|p| p * p).sum::<f64>() / rows as f64;
+            }
+            let mut gn = GaussNewton::new();
+            gn.prepare(&pi, &obs).unwrap();
+            let mut g = vec![0.0; d];
+            let sq = gn.score_moments(&act, &adv, &mut g);
+            assert!((sq - want_sq).abs() <= 1e-12 * want_sq, "tr ΨᵀΨ/N: {sq} vs {want_sq}");
+            let scale = want_g.iter().fold(0.0_f64, |s, w| s.max(w.abs()));
+            for (k, (a, b)) in g.iter().zip(&want_g).enumerate() {
+                assert!((a - b).abs() <= 1e-12 * scale, "ĝ[{k}] of {d}: {a} vs {b}");
+            }
+        }
     }
 }

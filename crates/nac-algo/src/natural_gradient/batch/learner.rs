@@ -2,6 +2,7 @@
 //! step, one per iteration) and the update.
 
 use super::baseline::{LinearBaseline, explained_variance};
+use super::forward::BatchForward;
 use super::gae::{StepEnd, gae};
 use super::gauss_newton::GaussNewton;
 use super::mlp_baseline::MlpBaseline;
@@ -102,6 +103,7 @@ pub struct BatchNaturalGradient {
     boot: Vec<f64>,
     adv: Vec<f64>,
     psi: Vec<f64>,
+    psi_rows: usize,
     grad: Vec<f64>,
     w: Vec<f64>,
     fv: Vec<f64>,
@@ -114,6 +116,7 @@ pub struct BatchNaturalGradient {
     ws: Workspace,
     cg: CgScratch,
     gauss_newton: GaussNewton,
+    candidate_pass: BatchForward,
     pub(super) rollout: super::scratch::RolloutScratch,
 }
 
@@ -173,7 +176,8 @@ impl BatchNaturalGradient {
             values: vec![0.0; cap],
             boot: vec![0.0; cap],
             adv: vec![0.0; cap],
-            psi: vec![0.0; cap * d],
+            psi: Vec::new(),
+            psi_rows: 0,
             grad: vec![0.0; d],
             w: vec![0.0; d],
             fv: vec![0.0; d],
@@ -186,6 +190,7 @@ impl BatchNaturalGradient {
             ws,
             cg: CgScratch::default(),
             gauss_newton: GaussNewton::new(),
+            candidate_pass: BatchForward::new(),
             rollout: super::scratch::RolloutScratch::new(e, n, m),
         })
     }
@@ -470,43 +475,54 @@ impl BatchNaturalGradient {
             adv.iter_mut().for_each(|a| *a = (*a - mean) * inv);
         }
 
-        // scores, built once: Ψ (rows × d); ĝ = ΨᵀÂ/N (the MLP's through its backward pass)
+        // the scores' moments ĝ = ΨᵀÂ/N and tr(ΨᵀΨ)/N. The MLP with the analytic Fisher takes
+        // them from the Gauss–Newton operator's pass over the batch, without forming Ψ (for
+        // Hopper's 64-64 network 2 048 × 5 123 entries, 84 MB); every other pairing forms Ψ
+        // (rows × d) once, from the stored feature rows (the MLP's through its backward pass).
         let learned = self.policy.feature_map().has_params();
-        for r in 0..rows {
-            let (phi, a) = (&self.phi[r * f..(r + 1) * f], &self.act[r * m..(r + 1) * m]);
-            let psi = &mut self.psi[r * d..(r + 1) * d];
-            if learned {
-                self.policy.score(&self.obs[r * n..(r + 1) * n], a, &mut self.ws, psi);
-            } else {
-                self.policy.score_from_features(phi, a, psi);
+        let gauss_newton = self.params.fisher == FisherKind::Analytic && learned;
+        let inv_var: Vec<f64> = (0..m).map(|i| 1.0 / (self.policy.sigma(i) * self.policy.sigma(i))).collect();
+        let gn_trace = if gauss_newton {
+            self.psi_rows = 0;
+            self.gauss_newton.prepare(&self.policy, &self.obs[..rows * n])?;
+            Some(self.gauss_newton.score_moments(&self.act[..rows * m], &self.adv[..rows], &mut self.grad))
+        } else {
+            self.psi_rows = rows;
+            if self.psi.len() < rows * d {
+                self.psi.resize(rows * d, 0.0); // once: the batch's size is fixed
             }
-        }
-        self.grad.iter_mut().for_each(|g| *g = 0.0);
-        for r in 0..rows {
-            super::solve::axpy(self.adv[r] / rows as f64, &self.psi[r * d..(r + 1) * d], &mut self.grad);
-        }
+            for r in 0..rows {
+                let (phi, a) = (&self.phi[r * f..(r + 1) * f], &self.act[r * m..(r + 1) * m]);
+                let psi = &mut self.psi[r * d..(r + 1) * d];
+                if learned {
+                    self.policy.score(&self.obs[r * n..(r + 1) * n], a, &mut self.ws, psi);
+                } else {
+                    self.policy.score_from_features(phi, a, psi);
+                }
+            }
+            self.grad.iter_mut().for_each(|g| *g = 0.0);
+            for r in 0..rows {
+                super::solve::axpy(self.adv[r] / rows as f64, &self.psi[r * d..(r + 1) * d], &mut self.grad);
+            }
+            None
+        };
 
         // the natural gradient w = (F̂ + λI)⁻¹ ĝ; the analytic Fisher of a policy whose
         // features have parameters is the Gauss–Newton product (gauss_newton.rs), its trace
         // for the ridge estimated by the empirical one's (tr ΨᵀΨ/N, the same expectation)
-        let inv_var: Vec<f64> = (0..m).map(|i| 1.0 / (self.policy.sigma(i) * self.policy.sigma(i))).collect();
-        let gauss_newton = self.params.fisher == FisherKind::Analytic && learned;
         let fb = FisherBatch {
-            kind: if gauss_newton { FisherKind::Empirical } else { self.params.fisher },
+            kind: self.params.fisher,
             rows,
-            psi: &self.psi[..rows * d],
+            psi: &self.psi[..self.psi_rows * d],
             phi: &self.phi[..rows * f],
             f,
             inv_var: &inv_var,
         };
-        if gauss_newton {
-            self.gauss_newton.prepare(&self.policy, &self.obs[..rows * n], &mut self.ws)?;
-        }
         let gn = &mut self.gauss_newton;
         let mut apply = |v: &[f64], tmp: &mut [f64], out: &mut [f64]| {
             if gauss_newton { gn.apply(v, out) } else { fb.apply(v, tmp, out) }
         };
-        let trace = fb.trace();
+        let trace = gn_trace.unwrap_or_else(|| fb.trace());
         let ridge = self.params.ridge * trace / d as f64;
         let direct = match self.params.solver {
             NgSolver::Direct => true,
@@ -597,6 +613,10 @@ impl BatchNaturalGradient {
         let tries = self.params.backtracking.map_or(1, |b| b.max_tries);
         for _ in 0..tries {
             self.candidate(&theta0, alpha * beta);
+            if self.policy.feature_map().has_params() {
+                // the candidate's feature rows, for its KL and surrogate
+                self.candidate_pass.run(&self.policy, &self.obs[..rows * self.n])?;
+            }
             kl = self.sampled_kl(&old, rows);
             let Some(b) = self.params.backtracking else {
                 stepped = true;
@@ -663,19 +683,21 @@ impl BatchNaturalGradient {
     }
 
     /// The batch's mean `KL(π_old ‖ π)` over its states, exact per state for Gaussians
-    /// (the candidate's means from the feature rows, or from the observations when the
-    /// features moved with θ).
+    /// (the candidate's means from the stored feature rows, or, when the features moved with
+    /// θ, from the candidate's pass over the batch, `candidate_pass`).
     fn sampled_kl(&mut self, old: &BatchGaussian, rows: usize) -> f64 {
-        let (n, m, f) = (self.n, self.m, self.f);
-        let learned = self.policy.feature_map().has_params();
-        let mut total = 0.0;
-        for r in 0..rows {
-            let mu = &mut self.mu_new[r * m..(r + 1) * m];
-            if learned {
-                self.policy.mean(&self.obs[r * n..(r + 1) * n], &mut self.ws, mu);
-            } else {
+        let (m, f) = (self.m, self.f);
+        if self.policy.feature_map().has_params() {
+            self.candidate_pass.means(&self.policy, &mut self.mu_new[..rows * m]);
+        } else {
+            for r in 0..rows {
+                let mu = &mut self.mu_new[r * m..(r + 1) * m];
                 self.policy.mean_from_features(&self.phi[r * f..(r + 1) * f], mu);
             }
+        }
+        let mut total = 0.0;
+        for r in 0..rows {
+            let mu = &self.mu_new[r * m..(r + 1) * m];
             for i in 0..m {
                 let (s0, s1) = (old.sigma(i), self.policy.sigma(i));
                 let dm = self.mu_old[r * m + i] - mu[i];
@@ -685,18 +707,19 @@ impl BatchNaturalGradient {
         total / rows as f64
     }
 
-    /// `mean((π/π_old − 1) Â)`: the importance-weighted surrogate's gain over the old policy.
+    /// `mean((π/π_old − 1) Â)`: the importance-weighted surrogate's gain over the old policy
+    /// (the candidate's feature rows as in [`sampled_kl`](Self::sampled_kl)).
     fn surrogate_gain(&mut self, rows: usize) -> f64 {
-        let (n, m, f) = (self.n, self.m, self.f);
-        let learned = self.policy.feature_map().has_params();
+        let (m, f) = (self.m, self.f);
+        let rows_phi = if self.policy.feature_map().has_params() {
+            self.candidate_pass.features()
+        } else {
+            &self.phi[..rows * f]
+        };
         let mut s = 0.0;
         for r in 0..rows {
-            let (phi, a) = (&self.phi[r * f..(r + 1) * f], &self.act[r * m..(r + 1) * m]);
-            let logp = if learned {
-                self.policy.log_prob(&self.obs[r * n..(r + 1) * n], a, &mut self.ws)
-            } else {
-                self.policy.log_prob_from_features(phi, a)
-            };
+            let (phi, a) = (&rows_phi[r * f..(r + 1) * f], &self.act[r * m..(r + 1) * m]);
+            let logp = self.policy.log_prob_from_features(phi, a);
             let ratio = (logp - self.logp_old[r]).exp();
             s += (ratio - 1.0) * self.adv[r];
         }
@@ -704,10 +727,12 @@ impl BatchNaturalGradient {
     }
 
     /// The batch's scores `Ψ` (`rows × d`), feature rows `Φ` (`rows × F`) and advantages
-    /// of the last update (for tests and diagnostics).
+    /// of the last update (for tests and diagnostics). `Ψ` is empty where the update did not
+    /// form it: the MLP with the analytic Fisher takes `ĝ` from a backward pass over the
+    /// batch ([`GaussNewton::score_moments`]).
     pub fn last_batch(&self) -> (usize, &[f64], &[f64], &[f64]) {
         let rows: usize = self.segments.iter().map(|s| s.1).sum();
-        (rows, &self.psi[..rows * self.d], &self.phi[..rows * self.f], &self.adv[..rows])
+        (rows, &self.psi[..self.psi_rows.min(rows) * self.d], &self.phi[..rows * self.f], &self.adv[..rows])
     }
 
     /// The batch's raw observations (`rows × n`) and actions as drawn (`rows × m`) of the last

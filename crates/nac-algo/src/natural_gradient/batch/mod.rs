@@ -10,9 +10,12 @@
 //!    termination does not;
 //! 2. **scores** `ψₜ = ∇θ log π(aₜ|sₜ)` as the rows of `Ψ` (`N × d`), built once from the
 //!    feature rows kept since the actions were drawn — or, for the MLP policy, whose features
-//!    depend on θ, from the stored observations through its backward pass (the candidate
-//!    steps' means and log-probabilities likewise; with `d` in the thousands the MLP takes
-//!    the conjugate-gradient route);
+//!    depend on θ, from the stored observations through its backward pass; with the analytic
+//!    Fisher the MLP forms no `Ψ` at all, and takes `ĝ` and `tr(ΨᵀΨ)/N` from one backward
+//!    pass over the batch ([`GaussNewton::score_moments`]). The candidate steps' means and
+//!    log-probabilities come from the stored feature rows, or for the MLP from a forward
+//!    pass over the batch ([`BatchForward`]); with `d` in the thousands the MLP takes the
+//!    conjugate-gradient route;
 //! 3. **the natural gradient** `w = (F̂ + λI)⁻¹ ĝ`, `ĝ = ΨᵀÂ/N` — the compatible regression
 //!    of the advantages on the scores (the paper's Eq. 7 and Theorem 1, on a batch), with
 //!    `F̂` the empirical `ΨᵀΨ/N` or the Gaussian's analytic Fisher ([`FisherKind`]: the
@@ -51,6 +54,7 @@
 
 mod baseline;
 mod checkpoint;
+mod forward;
 mod gae;
 mod gauss_newton;
 mod learner;
@@ -65,6 +69,7 @@ mod value_baseline;
 
 pub use baseline::LinearBaseline;
 pub use checkpoint::{CHECKPOINT_FORMAT_VERSION, CHECKPOINT_MAGIC};
+pub use forward::BatchForward;
 pub use gae::{StepEnd, gae};
 pub use gauss_newton::GaussNewton;
 pub use learner::{BatchNaturalGradient, BatchNgUpdate};

@@ -186,7 +186,22 @@ fn the_mlps_analytic_fisher_solves_directly_and_by_conjugate_gradients_alike() {
     };
     let xd = step(FisherKind::Analytic, NgSolver::Direct);
     let d = before.policy().num_params();
-    let g = gradient(&xd);
+    // ĝ and tr(ΨᵀΨ)/N from the row-by-row scores (the learner takes them from a backward
+    // pass over the batch and does not form Ψ here)
+    let (g, psi_trace) = {
+        let ((obs, act), (rows, _, _, adv)) = (xd.last_transitions(), xd.last_batch());
+        let (pi, n) = (before.policy(), before.policy().obs_dim());
+        let (mut g, mut tr, mut psi, mut ws) = (vec![0.0; d], 0.0, vec![0.0; d], pi.workspace());
+        for r in 0..rows {
+            pi.score(&obs[r * n..(r + 1) * n], &act[r..r + 1], &mut ws, &mut psi);
+            for (gk, p) in g.iter_mut().zip(&psi) {
+                *gk += adv[r] * p / rows as f64;
+            }
+            tr += psi.iter().map(|p| p * p).sum::<f64>() / rows as f64;
+        }
+        (g, tr)
+    };
+    assert!(xd.last_batch().1.is_empty(), "the MLP's analytic Fisher forms no Ψ");
     let mut fmat = vec![0.0; d * d];
     let mut e = vec![0.0; d];
     for k in 0..d {
@@ -203,8 +218,7 @@ fn the_mlps_analytic_fisher_solves_directly_and_by_conjugate_gradients_alike() {
             assert!((a - b).abs() <= 1e-12 * (a.abs() + b.abs()).max(1e-300), "F[{r},{c}] {a} vs {b}");
         }
     }
-    let inv_var = [1.0 / before.policy().sigma(0).powi(2)];
-    let ridge = 1e-4 * view(&xd, FisherKind::Empirical, &inv_var).trace() / d as f64;
+    let ridge = 1e-4 * psi_trace / d as f64;
     let mut direct = g.clone();
     assert!(cholesky_solve(&mut fmat, d, ridge, &mut direct));
     let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();

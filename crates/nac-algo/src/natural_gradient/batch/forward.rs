@@ -1,0 +1,165 @@
+//! The policy's forward pass over a batch of raw observations at once: the feature rows
+//! `Φ = [φ(ô₁), 1; …]` (`rows × F`), and for the MLP the normalized observations `Ẑ` and the
+//! first layer's activations `A₁`, its two layers as matrix products over the rows
+//! (`A₁ = tanh(Ẑ W₁ᵀ + b₁)`, `A₂ = tanh(A₁ W₂ + b₂)`, [`nac_linalg::gemm`]).
+//!
+//! The batch learner runs the MLP forward over its whole batch three times per update (the
+//! Fisher's, the scores', the candidate step's means): row by row that is `tanh` and scalar
+//! multiply-adds, about 6 µs per row of Hopper's 64-64 network; as matrix products only the
+//! `tanh` remains. The rows agree with [`BatchGaussian::features`] to rounding (the products
+//! sum in another order); for the linear and RFF maps they are its bits.
+
+use crate::error::AlgoError;
+use nac_linalg::{RowMajor, gemm};
+use nac_policy::batch::{BatchGaussian, FeatureMap};
+
+/// The buffers of one forward pass over a batch (kept between batches: no allocation once
+/// they have grown to a batch's size).
+#[derive(Debug, Clone, Default)]
+pub struct BatchForward {
+    rows: usize,
+    f: usize,
+    z: Vec<f64>,
+    a1: Vec<f64>,
+    a2: Vec<f64>,
+    phi: Vec<f64>,
+}
+
+pub(super) fn fit(v: &mut Vec<f64>, len: usize) {
+    v.clear();
+    v.resize(len, 0.0);
+}
+
+impl BatchForward {
+    /// Empty buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The forward pass of `policy` at its current θ over `obs` (raw observations, row-major
+    /// `rows × n`).
+    ///
+    /// Errors: [`AlgoError::DimensionMismatch`] for an empty batch or a length that is not a
+    /// multiple of `n`.
+    pub fn run(&mut self, policy: &BatchGaussian, obs: &[f64]) -> Result<(), AlgoError> {
+        let (n, f) = (policy.obs_dim(), policy.feature_dim());
+        if obs.is_empty() || !obs.len().is_multiple_of(n) {
+            return Err(AlgoError::DimensionMismatch {
+                what: "observations (rows × obs_dim, rows ≥ 1)",
+                expected: n * obs.len().div_ceil(n).max(1),
+                found: obs.len(),
+            });
+        }
+        let rows = obs.len() / n;
+        (self.rows, self.f) = (rows, f);
+        fit(&mut self.phi, rows * f);
+        let FeatureMap::Mlp(h) = policy.feature_map() else {
+            fit(&mut self.z, 0);
+            fit(&mut self.a1, 0);
+            for (o, row) in obs.chunks_exact(n).zip(self.phi.chunks_exact_mut(f)) {
+                policy.features(o, row);
+            }
+            return Ok(());
+        };
+        let [h1, h2] = h.hidden();
+        let (w1, b1, w2t, b2) = h.layers(policy.body());
+        let ok = "shapes fixed by the policy";
+        fit(&mut self.z, rows * n);
+        for (o, z) in obs.chunks_exact(n).zip(self.z.chunks_exact_mut(n)) {
+            policy.normalizer().normalize(o, z);
+        }
+        fit(&mut self.a1, rows * h1);
+        let z = RowMajor::new(&self.z, rows, n).expect(ok);
+        gemm(&mut self.a1, false, 1.0, z, RowMajor::new(w1, h1, n).expect(ok).t()).expect(ok);
+        for row in self.a1.chunks_exact_mut(h1) {
+            for (a, b) in row.iter_mut().zip(b1) {
+                *a = (*a + b).tanh();
+            }
+        }
+        fit(&mut self.a2, rows * h2);
+        let a1 = RowMajor::new(&self.a1, rows, h1).expect(ok);
+        gemm(&mut self.a2, false, 1.0, a1, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
+        for (row, phi) in self.a2.chunks_exact(h2).zip(self.phi.chunks_exact_mut(f)) {
+            for ((p, a), b) in phi.iter_mut().zip(row).zip(b2) {
+                *p = (a + b).tanh();
+            }
+            phi[h2] = 1.0;
+        }
+        Ok(())
+    }
+
+    /// The rows of the last pass.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// `Φ`, the feature rows (`rows × F`, each ending in the bias entry 1).
+    pub fn features(&self) -> &[f64] {
+        &self.phi
+    }
+
+    /// `Ẑ`, the normalized observations (`rows × n`; the MLP only, empty otherwise).
+    pub fn normalized(&self) -> &[f64] {
+        &self.z
+    }
+
+    /// `A₁`, the first layer's activations (`rows × h₁`; the MLP only, empty otherwise).
+    pub fn first_layer(&self) -> &[f64] {
+        &self.a1
+    }
+
+    /// The means `μ = W φ̃` of the rows at `policy`'s θ (`rows × m` into `mu`), the policy
+    /// the pass was run with.
+    pub fn means(&self, policy: &BatchGaussian, mu: &mut [f64]) {
+        let (m, f) = (policy.action_dim(), self.f);
+        let ok = "shapes fixed by the policy";
+        let phi = RowMajor::new(&self.phi, self.rows, f).expect(ok);
+        let w = RowMajor::new(policy.weights(), m, f).expect(ok);
+        gemm(&mut mu[..self.rows * m], false, 1.0, phi, w.t()).expect(ok);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    /// The batch's rows and means against the row-by-row [`BatchGaussian::features`] and
+    /// [`BatchGaussian::mean`], for the three maps; bad shapes are typed errors.
+    #[test]
+    fn the_batch_pass_gives_the_row_by_row_features_and_means() {
+        let mut rng = Pcg64::seed_from_u64(8);
+        let lin = BatchGaussian::linear(4, 2, &[-0.3, 0.2]).unwrap();
+        let rff = BatchGaussian::fourier(4, 2, 9, &[0.1, -0.5], &mut rng).unwrap();
+        let mlp = BatchGaussian::mlp(4, 2, [7, 5], &[0.1, -0.5], &mut rng).unwrap();
+        let rows = 29;
+        let obs: Vec<f64> = (0..rows * 4).map(|_| 3.0 * rng.random::<f64>() - 1.0).collect();
+        for mut pi in [lin, rff, mlp] {
+            pi.normalizer_mut().merge_batch(&obs[..40]);
+            let theta: Vec<f64> = (0..pi.num_params()).map(|_| rng.random::<f64>() - 0.5).collect();
+            pi.set_params(&theta).unwrap();
+            let (f, m) = (pi.feature_dim(), pi.action_dim());
+            let mut fwd = BatchForward::new();
+            fwd.run(&pi, &obs).unwrap();
+            assert_eq!(fwd.rows(), rows);
+            let mut mu = vec![0.0; rows * m];
+            fwd.means(&pi, &mut mu);
+            let (mut row, mut want_mu, mut ws) = (vec![0.0; f], vec![0.0; m], pi.workspace());
+            for (r, o) in obs.chunks_exact(4).enumerate() {
+                pi.features(o, &mut row);
+                for (k, (a, b)) in fwd.features()[r * f..(r + 1) * f].iter().zip(&row).enumerate() {
+                    assert!((a - b).abs() <= 1e-14, "row {r}, feature {k}: {a} vs {b}");
+                }
+                pi.mean(o, &mut ws, &mut want_mu);
+                for (a, b) in mu[r * m..(r + 1) * m].iter().zip(&want_mu) {
+                    assert!((a - b).abs() <= 1e-13 * (1.0 + b.abs()), "row {r}: mean {a} vs {b}");
+                }
+            }
+        }
+        let pi = BatchGaussian::linear(4, 2, &[0.0, 0.0]).unwrap();
+        let mut fwd = BatchForward::new();
+        assert!(matches!(fwd.run(&pi, &[]), Err(AlgoError::DimensionMismatch { .. })));
+        assert!(matches!(fwd.run(&pi, &[0.0; 6]), Err(AlgoError::DimensionMismatch { .. })));
+    }
+}
