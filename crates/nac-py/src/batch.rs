@@ -227,6 +227,7 @@ fn update_dict<'py>(py: Python<'py>, u: &BatchNgUpdate) -> PyResult<Bound<'py, P
     d.set_item("cg_iterations", u.cg_iterations)?;
     d.set_item("residual", u.residual)?;
     d.set_item("baseline_explained_variance", u.baseline_explained_variance)?;
+    d.set_item("baseline_fitted", u.baseline_fitted)?;
     d.set_item("backtracks", u.backtracks)?;
     d.set_item("stepped", u.stepped)?;
     Ok(d)

@@ -173,6 +173,8 @@ def test_an_mlp_critic_is_an_option_that_fits_resumes_and_refuses_unknown_kinds(
     # its early plateau after four small batches, so no stronger claim is made here — the
     # fit itself is tested in Rust, mlp_baseline.rs)
     assert ev[0] <= 0.0 and max(ev[1:]) > 0.3 and all(np.isfinite(ev)), ev
+    # every fit succeeded (a failed one is reported as False: nac-algo's tests inject one)
+    assert [r["baseline_fitted"] for r in full.history] == [True] * 4
     linear = nac.train("Pendulum-v1", total_steps=4 * 512, **dict(kw, baseline="linear"))
     assert linear.policy.params.tobytes() != full.policy.params.tobytes()
     ck = tmp_path / "mlp-critic.ckpt"

@@ -49,6 +49,11 @@ pub struct BatchNgUpdate {
     /// measure of the critic (1: perfect, 0: no better than a constant, negative: worse;
     /// NaN when the targets do not vary).
     pub baseline_explained_variance: f64,
+    /// Whether the baseline was refitted on this batch. `false`: the fit failed (the linear
+    /// baseline found no ridge up to `1e6` that gave a finite solution; the MLP critic's
+    /// fit produced a non-finite weight) and the baseline kept its previous state, which the
+    /// next batch's advantages use.
+    pub baseline_fitted: bool,
     /// Backtracking shrinks applied (0 without backtracking or when the full step passed).
     pub backtracks: usize,
     /// Whether a step was taken (backtracking may refuse every try).
@@ -642,7 +647,8 @@ impl BatchNaturalGradient {
             self.policy.merge_preserving(&self.obs[..rows * n]);
         }
         let z = self.policy.normalizer().clone();
-        let _fitted = self.baseline.fit(&z, &self.obs[..rows * n], &self.time[..rows], &self.tmp[..rows]);
+        let baseline_fitted =
+            self.baseline.fit(&z, &self.obs[..rows * n], &self.time[..rows], &self.tmp[..rows]);
 
         self.progress.steps += rows;
         self.progress.updates += 1;
@@ -662,6 +668,7 @@ impl BatchNaturalGradient {
             cg_iterations,
             residual,
             baseline_explained_variance,
+            baseline_fitted,
             backtracks,
             stepped,
         };

@@ -590,3 +590,31 @@ fn the_mlp_policy_beats_the_linear_one_on_a_nonlinear_bandit_with_either_fisher(
         assert!(l.policy().params().iter().all(|v| v.is_finite()));
     }
 }
+
+/// A failed baseline fit is reported, not kept silent: an MLP critic whose Adam steps are
+/// 1e300 (a valid, absurd learning rate) blows its weights up to non-finite values, the fit
+/// is refused with the critic's state unchanged, and the update says so
+/// (`baseline_fitted = false`); the same run with the default rate reports every fit.
+#[test]
+fn a_failed_baseline_fit_is_reported_in_the_update() {
+    use super::mlp_baseline::MlpBaselineParams;
+    let env = lqr(0.95);
+    let fits = |learning_rate: f64| {
+        let mlp = MlpBaselineParams { hidden: [8, 8], epochs: 2, minibatch: 64, learning_rate };
+        let p = BatchNgParams { baseline_mlp: Some(mlp), ..params(2, 400) };
+        let pi = BatchGaussian::linear(2, 1, &[0.0]).unwrap();
+        let mut l = BatchNaturalGradient::new(p, pi, env.discount()).unwrap();
+        let mut rng = Pcg64::new(5, 5);
+        (0..3)
+            .map(|_| {
+                let before = l.baseline().weights();
+                let u = l.next_update(&env, &mut rng, usize::MAX).unwrap().update.unwrap();
+                let kept = l.baseline().weights() == before;
+                assert!(u.baseline_fitted != kept, "fitted {} but weights kept {kept}", u.baseline_fitted);
+                u.baseline_fitted
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(fits(1e-3), [true, true, true]);
+    assert_eq!(fits(1e300), [false, false, false]);
+}
