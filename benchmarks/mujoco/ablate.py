@@ -1,5 +1,5 @@
 """Ablations of this project's learner: one hyperparameter changed at a time from the defaults
-(`nac.default_hyperparams()`), scored by the benchmark's protocol at 300 000 steps
+of 2026-12-24 (`REFERENCE_DEFAULTS`: the linear policy), scored by the benchmark's protocol at 300 000 steps
 (docs/mujoco.md, "Ablations").
 
     python ablate.py run    [--variant V,…] [--task T,…] [--seed S,…] [--list]
@@ -72,6 +72,30 @@ VARIANTS: dict[str, dict] = {
     },
 }
 
+#: The defaults every variant changes one thing from: the package's defaults when the
+#: ablation was run (2026-12-24, the linear policy with the undamped empirical natural
+#: gradient), pinned here so that new package defaults neither change the trials' keys nor
+#: what they run (ours.run passes the trial's defaults explicitly).
+REFERENCE_DEFAULTS: dict = {
+    "backtracking": False,
+    "baseline_ridge": 1e-05,
+    "batch_steps": 2048,
+    "cg_iterations": 25,
+    "epsilon": 0.05,
+    "features": 300,
+    "fisher": "empirical",
+    "gamma": 0.99,
+    "init_std": 1.0,
+    "lam": 0.97,
+    "min_log_std": -5.0,
+    "normalize_advantages": True,
+    "num_envs": 1,
+    "policy": "linear",
+    "ridge": 0.0001,
+    "solver": "auto",
+    "vectorization": "sync",
+}
+
 #: The seeds the report reads (a variant may be run on more seeds than SEEDS, e.g. to see
 #: whether a single seed's result holds).
 REPORT_SEEDS = [0, 1, 2, 3, 4]
@@ -85,7 +109,7 @@ def trials(variants=None, tasks=None, seeds=None) -> list[tuple[str, plan.Trial]
         if v not in VARIANTS:
             raise SystemExit(f"--variant: unknown {v!r}; expected some of {', '.join(VARIANTS)}")
         for task in tasks or plan.TASKS:
-            base = ours.hyperparams(task)
+            base = {"nac_version": ours.package_version(), "defaults": REFERENCE_DEFAULTS}
             hp = {**base, "overrides": VARIANTS[v]} if VARIANTS[v] else base
             for s in seeds or SEEDS:
                 out.append((v, plan.Trial("nac", task, BUDGET, s, hp)))

@@ -71,9 +71,12 @@ def run(trial: Trial, progress=None) -> dict:
         state.update(env_s=float(info.env_seconds), step=int(info.step), policy=info.policy)
         record(state["step"])
 
-    # an ablation (ablate.py) changes some defaults: they are part of the trial's key
-    overrides = dict(trial.hyperparams.get("overrides", {}))
-    res = nac.train(trial.task, total_steps=trial.budget, seed=trial.seed, callback=on_iteration, progress=False, **overrides)
+    # the trial's defaults (part of its key) are passed explicitly, so the trial runs what
+    # its key says whatever the installed package's defaults; an ablation (ablate.py)
+    # changes some of them, and the changes are part of the key too
+    kwargs = dict(trial.hyperparams.get("defaults", {}))
+    kwargs.update(trial.hyperparams.get("overrides", {}))
+    res = nac.train(trial.task, total_steps=trial.budget, seed=trial.seed, callback=on_iteration, progress=False, **kwargs)
     # the API makes only full batches (never more than total_steps): the final policy is in
     # force at the budget's last checkpoints when the last batch ends short of them
     state["policy"] = res.policy

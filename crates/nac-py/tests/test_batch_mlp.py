@@ -37,7 +37,10 @@ def test_a_short_mlp_run_acts_finitely_and_its_file_round_trips_to_the_bits(tmp_
     with pytest.raises(nac.PolicyFileError, match="corrupt"):
         nac.load_policy(tmp_path / "bad")
     # the linear policy has no layers
-    assert nac.train("Pendulum-v1", total_steps=512, seed=3, batch_steps=512, progress=False).policy.hidden is None
+    lin = nac.train("Pendulum-v1", total_steps=512, seed=3, batch_steps=512, policy="linear", progress=False)
+    assert lin.policy.kind == "linear" and lin.policy.hidden is None
+    # and the MLP is the default policy, with its layers
+    assert nac.train("Pendulum-v1", total_steps=512, seed=3, batch_steps=512, progress=False).policy.hidden == (64, 64)
 
 
 def test_mlp_checkpoint_and_resume_give_the_bits_of_an_uninterrupted_run(tmp_path):
@@ -70,8 +73,10 @@ def test_bad_mlp_settings_are_named_errors():
 
 
 def test_the_analytic_fisher_of_the_mlp_runs_and_is_not_the_empirical_one():
-    kw = dict(SMALL, seed=4, backtracking=True)
-    emp = nac.train("Pendulum-v1", total_steps=4 * 512, **kw)
+    # the linear policy's step settings (the MLP's defaults damp the solve: ridge 10)
+    kw = dict(SMALL, seed=4, backtracking=True, **nac.batch.POLICY_DEFAULTS["linear"])
+    del kw["fisher"]
+    emp = nac.train("Pendulum-v1", total_steps=4 * 512, fisher="empirical", **kw)
     ana = nac.train("Pendulum-v1", total_steps=4 * 512, fisher="analytic", **kw)
     assert len(ana.history) == 4 and np.all(np.isfinite(ana.policy.params))
     # the same batches up to the first step; the step differs with the Fisher
@@ -79,6 +84,6 @@ def test_the_analytic_fisher_of_the_mlp_runs_and_is_not_the_empirical_one():
     assert ana.policy.params.tobytes() != emp.policy.params.tobytes()
     # with backtracking every step keeps the sampled KL within 1.5 ε (without it, an exact
     # solve with the small default ridge overshoots: KL 2.7-12.6 against ε = 0.05 here)
-    eps = nac.default_hyperparams()["epsilon"]
+    eps = kw["epsilon"]
     assert all(r["kl"] <= 1.5 * eps for r in ana.history if r["stepped"])
     assert any(r["stepped"] for r in ana.history)

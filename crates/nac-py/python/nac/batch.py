@@ -29,18 +29,30 @@ from . import _check
 from ._native import BatchLearner, ConfigError, NacError, Policy, UnsupportedSpaceError
 from ._native import load_policy as _load_policy
 
-#: The defaults of :func:`train` (the same for every task and budget: nothing is annealed).
+#: Each policy's own step and Fisher settings: :data:`DEFAULTS` takes the default policy's,
+#: and ``policy=...`` takes that policy's (any of them given explicitly wins). The MLP's are
+#: a damped natural gradient (the analytic Fisher with a relative ridge of 10, ε 0.01,
+#: λ 0.95), which on the MuJoCo suite learns two to three times more than the MLP with the
+#: linear policy's settings (docs/mujoco.md, "Ablations"); the linear and RFF policies keep
+#: the undamped empirical natural gradient, with which they learn best (the damped one takes
+#: Pendulum-v1's RFF policy from −180 to −690 in 200 000 steps).
+POLICY_DEFAULTS: dict[str, dict[str, Any]] = {
+    "mlp": {"lam": 0.95, "epsilon": 0.01, "fisher": "analytic", "ridge": 10.0},
+    "linear": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4},
+    "rff": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4},
+}
+
+#: The defaults of :func:`train` (the same for every task and budget: nothing is annealed):
+#: the MLP policy (two tanh layers of 64) with its settings from :data:`POLICY_DEFAULTS`.
 DEFAULTS: dict[str, Any] = {
-    "policy": "linear",
+    "policy": "mlp",
+    "hidden": [64, 64],
     "features": 300,
     "batch_steps": 2048,
     "gamma": 0.99,
-    "lam": 0.97,
-    "epsilon": 0.05,
-    "fisher": "empirical",
+    **POLICY_DEFAULTS["mlp"],
     "solver": "auto",
     "cg_iterations": 25,
-    "ridge": 1e-4,
     "backtracking": False,
     "normalize_advantages": True,
     "baseline_ridge": 1e-5,
@@ -48,14 +60,13 @@ DEFAULTS: dict[str, Any] = {
     "min_log_std": -5.0,
 }
 
-#: The layer sizes of ``policy="mlp"`` unless ``hidden=(h1, h2)`` is given. Not in
-#: :data:`DEFAULTS`: only the MLP reads it, and the defaults (the linear policy) do not
-#: change with it.
-MLP_HIDDEN = (64, 64)
+#: The layer sizes of ``policy="mlp"`` unless ``hidden=(h1, h2)`` is given (the default
+#: policy's, :data:`DEFAULTS`).
+MLP_HIDDEN = tuple(DEFAULTS["hidden"])
 
 #: ``baseline_features=K`` adds ``K`` random Fourier features of the normalized observation to
-#: the value baseline (a kernel critic; 0 unless given). Not in :data:`DEFAULTS` for the same
-#: reason as :data:`MLP_HIDDEN`: the defaults do not use it.
+#: the value baseline (a kernel critic; 0 unless given). Not in :data:`DEFAULTS`: the defaults
+#: do not use it.
 BASELINE_FEATURES = 0
 
 #: ``baseline="mlp"`` fits an MLP critic (64-64 tanh, Adam at 1e-3, 20 epochs of minibatches
@@ -66,10 +77,17 @@ BASELINE = "linear"
 _HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "baseline"}
 
 
-def default_hyperparams(env_id: Optional[str] = None) -> dict[str, Any]:
+def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]:
     """The hyperparameters :func:`train` uses by default (for any ``env_id``: the defaults
-    do not depend on the task or the budget)."""
-    return dict(DEFAULTS, vectorization=_default_vectorization(), num_envs=_default_num_envs())
+    do not depend on the task or the budget), for the default policy or for ``policy``
+    (its settings from :data:`POLICY_DEFAULTS`)."""
+    return dict(_defaults_for(policy), vectorization=_default_vectorization(), num_envs=_default_num_envs())
+
+
+def _defaults_for(policy: Optional[str]) -> dict[str, Any]:
+    if policy is None:
+        return dict(DEFAULTS)
+    return dict(DEFAULTS, **POLICY_DEFAULTS.get(policy, {}), policy=policy)
 
 
 def _default_vectorization() -> str:
@@ -250,7 +268,7 @@ def train_batch(
         checkpoint_every = _check.count("checkpoint_every", checkpoint_every, 1)
         if checkpoint is None:
             raise ConfigError("checkpoint: checkpoint_every needs a checkpoint path")
-    hp = dict(DEFAULTS)
+    hp = _defaults_for(policy)
     hp.update(hyperparameters)
     if policy is not None:
         hp["policy"] = policy

@@ -11,12 +11,13 @@ from numpy.typing import NDArray
 
 from ._native import Policy
 
+POLICY_DEFAULTS: dict[str, dict[str, Any]]
 DEFAULTS: dict[str, Any]
 MLP_HIDDEN: tuple[int, int]
 BASELINE_FEATURES: int
 BASELINE: str
 
-def default_hyperparams(env_id: Optional[str] = None) -> dict[str, Any]: ...
+def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]: ...
 
 @dataclass
 class IterationInfo:
