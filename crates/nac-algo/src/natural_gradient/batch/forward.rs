@@ -121,6 +121,7 @@ impl BatchForward {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::random_policies;
     use super::*;
     use rand::{RngExt, SeedableRng};
     use rand_pcg::Pcg64;
@@ -130,15 +131,9 @@ mod tests {
     #[test]
     fn the_batch_pass_gives_the_row_by_row_features_and_means() {
         let mut rng = Pcg64::seed_from_u64(8);
-        let lin = BatchGaussian::linear(4, 2, &[-0.3, 0.2]).unwrap();
-        let rff = BatchGaussian::fourier(4, 2, 9, &[0.1, -0.5], &mut rng).unwrap();
-        let mlp = BatchGaussian::mlp(4, 2, [7, 5], &[0.1, -0.5], &mut rng).unwrap();
         let rows = 29;
         let obs: Vec<f64> = (0..rows * 4).map(|_| 3.0 * rng.random::<f64>() - 1.0).collect();
-        for mut pi in [lin, rff, mlp] {
-            pi.normalizer_mut().merge_batch(&obs[..40]);
-            let theta: Vec<f64> = (0..pi.num_params()).map(|_| rng.random::<f64>() - 0.5).collect();
-            pi.set_params(&theta).unwrap();
+        for pi in random_policies(4, &obs, &mut rng) {
             let (f, m) = (pi.feature_dim(), pi.action_dim());
             let mut fwd = BatchForward::new();
             fwd.run(&pi, &obs).unwrap();

@@ -267,6 +267,7 @@ fn column_sums(a: &[f64], cols: usize, out: &mut [f64]) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::random_policies;
     use super::*;
     use rand::{RngExt, SeedableRng};
     use rand_pcg::Pcg64;
@@ -278,24 +279,9 @@ mod tests {
     #[test]
     fn the_batch_product_is_the_average_of_the_per_observation_products() {
         let mut rng = Pcg64::seed_from_u64(21);
-        let lin = BatchGaussian::linear(4, 2, &[-0.3, 0.2]).unwrap();
-        let rff = BatchGaussian::fourier(4, 2, 9, &[0.1, -0.5], &mut rng).unwrap();
-        let mlp = BatchGaussian::mlp(4, 2, [7, 5], &[0.1, -0.5], &mut rng).unwrap();
         let rows = 37;
         let obs: Vec<f64> = (0..rows * 4).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
-        for mut pi in [lin, rff, mlp] {
-            pi.normalizer_mut().merge_batch(&obs[..40]);
-            let theta: Vec<f64> =
-                (0..pi.num_params())
-                    .map(|k| {
-                        if pi.log_std_range().contains(&k) {
-                            pi.params()[k]
-                        } else {
-                            rng.random::<f64>() - 0.5
-                        }
-                    })
-                    .collect();
-            pi.set_params(&theta).unwrap();
+        for mut pi in random_policies(4, &obs, &mut rng) {
             let d = pi.num_params();
             let mut ws = pi.workspace();
             let mut gn = GaussNewton::new();
@@ -334,17 +320,11 @@ mod tests {
     #[test]
     fn the_score_moments_are_those_of_the_row_by_row_scores() {
         let mut rng = Pcg64::seed_from_u64(33);
-        let lin = BatchGaussian::linear(3, 2, &[-0.3, 0.2]).unwrap();
-        let rff = BatchGaussian::fourier(3, 2, 8, &[0.1, -0.5], &mut rng).unwrap();
-        let mlp = BatchGaussian::mlp(3, 2, [6, 4], &[0.1, -0.5], &mut rng).unwrap();
         let rows = 31;
         let obs: Vec<f64> = (0..rows * 3).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
         let act: Vec<f64> = (0..rows * 2).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
         let adv: Vec<f64> = (0..rows).map(|_| rng.random::<f64>() - 0.5).collect();
-        for mut pi in [lin, rff, mlp] {
-            pi.normalizer_mut().merge_batch(&obs[..30]);
-            let theta: Vec<f64> = (0..pi.num_params()).map(|_| rng.random::<f64>() - 0.5).collect();
-            pi.set_params(&theta).unwrap();
+        for pi in random_policies(3, &obs, &mut rng) {
             let d = pi.num_params();
             let (mut want_g, mut want_sq, mut psi, mut ws) =
                 (vec![0.0; d], 0.0, vec![0.0; d], pi.workspace());

@@ -618,3 +618,24 @@ fn a_failed_baseline_fit_is_reported_in_the_update() {
     assert_eq!(fits(1e-3), [true, true, true]);
     assert_eq!(fits(1e300), [false, false, false]);
 }
+
+/// The three feature maps' policies (`n` inputs, 2 actions; 9 Fourier features, MLP layers
+/// of 7 and 5), each with its normalizer merged from the first 10 rows of `obs` and a
+/// random θ (`log σ` kept): the fixtures of the tests that hold a batch route against a
+/// row-by-row one (forward.rs, gauss_newton.rs).
+pub(super) fn random_policies(n: usize, obs: &[f64], rng: &mut Pcg64) -> Vec<BatchGaussian> {
+    let lin = BatchGaussian::linear(n, 2, &[-0.3, 0.2]).unwrap();
+    let rff = BatchGaussian::fourier(n, 2, 9, &[0.1, -0.5], rng).unwrap();
+    let mlp = BatchGaussian::mlp(n, 2, [7, 5], &[0.1, -0.5], rng).unwrap();
+    let mut out = vec![];
+    for mut pi in [lin, rff, mlp] {
+        pi.normalizer_mut().merge_batch(&obs[..10 * n]);
+        let log_std = pi.log_std_range();
+        let theta: Vec<f64> = (0..pi.num_params())
+            .map(|k| if log_std.contains(&k) { pi.params()[k] } else { rng.random::<f64>() - 0.5 })
+            .collect();
+        pi.set_params(&theta).unwrap();
+        out.push(pi);
+    }
+    out
+}
