@@ -245,7 +245,7 @@ impl BatchLearner {
         num_envs, batch_steps, gamma = 0.99, lam = 0.97, epsilon = 0.05, fisher = "analytic",
         solver = "auto", cg_iterations = 25, ridge = 1e-4, backtracking = false,
         normalize_advantages = true, baseline_ridge = 1e-5, horizon = 1000.0, min_log_std = -5.0,
-        baseline_features = 0, baseline = "linear",
+        baseline_features = 0, baseline = "linear", fisher_subsample = 1,
     ))]
     fn new(
         obs_dim: usize,
@@ -271,6 +271,7 @@ impl BatchLearner {
         min_log_std: f64,
         baseline_features: usize,
         baseline: &str,
+        fisher_subsample: usize,
     ) -> PyResult<Self> {
         let ls: Vec<f64> = log_std.as_array().iter().copied().collect();
         // the policy's random features come from their own stream of the seed
@@ -343,6 +344,7 @@ impl BatchLearner {
             baseline_seed: iteration_rng(seed, u64::MAX - 1).random(),
             baseline_mlp,
             min_log_std,
+            fisher_subsample,
         };
         let learner = BatchNaturalGradient::new(params, pi, gamma).py_err("natural_gradient")?;
         Ok(Self::wrap(learner, seed))

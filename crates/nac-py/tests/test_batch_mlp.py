@@ -87,3 +87,17 @@ def test_the_analytic_fisher_of_the_mlp_runs_and_is_not_the_empirical_one():
     eps = kw["epsilon"]
     assert all(r["kl"] <= 1.5 * eps for r in ana.history if r["stepped"])
     assert any(r["stepped"] for r in ana.history)
+
+
+def test_a_subsampled_fisher_is_an_option_of_the_mlps_analytic_fisher():
+    kw = dict(SMALL, seed=4, fisher="analytic")
+    every = nac.train("Pendulum-v1", total_steps=3 * 512, **kw)
+    sub = nac.train("Pendulum-v1", total_steps=3 * 512, fisher_subsample=4, **kw)
+    assert np.all(np.isfinite(sub.policy.params))
+    # the same first batch, another Fisher for its step (the Rust tests check which one)
+    assert sub.history[0]["mean_return"] == every.history[0]["mean_return"]
+    assert sub.policy.params.tobytes() != every.policy.params.tobytes()
+    with pytest.raises(nac.NacError, match="fisher_subsample"):
+        nac.train("Pendulum-v1", total_steps=512, batch_steps=512, policy="linear", fisher_subsample=2, progress=False)
+    with pytest.raises(nac.NacError, match="fisher_subsample"):
+        nac.train("Pendulum-v1", total_steps=512, fisher_subsample=0, **kw)

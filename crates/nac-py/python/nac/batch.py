@@ -74,7 +74,12 @@ BASELINE_FEATURES = 0
 #: given, not in :data:`DEFAULTS` either.
 BASELINE = "linear"
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "baseline"}
+#: ``fisher_subsample=k`` computes the MLP's analytic Fisher products on every ``k``-th row of
+#: the batch only (TRPO's subsampled Fisher; the products cost ``1/k``); 1 unless given, not in
+#: :data:`DEFAULTS` (not yet measured on the suite).
+FISHER_SUBSAMPLE = 1
+
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "baseline", "fisher_subsample"}
 
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]:
@@ -320,6 +325,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             min_log_std=float(hp["min_log_std"]),
             baseline_features=_check.count("baseline_features", hp.get("baseline_features", BASELINE_FEATURES), 0),
             baseline=str(hp.get("baseline", BASELINE)),
+            fisher_subsample=_check.count("fisher_subsample", hp.get("fisher_subsample", FISHER_SUBSAMPLE), 1),
         )
         history = []
     T = learner.steps_per_env

@@ -122,15 +122,31 @@ pub struct BatchNaturalGradient {
     cg: CgScratch,
     gauss_newton: GaussNewton,
     candidate_pass: BatchForward,
+    fisher_obs: Vec<f64>,
     pub(super) rollout: super::scratch::RolloutScratch,
 }
 
 impl BatchNaturalGradient {
     /// A learner for `policy` with discount `gamma` (`params.gamma` overrides it).
     ///
-    /// Errors: [`AlgoError::InvalidHyperparameter`] for invalid `params` or `γ ∉ [0, 1)`.
+    /// Errors: [`AlgoError::InvalidHyperparameter`] for invalid `params`, `γ ∉ [0, 1)`, or a
+    /// `fisher_subsample > 1` with another Fisher than the MLP's analytic one (the only one
+    /// whose products it cuts).
     pub fn new(params: BatchNgParams, policy: BatchGaussian, gamma: f64) -> Result<Self, AlgoError> {
         params.validate()?;
+        if params.fisher_subsample > 1
+            && !(params.fisher == FisherKind::Analytic && policy.feature_map().has_params())
+        {
+            return Err(AlgoError::InvalidHyperparameter {
+                name: "fisher_subsample",
+                reason: format!(
+                    "{} applies to the MLP policy's analytic Fisher only (this learner: {:?} Fisher, {} policy)",
+                    params.fisher_subsample,
+                    params.fisher,
+                    if policy.feature_map().has_params() { "an MLP" } else { "a fixed-feature" }
+                ),
+            });
+        }
         let gamma = params.gamma.unwrap_or(gamma);
         check_discount("gamma", gamma)?;
         let (n, m) = (policy.obs_dim(), policy.action_dim());
@@ -196,6 +212,7 @@ impl BatchNaturalGradient {
             cg: CgScratch::default(),
             gauss_newton: GaussNewton::new(),
             candidate_pass: BatchForward::new(),
+            fisher_obs: Vec::new(),
             rollout: super::scratch::RolloutScratch::new(e, n, m),
         })
     }
@@ -490,7 +507,18 @@ impl BatchNaturalGradient {
         let gn_trace = if gauss_newton {
             self.psi_rows = 0;
             self.gauss_newton.prepare(&self.policy, &self.obs[..rows * n])?;
-            Some(self.gauss_newton.score_moments(&self.act[..rows * m], &self.adv[..rows], &mut self.grad))
+            let trace =
+                self.gauss_newton.score_moments(&self.act[..rows * m], &self.adv[..rows], &mut self.grad);
+            let k = self.params.fisher_subsample;
+            if k > 1 {
+                // the Fisher's products on every k-th row (ĝ and the trace above used them all)
+                self.fisher_obs.clear();
+                for o in self.obs[..rows * n].chunks_exact(n).step_by(k) {
+                    self.fisher_obs.extend_from_slice(o);
+                }
+                self.gauss_newton.prepare(&self.policy, &self.fisher_obs)?;
+            }
+            Some(trace)
         } else {
             self.psi_rows = rows;
             if self.psi.len() < rows * d {

@@ -87,6 +87,13 @@ pub struct BatchNgParams {
     pub baseline_mlp: Option<super::mlp_baseline::MlpBaselineParams>,
     /// The floor under each `log σ` after a step.
     pub min_log_std: f64,
+    /// `k`: the Gauss–Newton Fisher's products (the MLP with [`FisherKind::Analytic`]) read
+    /// every `k`-th row of the batch only (TRPO's subsampled Fisher: the products cost `1/k`,
+    /// `ĝ` and the ridge's trace still come from every row); 1: every row. Any other pairing
+    /// of policy and Fisher refuses `k > 1` ([`BatchNaturalGradient::new`]).
+    ///
+    /// [`BatchNaturalGradient::new`]: super::BatchNaturalGradient::new
+    pub fisher_subsample: usize,
 }
 
 impl Default for BatchNgParams {
@@ -108,6 +115,7 @@ impl Default for BatchNgParams {
             baseline_seed: 0,
             baseline_mlp: None,
             min_log_std: -5.0,
+            fisher_subsample: 1,
         }
     }
 }
@@ -135,6 +143,9 @@ impl BatchNgParams {
         }
         check_positive("baseline_ridge", self.baseline_ridge)?;
         check_positive("horizon", self.horizon)?;
+        if self.fisher_subsample == 0 {
+            return bad("fisher_subsample", "must be at least 1 (1: every row)".into());
+        }
         if !self.min_log_std.is_finite() {
             return bad("min_log_std", "must be finite".into());
         }

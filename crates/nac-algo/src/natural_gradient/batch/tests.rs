@@ -639,3 +639,64 @@ pub(super) fn random_policies(n: usize, obs: &[f64], rng: &mut Pcg64) -> Vec<Bat
     }
     out
 }
+
+/// `fisher_subsample = k`: the learner's natural gradient is the solve with the Fisher of
+/// every k-th row (by the per-observation route) and the ridge from every row's scores;
+/// with every row's Fisher it would be another `w`; `k > 1` is refused where it cuts
+/// nothing (fixed features, the empirical Fisher) and `k = 0` always.
+#[test]
+fn a_subsampled_fisher_reads_every_kth_row() {
+    let kind = feature_maps().pop().unwrap();
+    let (before, _) = batch_of(kind);
+    let env = lqr(0.95);
+    let mut x = before.clone();
+    (x.params.fisher, x.params.solver, x.params.fisher_subsample) =
+        (FisherKind::Analytic, NgSolver::Direct, 3);
+    x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap();
+    let d = before.policy().num_params();
+    let ((obs, act), (rows, _, _, adv)) = (x.last_transitions(), x.last_batch());
+    let (pi, n) = (before.policy(), before.policy().obs_dim());
+    let (mut g, mut tr, mut psi, mut ws) = (vec![0.0; d], 0.0, vec![0.0; d], pi.workspace());
+    for r in 0..rows {
+        pi.score(&obs[r * n..(r + 1) * n], &act[r..r + 1], &mut ws, &mut psi);
+        for (gk, p) in g.iter_mut().zip(&psi) {
+            *gk += adv[r] * p / rows as f64;
+        }
+        tr += psi.iter().map(|p| p * p).sum::<f64>() / rows as f64;
+    }
+    let solve = |sub: &[f64]| {
+        let mut fmat = vec![0.0; d * d];
+        let mut e = vec![0.0; d];
+        for k in 0..d {
+            e[k] = 1.0;
+            let col = per_observation_products(pi, sub, &e);
+            e[k] = 0.0;
+            for r in 0..d {
+                fmat[r * d + k] = col[r];
+            }
+        }
+        let mut w = g.clone();
+        assert!(cholesky_solve(&mut fmat, d, 1e-4 * tr / d as f64, &mut w));
+        w
+    };
+    let every_third: Vec<f64> = obs.chunks_exact(n).step_by(3).flatten().copied().collect();
+    let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
+    let want = solve(&every_third);
+    let norm = dist(&want, &vec![0.0; d]);
+    let err = dist(&want, x.last_natural_gradient());
+    assert!(err <= 1e-8 * norm, "w with every third row's Fisher is {err:e} off (‖w‖ = {norm:e})");
+    let full = solve(obs);
+    assert!(dist(&full, x.last_natural_gradient()) > 1e-3 * norm, "every row's Fisher gives the same w");
+    let p = |fisher, k| BatchNgParams { fisher, fisher_subsample: k, ..params(4, 800) };
+    let lin = BatchGaussian::linear(2, 1, &[0.0]).unwrap();
+    let mlp = before.policy().clone();
+    for (pp, pi) in [
+        (p(FisherKind::Analytic, 2), lin.clone()),
+        (p(FisherKind::Empirical, 2), mlp.clone()),
+        (p(FisherKind::Analytic, 0), mlp),
+    ] {
+        let e = BatchNaturalGradient::new(pp, pi, 0.95).unwrap_err();
+        assert!(matches!(e, crate::AlgoError::InvalidHyperparameter { name: "fisher_subsample", .. }), "{e}");
+    }
+    BatchNaturalGradient::new(p(FisherKind::Analytic, 1), lin, 0.95).unwrap();
+}
