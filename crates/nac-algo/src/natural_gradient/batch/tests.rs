@@ -188,19 +188,7 @@ fn the_mlps_analytic_fisher_solves_directly_and_by_conjugate_gradients_alike() {
     let d = before.policy().num_params();
     // ĝ and tr(ΨᵀΨ)/N from the row-by-row scores (the learner takes them from a backward
     // pass over the batch and does not form Ψ here)
-    let (g, psi_trace) = {
-        let ((obs, act), (rows, _, _, adv)) = (xd.last_transitions(), xd.last_batch());
-        let (pi, n) = (before.policy(), before.policy().obs_dim());
-        let (mut g, mut tr, mut psi, mut ws) = (vec![0.0; d], 0.0, vec![0.0; d], pi.workspace());
-        for r in 0..rows {
-            pi.score(&obs[r * n..(r + 1) * n], &act[r..r + 1], &mut ws, &mut psi);
-            for (gk, p) in g.iter_mut().zip(&psi) {
-                *gk += adv[r] * p / rows as f64;
-            }
-            tr += psi.iter().map(|p| p * p).sum::<f64>() / rows as f64;
-        }
-        (g, tr)
-    };
+    let (g, psi_trace) = row_score_moments(before.policy(), &xd);
     assert!(xd.last_batch().1.is_empty(), "the MLP's analytic Fisher forms no Ψ");
     let mut fmat = vec![0.0; d * d];
     let mut e = vec![0.0; d];
@@ -654,16 +642,9 @@ fn a_subsampled_fisher_reads_every_kth_row() {
         (FisherKind::Analytic, NgSolver::Direct, 3);
     x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap();
     let d = before.policy().num_params();
-    let ((obs, act), (rows, _, _, adv)) = (x.last_transitions(), x.last_batch());
+    let (obs, _) = x.last_transitions();
     let (pi, n) = (before.policy(), before.policy().obs_dim());
-    let (mut g, mut tr, mut psi, mut ws) = (vec![0.0; d], 0.0, vec![0.0; d], pi.workspace());
-    for r in 0..rows {
-        pi.score(&obs[r * n..(r + 1) * n], &act[r..r + 1], &mut ws, &mut psi);
-        for (gk, p) in g.iter_mut().zip(&psi) {
-            *gk += adv[r] * p / rows as f64;
-        }
-        tr += psi.iter().map(|p| p * p).sum::<f64>() / rows as f64;
-    }
+    let (g, tr) = row_score_moments(pi, &x);
     let solve = |sub: &[f64]| {
         let mut fmat = vec![0.0; d * d];
         let mut e = vec![0.0; d];
@@ -699,4 +680,21 @@ fn a_subsampled_fisher_reads_every_kth_row() {
         assert!(matches!(e, crate::AlgoError::InvalidHyperparameter { name: "fisher_subsample", .. }), "{e}");
     }
     BatchNaturalGradient::new(p(FisherKind::Analytic, 1), lin, 0.95).unwrap();
+}
+
+/// `ĝ = ΨᵀÂ/N` and `tr(ΨᵀΨ)/N` of `l`'s last batch from the row-by-row scores of `pi` (the
+/// policy the batch was drawn with; one action per row): the route the learner does not
+/// take for the MLP's analytic Fisher, which forms no `Ψ`.
+fn row_score_moments(pi: &BatchGaussian, l: &BatchNaturalGradient) -> (Vec<f64>, f64) {
+    let ((obs, act), (rows, _, _, adv)) = (l.last_transitions(), l.last_batch());
+    let (d, n) = (pi.num_params(), pi.obs_dim());
+    let (mut g, mut tr, mut psi, mut ws) = (vec![0.0; d], 0.0, vec![0.0; d], pi.workspace());
+    for r in 0..rows {
+        pi.score(&obs[r * n..(r + 1) * n], &act[r..r + 1], &mut ws, &mut psi);
+        for (gk, p) in g.iter_mut().zip(&psi) {
+            *gk += adv[r] * p / rows as f64;
+        }
+        tr += psi.iter().map(|p| p * p).sum::<f64>() / rows as f64;
+    }
+    (g, tr)
 }
