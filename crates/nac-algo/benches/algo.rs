@@ -17,6 +17,7 @@
 //!   Q-learning (200 samples);
 //! - `batch_ng_update_hopper_shape`: one update of the batch natural gradient on 2 048 rows
 //!   of Hopper's shape, the MLP with the Gauss–Newton Fisher and the linear policy.
+//! - `batch_ng_mlp_critic_fit_hopper_shape`: one fit of the MLP critic on 2 048 such rows.
 
 use divan::{Bencher, black_box};
 use nac_algo::convergence::{ConvergenceMonitor, ConvergenceTest};
@@ -301,9 +302,13 @@ fn batch_ng_with_batch(
     policy: nac_policy::batch::BatchGaussian,
     fisher: nac_algo::natural_gradient::batch::FisherKind,
     cg_iterations: usize,
+    mlp_critic: bool,
 ) -> nac_algo::natural_gradient::batch::BatchNaturalGradient {
-    use nac_algo::natural_gradient::batch::{BatchNaturalGradient, BatchNgParams, NgSolver};
+    use nac_algo::natural_gradient::batch::{
+        BatchNaturalGradient, BatchNgParams, MlpBaselineParams, NgSolver,
+    };
     let params = BatchNgParams {
+        baseline_mlp: mlp_critic.then(MlpBaselineParams::default),
         batch_steps: 2048,
         fisher,
         ridge: 10.0,
@@ -336,24 +341,64 @@ fn batch_ng_with_batch(
 /// One update of the batch natural gradient on a full batch of 2 048 rows of Hopper's shape:
 /// the MLP policy (64-64 tanh, d = 5 123) with the analytic (Gauss–Newton) Fisher and 25
 /// conjugate-gradient products (and 1 or 10, which separate the products' cost from the
-/// rest of the update), and the linear policy (d = 39) with the empirical Fisher. Each
+/// rest of the update; and with the MLP critic, TRPO's, whose fit is 20 epochs of Adam),
+/// and the linear policy (d = 39) with the empirical Fisher. Each
 /// sample updates a fresh clone of the learner, whose first writes to its cloned buffers
 /// (Ψ is 84 MB for the MLP) fault pages in: a learner in a run reuses them, so a run's
 /// update is faster than this.
-#[divan::bench(args = ["mlp_analytic", "mlp_analytic_cg1", "mlp_analytic_cg10", "linear_empirical"], sample_count = 10)]
+#[divan::bench(args = ["mlp_analytic", "mlp_analytic_cg1", "mlp_analytic_cg10", "mlp_analytic_mlp_critic", "linear_empirical"], sample_count = 10)]
 fn batch_ng_update_hopper_shape(bencher: Bencher, kind: &str) {
     use nac_algo::natural_gradient::batch::FisherKind;
     use nac_policy::batch::BatchGaussian;
     let mut rng = Pcg64::new(1, 1);
     let l = match kind {
-        "linear_empirical" => {
-            batch_ng_with_batch(BatchGaussian::linear(11, 3, &[0.0; 3]).unwrap(), FisherKind::Empirical, 25)
-        }
+        "linear_empirical" => batch_ng_with_batch(
+            BatchGaussian::linear(11, 3, &[0.0; 3]).unwrap(),
+            FisherKind::Empirical,
+            25,
+            false,
+        ),
         mlp => {
             let cg = mlp.strip_prefix("mlp_analytic_cg").map_or(25, |c| c.parse().unwrap());
             let pi = BatchGaussian::mlp(11, 3, [64, 64], &[0.0; 3], &mut rng).unwrap();
-            batch_ng_with_batch(pi, FisherKind::Analytic, cg)
+            batch_ng_with_batch(pi, FisherKind::Analytic, cg, mlp == "mlp_analytic_mlp_critic")
         }
     };
     bencher.with_inputs(|| l.clone()).bench_local_values(|mut l| black_box(l.update().unwrap()));
+}
+
+/// One fit of the MLP critic (TRPO's: 64-64 tanh, 20 epochs of Adam over minibatches of
+/// 128) to 2 048 rows of Hopper's shape (11 observations and the time feature).
+#[divan::bench(sample_count = 10)]
+fn batch_ng_mlp_critic_fit_hopper_shape(bencher: Bencher) {
+    use nac_algo::natural_gradient::batch::{MlpBaseline, MlpBaselineParams};
+    use nac_policy::batch::ObsNormalizer;
+    let mut rng = Pcg64::new(4, 4);
+    let rows = 2048;
+    let obs: Vec<f64> = (0..rows * 11).map(|_| rng.random_range(-2.0..2.0)).collect();
+    let times: Vec<f64> = (0..rows).map(|t| (t % 500) as f64).collect();
+    let y: Vec<f64> = obs.chunks(11).map(|o| 10.0 * o[0].sin() + o[1] * o[2]).collect();
+    let mut z = ObsNormalizer::new(11);
+    z.merge_batch(&obs);
+    let critic = MlpBaseline::new(11, 1000.0, MlpBaselineParams::default(), 9).unwrap();
+    bencher.with_inputs(|| critic.clone()).bench_local_values(|mut c| black_box(c.fit(&z, &obs, &times, &y)));
+}
+
+#[divan::bench(sample_count = 10)]
+fn zz_tanh_rows(bencher: Bencher) {
+    let mut rng = Pcg64::new(4, 4);
+    let v: Vec<f64> = (0..128 * 128).map(|_| rng.random_range(-2.0..2.0)).collect();
+    let b = vec![0.1; 64];
+    bencher.with_inputs(|| v.clone()).bench_local_values(|mut v: Vec<f64>| {
+        let mut c = vec![0.0; 128 * 64];
+        let w = vec![0.01; 64 * 64];
+        for _ in 0..320 {
+            let a = nac_linalg::RowMajor::new(&v[..128 * 64], 128, 64).unwrap();
+            nac_linalg::gemm(&mut c, false, 1.0, a, nac_linalg::RowMajor::new(&w, 64, 64).unwrap()).unwrap();
+            for row in v.chunks_exact_mut(64) {
+                nac_policy::batch::tanh_biased(row, &b);
+            }
+        }
+        black_box((v, c))
+    });
 }

@@ -81,7 +81,34 @@ pub fn gemm(c: &mut [f64], accumulate: bool, alpha: f64, a: RowMajor<'_>, b: Row
     let dst = MatMut::from_row_major_slice_mut(c, m, n);
     let beta = if accumulate { Accum::Add } else { Accum::Replace };
     matmul(dst, beta, a.view(), b.view(), alpha, Par::Seq);
+    clear_upper_vector_state();
     Ok(())
+}
+
+/// Clears the upper halves of the vector registers (`vzeroupper`) after faer's kernel.
+///
+/// faer's kernels (AVX-512 where the CPU has it) return with the upper halves dirty, and the
+/// code that runs next, compiled for the baseline x86-64 target (SSE2), then pays a
+/// transition penalty on its vector instructions. Measured (`cargo bench -p nac-algo --bench
+/// algo -- batch_ng`, AMD EPYC of 2026-12-25): the MLP critic's fit, a `128 × 64 · 64 × 64`
+/// product then `tanh` over the result, 320 times, ran 4 ms of products and 26 ms of `tanh`
+/// apart but 122 ms together, and 30 ms with this call between them.
+#[inline]
+fn clear_upper_vector_state() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: `zero_upper` needs AVX, and the CPU has it (checked on the line above).
+        #[allow(unsafe_code)]
+        unsafe {
+            zero_upper();
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn zero_upper() {
+    std::arch::x86_64::_mm256_zeroupper();
 }
 
 #[cfg(test)]

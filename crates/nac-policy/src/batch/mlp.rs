@@ -1,6 +1,7 @@
 //! The hidden layers of the MLP policy: `h(ô) = tanh(W₂ tanh(W₁ ô + b₁) + b₂)`, its forward
 //! pass, its hand-written backward pass and its re-expression under a new normalization.
 
+use super::tanh::tanh;
 use crate::PolicyError;
 use crate::error::invalid;
 use rand::Rng;
@@ -118,14 +119,14 @@ impl MlpFeatures {
             for (k, w) in row.iter().enumerate() {
                 s += w * z(k);
             }
-            let a = s.tanh();
+            let a = tanh(s);
             keep(l, a);
             for (o, w) in out.iter_mut().zip(&w2t[l * h2..(l + 1) * h2]) {
                 *o += w * a;
             }
         }
         for o in out {
-            *o = o.tanh();
+            *o = tanh(*o);
         }
     }
 

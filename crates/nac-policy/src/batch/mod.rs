@@ -42,6 +42,7 @@ mod fisher;
 mod gaussian;
 mod mlp;
 mod normalizer;
+mod tanh;
 mod value_basis;
 
 pub use as_policy::STACK_FEATURE_ROW;
@@ -51,4 +52,5 @@ pub use file::{POLICY_FORMAT_VERSION, POLICY_MAGIC};
 pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD, Workspace};
 pub use mlp::MlpFeatures;
 pub use normalizer::{CLIP, ObsNormalizer, VAR_EPS};
+pub use tanh::{tanh, tanh_biased};
 pub use value_basis::NormalizedQuadraticBasis;

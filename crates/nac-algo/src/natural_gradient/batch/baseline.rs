@@ -54,6 +54,11 @@ impl LinearBaseline {
         }
     }
 
+    /// The observation dimension `n`.
+    pub fn obs_dim(&self) -> usize {
+        self.n
+    }
+
     /// The number of features `p = 2n + 4 + K`.
     pub fn dim(&self) -> usize {
         self.weights.len()

@@ -11,7 +11,7 @@
 
 use crate::error::AlgoError;
 use nac_linalg::{RowMajor, gemm};
-use nac_policy::batch::{BatchGaussian, FeatureMap};
+use nac_policy::batch::{BatchGaussian, FeatureMap, tanh, tanh_biased};
 
 /// The buffers of one forward pass over a batch (kept between batches: no allocation once
 /// they have grown to a batch's size).
@@ -72,16 +72,14 @@ impl BatchForward {
         let z = RowMajor::new(&self.z, rows, n).expect(ok);
         gemm(&mut self.a1, false, 1.0, z, RowMajor::new(w1, h1, n).expect(ok).t()).expect(ok);
         for row in self.a1.chunks_exact_mut(h1) {
-            for (a, b) in row.iter_mut().zip(b1) {
-                *a = (*a + b).tanh();
-            }
+            tanh_biased(row, b1);
         }
         fit(&mut self.a2, rows * h2);
         let a1 = RowMajor::new(&self.a1, rows, h1).expect(ok);
         gemm(&mut self.a2, false, 1.0, a1, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
         for (row, phi) in self.a2.chunks_exact(h2).zip(self.phi.chunks_exact_mut(f)) {
             for ((p, a), b) in phi.iter_mut().zip(row).zip(b2) {
-                *p = (a + b).tanh();
+                *p = tanh(a + b);
             }
             phi[h2] = 1.0;
         }

@@ -106,6 +106,7 @@ pub struct BatchNaturalGradient {
     // update scratch
     values: Vec<f64>,
     boot: Vec<f64>,
+    bootstrap: Bootstrap,
     adv: Vec<f64>,
     psi: Vec<f64>,
     psi_rows: usize,
@@ -124,6 +125,16 @@ pub struct BatchNaturalGradient {
     candidate_pass: BatchForward,
     fisher_obs: Vec<f64>,
     pub(super) rollout: super::scratch::RolloutScratch,
+}
+
+/// The truncated rows of a batch, whose last states' values bootstrap their returns: gathered
+/// so that the baseline values them in one pass.
+#[derive(Debug, Clone, Default)]
+struct Bootstrap {
+    rows: Vec<usize>,
+    obs: Vec<f64>,
+    time: Vec<f64>,
+    values: Vec<f64>,
 }
 
 impl BatchNaturalGradient {
@@ -163,10 +174,10 @@ impl BatchNaturalGradient {
                 params.baseline_features,
                 params.baseline_seed,
             )),
-            Some(p) => Baseline::Mlp(
+            Some(p) => Baseline::Mlp(Box::new(
                 MlpBaseline::new(n, params.horizon, p, params.baseline_seed)
                     .map_err(|reason| AlgoError::InvalidHyperparameter { name: "baseline_mlp", reason })?,
-            ),
+            )),
         };
         Ok(Self {
             baseline,
@@ -196,6 +207,7 @@ impl BatchNaturalGradient {
             return_sum: 0.0,
             values: vec![0.0; cap],
             boot: vec![0.0; cap],
+            bootstrap: Bootstrap::default(),
             adv: vec![0.0; cap],
             psi: Vec::new(),
             psi_rows: 0,
@@ -465,12 +477,21 @@ impl BatchNaturalGradient {
 
         // values and bootstraps from the baseline fitted on earlier batches
         let z = self.policy.normalizer().clone();
-        for r in 0..rows {
-            self.values[r] = self.baseline.value(&z, &self.obs[r * n..(r + 1) * n], self.time[r]);
-            if self.ends[r] == StepEnd::Truncated {
-                self.boot[r] =
-                    self.baseline.value(&z, &self.next_obs[r * n..(r + 1) * n], self.time[r] + 1.0);
-            }
+        self.baseline.values(&z, &self.obs[..rows * n], &self.time[..rows], &mut self.values[..rows]);
+        let bootstrap = &mut self.bootstrap;
+        bootstrap.rows.clear();
+        bootstrap.obs.clear();
+        bootstrap.time.clear();
+        for r in (0..rows).filter(|&r| self.ends[r] == StepEnd::Truncated) {
+            bootstrap.rows.push(r);
+            bootstrap.obs.extend_from_slice(&self.next_obs[r * n..(r + 1) * n]);
+            bootstrap.time.push(self.time[r] + 1.0);
+        }
+        bootstrap.values.clear();
+        bootstrap.values.resize(bootstrap.rows.len(), 0.0);
+        self.baseline.values(&z, &bootstrap.obs, &bootstrap.time, &mut bootstrap.values);
+        for (&r, v) in bootstrap.rows.iter().zip(&bootstrap.values) {
+            self.boot[r] = *v;
         }
         for &(s, c) in &self.segments {
             let e = s + c;

@@ -7,7 +7,8 @@
 //! previous critic), then Adam fits the standardized targets — the learning rate means the
 //! same for returns of 1 and of 1 000 (sb3 reaches the same end by normalizing rewards).
 
-use nac_policy::batch::{MlpFeatures, ObsNormalizer};
+use nac_linalg::{RowMajor, gemm};
+use nac_policy::batch::{MlpFeatures, ObsNormalizer, tanh_biased};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 
@@ -35,6 +36,11 @@ impl Default for MlpBaselineParams {
 
 /// The MLP critic (module docs). Its state — weights, Adam's moments, the target scale, the
 /// fit count — is one vector ([`weights`](Self::weights)) for a checkpoint.
+///
+/// The forward and backward passes run over many rows at once as matrix products
+/// ([`gemm()`]): a minibatch of a fit, or the rows of [`values`](Self::values).
+/// [`value`](Self::value) of one observation goes through [`MlpFeatures::forward`] row by
+/// row, and agrees with [`values`](Self::values) to rounding.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MlpBaseline {
     n: usize,
@@ -42,7 +48,7 @@ pub struct MlpBaseline {
     params: MlpBaselineParams,
     seed: u64,
     net: MlpFeatures,
-    /// `[v (h₂ + 1), body]`
+    /// `[v (h₂), c, body]`
     theta: Vec<f64>,
     m: Vec<f64>,
     v: Vec<f64>,
@@ -52,12 +58,100 @@ pub struct MlpBaseline {
     fits: u64,
     // scratch
     x: Vec<f64>,
-    a1: Vec<f64>,
     h: Vec<f64>,
-    g: Vec<f64>,
+    rows: Rows,
+    inputs: Vec<f64>,
     grad: Vec<f64>,
-    body_grad: Vec<f64>,
     order: Vec<usize>,
+}
+
+/// The buffers of one pass over a block of rows: inputs `X` (`B × (n+1)`), the layers'
+/// activations `A₁`, `A₂`, the predictions, the targets, and the backward pass's `G₂`, `G₁`.
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Rows {
+    x: Vec<f64>,
+    a1: Vec<f64>,
+    a2: Vec<f64>,
+    pred: Vec<f64>,
+    y: Vec<f64>,
+    g2: Vec<f64>,
+    g1: Vec<f64>,
+}
+
+fn sized(v: &mut Vec<f64>, len: usize) {
+    v.clear();
+    v.resize(len, 0.0);
+}
+
+const SHAPES: &str = "shapes fixed by the critic";
+
+impl Rows {
+    /// The standardized predictions `A₂v + c` of the `b` rows in `self.x` (keeps `A₁`, `A₂`).
+    fn forward(&mut self, net: &MlpFeatures, theta: &[f64], b: usize) {
+        let (n1, [h1, h2]) = (net.input_dim(), net.hidden());
+        let (head, body) = theta.split_at(h2 + 1);
+        let (w1, b1, w2t, b2) = net.layers(body);
+        sized(&mut self.a1, b * h1);
+        let x = RowMajor::new(&self.x[..b * n1], b, n1).expect(SHAPES);
+        gemm(&mut self.a1, false, 1.0, x, RowMajor::new(w1, h1, n1).expect(SHAPES).t()).expect(SHAPES);
+        for row in self.a1.chunks_exact_mut(h1) {
+            tanh_biased(row, b1);
+        }
+        sized(&mut self.a2, b * h2);
+        let a1 = RowMajor::new(&self.a1, b, h1).expect(SHAPES);
+        gemm(&mut self.a2, false, 1.0, a1, RowMajor::new(w2t, h1, h2).expect(SHAPES)).expect(SHAPES);
+        sized(&mut self.pred, b);
+        for (row, p) in self.a2.chunks_exact_mut(h2).zip(&mut self.pred) {
+            tanh_biased(row, b2);
+            *p = head[h2] + row.iter().zip(&head[..h2]).map(|(a, w)| a * w).sum::<f64>();
+        }
+    }
+
+    /// The gradient of `½ mean (pred − y)²` over the `b` rows of the last
+    /// [`forward`](Self::forward) into `grad` (the layout of θ). With `e = (pred − y)/b`:
+    /// `∂v = A₂ᵀe`, `∂c = Σe`, `G₂ = (e vᵀ) ⊙ (1 − A₂²)`, `∂W₂ᵀ = A₁ᵀG₂`, `∂b₂ = 1ᵀG₂`,
+    /// `G₁ = (G₂W₂) ⊙ (1 − A₁²)`, `∂W₁ = G₁ᵀX`, `∂b₁ = 1ᵀG₁`.
+    fn backward(&mut self, net: &MlpFeatures, theta: &[f64], b: usize, grad: &mut [f64]) {
+        let (n1, [h1, h2]) = (net.input_dim(), net.hidden());
+        let (head, body) = theta.split_at(h2 + 1);
+        let (_, _, w2t, _) = net.layers(body);
+        let (gv, gbody) = grad.split_at_mut(h2 + 1);
+        let (gw1, rest) = gbody.split_at_mut(h1 * n1);
+        let (gb1, rest) = rest.split_at_mut(h1);
+        let (gw2t, gb2) = rest.split_at_mut(h1 * h2);
+        let inv = 1.0 / b as f64;
+        gv.fill(0.0);
+        gb2.fill(0.0);
+        sized(&mut self.g2, b * h2);
+        for (((a2, g2), p), y) in
+            self.a2.chunks_exact(h2).zip(self.g2.chunks_exact_mut(h2)).zip(&self.pred).zip(&self.y)
+        {
+            let e = (p - y) * inv;
+            gv[h2] += e;
+            for ((((g, a), w), dv), db) in
+                g2.iter_mut().zip(a2).zip(&head[..h2]).zip(gv.iter_mut()).zip(gb2.iter_mut())
+            {
+                *dv += e * a;
+                *g = e * w * (1.0 - a * a);
+                *db += *g;
+            }
+        }
+        let a1 = RowMajor::new(&self.a1, b, h1).expect(SHAPES);
+        let g2 = RowMajor::new(&self.g2, b, h2).expect(SHAPES);
+        gemm(gw2t, false, 1.0, a1.t(), g2).expect(SHAPES);
+        sized(&mut self.g1, b * h1);
+        gemm(&mut self.g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(SHAPES).t()).expect(SHAPES);
+        gb1.fill(0.0);
+        for (g1, a1) in self.g1.chunks_exact_mut(h1).zip(self.a1.chunks_exact(h1)) {
+            for ((g, a), db) in g1.iter_mut().zip(a1).zip(gb1.iter_mut()) {
+                *g *= 1.0 - a * a;
+                *db += *g;
+            }
+        }
+        let g1 = RowMajor::new(&self.g1, b, h1).expect(SHAPES);
+        let x = RowMajor::new(&self.x[..b * n1], b, n1).expect(SHAPES);
+        gemm(gw1, false, 1.0, g1.t(), x).expect(SHAPES);
+    }
 }
 
 impl MlpBaseline {
@@ -93,11 +187,10 @@ impl MlpBaseline {
             std_y: 1.0,
             fits: 0,
             x: vec![0.0; n + 1],
-            a1: vec![0.0; params.hidden[0]],
             h: vec![0.0; h2],
-            g: vec![0.0; h2],
+            rows: Rows::default(),
+            inputs: Vec::new(),
             grad: vec![0.0; d],
-            body_grad: vec![0.0; net.num_params()],
             order: Vec::new(),
             theta,
         })
@@ -127,26 +220,44 @@ impl MlpBaseline {
         true
     }
 
-    fn input(&mut self, z: &ObsNormalizer, obs: &[f64], t: f64) {
-        for k in 0..self.n {
-            self.x[k] = z.normalize_component(k, obs[k]);
+    /// The network's input `x = [ô, t/H]` of a raw observation into `x`.
+    fn input(n: usize, horizon: f64, z: &ObsNormalizer, obs: &[f64], t: f64, x: &mut [f64]) {
+        for k in 0..n {
+            x[k] = z.normalize_component(k, obs[k]);
         }
-        self.x[self.n] = t / self.horizon;
+        x[n] = t / horizon;
     }
 
-    /// The standardized prediction `vᵀ[h(x), 1]` of the input in `self.x` (keeps `a1`, `h`).
-    fn forward(&mut self) -> f64 {
+    /// `V` of a raw observation at time `t` of its episode (row by row).
+    pub fn value(&mut self, z: &ObsNormalizer, obs: &[f64], t: f64) -> f64 {
+        Self::input(self.n, self.horizon, z, obs, t, &mut self.x);
         let h2 = self.params.hidden[1];
         let (head, body) = self.theta.split_at(h2 + 1);
-        let (x, a1) = (&self.x, &mut self.a1);
-        self.net.forward(body, |k| x[k], |l, a| a1[l] = a, &mut self.h);
-        head[..h2].iter().zip(&self.h).map(|(a, b)| a * b).sum::<f64>() + head[h2]
+        let x = &self.x;
+        self.net.forward(body, |k| x[k], |_, _| {}, &mut self.h);
+        let s = head[..h2].iter().zip(&self.h).map(|(a, b)| a * b).sum::<f64>() + head[h2];
+        self.mean_y + self.std_y * s
     }
 
-    /// `V` of a raw observation at time `t` of its episode.
-    pub fn value(&mut self, z: &ObsNormalizer, obs: &[f64], t: f64) -> f64 {
-        self.input(z, obs, t);
-        self.mean_y + self.std_y * self.forward()
+    /// `V` of the rows `obs` (raw, row-major `rows × n`) at times `times` into `out`, as
+    /// matrix products.
+    ///
+    /// # Panics
+    /// If `obs`, `times` and `out` disagree on the rows.
+    pub fn values(&mut self, z: &ObsNormalizer, obs: &[f64], times: &[f64], out: &mut [f64]) {
+        let (n, rows) = (self.n, times.len());
+        assert!(obs.len() == rows * n && out.len() == rows, "values: rows disagree");
+        if rows == 0 {
+            return;
+        }
+        sized(&mut self.rows.x, rows * (n + 1));
+        for ((o, t), x) in obs.chunks_exact(n).zip(times).zip(self.rows.x.chunks_exact_mut(n + 1)) {
+            Self::input(n, self.horizon, z, o, *t, x);
+        }
+        self.rows.forward(&self.net, &self.theta, rows);
+        for (v, p) in out.iter_mut().zip(&self.rows.pred) {
+            *v = self.mean_y + self.std_y * p;
+        }
     }
 
     /// Fits the critic to `targets` over the rows `obs` (row-major `rows × n`) at times
@@ -168,37 +279,29 @@ impl MlpBaseline {
         }
         self.theta[h2] = (self.std_y * self.theta[h2] + self.mean_y - mean) / std;
         (self.mean_y, self.std_y) = (mean, std);
+        // every row's input once
+        let (n, n1) = (self.n, self.n + 1);
+        sized(&mut self.inputs, rows * n1);
+        for ((o, t), x) in obs.chunks_exact(n).zip(times).zip(self.inputs.chunks_exact_mut(n1)) {
+            Self::input(n, self.horizon, z, o, *t, x);
+        }
         let mut rng =
             rand_pcg::Pcg64::seed_from_u64(self.seed ^ self.fits.wrapping_mul(0x9e37_79b9_7f4a_7c15));
         self.order.clear();
         self.order.extend(0..rows);
         let (b1, b2, eps, lr): (f64, f64, f64, f64) = (0.9, 0.999, 1e-8, self.params.learning_rate);
-        let n = self.n;
         for _ in 0..self.params.epochs {
             self.order.shuffle(&mut rng);
-            let mut start = 0;
-            while start < rows {
-                let end = (start + self.params.minibatch).min(rows);
-                let inv = 1.0 / (end - start) as f64;
-                self.grad.iter_mut().for_each(|g| *g = 0.0);
-                for i in start..end {
-                    let r = self.order[i];
-                    self.input(z, &obs[r * n..(r + 1) * n], times[r]);
-                    let pred = self.forward();
-                    let e = (pred - (targets[r] - mean) / std) * inv;
-                    let (head, body) = self.theta.split_at(h2 + 1);
-                    for (gk, hk) in self.grad[..h2].iter_mut().zip(&self.h) {
-                        *gk += e * hk;
-                    }
-                    self.grad[h2] += e;
-                    for (gk, w) in self.g.iter_mut().zip(&head[..h2]) {
-                        *gk = e * w;
-                    }
-                    self.net.backward(body, &self.x, &self.a1, &self.h, &mut self.g, &mut self.body_grad);
-                    for (gk, b) in self.grad[h2 + 1..].iter_mut().zip(&self.body_grad) {
-                        *gk += b;
-                    }
+            for block in self.order.chunks(self.params.minibatch) {
+                let b = block.len();
+                sized(&mut self.rows.x, b * n1);
+                sized(&mut self.rows.y, b);
+                for ((&r, x), y) in block.iter().zip(self.rows.x.chunks_exact_mut(n1)).zip(&mut self.rows.y) {
+                    x.copy_from_slice(&self.inputs[r * n1..(r + 1) * n1]);
+                    *y = (targets[r] - mean) / std;
                 }
+                self.rows.forward(&self.net, &self.theta, b);
+                self.rows.backward(&self.net, &self.theta, b, &mut self.grad);
                 self.adam_t += 1.0;
                 let (c1, c2) = (1.0 - b1.powf(self.adam_t), 1.0 - b2.powf(self.adam_t));
                 for k in 0..self.theta.len() {
@@ -207,7 +310,6 @@ impl MlpBaseline {
                     self.v[k] = b2 * self.v[k] + (1.0 - b2) * g * g;
                     self.theta[k] -= lr * (self.m[k] / c1) / ((self.v[k] / c2).sqrt() + eps);
                 }
-                start = end;
             }
         }
         self.fits += 1;
@@ -224,6 +326,67 @@ mod tests {
     use super::super::baseline::explained_variance;
     use super::*;
     use rand::RngExt;
+
+    /// The minibatch's gradient as matrix products against the row-by-row route (each row's
+    /// [`MlpFeatures::backward`], itself tested against finite differences), and
+    /// [`MlpBaseline::values`] against [`MlpBaseline::value`] row by row, at a random θ.
+    #[test]
+    fn the_batched_gradient_and_values_agree_with_the_row_by_row_passes() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let (n, b) = (5, 37);
+        let mut c =
+            MlpBaseline::new(n, 50.0, MlpBaselineParams { hidden: [7, 6], ..Default::default() }, 2).unwrap();
+        for w in &mut c.theta {
+            *w = rng.random::<f64>() * 2.0 - 1.0;
+        }
+        (c.mean_y, c.std_y) = (3.0, 2.5);
+        let obs: Vec<f64> = (0..b * n).map(|_| rng.random::<f64>() * 6.0 - 3.0).collect();
+        let times: Vec<f64> = (0..b).map(|i| i as f64).collect();
+        let y: Vec<f64> = (0..b).map(|_| rng.random::<f64>()).collect();
+        let mut z = ObsNormalizer::new(n);
+        z.merge_batch(&obs);
+        // batched
+        let mut rows = Rows::default();
+        sized(&mut rows.x, b * (n + 1));
+        for ((o, t), x) in obs.chunks_exact(n).zip(&times).zip(rows.x.chunks_exact_mut(n + 1)) {
+            MlpBaseline::input(n, c.horizon, &z, o, *t, x);
+        }
+        rows.y = y.clone();
+        rows.forward(&c.net, &c.theta, b);
+        let mut grad = vec![f64::NAN; c.theta.len()];
+        rows.backward(&c.net, &c.theta, b, &mut grad);
+        // row by row
+        let h2 = 6;
+        let (head, body) = c.theta.split_at(h2 + 1);
+        let mut want = vec![0.0; c.theta.len()];
+        let (mut x, mut a1, mut h, mut g, mut gb) =
+            (vec![0.0; n + 1], vec![0.0; 7], vec![0.0; h2], vec![0.0; h2], vec![0.0; c.net.num_params()]);
+        for r in 0..b {
+            MlpBaseline::input(n, c.horizon, &z, &obs[r * n..(r + 1) * n], times[r], &mut x);
+            c.net.forward(body, |k| x[k], |l, a| a1[l] = a, &mut h);
+            let pred = head[..h2].iter().zip(&h).map(|(a, b)| a * b).sum::<f64>() + head[h2];
+            let e = (pred - y[r]) / b as f64;
+            for k in 0..h2 {
+                want[k] += e * h[k];
+                g[k] = e * head[k];
+            }
+            want[h2] += e;
+            c.net.backward(body, &x, &a1, &h, &mut g, &mut gb);
+            for (w, d) in want[h2 + 1..].iter_mut().zip(&gb) {
+                *w += d;
+            }
+        }
+        let scale = want.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        for (k, (a, w)) in grad.iter().zip(&want).enumerate() {
+            assert!((a - w).abs() <= 1e-12 * scale, "entry {k}: batched {a}, row by row {w}");
+        }
+        let mut v = vec![0.0; b];
+        c.values(&z, &obs, &times, &mut v);
+        for r in 0..b {
+            let one = c.value(&z, &obs[r * n..(r + 1) * n], times[r]);
+            assert!((v[r] - one).abs() <= 1e-12 * one.abs().max(1.0), "row {r}: {} vs {one}", v[r]);
+        }
+    }
 
     /// A value the quadratic baseline cannot express (`3 sin 3ô₀ + cos 2ô₁ + 50`, raw scale 50):
     /// held out, the MLP critic explains most of it after 15 fits (its in-sample fit sits near

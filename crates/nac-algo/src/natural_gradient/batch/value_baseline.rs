@@ -9,8 +9,8 @@ use nac_policy::batch::ObsNormalizer;
 pub enum Baseline {
     /// Ridge least squares on `[ô, ô², τ, τ², τ³, 1]` and optional Fourier features.
     Linear(LinearBaseline),
-    /// Two tanh layers fitted by Adam.
-    Mlp(MlpBaseline),
+    /// Two tanh layers fitted by Adam (boxed: its buffers make it large).
+    Mlp(Box<MlpBaseline>),
 }
 
 impl Baseline {
@@ -19,6 +19,24 @@ impl Baseline {
         match self {
             Self::Linear(b) => b.value(z, obs, t),
             Self::Mlp(b) => b.value(z, obs, t),
+        }
+    }
+
+    /// `V` of the rows `obs` (raw, row-major `rows × n`) at times `times` into `out` (the MLP
+    /// critic's as matrix products).
+    ///
+    /// # Panics
+    /// If `obs`, `times` and `out` disagree on the rows.
+    pub fn values(&mut self, z: &ObsNormalizer, obs: &[f64], times: &[f64], out: &mut [f64]) {
+        match self {
+            Self::Linear(b) => {
+                let n = b.obs_dim();
+                assert!(obs.len() == times.len() * n && out.len() == times.len(), "values: rows disagree");
+                for ((o, t), v) in obs.chunks_exact(n).zip(times).zip(out.iter_mut()) {
+                    *v = b.value(z, o, *t);
+                }
+            }
+            Self::Mlp(b) => b.values(z, obs, times, out),
         }
     }
 
