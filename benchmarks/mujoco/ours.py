@@ -27,6 +27,13 @@ def available() -> bool:
     return "total_steps" in params and "callback" in params and callable(getattr(nac, "default_hyperparams", None))
 
 
+#: Options that were not among the package's defaults when earlier trials were keyed, and
+#: the value they had then: a trial whose recorded defaults lack one runs with that value,
+#: so it runs what its key says ("baseline" joined the defaults on 2026-12-25, as "mlp" for
+#: the MLP policy).
+OPTIONS_BEFORE_DEFAULTS = {"baseline": "linear"}
+
+
 def hyperparams(task: str) -> dict:
     """What the key hashes for this learner: the package version and the defaults the API
     reports for the task, so new defaults make new trials."""
@@ -75,6 +82,10 @@ def run(trial: Trial, progress=None) -> dict:
     # its key says whatever the installed package's defaults; an ablation (ablate.py)
     # changes some of them, and the changes are part of the key too
     kwargs = dict(trial.hyperparams.get("defaults", {}))
+    # options that joined the defaults after a trial was keyed ran at their value then
+    if kwargs:
+        for name, then in OPTIONS_BEFORE_DEFAULTS.items():
+            kwargs.setdefault(name, then)
     kwargs.update(trial.hyperparams.get("overrides", {}))
     res = nac.train(trial.task, total_steps=trial.budget, seed=trial.seed, callback=on_iteration, progress=False, **kwargs)
     # the API makes only full batches (never more than total_steps): the final policy is in

@@ -145,7 +145,8 @@ def test_history_splits_the_wall_time_and_evaluate_reports_episodes():
 
 
 def test_a_fourier_baseline_changes_the_critic_reports_its_fit_and_resumes(tmp_path):
-    kw = dict(seed=2, baseline_features=64, **SMALL)
+    # the linear baseline's Fourier features (the MLP policy's default critic is the MLP)
+    kw = dict(seed=2, baseline_features=64, baseline="linear", **SMALL)
     plain = nac.train("Pendulum-v1", total_steps=4 * 512, **dict(kw, baseline_features=0))
     four = nac.train("Pendulum-v1", total_steps=4 * 512, **kw)
     ev = [r["baseline_explained_variance"] for r in four.history]
@@ -162,6 +163,9 @@ def test_a_fourier_baseline_changes_the_critic_reports_its_fit_and_resumes(tmp_p
         nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline_features=-1))
     with pytest.raises(TypeError, match="baseline_features"):
         nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline_features=2.5))
+    # the MLP critic has no Fourier features: asking for both is refused, not ignored
+    with pytest.raises(nac.NacError, match="baseline_features"):
+        nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline="mlp"))
 
 
 def test_an_mlp_critic_is_an_option_that_fits_resumes_and_refuses_unknown_kinds(tmp_path):

@@ -360,3 +360,29 @@ def test_the_status_counts_a_trial_only_under_its_own_key():
     current = dict(meta("trpo", "Hopper-v5", 300_000, 0), key=key0)
     text = report.status_markdown([(stale, []), (current, [])], planned)
     assert "| trpo | Hopper-v5 | 300k | 1/3 |" in text, text
+
+
+def test_a_trial_keyed_before_an_option_joined_the_defaults_runs_what_its_key_says(monkeypatch):
+    """ours.run passes a trial's recorded defaults to nac.train; an option the package added
+    to its defaults later (``baseline``, now "mlp" for the MLP policy) is passed at the value
+    it had when the trial was keyed ("linear"), and a recorded value is passed as it is."""
+    import types
+
+    import ours
+
+    seen = []
+
+    def train(env, *, total_steps, seed, callback, progress, **kw):
+        seen.append(kw)
+        callback(types.SimpleNamespace(step=total_steps, policy=types.SimpleNamespace(act=lambda o: np.zeros(1)), env_seconds=1.0))
+        return types.SimpleNamespace(policy=types.SimpleNamespace(act=lambda o: np.zeros(1)), history=[{}])
+
+    monkeypatch.setitem(sys.modules, "nac", types.SimpleNamespace(train=train))
+    old = {"defaults": {"policy": "mlp", "ridge": 10.0}, "overrides": {"epsilon": 0.02}}
+    new = {"defaults": {"policy": "mlp", "ridge": 10.0, "baseline": "mlp"}}
+    for hp in (old, new):
+        ours.run(plan.Trial("nac", "Pendulum-v1", 50_000, 0, hp))
+    assert seen == [
+        {"policy": "mlp", "ridge": 10.0, "baseline": "linear", "epsilon": 0.02},
+        {"policy": "mlp", "ridge": 10.0, "baseline": "mlp"},
+    ]

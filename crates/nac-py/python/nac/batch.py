@@ -29,17 +29,20 @@ from . import _check
 from ._native import BatchLearner, ConfigError, NacError, Policy, UnsupportedSpaceError
 from ._native import load_policy as _load_policy
 
-#: Each policy's own step and Fisher settings: :data:`DEFAULTS` takes the default policy's,
-#: and ``policy=...`` takes that policy's (any of them given explicitly wins). The MLP's are
-#: a damped natural gradient (the analytic Fisher with a relative ridge of 10, ε 0.01,
-#: λ 0.95), which on the MuJoCo suite learns two to three times more than the MLP with the
-#: linear policy's settings (docs/mujoco.md, "Ablations"); the linear and RFF policies keep
-#: the undamped empirical natural gradient, with which they learn best (the damped one takes
+#: Each policy's own step, Fisher and baseline settings: :data:`DEFAULTS` takes the default
+#: policy's, and ``policy=...`` takes that policy's (any of them given explicitly wins). The
+#: MLP's are a damped natural gradient (the analytic Fisher with a relative ridge of 10,
+#: ε 0.01, λ 0.95), which on the MuJoCo suite learns two to three times more than the MLP
+#: with the linear policy's settings, and an MLP critic (``baseline="mlp"``: 64-64 tanh, Adam
+#: at 1e-3, 20 epochs of minibatches of 128 per update, sb3-contrib TRPO's), which doubles
+#: Hopper's and Walker2d's returns and triples Swimmer's over the linear baseline
+#: (docs/mujoco.md, "Ablations"). The linear and RFF policies keep the undamped empirical
+#: natural gradient and the linear baseline, with which they learn best (the damped one takes
 #: Pendulum-v1's RFF policy from −180 to −690 in 200 000 steps).
 POLICY_DEFAULTS: dict[str, dict[str, Any]] = {
-    "mlp": {"lam": 0.95, "epsilon": 0.01, "fisher": "analytic", "ridge": 10.0},
-    "linear": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4},
-    "rff": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4},
+    "mlp": {"lam": 0.95, "epsilon": 0.01, "fisher": "analytic", "ridge": 10.0, "baseline": "mlp"},
+    "linear": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4, "baseline": "linear"},
+    "rff": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4, "baseline": "linear"},
 }
 
 #: The defaults of :func:`train` (the same for every task and budget: nothing is annealed):
@@ -69,17 +72,12 @@ MLP_HIDDEN = tuple(DEFAULTS["hidden"])
 #: do not use it.
 BASELINE_FEATURES = 0
 
-#: ``baseline="mlp"`` fits an MLP critic (64-64 tanh, Adam at 1e-3, 20 epochs of minibatches
-#: of 128 per update: sb3-contrib TRPO's) instead of the linear baseline; ``"linear"`` unless
-#: given, not in :data:`DEFAULTS` either.
-BASELINE = "linear"
-
 #: ``fisher_subsample=k`` computes the MLP's analytic Fisher products on every ``k``-th row of
 #: the batch only (TRPO's subsampled Fisher; the products cost ``1/k``); 1 unless given, not in
 #: :data:`DEFAULTS` (not yet measured on the suite).
 FISHER_SUBSAMPLE = 1
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "baseline", "fisher_subsample"}
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample"}
 
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]:
@@ -324,7 +322,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             baseline_ridge=float(hp["baseline_ridge"]), horizon=_horizon(envs),
             min_log_std=float(hp["min_log_std"]),
             baseline_features=_check.count("baseline_features", hp.get("baseline_features", BASELINE_FEATURES), 0),
-            baseline=str(hp.get("baseline", BASELINE)),
+            baseline=str(hp["baseline"]),
             fisher_subsample=_check.count("fisher_subsample", hp.get("fisher_subsample", FISHER_SUBSAMPLE), 1),
         )
         history = []

@@ -15,7 +15,6 @@ POLICY_DEFAULTS: dict[str, dict[str, Any]]
 DEFAULTS: dict[str, Any]
 MLP_HIDDEN: tuple[int, int]
 BASELINE_FEATURES: int
-BASELINE: str
 FISHER_SUBSAMPLE: int
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]: ...

@@ -83,7 +83,7 @@ pub struct BatchNgParams {
     /// `baseline_features > 0`).
     pub baseline_seed: u64,
     /// `Some`: the MLP critic instead of the linear baseline (its layers drawn from
-    /// `baseline_seed`; `baseline_features` is then not read).
+    /// `baseline_seed`; `baseline_features` must then be 0).
     pub baseline_mlp: Option<super::mlp_baseline::MlpBaselineParams>,
     /// The floor under each `log σ` after a step.
     pub min_log_std: f64,
@@ -131,6 +131,15 @@ impl BatchNgParams {
             return bad(
                 "batch_steps",
                 format!("{} is fewer than num_envs = {}", self.batch_steps, self.num_envs),
+            );
+        }
+        if self.baseline_mlp.is_some() && self.baseline_features > 0 {
+            return bad(
+                "baseline_features",
+                format!(
+                    "{} random Fourier features belong to the linear baseline; the MLP critic has none",
+                    self.baseline_features
+                ),
             );
         }
         if let Some(g) = self.gamma {

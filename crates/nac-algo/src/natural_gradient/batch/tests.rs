@@ -485,6 +485,10 @@ fn the_same_seed_gives_the_same_bits_and_a_checkpoint_resumes_them() {
         go(&mut c, 6, 7);
         assert_ne!(bits(&c), bits(&d));
     }
+    // Fourier features belong to the linear baseline: with the MLP critic they are refused
+    let p = BatchNgParams { baseline_features: 16, baseline_mlp: Some(critic), ..params(3, 300) };
+    let e = BatchNaturalGradient::new(p, BatchGaussian::linear(2, 1, &[0.0]).unwrap(), 0.95).unwrap_err();
+    assert!(matches!(e, crate::AlgoError::InvalidHyperparameter { name: "baseline_features", .. }), "{e}");
 }
 
 #[test]
