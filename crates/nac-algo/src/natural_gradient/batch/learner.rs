@@ -137,6 +137,13 @@ struct Bootstrap {
     values: Vec<f64>,
 }
 
+/// Whether the update takes the Gauss–Newton route ([`GaussNewton`]): the analytic Fisher of
+/// a policy whose features are learned (the MLP). Only there are the Fisher's products
+/// matrix products over the batch, Ψ left unformed, and `fisher_subsample` meaningful.
+fn uses_gauss_newton(fisher: FisherKind, policy: &BatchGaussian) -> bool {
+    fisher == FisherKind::Analytic && policy.feature_map().has_params()
+}
+
 impl BatchNaturalGradient {
     /// A learner for `policy` with discount `gamma` (`params.gamma` overrides it).
     ///
@@ -145,9 +152,7 @@ impl BatchNaturalGradient {
     /// whose products it cuts).
     pub fn new(params: BatchNgParams, policy: BatchGaussian, gamma: f64) -> Result<Self, AlgoError> {
         params.validate()?;
-        if params.fisher_subsample > 1
-            && !(params.fisher == FisherKind::Analytic && policy.feature_map().has_params())
-        {
+        if params.fisher_subsample > 1 && !uses_gauss_newton(params.fisher, &policy) {
             return Err(AlgoError::InvalidHyperparameter {
                 name: "fisher_subsample",
                 reason: format!(
@@ -523,7 +528,7 @@ impl BatchNaturalGradient {
         // Hopper's 64-64 network 2 048 × 5 123 entries, 84 MB); every other pairing forms Ψ
         // (rows × d) once, from the stored feature rows (the MLP's through its backward pass).
         let learned = self.policy.feature_map().has_params();
-        let gauss_newton = self.params.fisher == FisherKind::Analytic && learned;
+        let gauss_newton = uses_gauss_newton(self.params.fisher, &self.policy);
         let inv_var: Vec<f64> = (0..m).map(|i| 1.0 / (self.policy.sigma(i) * self.policy.sigma(i))).collect();
         let gn_trace = if gauss_newton {
             self.psi_rows = 0;

@@ -304,11 +304,11 @@ impl MlpBaseline {
                 self.rows.backward(&self.net, &self.theta, b, &mut self.grad);
                 self.adam_t += 1.0;
                 let (c1, c2) = (1.0 - b1.powf(self.adam_t), 1.0 - b2.powf(self.adam_t));
-                for k in 0..self.theta.len() {
-                    let g = self.grad[k];
-                    self.m[k] = b1 * self.m[k] + (1.0 - b1) * g;
-                    self.v[k] = b2 * self.v[k] + (1.0 - b2) * g * g;
-                    self.theta[k] -= lr * (self.m[k] / c1) / ((self.v[k] / c2).sqrt() + eps);
+                let moments = self.m.iter_mut().zip(self.v.iter_mut());
+                for ((w, g), (m, v)) in self.theta.iter_mut().zip(&self.grad).zip(moments) {
+                    *m = b1 * *m + (1.0 - b1) * g;
+                    *v = b2 * *v + (1.0 - b2) * g * g;
+                    *w -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
                 }
             }
         }
