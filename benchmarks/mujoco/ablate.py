@@ -104,6 +104,11 @@ REFERENCE_DEFAULTS: dict = {
 #: whether a single seed's result holds).
 REPORT_SEEDS = [0, 1, 2, 3, 4]
 
+#: Seeds no choice was made on: the defaults were picked from REPORT_SEEDS, which are also
+#: the benchmark's seeds, so a chosen variant is run on these too, and the report sets the two
+#: side by side (`heldout.md`) — a choice that only fit its seeds shows as a gap.
+HELD_OUT_SEEDS = [5, 6, 7, 8, 9]
+
 
 def trials(variants=None, tasks=None, seeds=None) -> list[tuple[str, plan.Trial]]:
     import ours
@@ -145,10 +150,10 @@ def cmd_run(args) -> int:
     return 1 if failed else 0
 
 
-def cmd_report(args) -> int:
-    runs = OUT / "runs"
+def _finals(runs: pathlib.Path, seeds) -> dict:
+    """`(variant, task) → [return at BUDGET of each finished trial on seeds]`."""
     rows = {}
-    for v, t in trials(seeds=REPORT_SEEDS):
+    for v, t in trials(seeds=seeds):
         d = runs / t.name
         if not store.is_finished(runs, t.name):
             continue
@@ -156,6 +161,33 @@ def cmd_report(args) -> int:
         final = [r for r in curve if r["step"] == BUDGET]
         if final:
             rows.setdefault((v, t.task), []).append(float(final[0]["eval_mean"]))
+    return rows
+
+
+def _cell(xs) -> str:
+    if not xs:
+        return "—"
+    point, lo, hi = stats.stratified_bootstrap_ci([xs])
+    return f"{point:.1f} [{lo:.1f}, {hi:.1f}] (n={len(xs)})"
+
+
+def heldout_table(runs: pathlib.Path) -> str:
+    """Each variant run on held-out seeds: its IQM [95% bootstrap CI] on the seeds the
+    choice was made on and on the held-out ones, per task."""
+    chosen, held = _finals(runs, REPORT_SEEDS), _finals(runs, HELD_OUT_SEEDS)
+    variants = [v for v in VARIANTS if any(k[0] == v for k in held)]
+    if not variants:
+        return ""
+    lines = ["| variant | seeds | " + " | ".join(plan.TASKS) + " |", "|---|---|" + "---|" * len(plan.TASKS)]
+    for v in variants:
+        for label, rows in (("0–4 (chosen on)", chosen), ("5–9 (held out)", held)):
+            lines.append(f"| {v} | {label} | " + " | ".join(_cell(rows.get((v, t))) for t in plan.TASKS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_report(args) -> int:
+    runs = OUT / "runs"
+    rows = _finals(runs, REPORT_SEEDS)
     tasks = [t for t in plan.TASKS if any(k[1] == t for k in rows)]
     lines = [
         f"| variant | {' | '.join(tasks)} |",
@@ -172,7 +204,10 @@ def cmd_report(args) -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "table.md").write_text(text)
     (OUT / "variants.json").write_text(json.dumps(VARIANTS, indent=1) + "\n")
-    print(text)
+    held = heldout_table(runs)
+    if held:
+        (OUT / "heldout.md").write_text(held)
+    print(text + ("\n" + held if held else ""))
     return 0
 
 

@@ -386,3 +386,24 @@ def test_a_trial_keyed_before_an_option_joined_the_defaults_runs_what_its_key_sa
         {"policy": "mlp", "ridge": 10.0, "baseline": "linear", "epsilon": 0.02},
         {"policy": "mlp", "ridge": 10.0, "baseline": "mlp"},
     ]
+
+
+def test_the_heldout_table_sets_the_chosen_seeds_beside_the_heldout_ones(monkeypatch, tmp_path):
+    """ablate.heldout_table: a variant run on seeds 5–9 gets two rows, its returns on the
+    seeds its choice was made on and on the held-out ones, each from its own seeds (never
+    pooled); a variant without held-out trials gets none."""
+    import ablate
+
+    v = "baseline=mlp"
+    finals = {
+        tuple(ablate.REPORT_SEEDS): {(v, "Hopper-v5"): [1.0, 2.0, 3.0, 4.0, 5.0], ("defaults", "Hopper-v5"): [9.0]},
+        tuple(ablate.HELD_OUT_SEEDS): {(v, "Hopper-v5"): [100.0, 100.0, 100.0]},
+    }
+    monkeypatch.setattr(ablate, "_finals", lambda runs, seeds: finals[tuple(seeds)])
+    rows = [r for r in ablate.heldout_table(tmp_path).splitlines() if r.startswith(f"| {v} |")]
+    hopper = 2 + plan.TASKS.index("Hopper-v5")
+    cells = [r.split(" | ")[hopper] for r in rows]
+    assert len(rows) == 2 and "(held out)" in rows[1]
+    assert cells[0].startswith("3.0 [") and cells[0].endswith("(n=5)")
+    assert cells[1] == "100.0 [100.0, 100.0] (n=3)"
+    assert "| defaults |" not in ablate.heldout_table(tmp_path)
