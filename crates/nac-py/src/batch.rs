@@ -186,6 +186,11 @@ pub struct BatchLearner {
     acts: Vec<f64>,
     obs: Vec<f64>,
     next: Vec<f64>,
+    // a vector step's outcome, copied in (kept: no allocation per step)
+    rew: Vec<f64>,
+    term: Vec<bool>,
+    trunc: Vec<bool>,
+    valid: Vec<bool>,
 }
 
 fn read2(
@@ -207,8 +212,9 @@ fn read2(
     Ok(())
 }
 
-fn bools(a: &PyReadonlyArray1<'_, bool>) -> Vec<bool> {
-    a.as_array().iter().copied().collect()
+fn copy_into<T: Copy + numpy::Element>(a: &PyReadonlyArray1<'_, T>, out: &mut Vec<T>) {
+    out.clear();
+    out.extend(a.as_array().iter().copied());
 }
 
 fn update_dict<'py>(py: Python<'py>, u: &BatchNgUpdate) -> PyResult<Bound<'py, PyDict>> {
@@ -386,11 +392,14 @@ impl BatchLearner {
     ) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
         let (e, n) = (self.learner.params().num_envs, self.learner.policy().obs_dim());
         read2("next_obs", &next_obs, e, n, &mut self.next)?;
-        let r: Vec<f64> = rewards.as_array().iter().copied().collect();
-        let v = valid.as_ref().map(bools);
-        self.learner
-            .observe(&r, &bools(&terminated), &bools(&truncated), &self.next, v.as_deref())
-            .map_err(learn_error)?;
+        copy_into(&rewards, &mut self.rew);
+        copy_into(&terminated, &mut self.term);
+        copy_into(&truncated, &mut self.trunc);
+        if let Some(v) = &valid {
+            copy_into(v, &mut self.valid);
+        }
+        let valid = valid.is_some().then_some(&self.valid[..]);
+        self.learner.observe(&self.rew, &self.term, &self.trunc, &self.next, valid).map_err(learn_error)?;
         match obs {
             None => Ok(None),
             Some(o) => {
@@ -465,6 +474,10 @@ impl BatchLearner {
             acts: vec![0.0; e * m],
             obs: Vec::new(),
             next: Vec::new(),
+            rew: Vec::new(),
+            term: Vec::new(),
+            trunc: Vec::new(),
+            valid: Vec::new(),
         }
     }
 
