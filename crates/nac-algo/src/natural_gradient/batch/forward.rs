@@ -11,7 +11,7 @@
 
 use crate::error::AlgoError;
 use nac_linalg::{RowMajor, gemm};
-use nac_policy::batch::{BatchGaussian, FeatureMap, tanh, tanh_biased};
+use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures, tanh_biased};
 
 /// The buffers of one forward pass over a batch (kept between batches: no allocation once
 /// they have grown to a batch's size).
@@ -28,6 +28,34 @@ pub struct BatchForward {
 pub(super) fn fit(v: &mut Vec<f64>, len: usize) {
     v.clear();
     v.resize(len, 0.0);
+}
+
+/// The MLP's two tanh layers over `rows` inputs `x` (row-major `rows × n`) as matrix
+/// products: `A₁ = tanh(X W₁ᵀ + b₁)` into `a1`, `A₂ = tanh(A₁ W₂ + b₂)` into `a2` (both
+/// resized; `body` in [`MlpFeatures`]' layout). The policy's pass and the MLP critic's share it.
+pub(super) fn mlp_layers(
+    h: &MlpFeatures,
+    body: &[f64],
+    x: &[f64],
+    rows: usize,
+    a1: &mut Vec<f64>,
+    a2: &mut Vec<f64>,
+) {
+    let (n, [h1, h2]) = (h.input_dim(), h.hidden());
+    let (w1, b1, w2t, b2) = h.layers(body);
+    let ok = "shapes fixed by the network";
+    fit(a1, rows * h1);
+    let x = RowMajor::new(&x[..rows * n], rows, n).expect(ok);
+    gemm(a1, false, 1.0, x, RowMajor::new(w1, h1, n).expect(ok).t()).expect(ok);
+    for row in a1.chunks_exact_mut(h1) {
+        tanh_biased(row, b1);
+    }
+    fit(a2, rows * h2);
+    let a = RowMajor::new(a1, rows, h1).expect(ok);
+    gemm(a2, false, 1.0, a, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
+    for row in a2.chunks_exact_mut(h2) {
+        tanh_biased(row, b2);
+    }
 }
 
 impl BatchForward {
@@ -61,26 +89,14 @@ impl BatchForward {
             }
             return Ok(());
         };
-        let [h1, h2] = h.hidden();
-        let (w1, b1, w2t, b2) = h.layers(policy.body());
-        let ok = "shapes fixed by the policy";
+        let h2 = h.hidden()[1];
         fit(&mut self.z, rows * n);
         for (o, z) in obs.chunks_exact(n).zip(self.z.chunks_exact_mut(n)) {
             policy.normalizer().normalize(o, z);
         }
-        fit(&mut self.a1, rows * h1);
-        let z = RowMajor::new(&self.z, rows, n).expect(ok);
-        gemm(&mut self.a1, false, 1.0, z, RowMajor::new(w1, h1, n).expect(ok).t()).expect(ok);
-        for row in self.a1.chunks_exact_mut(h1) {
-            tanh_biased(row, b1);
-        }
-        fit(&mut self.a2, rows * h2);
-        let a1 = RowMajor::new(&self.a1, rows, h1).expect(ok);
-        gemm(&mut self.a2, false, 1.0, a1, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
+        mlp_layers(h, policy.body(), &self.z, rows, &mut self.a1, &mut self.a2);
         for (row, phi) in self.a2.chunks_exact(h2).zip(self.phi.chunks_exact_mut(f)) {
-            for ((p, a), b) in phi.iter_mut().zip(row).zip(b2) {
-                *p = tanh(a + b);
-            }
+            phi[..h2].copy_from_slice(row);
             phi[h2] = 1.0;
         }
         Ok(())

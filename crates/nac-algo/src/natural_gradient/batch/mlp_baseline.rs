@@ -7,8 +7,9 @@
 //! previous critic), then Adam fits the standardized targets — the learning rate means the
 //! same for returns of 1 and of 1 000 (sb3 reaches the same end by normalizing rewards).
 
+use super::forward::{fit as sized, mlp_layers};
 use nac_linalg::{RowMajor, gemm};
-use nac_policy::batch::{MlpFeatures, ObsNormalizer, tanh_biased};
+use nac_policy::batch::{MlpFeatures, ObsNormalizer};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 
@@ -78,31 +79,16 @@ struct Rows {
     g1: Vec<f64>,
 }
 
-fn sized(v: &mut Vec<f64>, len: usize) {
-    v.clear();
-    v.resize(len, 0.0);
-}
-
 const SHAPES: &str = "shapes fixed by the critic";
 
 impl Rows {
     /// The standardized predictions `A₂v + c` of the `b` rows in `self.x` (keeps `A₁`, `A₂`).
     fn forward(&mut self, net: &MlpFeatures, theta: &[f64], b: usize) {
-        let (n1, [h1, h2]) = (net.input_dim(), net.hidden());
+        let h2 = net.hidden()[1];
         let (head, body) = theta.split_at(h2 + 1);
-        let (w1, b1, w2t, b2) = net.layers(body);
-        sized(&mut self.a1, b * h1);
-        let x = RowMajor::new(&self.x[..b * n1], b, n1).expect(SHAPES);
-        gemm(&mut self.a1, false, 1.0, x, RowMajor::new(w1, h1, n1).expect(SHAPES).t()).expect(SHAPES);
-        for row in self.a1.chunks_exact_mut(h1) {
-            tanh_biased(row, b1);
-        }
-        sized(&mut self.a2, b * h2);
-        let a1 = RowMajor::new(&self.a1, b, h1).expect(SHAPES);
-        gemm(&mut self.a2, false, 1.0, a1, RowMajor::new(w2t, h1, h2).expect(SHAPES)).expect(SHAPES);
+        mlp_layers(net, body, &self.x, b, &mut self.a1, &mut self.a2);
         sized(&mut self.pred, b);
-        for (row, p) in self.a2.chunks_exact_mut(h2).zip(&mut self.pred) {
-            tanh_biased(row, b2);
+        for (row, p) in self.a2.chunks_exact(h2).zip(&mut self.pred) {
             *p = head[h2] + row.iter().zip(&head[..h2]).map(|(a, w)| a * w).sum::<f64>();
         }
     }
