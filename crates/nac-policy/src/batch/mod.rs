@@ -52,5 +52,5 @@ pub use file::{POLICY_FORMAT_VERSION, POLICY_MAGIC};
 pub use gaussian::{BatchGaussian, MAX_LOG_STD, MIN_LOG_STD, Workspace};
 pub use mlp::MlpFeatures;
 pub use normalizer::{CLIP, ObsNormalizer, VAR_EPS};
-pub use tanh::{tanh, tanh_biased};
+pub use tanh::{tanh, tanh_biased, tanh_biased_rows};
 pub use value_basis::NormalizedQuadraticBasis;

@@ -11,7 +11,7 @@
 
 use crate::error::AlgoError;
 use nac_linalg::{RowMajor, gemm};
-use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures, tanh_biased};
+use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures, tanh_biased_rows};
 
 /// The buffers of one forward pass over a batch (kept between batches: no allocation once
 /// they have grown to a batch's size).
@@ -47,15 +47,11 @@ pub(super) fn mlp_layers(
     fit(a1, rows * h1);
     let x = RowMajor::new(&x[..rows * n], rows, n).expect(ok);
     gemm(a1, false, 1.0, x, RowMajor::new(w1, h1, n).expect(ok).t()).expect(ok);
-    for row in a1.chunks_exact_mut(h1) {
-        tanh_biased(row, b1);
-    }
+    tanh_biased_rows(a1, b1);
     fit(a2, rows * h2);
     let a = RowMajor::new(a1, rows, h1).expect(ok);
     gemm(a2, false, 1.0, a, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
-    for row in a2.chunks_exact_mut(h2) {
-        tanh_biased(row, b2);
-    }
+    tanh_biased_rows(a2, b2);
 }
 
 impl BatchForward {
