@@ -74,6 +74,16 @@ VARIANTS: dict[str, dict] = {
         "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "gamma": 0.9999,
     },
+    # the session of 2026-12-25 (second): TRPO's absolute damping (cg_damping 0.1) in place of
+    # the relative ridge, and TRPO's two environment copies
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+        "damping": 0.1,
+    },
+    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+num_envs=2": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+        "num_envs": 2,
+    },
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",

@@ -232,6 +232,7 @@ fn update_dict<'py>(py: Python<'py>, u: &BatchNgUpdate) -> PyResult<Bound<'py, P
     d.set_item("w_norm", u.w_norm)?;
     d.set_item("cg_iterations", u.cg_iterations)?;
     d.set_item("residual", u.residual)?;
+    d.set_item("damping", u.damping)?;
     d.set_item("baseline_explained_variance", u.baseline_explained_variance)?;
     d.set_item("baseline_fitted", u.baseline_fitted)?;
     d.set_item("backtracks", u.backtracks)?;
@@ -251,7 +252,7 @@ impl BatchLearner {
         num_envs, batch_steps, gamma = 0.99, lam = 0.97, epsilon = 0.05, fisher = "analytic",
         solver = "auto", cg_iterations = 25, ridge = 1e-4, backtracking = false,
         normalize_advantages = true, baseline_ridge = 1e-5, horizon = 1000.0, min_log_std = -5.0,
-        baseline_features = 0, baseline = "linear", fisher_subsample = 1,
+        baseline_features = 0, baseline = "linear", fisher_subsample = 1, damping = 0.0,
     ))]
     fn new(
         obs_dim: usize,
@@ -278,6 +279,7 @@ impl BatchLearner {
         baseline_features: usize,
         baseline: &str,
         fisher_subsample: usize,
+        damping: f64,
     ) -> PyResult<Self> {
         let ls: Vec<f64> = log_std.as_array().iter().copied().collect();
         // the policy's random features come from their own stream of the seed
@@ -341,6 +343,7 @@ impl BatchLearner {
             fisher,
             solver,
             ridge,
+            damping,
             backtracking: backtracking.then(Backtracking::default),
             normalize_advantages,
             baseline_ridge,

@@ -101,3 +101,17 @@ def test_a_subsampled_fisher_is_an_option_of_the_mlps_analytic_fisher():
         nac.train("Pendulum-v1", total_steps=512, batch_steps=512, policy="linear", fisher_subsample=2, progress=False)
     with pytest.raises(nac.NacError, match="fisher_subsample"):
         nac.train("Pendulum-v1", total_steps=512, fisher_subsample=0, **kw)
+
+
+def test_an_absolute_damping_adds_to_the_relative_ridge_and_is_reported():
+    kw = dict(SMALL, seed=4, fisher="analytic")
+    plain = nac.train("Pendulum-v1", total_steps=2 * 512, **kw)
+    damped = nac.train("Pendulum-v1", total_steps=2 * 512, damping=0.5, **kw)
+    # the same first batch and Fisher: the reported λ differs by the damping alone
+    first, second = plain.history[0], damped.history[0]
+    assert second["mean_return"] == first["mean_return"]
+    assert first["damping"] > 0 and abs(second["damping"] - first["damping"] - 0.5) <= 1e-12
+    assert damped.policy.params.tobytes() != plain.policy.params.tobytes()
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(nac.NacError, match="damping"):
+            nac.train("Pendulum-v1", total_steps=512, damping=bad, **kw)

@@ -77,7 +77,12 @@ BASELINE_FEATURES = 0
 #: :data:`DEFAULTS` (not yet measured on the suite).
 FISHER_SUBSAMPLE = 1
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample"}
+#: ``damping=λ₀`` adds ``λ₀`` to the diagonal of the Fisher matrix in absolute terms, on top of
+#: the relative ``ridge`` (TRPO's ``cg_damping`` is ``ridge=0, damping=0.1``); 0 unless given,
+#: not in :data:`DEFAULTS`. The history's ``damping`` is the total ``λ`` each solve used.
+DAMPING = 0.0
+
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample", "damping"}
 
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]:
@@ -324,6 +329,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             baseline_features=_check.count("baseline_features", hp.get("baseline_features", BASELINE_FEATURES), 0),
             baseline=str(hp["baseline"]),
             fisher_subsample=_check.count("fisher_subsample", hp.get("fisher_subsample", FISHER_SUBSAMPLE), 1),
+            damping=float(hp.get("damping", DAMPING)),
         )
         history = []
     T = learner.steps_per_env

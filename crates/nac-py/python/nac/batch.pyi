@@ -16,6 +16,7 @@ DEFAULTS: dict[str, Any]
 MLP_HIDDEN: tuple[int, int]
 BASELINE_FEATURES: int
 FISHER_SUBSAMPLE: int
+DAMPING: float
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]: ...
 

@@ -44,6 +44,9 @@ pub struct BatchNgUpdate {
     pub cg_iterations: usize,
     /// The solve's relative residual `‖ĝ − (F̂ + λI)w‖/‖ĝ‖`.
     pub residual: f64,
+    /// The `λ` of that solve, in absolute terms: `ridge · tr(F̂)/d + damping`, or the larger
+    /// one a direct solve raised it to when the factorization failed.
+    pub damping: f64,
     /// How much of the variance of the batch's value targets (the λ-returns) the baseline
     /// explained before it was refitted on them, `1 − Var(y − V)/Var(y)`: an out-of-sample
     /// measure of the critic (1: perfect, 0: no better than a constant, negative: worse;
@@ -582,7 +585,7 @@ impl BatchNaturalGradient {
             if gauss_newton { gn.apply(v, out) } else { fb.apply(v, tmp, out) }
         };
         let trace = gn_trace.unwrap_or_else(|| fb.trace());
-        let ridge = self.params.ridge * trace / d as f64;
+        let mut ridge = self.params.ridge * trace / d as f64 + self.params.damping;
         let direct = match self.params.solver {
             NgSolver::Direct => true,
             NgSolver::ConjugateGradient { .. } => false,
@@ -616,6 +619,7 @@ impl BatchNaturalGradient {
                 }
                 lam = if lam > 0.0 { lam * 10.0 } else { 1e-12 * trace.max(1.0) };
             }
+            ridge = lam;
         } else {
             let iters = match self.params.solver {
                 NgSolver::ConjugateGradient { iterations } => iterations,
@@ -721,6 +725,7 @@ impl BatchNaturalGradient {
             w_norm: dot(&self.w, &self.w).sqrt(),
             cg_iterations,
             residual,
+            damping: ridge,
             baseline_explained_variance,
             baseline_fitted,
             backtracks,

@@ -67,6 +67,11 @@ pub struct BatchNgParams {
     pub solver: NgSolver,
     /// The ridge on the Fisher matrix, relative: `ridge · tr(F̂)/d` is added to its diagonal.
     pub ridge: f64,
+    /// An absolute ridge on the Fisher matrix, added to the relative one: the natural
+    /// gradient solves `(F̂ + λI) w = ĝ` with `λ = ridge · tr(F̂)/d + damping` (TRPO's
+    /// `cg_damping` is this with `ridge = 0`). The step length still reads the undamped
+    /// `wᵀF̂w`.
+    pub damping: f64,
     /// Optional backtracking (`None`: take the KL-bounded step as computed).
     pub backtracking: Option<Backtracking>,
     /// Standardize the advantages per batch (mean 0, sd 1).
@@ -107,6 +112,7 @@ impl Default for BatchNgParams {
             fisher: FisherKind::Empirical,
             solver: NgSolver::Auto { max_direct: 256, cg_iterations: 25 },
             ridge: 1e-4,
+            damping: 0.0,
             backtracking: None,
             normalize_advantages: true,
             baseline_ridge: 1e-5,
@@ -149,6 +155,9 @@ impl BatchNgParams {
         self.step.validate()?;
         if !(self.ridge.is_finite() && self.ridge >= 0.0) {
             return bad("ridge", format!("must be finite and ≥ 0, got {}", self.ridge));
+        }
+        if !(self.damping.is_finite() && self.damping >= 0.0) {
+            return bad("damping", format!("must be finite and ≥ 0, got {}", self.damping));
         }
         check_positive("baseline_ridge", self.baseline_ridge)?;
         check_positive("horizon", self.horizon)?;

@@ -649,21 +649,7 @@ fn a_subsampled_fisher_reads_every_kth_row() {
     let (obs, _) = x.last_transitions();
     let (pi, n) = (before.policy(), before.policy().obs_dim());
     let (g, tr) = row_score_moments(pi, &x);
-    let solve = |sub: &[f64]| {
-        let mut fmat = vec![0.0; d * d];
-        let mut e = vec![0.0; d];
-        for k in 0..d {
-            e[k] = 1.0;
-            let col = per_observation_products(pi, sub, &e);
-            e[k] = 0.0;
-            for r in 0..d {
-                fmat[r * d + k] = col[r];
-            }
-        }
-        let mut w = g.clone();
-        assert!(cholesky_solve(&mut fmat, d, 1e-4 * tr / d as f64, &mut w));
-        w
-    };
+    let solve = |sub: &[f64]| gauss_newton_solve(pi, sub, &g, 1e-4 * tr / d as f64);
     let every_third: Vec<f64> = obs.chunks_exact(n).step_by(3).flatten().copied().collect();
     let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
     let want = solve(&every_third);
@@ -684,6 +670,56 @@ fn a_subsampled_fisher_reads_every_kth_row() {
         assert!(matches!(e, crate::AlgoError::InvalidHyperparameter { name: "fisher_subsample", .. }), "{e}");
     }
     BatchNaturalGradient::new(p(FisherKind::Analytic, 1), lin, 0.95).unwrap();
+}
+
+/// `w = (F + λI)⁻¹ g` with `F` the Gauss–Newton Fisher of the observations `obs` formed
+/// column by column from the per-observation products, solved by Cholesky.
+fn gauss_newton_solve(pi: &BatchGaussian, obs: &[f64], g: &[f64], lam: f64) -> Vec<f64> {
+    let d = pi.num_params();
+    let mut fmat = vec![0.0; d * d];
+    let mut e = vec![0.0; d];
+    for k in 0..d {
+        e[k] = 1.0;
+        let col = per_observation_products(pi, obs, &e);
+        e[k] = 0.0;
+        for r in 0..d {
+            fmat[r * d + k] = col[r];
+        }
+    }
+    let mut w = g.to_vec();
+    assert!(cholesky_solve(&mut fmat, d, lam, &mut w));
+    w
+}
+
+/// `damping = δ` adds `δ` to the relative ridge: the learner's `w` is the solve with
+/// `λ = ridge · tr F/d + δ` (the trace from the row-by-row scores, the Fisher from the
+/// per-observation products), it reports that `λ`, and without the `δ` the solve gives another
+/// `w`; a negative or non-finite `δ` is refused.
+#[test]
+fn an_absolute_damping_adds_to_the_relative_ridge() {
+    let kind = feature_maps().pop().unwrap();
+    let (before, _) = batch_of(kind);
+    let env = lqr(0.95);
+    let mut x = before.clone();
+    (x.params.fisher, x.params.solver, x.params.damping) = (FisherKind::Analytic, NgSolver::Direct, 0.3);
+    let u = x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap().update.unwrap();
+    let (pi, d) = (before.policy(), before.policy().num_params());
+    let (obs, _) = x.last_transitions();
+    let (g, tr) = row_score_moments(pi, &x);
+    let lam = 1e-4 * tr / d as f64 + 0.3;
+    assert!((u.damping - lam).abs() <= 1e-12 * lam, "reported λ {} against {lam}", u.damping);
+    let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
+    let want = gauss_newton_solve(pi, obs, &g, lam);
+    let norm = dist(&want, &vec![0.0; d]);
+    let err = dist(&want, x.last_natural_gradient());
+    assert!(err <= 1e-8 * norm, "w with λ = ridge·tr/d + δ is {err:e} off (‖w‖ = {norm:e})");
+    let undamped = gauss_newton_solve(pi, obs, &g, lam - 0.3);
+    assert!(dist(&undamped, x.last_natural_gradient()) > 1e-3 * norm, "δ changed nothing");
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        let p = BatchNgParams { damping: bad, ..params(4, 800) };
+        let e = BatchNaturalGradient::new(p, before.policy().clone(), 0.95).unwrap_err();
+        assert!(matches!(e, crate::AlgoError::InvalidHyperparameter { name: "damping", .. }), "{e}");
+    }
 }
 
 /// `ĝ = ΨᵀÂ/N` and `tr(ΨᵀΨ)/N` of `l`'s last batch from the row-by-row scores of `pi` (the
