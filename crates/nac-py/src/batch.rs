@@ -252,7 +252,7 @@ impl BatchLearner {
         num_envs, batch_steps, gamma = 0.99, lam = 0.97, epsilon = 0.05, fisher = "analytic",
         solver = "auto", cg_iterations = 25, ridge = 1e-4, backtracking = false,
         normalize_advantages = true, baseline_ridge = 1e-5, horizon = 1000.0, min_log_std = -5.0,
-        baseline_features = 0, baseline = "linear", fisher_subsample = 1, damping = 0.0,
+        baseline_features = 0, baseline = "linear", fisher_subsample = 1, damping = 0.0, damped_step = false,
     ))]
     fn new(
         obs_dim: usize,
@@ -280,6 +280,7 @@ impl BatchLearner {
         baseline: &str,
         fisher_subsample: usize,
         damping: f64,
+        damped_step: bool,
     ) -> PyResult<Self> {
         let ls: Vec<f64> = log_std.as_array().iter().copied().collect();
         // the policy's random features come from their own stream of the seed
@@ -344,6 +345,7 @@ impl BatchLearner {
             solver,
             ridge,
             damping,
+            damped_step,
             backtracking: backtracking.then(Backtracking::default),
             normalize_advantages,
             baseline_ridge,

@@ -115,3 +115,14 @@ def test_an_absolute_damping_adds_to_the_relative_ridge_and_is_reported():
     for bad in (-0.1, float("nan")):
         with pytest.raises(nac.NacError, match="damping"):
             nac.train("Pendulum-v1", total_steps=512, damping=bad, **kw)
+
+
+def test_a_damped_step_predicts_less_than_epsilon():
+    kw = dict(SMALL, seed=4, fisher="analytic", damping=0.5, epsilon=0.01)
+    plain = nac.train("Pendulum-v1", total_steps=512, **kw)
+    damped = nac.train("Pendulum-v1", total_steps=512, damped_step=True, **kw)
+    a, b = plain.history[0], damped.history[0]
+    assert a["damping"] == b["damping"] and abs(a["predicted_kl"] - 0.01) <= 1e-12
+    # the same w, a shorter step: its predicted KL scales with the squared length
+    assert b["step_norm"] < a["step_norm"]
+    assert abs(b["predicted_kl"] / a["predicted_kl"] - (b["step_norm"] / a["step_norm"]) ** 2) <= 1e-9

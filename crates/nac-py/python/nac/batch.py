@@ -82,7 +82,12 @@ FISHER_SUBSAMPLE = 1
 #: not in :data:`DEFAULTS`. The history's ``damping`` is the total ``λ`` each solve used.
 DAMPING = 0.0
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample", "damping"}
+#: ``damped_step=True`` takes the step length from the damped quadratic form
+#: ``wᵀ(F̂ + λI)w``, as TRPO does (the predicted KL is then below ``epsilon``); ``False`` unless
+#: given, not in :data:`DEFAULTS`.
+DAMPED_STEP = False
+
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample", "damping", "damped_step"}
 
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]:
@@ -330,6 +335,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             baseline=str(hp["baseline"]),
             fisher_subsample=_check.count("fisher_subsample", hp.get("fisher_subsample", FISHER_SUBSAMPLE), 1),
             damping=float(hp.get("damping", DAMPING)),
+            damped_step=bool(hp.get("damped_step", DAMPED_STEP)),
         )
         history = []
     T = learner.steps_per_env

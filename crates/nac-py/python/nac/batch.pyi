@@ -17,6 +17,7 @@ MLP_HIDDEN: tuple[int, int]
 BASELINE_FEATURES: int
 FISHER_SUBSAMPLE: int
 DAMPING: float
+DAMPED_STEP: bool
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]: ...
 

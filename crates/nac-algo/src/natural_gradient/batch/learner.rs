@@ -653,7 +653,8 @@ impl BatchNaturalGradient {
         } else {
             0.0
         };
-        let alpha = self.params.step.alpha(w_f_w);
+        let step_form = if self.params.damped_step { w_f_w + ridge * dot(&self.w, &self.w) } else { w_f_w };
+        let alpha = self.params.step.alpha(step_form);
         let predicted_kl = 0.5 * alpha * alpha * w_f_w;
 
         // the step, with optional backtracking on the sampled KL and the surrogate

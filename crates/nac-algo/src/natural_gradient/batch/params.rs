@@ -69,9 +69,13 @@ pub struct BatchNgParams {
     pub ridge: f64,
     /// An absolute ridge on the Fisher matrix, added to the relative one: the natural
     /// gradient solves `(F̂ + λI) w = ĝ` with `λ = ridge · tr(F̂)/d + damping` (TRPO's
-    /// `cg_damping` is this with `ridge = 0`). The step length still reads the undamped
-    /// `wᵀF̂w`.
+    /// `cg_damping` is this with `ridge = 0`). The step length reads the undamped `wᵀF̂w`
+    /// unless [`damped_step`](Self::damped_step).
     pub damping: f64,
+    /// Take the step length from the damped quadratic form, `α = √(2ε / wᵀ(F̂ + λI)w)`, as
+    /// TRPO does (its predicted KL then stays below `ε`); `false`: from `wᵀF̂w`, so the
+    /// quadratic model's KL is `ε` whatever the ridge.
+    pub damped_step: bool,
     /// Optional backtracking (`None`: take the KL-bounded step as computed).
     pub backtracking: Option<Backtracking>,
     /// Standardize the advantages per batch (mean 0, sd 1).
@@ -113,6 +117,7 @@ impl Default for BatchNgParams {
             solver: NgSolver::Auto { max_direct: 256, cg_iterations: 25 },
             ridge: 1e-4,
             damping: 0.0,
+            damped_step: false,
             backtracking: None,
             normalize_advantages: true,
             baseline_ridge: 1e-5,

@@ -722,6 +722,35 @@ fn an_absolute_damping_adds_to_the_relative_ridge() {
     }
 }
 
+/// `damped_step`: the same `w`, a step of length `√(2ε / wᵀ(F̂ + λI)w) ‖w‖` — checked
+/// against `wᵀF̂w` recovered from the undamped run's step (`α = ‖Δ‖/‖w‖`, `wᵀF̂w = 2ε/α²`),
+/// `λ` as reported and `‖w‖` — and a predicted KL below `ε` (the undamped one's is `ε`).
+#[test]
+fn a_damped_step_reads_the_damped_quadratic_form() {
+    let kind = feature_maps().pop().unwrap();
+    let (before, _) = batch_of(kind);
+    let env = lqr(0.95);
+    let run = |damped: bool| {
+        let mut x = before.clone();
+        (x.params.fisher, x.params.damping, x.params.damped_step) = (FisherKind::Analytic, 0.3, damped);
+        let u = x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap().update.unwrap();
+        (u, x.last_natural_gradient().to_vec())
+    };
+    let ((plain, w), (damped, w2)) = (run(false), run(true));
+    assert_eq!(w, w2, "the solve does not depend on the step's form");
+    let eps = match before.params.step {
+        crate::StepRule::KlBounded { epsilon } => epsilon,
+        crate::StepRule::Fixed { .. } => unreachable!("the tests' learners are KL-bounded"),
+    };
+    let w_norm2: f64 = w.iter().map(|v| v * v).sum();
+    let alpha_plain = plain.step_norm / w_norm2.sqrt();
+    let w_f_w = 2.0 * eps / (alpha_plain * alpha_plain);
+    let want = (2.0 * eps / (w_f_w + damped.damping * w_norm2)).sqrt() * w_norm2.sqrt();
+    assert!((damped.step_norm - want).abs() <= 1e-9 * want, "step {} against {want}", damped.step_norm);
+    assert!((plain.predicted_kl - eps).abs() <= 1e-12 * eps);
+    assert!(damped.predicted_kl < 0.99 * eps, "predicted KL {} against ε {eps}", damped.predicted_kl);
+}
+
 /// `ĝ = ΨᵀÂ/N` and `tr(ΨᵀΨ)/N` of `l`'s last batch from the row-by-row scores of `pi` (the
 /// policy the batch was drawn with; one action per row): the route the learner does not
 /// take for the MLP's analytic Fisher, which forms no `Ψ`.
