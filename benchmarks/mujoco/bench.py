@@ -85,7 +85,24 @@ def versions() -> dict:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             pass
+    build = native_build()
+    if build:
+        out["nac_native_sha256"] = build
     return out
+
+
+def native_build() -> str | None:
+    """The first 16 hex digits of the SHA-256 of the imported `nac._native` library: which
+    build ran, where the checkout's commit (`versions()["commit"]`) may not be what is
+    installed (a venv that imports another copy of the package). None without the package."""
+    import hashlib
+
+    try:
+        import nac._native as native
+    except ImportError:
+        return None
+    with open(native.__file__, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()[:16]
 
 
 def run_one(t: plan.Trial, runs: pathlib.Path) -> bool:

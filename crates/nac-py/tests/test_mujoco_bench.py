@@ -407,3 +407,13 @@ def test_the_heldout_table_sets_the_chosen_seeds_beside_the_heldout_ones(monkeyp
     assert cells[0].startswith("3.0 [") and cells[0].endswith("(n=5)")
     assert cells[1] == "100.0 [100.0, 100.0] (n=3)"
     assert "| defaults |" not in ablate.heldout_table(tmp_path)
+
+
+def test_the_versions_name_the_imported_native_build():
+    import hashlib
+
+    import nac._native
+
+    with open(nac._native.__file__, "rb") as f:
+        want = hashlib.sha256(f.read()).hexdigest()[:16]
+    assert bench.versions()["nac_native_sha256"] == want
