@@ -88,6 +88,10 @@ VARIANTS: dict[str, dict] = {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "damping": 0.1, "damped_step": True,
     },
+    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+fisher_subsample=4": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+        "fisher_subsample": 4,
+    },
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
