@@ -15,7 +15,7 @@ use nac_algo::natural_gradient::batch::{
     NgSolver, iteration_rng,
 };
 use nac_algo::{AlgoError, StepRule};
-use nac_policy::batch::{BatchGaussian, FeatureMap, FileError};
+use nac_policy::batch::{BatchGaussian, FeatureMap, FileError, MlpInit};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
@@ -253,6 +253,7 @@ impl BatchLearner {
         solver = "auto", cg_iterations = 25, ridge = 1e-4, backtracking = false,
         normalize_advantages = true, baseline_ridge = 1e-5, horizon = 1000.0, min_log_std = -5.0,
         baseline_features = 0, baseline = "linear", fisher_subsample = 1, damping = 0.0, damped_step = false,
+        mlp_init = "lecun",
     ))]
     fn new(
         obs_dim: usize,
@@ -281,6 +282,7 @@ impl BatchLearner {
         fisher_subsample: usize,
         damping: f64,
         damped_step: bool,
+        mlp_init: &str,
     ) -> PyResult<Self> {
         let ls: Vec<f64> = log_std.as_array().iter().copied().collect();
         // the policy's random features come from their own stream of the seed
@@ -298,7 +300,16 @@ impl BatchLearner {
                         )));
                     }
                 };
-                BatchGaussian::mlp(obs_dim, action_dim, hidden, &ls, &mut prng)
+                let init = match mlp_init {
+                    "lecun" => MlpInit::LeCun,
+                    "orthogonal" => MlpInit::Orthogonal { gain: std::f64::consts::SQRT_2 },
+                    other => {
+                        return Err(crate::errors::ConfigError::new_err(format!(
+                            "mlp_init: {other:?} is not 'lecun' or 'orthogonal'"
+                        )));
+                    }
+                };
+                BatchGaussian::mlp_with_init(obs_dim, action_dim, hidden, &ls, init, &mut prng)
             }
             other => {
                 return Err(crate::errors::ConfigError::new_err(format!(

@@ -126,3 +126,13 @@ def test_a_damped_step_predicts_less_than_epsilon():
     # the same w, a shorter step: its predicted KL scales with the squared length
     assert b["step_norm"] < a["step_norm"]
     assert abs(b["predicted_kl"] / a["predicted_kl"] - (b["step_norm"] / a["step_norm"]) ** 2) <= 1e-9
+
+
+def test_an_orthogonal_init_draws_scaled_semi_orthogonal_layers():
+    kw = dict(SMALL, seed=4)
+    ortho = nac.train("Pendulum-v1", total_steps=512, mlp_init="orthogonal", **kw)
+    lecun = nac.train("Pendulum-v1", total_steps=512, **kw)
+    assert ortho.policy.params.tobytes() != lecun.policy.params.tobytes()
+    assert np.all(np.isfinite(ortho.policy.params))
+    with pytest.raises(nac.ConfigError, match="mlp_init"):
+        nac.train("Pendulum-v1", total_steps=512, mlp_init="xavier", **kw)

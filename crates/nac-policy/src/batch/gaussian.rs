@@ -1,6 +1,7 @@
 //! The Gaussian head over features of the normalized observation: `a ~ N(W φ̃(ô), diag σ²)`.
 
 use super::features::{FeatureMap, FourierFeatures};
+use super::init::MlpInit;
 use super::mlp::MlpFeatures;
 use super::normalizer::ObsNormalizer;
 use crate::PolicyError;
@@ -93,8 +94,29 @@ impl BatchGaussian {
         log_std: &[f64],
         rng: &mut R,
     ) -> Result<Self, PolicyError> {
+        Self::mlp_with_init(n, m, hidden, log_std, MlpInit::LeCun, rng)
+    }
+
+    /// [`mlp`](BatchGaussian::mlp) with the layers drawn by `init`
+    /// ([`MlpFeatures::init_with`]); the head is 0 either way.
+    ///
+    /// Errors: as for [`mlp`](BatchGaussian::mlp), and an `Orthogonal` gain that is not
+    /// finite and positive.
+    pub fn mlp_with_init<R: Rng + ?Sized>(
+        n: usize,
+        m: usize,
+        hidden: [usize; 2],
+        log_std: &[f64],
+        init: MlpInit,
+        rng: &mut R,
+    ) -> Result<Self, PolicyError> {
+        if let MlpInit::Orthogonal { gain } = init
+            && !(gain.is_finite() && gain > 0.0)
+        {
+            return Err(invalid("init", format!("the orthogonal gain must be finite and > 0, got {gain}")));
+        }
         let h = MlpFeatures::new(n, hidden)?;
-        let body = h.init(rng);
+        let body = h.init_with(init, rng);
         Self::with_features(n, m, FeatureMap::Mlp(h), log_std, body)
     }
 
@@ -496,6 +518,37 @@ impl Workspace {
 mod tests {
     use super::*;
     use rand_pcg::Pcg64;
+
+    /// An orthogonal init gives `W₁` (6 × 3) orthonormal columns times the gain (its Gram
+    /// from the policy's body, not from the construction), the LeCun one does not, and a
+    /// gain that is not finite and positive is a typed error.
+    #[test]
+    fn the_mlp_policys_layers_follow_the_chosen_init() {
+        let gram00 = |init| {
+            let pi =
+                BatchGaussian::mlp_with_init(3, 2, [6, 5], &[0.0, 0.0], init, &mut Pcg64::new(5, 0)).unwrap();
+            let FeatureMap::Mlp(h) = pi.feature_map() else { unreachable!("an MLP policy") };
+            let (w1, b1, _, b2) = h.layers(pi.body());
+            assert!(b1.iter().chain(b2).all(|b| *b == 0.0));
+            let col = |c: usize| (0..6).map(move |r| w1[r * 3 + c]);
+            (col(0).map(|v| v * v).sum::<f64>(), col(0).zip(col(1)).map(|(a, b)| a * b).sum::<f64>())
+        };
+        let (n2, cross) = gram00(MlpInit::Orthogonal { gain: 1.5 });
+        assert!((n2 - 2.25).abs() < 1e-12 && cross.abs() < 1e-12, "{n2} {cross}");
+        let (n2, cross) = gram00(MlpInit::LeCun);
+        assert!((n2 - 2.25).abs() > 1e-3 || cross.abs() > 1e-3);
+        for gain in [0.0, -1.0, f64::NAN] {
+            let e = BatchGaussian::mlp_with_init(
+                3,
+                2,
+                [6, 5],
+                &[0.0, 0.0],
+                MlpInit::Orthogonal { gain },
+                &mut Pcg64::new(5, 0),
+            );
+            assert!(matches!(e, Err(PolicyError::InvalidArgument { name: "init", .. })), "{e:?}");
+        }
+    }
 
     fn policies() -> Vec<BatchGaussian> {
         let mut rng = Pcg64::new(3, 0);

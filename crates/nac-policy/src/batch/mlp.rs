@@ -1,6 +1,7 @@
 //! The hidden layers of the MLP policy: `h(ô) = tanh(W₂ tanh(W₁ ô + b₁) + b₂)`, its forward
 //! pass, its hand-written backward pass and its re-expression under a new normalization.
 
+use super::init::{MlpInit, semi_orthogonal};
 use super::tanh::tanh;
 use crate::PolicyError;
 use crate::error::invalid;
@@ -62,6 +63,22 @@ impl MlpFeatures {
     /// entrywise (LeCun's scaling, which keeps the pre-activations of unit variance for
     /// inputs of unit variance), biases 0; drawn from `rng` in the layout's order.
     pub fn init<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64> {
+        self.init_with(MlpInit::LeCun, rng)
+    }
+
+    /// Initial weights by `init` (biases 0): [`MlpInit::LeCun`] is [`init`](Self::init);
+    /// [`MlpInit::Orthogonal`] draws `W₁` (`h₁ × n`) then `W₂ᵀ` (`h₁ × h₂`) as `gain` times a
+    /// semi-orthogonal matrix each (a transposed semi-orthogonal matrix is one too).
+    pub fn init_with<R: Rng + ?Sized>(&self, init: MlpInit, rng: &mut R) -> Vec<f64> {
+        if let MlpInit::Orthogonal { gain } = init {
+            let mut body = vec![0.0; self.num_params()];
+            let (w1, rest) = body.split_at_mut(self.h1 * self.n);
+            let (_, rest) = rest.split_at_mut(self.h1);
+            let (w2t, _) = rest.split_at_mut(self.h1 * self.h2);
+            semi_orthogonal(w1, self.h1, self.n, gain, rng);
+            semi_orthogonal(w2t, self.h1, self.h2, gain, rng);
+            return body;
+        }
         let mut body = vec![0.0; self.num_params()];
         let (w1, rest) = body.split_at_mut(self.h1 * self.n);
         let (_, rest) = rest.split_at_mut(self.h1);

@@ -50,7 +50,7 @@ class BatchLearner:
                  baseline_ridge: float = 1e-5, horizon: float = 1000.0, min_log_std: float = ...,
                  baseline_features: int = 0, baseline: str = "linear",
                  fisher_subsample: int = 1, damping: float = 0.0,
-                 damped_step: bool = False) -> "BatchLearner": ...  # min_log_std -5.0 (pyo3 shows it as ...)
+                 damped_step: bool = False, mlp_init: str = "lecun") -> "BatchLearner": ...  # min_log_std -5.0 (pyo3 shows it as ...)
     def begin_iteration(self) -> int: ...
     def act(self, obs: np.ndarray) -> np.ndarray: ...
     def step(self, rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, next_obs: np.ndarray,

@@ -87,7 +87,12 @@ DAMPING = 0.0
 #: given, not in :data:`DEFAULTS`.
 DAMPED_STEP = False
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample", "damping", "damped_step"}
+#: ``mlp_init="orthogonal"`` draws the MLP policy's layers as √2 times semi-orthogonal matrices
+#: (Stable-Baselines3's initialization, TRPO's in the benchmark) instead of LeCun's Gaussian
+#: scaling (``"lecun"``, unless given; not in :data:`DEFAULTS`).
+MLP_INIT = "lecun"
+
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample", "damping", "damped_step", "mlp_init"}
 
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]:
@@ -336,6 +341,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             fisher_subsample=_check.count("fisher_subsample", hp.get("fisher_subsample", FISHER_SUBSAMPLE), 1),
             damping=float(hp.get("damping", DAMPING)),
             damped_step=bool(hp.get("damped_step", DAMPED_STEP)),
+            mlp_init=str(hp.get("mlp_init", MLP_INIT)),
         )
         history = []
     T = learner.steps_per_env

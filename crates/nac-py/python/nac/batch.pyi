@@ -18,6 +18,7 @@ BASELINE_FEATURES: int
 FISHER_SUBSAMPLE: int
 DAMPING: float
 DAMPED_STEP: bool
+MLP_INIT: str
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]: ...
 
