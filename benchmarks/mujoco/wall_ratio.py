@@ -24,6 +24,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import plan  # noqa: E402
+from bench import versions  # noqa: E402
 from vector_speed import machine_line  # noqa: E402
 
 OUT = HERE.parents[1] / "docs" / "mujoco" / "wall-ratio.md"
@@ -76,6 +77,7 @@ def main(argv=None) -> int:
         machine_line(),
         f"Budget {args.steps} training steps, seed 0, no evaluation; median of {args.repeats} interleaved runs; "
         "nac with its defaults, TRPO with the zoo's hyperparameters (one torch thread).",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
         "",
         "Each learner makes whole batches: nac's last batch ends at or before the budget, TRPO's at or",
         "after it, so the ratio is of the wall time per step.",
