@@ -30,8 +30,8 @@ def available() -> bool:
 #: Options that were not among the package's defaults when earlier trials were keyed, and
 #: the value they had then: a trial whose recorded defaults lack one runs with that value,
 #: so it runs what its key says ("baseline" joined the defaults on 2026-12-25, as "mlp" for
-#: the MLP policy).
-OPTIONS_BEFORE_DEFAULTS = {"baseline": "linear"}
+#: the MLP policy; "damping" later that day, as 0.1 for the MLP policy).
+OPTIONS_BEFORE_DEFAULTS = {"baseline": "linear", "damping": 0.0}
 
 
 def hyperparams(task: str) -> dict:

@@ -73,7 +73,7 @@ def test_bad_mlp_settings_are_named_errors():
 
 
 def test_the_analytic_fisher_of_the_mlp_runs_and_is_not_the_empirical_one():
-    # the linear policy's step settings (the MLP's defaults damp the solve: ridge 10)
+    # the linear policy's step settings (the MLP's defaults damp the solve: damping 0.1)
     kw = dict(SMALL, seed=4, backtracking=True, **nac.batch.POLICY_DEFAULTS["linear"])
     del kw["fisher"]
     emp = nac.train("Pendulum-v1", total_steps=4 * 512, fisher="empirical", **kw)
@@ -104,8 +104,8 @@ def test_a_subsampled_fisher_is_an_option_of_the_mlps_analytic_fisher():
 
 
 def test_an_absolute_damping_adds_to_the_relative_ridge_and_is_reported():
-    kw = dict(SMALL, seed=4, fisher="analytic")
-    plain = nac.train("Pendulum-v1", total_steps=2 * 512, **kw)
+    kw = dict(SMALL, seed=4, fisher="analytic", ridge=10.0)
+    plain = nac.train("Pendulum-v1", total_steps=2 * 512, damping=0.0, **kw)
     damped = nac.train("Pendulum-v1", total_steps=2 * 512, damping=0.5, **kw)
     # the same first batch and Fisher: the reported λ differs by the damping alone
     first, second = plain.history[0], damped.history[0]

@@ -365,7 +365,8 @@ def test_the_status_counts_a_trial_only_under_its_own_key():
 def test_a_trial_keyed_before_an_option_joined_the_defaults_runs_what_its_key_says(monkeypatch):
     """ours.run passes a trial's recorded defaults to nac.train; an option the package added
     to its defaults later (``baseline``, now "mlp" for the MLP policy) is passed at the value
-    it had when the trial was keyed ("linear"), and a recorded value is passed as it is."""
+    it had when the trial was keyed ("linear"; ``damping`` 0), and a recorded value is passed
+    as it is."""
     import types
 
     import ours
@@ -379,12 +380,12 @@ def test_a_trial_keyed_before_an_option_joined_the_defaults_runs_what_its_key_sa
 
     monkeypatch.setitem(sys.modules, "nac", types.SimpleNamespace(train=train))
     old = {"defaults": {"policy": "mlp", "ridge": 10.0}, "overrides": {"epsilon": 0.02}}
-    new = {"defaults": {"policy": "mlp", "ridge": 10.0, "baseline": "mlp"}}
+    new = {"defaults": {"policy": "mlp", "ridge": 0.0, "damping": 0.1, "baseline": "mlp"}}
     for hp in (old, new):
         ours.run(plan.Trial("nac", "Pendulum-v1", 50_000, 0, hp))
     assert seen == [
-        {"policy": "mlp", "ridge": 10.0, "baseline": "linear", "epsilon": 0.02},
-        {"policy": "mlp", "ridge": 10.0, "baseline": "mlp"},
+        {"policy": "mlp", "ridge": 10.0, "baseline": "linear", "damping": 0.0, "epsilon": 0.02},
+        {"policy": "mlp", "ridge": 0.0, "damping": 0.1, "baseline": "mlp"},
     ]
 
 

@@ -31,18 +31,20 @@ from ._native import load_policy as _load_policy
 
 #: Each policy's own step, Fisher and baseline settings: :data:`DEFAULTS` takes the default
 #: policy's, and ``policy=...`` takes that policy's (any of them given explicitly wins). The
-#: MLP's are a damped natural gradient (the analytic Fisher with a relative ridge of 10,
-#: ε 0.01, λ 0.95), which on the MuJoCo suite learns two to three times more than the MLP
-#: with the linear policy's settings, and an MLP critic (``baseline="mlp"``: 64-64 tanh, Adam
-#: at 1e-3, 20 epochs of minibatches of 128 per update, sb3-contrib TRPO's), which doubles
-#: Hopper's and Walker2d's returns and triples Swimmer's over the linear baseline
-#: (docs/mujoco.md, "Ablations"). The linear and RFF policies keep the undamped empirical
+#: MLP's are a damped natural gradient (the analytic Fisher with TRPO's absolute damping
+#: ``λ = 0.1``, ε 0.01, λ_GAE 0.95), which on the MuJoCo suite learns two to three times more
+#: than the MLP with the linear policy's settings, and an MLP critic (``baseline="mlp"``:
+#: 64-64 tanh, Adam at 1e-3, 20 epochs of minibatches of 128 per update, sb3-contrib TRPO's),
+#: which doubles Hopper's and Walker2d's returns and triples Swimmer's over the linear
+#: baseline; the absolute damping in place of the earlier relative ridge of 10 (whose ``λ``
+#: grows with the Fisher's trace as σ falls, 0.1 → 0.5 over 40 iterations on Hopper) adds
+#: 15–27% on Hopper, HalfCheetah and Walker2d (docs/mujoco.md, "Ablations"). The linear and RFF policies keep the undamped empirical
 #: natural gradient and the linear baseline, with which they learn best (the damped one takes
 #: Pendulum-v1's RFF policy from −180 to −690 in 200 000 steps).
 POLICY_DEFAULTS: dict[str, dict[str, Any]] = {
-    "mlp": {"lam": 0.95, "epsilon": 0.01, "fisher": "analytic", "ridge": 10.0, "baseline": "mlp"},
-    "linear": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4, "baseline": "linear"},
-    "rff": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4, "baseline": "linear"},
+    "mlp": {"lam": 0.95, "epsilon": 0.01, "fisher": "analytic", "ridge": 0.0, "damping": 0.1, "baseline": "mlp"},
+    "linear": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4, "damping": 0.0, "baseline": "linear"},
+    "rff": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4, "damping": 0.0, "baseline": "linear"},
 }
 
 #: The defaults of :func:`train` (the same for every task and budget: nothing is annealed):
@@ -77,11 +79,6 @@ BASELINE_FEATURES = 0
 #: :data:`DEFAULTS` (not yet measured on the suite).
 FISHER_SUBSAMPLE = 1
 
-#: ``damping=λ₀`` adds ``λ₀`` to the diagonal of the Fisher matrix in absolute terms, on top of
-#: the relative ``ridge`` (TRPO's ``cg_damping`` is ``ridge=0, damping=0.1``); 0 unless given,
-#: not in :data:`DEFAULTS`. The history's ``damping`` is the total ``λ`` each solve used.
-DAMPING = 0.0
-
 #: ``damped_step=True`` takes the step length from the damped quadratic form
 #: ``wᵀ(F̂ + λI)w``, as TRPO does (the predicted KL is then below ``epsilon``); ``False`` unless
 #: given, not in :data:`DEFAULTS`.
@@ -92,7 +89,7 @@ DAMPED_STEP = False
 #: scaling (``"lecun"``, unless given; not in :data:`DEFAULTS`).
 MLP_INIT = "lecun"
 
-_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample", "damping", "damped_step", "mlp_init"}
+_HYPER = (set(DEFAULTS) - {"policy", "init_std"}) | {"hidden", "baseline_features", "fisher_subsample", "damped_step", "mlp_init"}
 
 
 def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = None) -> dict[str, Any]:
@@ -339,7 +336,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             baseline_features=_check.count("baseline_features", hp.get("baseline_features", BASELINE_FEATURES), 0),
             baseline=str(hp["baseline"]),
             fisher_subsample=_check.count("fisher_subsample", hp.get("fisher_subsample", FISHER_SUBSAMPLE), 1),
-            damping=float(hp.get("damping", DAMPING)),
+            damping=float(hp["damping"]),
             damped_step=bool(hp.get("damped_step", DAMPED_STEP)),
             mlp_init=str(hp.get("mlp_init", MLP_INIT)),
         )

@@ -16,7 +16,6 @@ DEFAULTS: dict[str, Any]
 MLP_HIDDEN: tuple[int, int]
 BASELINE_FEATURES: int
 FISHER_SUBSAMPLE: int
-DAMPING: float
 DAMPED_STEP: bool
 MLP_INIT: str
 
