@@ -92,10 +92,6 @@ VARIANTS: dict[str, dict] = {
         "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "fisher_subsample": 4,
     },
-    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+mlp_init=orthogonal": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "mlp_init": "orthogonal",
-    },
     "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+mlp_init=orthogonal": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "damping": 0.1, "mlp_init": "orthogonal",
