@@ -110,13 +110,8 @@ impl BatchGaussian {
         init: MlpInit,
         rng: &mut R,
     ) -> Result<Self, PolicyError> {
-        if let MlpInit::Orthogonal { gain } = init
-            && !(gain.is_finite() && gain > 0.0)
-        {
-            return Err(invalid("init", format!("the orthogonal gain must be finite and > 0, got {gain}")));
-        }
         let h = MlpFeatures::new(n, hidden)?;
-        let body = h.init_with(init, rng);
+        let body = h.init_with(init, rng)?;
         Self::with_features(n, m, FeatureMap::Mlp(h), log_std, body)
     }
 

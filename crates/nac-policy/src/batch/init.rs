@@ -2,6 +2,8 @@
 //! semi-orthogonal matrices (Saxe et al. 2014, the initialization of Stable-Baselines3's
 //! policies, whose hidden layers get gain `√2`).
 
+use crate::PolicyError;
+use crate::error::invalid;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -20,6 +22,19 @@ pub enum MlpInit {
         /// The scale of the orthonormal rows or columns (SB3's hidden layers: `√2`).
         gain: f64,
     },
+}
+
+impl MlpInit {
+    /// `Ok` unless an `Orthogonal` gain is not finite and positive (an
+    /// [`InvalidArgument`](PolicyError::InvalidArgument) named `init`).
+    pub fn check(self) -> Result<(), PolicyError> {
+        match self {
+            Self::Orthogonal { gain } if !(gain.is_finite() && gain > 0.0) => {
+                Err(invalid("init", format!("the orthogonal gain must be finite and > 0, got {gain}")))
+            }
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Fills the row-major `rows × cols` matrix `w` with `gain · Q`, `Q` semi-orthogonal: the

@@ -63,35 +63,38 @@ impl MlpFeatures {
     /// entrywise (LeCun's scaling, which keeps the pre-activations of unit variance for
     /// inputs of unit variance), biases 0; drawn from `rng` in the layout's order.
     pub fn init<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64> {
-        self.init_with(MlpInit::LeCun, rng)
+        self.draw(MlpInit::LeCun, rng)
     }
 
     /// Initial weights by `init` (biases 0): [`MlpInit::LeCun`] is [`init`](Self::init);
     /// [`MlpInit::Orthogonal`] draws `W₁` (`h₁ × n`) then `W₂ᵀ` (`h₁ × h₂`) as `gain` times a
     /// semi-orthogonal matrix each (a transposed semi-orthogonal matrix is one too).
-    pub fn init_with<R: Rng + ?Sized>(&self, init: MlpInit, rng: &mut R) -> Vec<f64> {
-        if let MlpInit::Orthogonal { gain } = init {
-            let mut body = vec![0.0; self.num_params()];
-            let (w1, rest) = body.split_at_mut(self.h1 * self.n);
-            let (_, rest) = rest.split_at_mut(self.h1);
-            let (w2t, _) = rest.split_at_mut(self.h1 * self.h2);
-            semi_orthogonal(w1, self.h1, self.n, gain, rng);
-            semi_orthogonal(w2t, self.h1, self.h2, gain, rng);
-            return body;
-        }
+    ///
+    /// Errors: an `Orthogonal` gain that is not finite and positive ([`MlpInit::check`]).
+    pub fn init_with<R: Rng + ?Sized>(&self, init: MlpInit, rng: &mut R) -> Result<Vec<f64>, PolicyError> {
+        init.check()?;
+        Ok(self.draw(init, rng))
+    }
+
+    fn draw<R: Rng + ?Sized>(&self, init: MlpInit, rng: &mut R) -> Vec<f64> {
         let mut body = vec![0.0; self.num_params()];
         let (w1, rest) = body.split_at_mut(self.h1 * self.n);
         let (_, rest) = rest.split_at_mut(self.h1);
         let (w2t, _) = rest.split_at_mut(self.h1 * self.h2);
-        let s1 = 1.0 / (self.n as f64).sqrt();
-        for w in w1 {
-            let x: f64 = StandardNormal.sample(rng);
-            *w = s1 * x;
-        }
-        let s2 = 1.0 / (self.h1 as f64).sqrt();
-        for w in w2t {
-            let x: f64 = StandardNormal.sample(rng);
-            *w = s2 * x;
+        match init {
+            MlpInit::LeCun => {
+                for (w, fan_in) in [(w1, self.n), (w2t, self.h1)] {
+                    let s = 1.0 / (fan_in as f64).sqrt();
+                    for w in w {
+                        let x: f64 = StandardNormal.sample(rng);
+                        *w = s * x;
+                    }
+                }
+            }
+            MlpInit::Orthogonal { gain } => {
+                semi_orthogonal(w1, self.h1, self.n, gain, rng);
+                semi_orthogonal(w2t, self.h1, self.h2, gain, rng);
+            }
         }
         body
     }

@@ -38,9 +38,10 @@ from ._native import load_policy as _load_policy
 #: which doubles Hopper's and Walker2d's returns and triples Swimmer's over the linear
 #: baseline; the absolute damping in place of the earlier relative ridge of 10 (whose ``λ``
 #: grows with the Fisher's trace as σ falls, 0.1 → 0.5 over 40 iterations on Hopper) adds
-#: 15–27% on Hopper, HalfCheetah and Walker2d (docs/mujoco.md, "Ablations"). The linear and RFF policies keep the undamped empirical
-#: natural gradient and the linear baseline, with which they learn best (the damped one takes
-#: Pendulum-v1's RFF policy from −180 to −690 in 200 000 steps).
+#: 15–27% on Hopper, HalfCheetah and Walker2d (docs/mujoco.md, "Ablations"). The linear and
+#: RFF policies keep the undamped empirical natural gradient and the linear baseline, with
+#: which they learn best (the damped one takes Pendulum-v1's RFF policy from −180 to −690 in
+#: 200 000 steps).
 POLICY_DEFAULTS: dict[str, dict[str, Any]] = {
     "mlp": {"lam": 0.95, "epsilon": 0.01, "fisher": "analytic", "ridge": 0.0, "damping": 0.1, "baseline": "mlp"},
     "linear": {"lam": 0.97, "epsilon": 0.05, "fisher": "empirical", "ridge": 1e-4, "damping": 0.0, "baseline": "linear"},

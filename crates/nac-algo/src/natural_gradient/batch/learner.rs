@@ -653,7 +653,8 @@ impl BatchNaturalGradient {
         } else {
             0.0
         };
-        let step_form = if self.params.damped_step { w_f_w + ridge * dot(&self.w, &self.w) } else { w_f_w };
+        let w_w = dot(&self.w, &self.w);
+        let step_form = if self.params.damped_step { w_f_w + ridge * w_w } else { w_f_w };
         let alpha = self.params.step.alpha(step_form);
         let predicted_kl = 0.5 * alpha * alpha * w_f_w;
 
@@ -723,7 +724,7 @@ impl BatchNaturalGradient {
             predicted_kl: if stepped { predicted_kl * beta * beta } else { 0.0 },
             entropy: self.policy.entropy(),
             step_norm,
-            w_norm: dot(&self.w, &self.w).sqrt(),
+            w_norm: w_w.sqrt(),
             cg_iterations,
             residual,
             damping: ridge,

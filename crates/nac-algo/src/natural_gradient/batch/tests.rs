@@ -632,26 +632,39 @@ pub(super) fn random_policies(n: usize, obs: &[f64], rng: &mut Pcg64) -> Vec<Bat
     out
 }
 
+/// The MLP learner of [`batch_of`] just before an update, and one update of a clone of it
+/// with its parameters changed by `set` (a fixed generator for the update's batch): the
+/// learner after the update and its report.
+fn mlp_update(
+    set: impl FnOnce(&mut BatchNgParams),
+) -> (BatchNaturalGradient, BatchNaturalGradient, BatchNgUpdate) {
+    let (before, _) = batch_of(feature_maps().pop().unwrap());
+    let mut x = before.clone();
+    set(&mut x.params);
+    let u = x.next_update(&lqr(0.95), &mut Pcg64::new(77, 1), usize::MAX).unwrap().update.unwrap();
+    (before, x, u)
+}
+
+/// The Euclidean distance of two vectors.
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt()
+}
+
 /// `fisher_subsample = k`: the learner's natural gradient is the solve with the Fisher of
 /// every k-th row (by the per-observation route) and the ridge from every row's scores;
 /// with every row's Fisher it would be another `w`; `k > 1` is refused where it cuts
 /// nothing (fixed features, the empirical Fisher) and `k = 0` always.
 #[test]
 fn a_subsampled_fisher_reads_every_kth_row() {
-    let kind = feature_maps().pop().unwrap();
-    let (before, _) = batch_of(kind);
-    let env = lqr(0.95);
-    let mut x = before.clone();
-    (x.params.fisher, x.params.solver, x.params.fisher_subsample) =
-        (FisherKind::Analytic, NgSolver::Direct, 3);
-    x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap();
+    let (before, x, _) = mlp_update(|p| {
+        (p.fisher, p.solver, p.fisher_subsample) = (FisherKind::Analytic, NgSolver::Direct, 3)
+    });
     let d = before.policy().num_params();
     let (obs, _) = x.last_transitions();
     let (pi, n) = (before.policy(), before.policy().obs_dim());
     let (g, tr) = row_score_moments(pi, &x);
     let solve = |sub: &[f64]| gauss_newton_solve(pi, sub, &g, 1e-4 * tr / d as f64);
     let every_third: Vec<f64> = obs.chunks_exact(n).step_by(3).flatten().copied().collect();
-    let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
     let want = solve(&every_third);
     let norm = dist(&want, &vec![0.0; d]);
     let err = dist(&want, x.last_natural_gradient());
@@ -697,18 +710,13 @@ fn gauss_newton_solve(pi: &BatchGaussian, obs: &[f64], g: &[f64], lam: f64) -> V
 /// `w`; a negative or non-finite `δ` is refused.
 #[test]
 fn an_absolute_damping_adds_to_the_relative_ridge() {
-    let kind = feature_maps().pop().unwrap();
-    let (before, _) = batch_of(kind);
-    let env = lqr(0.95);
-    let mut x = before.clone();
-    (x.params.fisher, x.params.solver, x.params.damping) = (FisherKind::Analytic, NgSolver::Direct, 0.3);
-    let u = x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap().update.unwrap();
+    let (before, x, u) =
+        mlp_update(|p| (p.fisher, p.solver, p.damping) = (FisherKind::Analytic, NgSolver::Direct, 0.3));
     let (pi, d) = (before.policy(), before.policy().num_params());
     let (obs, _) = x.last_transitions();
     let (g, tr) = row_score_moments(pi, &x);
     let lam = 1e-4 * tr / d as f64 + 0.3;
     assert!((u.damping - lam).abs() <= 1e-12 * lam, "reported λ {} against {lam}", u.damping);
-    let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
     let want = gauss_newton_solve(pi, obs, &g, lam);
     let norm = dist(&want, &vec![0.0; d]);
     let err = dist(&want, x.last_natural_gradient());
@@ -727,16 +735,12 @@ fn an_absolute_damping_adds_to_the_relative_ridge() {
 /// `λ` as reported and `‖w‖` — and a predicted KL below `ε` (the undamped one's is `ε`).
 #[test]
 fn a_damped_step_reads_the_damped_quadratic_form() {
-    let kind = feature_maps().pop().unwrap();
-    let (before, _) = batch_of(kind);
-    let env = lqr(0.95);
     let run = |damped: bool| {
-        let mut x = before.clone();
-        (x.params.fisher, x.params.damping, x.params.damped_step) = (FisherKind::Analytic, 0.3, damped);
-        let u = x.next_update(&env, &mut Pcg64::new(77, 1), usize::MAX).unwrap().update.unwrap();
-        (u, x.last_natural_gradient().to_vec())
+        let (before, x, u) =
+            mlp_update(|p| (p.fisher, p.damping, p.damped_step) = (FisherKind::Analytic, 0.3, damped));
+        (before, u, x.last_natural_gradient().to_vec())
     };
-    let ((plain, w), (damped, w2)) = (run(false), run(true));
+    let ((before, plain, w), (_, damped, w2)) = (run(false), run(true));
     assert_eq!(w, w2, "the solve does not depend on the step's form");
     let eps = match before.params.step {
         crate::StepRule::KlBounded { epsilon } => epsilon,
