@@ -96,6 +96,14 @@ VARIANTS: dict[str, dict] = {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "damping": 0.1, "mlp_init": "orthogonal",
     },
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+fisher_subsample=4": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+        "damping": 0.1, "fisher_subsample": 4,
+    },
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+num_envs=2": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+        "damping": 0.1, "num_envs": 2,
+    },
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",

@@ -10,6 +10,7 @@ callback=…)` of issue 22), so the plan lists this learner's trials only when i
 from __future__ import annotations
 
 import inspect
+import sys
 
 from plan import Trial
 from protocol import Recorder
@@ -55,6 +56,19 @@ def package_version() -> str:
     import nac
 
     return str(getattr(nac, "__version__", "unknown"))
+
+
+def _fit_seconds(history) -> float:
+    return sum(r.get("baseline_seconds") or 0.0 for r in history)
+
+
+def _concurrent(kwargs) -> bool:
+    """Whether the run fitted its baseline concurrently (the package's default unless the
+    trial says; a run through the batch learner has imported nac.batch)."""
+    if "concurrent_baseline" in kwargs:
+        return bool(kwargs["concurrent_baseline"])
+    batch = sys.modules.get("nac.batch")
+    return bool(batch is not None and batch.default_hyperparams().get("concurrent_baseline", False))
 
 
 def run(trial: Trial, progress=None) -> dict:
@@ -104,5 +118,8 @@ def run(trial: Trial, progress=None) -> dict:
         "steps": state["step"],
         "totals": rec.totals(state["env_s"]),
         "budget_independent": True,  # ng: the defaults do not depend on total_steps
-        "notes": f"iterations: {len(res.history)}",
+        # the value baseline's fits, timed on their own thread when concurrent (then hidden
+        # behind the environment's time where a core was free, so not all in learner_s)
+        "notes": f"iterations: {len(res.history)}; baseline fits {_fit_seconds(res.history):.1f} s"
+                 f"{' (concurrent)' if _concurrent(kwargs) else ''}",
     }

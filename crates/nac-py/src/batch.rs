@@ -461,6 +461,35 @@ impl BatchLearner {
         self.learner.progress().steps
     }
 
+    /// Whether the value baseline's fit runs on a thread of its own while the next batch is
+    /// collected (`BatchNaturalGradient::set_concurrent_baseline`: the same bits, less time
+    /// waited when a second core is free). `False` unless set.
+    #[getter]
+    fn get_concurrent_baseline(&self) -> bool {
+        self.learner.concurrent_baseline()
+    }
+
+    #[setter]
+    fn set_concurrent_baseline(&mut self, on: bool) {
+        self.learner.set_concurrent_baseline(on);
+    }
+
+    /// How the latest fit of the baseline went, `{"iteration", "fitted", "seconds"}` (the
+    /// update whose batch it was fitted on, whether it was refitted, its own wall time), or
+    /// `None` before the first fit. With `wait`, after a concurrent fit in flight has
+    /// finished; without, the latest fit already joined (each update joins the previous one).
+    #[pyo3(signature = (wait = false))]
+    fn baseline_fit<'py>(&self, py: Python<'py>, wait: bool) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(fit) = self.learner.baseline_fit(wait) else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("iteration", fit.iteration)?;
+        d.set_item("fitted", fit.fitted)?;
+        d.set_item("seconds", fit.seconds)?;
+        Ok(Some(d))
+    }
+
     /// The checkpoint's bytes (the learner between iterations, the seed and `extra`).
     fn checkpoint<'py>(&self, py: Python<'py>, extra: &[u8]) -> Bound<'py, PyBytes> {
         let mut blob = self.seed.to_le_bytes().to_vec();

@@ -168,6 +168,35 @@ def test_a_fourier_baseline_changes_the_critic_reports_its_fit_and_resumes(tmp_p
         nac.train("Pendulum-v1", total_steps=1024, **dict(kw, baseline="mlp"))
 
 
+def test_the_concurrent_baseline_fit_gives_the_same_run_and_reports_every_fit(tmp_path):
+    # the MLP policy and critic (the defaults) on a small batch: the fit on a second thread
+    # while the next batch is collected gives the bits of the fit in place
+    kw = dict(seed=5, **SMALL)
+    here = nac.train("Pendulum-v1", total_steps=4 * 512, concurrent_baseline=False, **kw)
+    beside = nac.train("Pendulum-v1", total_steps=4 * 512, concurrent_baseline=True, **kw)
+    assert beside.policy.params.tobytes() == here.policy.params.tobytes()
+    timing = {"env_seconds", "learner_seconds", "wall_seconds", "baseline_seconds"}
+    strip = lambda h: [{k: v for k, v in r.items() if k not in timing} for r in h]
+    assert strip(beside.history) == strip(here.history)
+    # every row learns how its fit went, the last one's too (joined at the end of the run)
+    for res in (here, beside):
+        assert [r["baseline_fitted"] for r in res.history] == [True] * 4
+        assert all(r["baseline_seconds"] > 0.0 for r in res.history)
+    # a checkpoint taken while a fit is in flight holds the fitted baseline: resuming
+    # continues to the uninterrupted run's bits
+    ck = tmp_path / "beside.ckpt"
+    nac.train("Pendulum-v1", total_steps=4 * 512, concurrent_baseline=True, checkpoint=ck, checkpoint_every=2,
+              callback=lambda info: info.iteration < 2, **kw)
+    resumed = nac.train("Pendulum-v1", total_steps=4 * 512, concurrent_baseline=True, resume=ck, **kw)
+    assert resumed.policy.params.tobytes() == here.policy.params.tobytes()
+    assert [r["baseline_fitted"] for r in resumed.history] == [True] * 4
+    assert nac.batch.default_hyperparams()["concurrent_baseline"] in (True, False)
+    with pytest.raises(nac.ConfigError, match="concurrent_baseline"):
+        nac.train("Pendulum-v1", total_steps=1024, concurrent_baseline="yes", **kw)
+    with pytest.raises(nac.ConfigError, match="concurrent_baseline"):
+        nac.train("Pendulum-v1", learner="reinforce", total_steps=1024, concurrent_baseline=True)
+
+
 def test_an_mlp_critic_is_an_option_that_fits_resumes_and_refuses_unknown_kinds(tmp_path):
     kw = dict(seed=3, baseline="mlp", **SMALL)
     full = nac.train("Pendulum-v1", total_steps=4 * 512, **kw)

@@ -97,7 +97,8 @@ def default_hyperparams(env_id: Optional[str] = None, policy: Optional[str] = No
     """The hyperparameters :func:`train` uses by default (for any ``env_id``: the defaults
     do not depend on the task or the budget), for the default policy or for ``policy``
     (its settings from :data:`POLICY_DEFAULTS`)."""
-    return dict(_defaults_for(policy), vectorization=_default_vectorization(), num_envs=_default_num_envs())
+    return dict(_defaults_for(policy), vectorization=_default_vectorization(), num_envs=_default_num_envs(),
+                concurrent_baseline=_default_concurrent_baseline())
 
 
 def _defaults_for(policy: Optional[str]) -> dict[str, Any]:
@@ -114,6 +115,16 @@ def _default_num_envs() -> int:
     return 1
 
 
+def _default_concurrent_baseline() -> bool:
+    """Fit the value baseline beside the next batch's collection when this process may run on
+    a second core (the bits are the same either way)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return cores >= 2
+
+
 @dataclass
 class IterationInfo:
     """What ``callback(info)`` sees after every iteration."""
@@ -126,7 +137,9 @@ class IterationInfo:
     env_seconds: float
     """Wall time in the environment so far (cumulative)."""
     learner_seconds: float
-    """Wall time in the learner so far (cumulative)."""
+    """Wall time in the learner so far (cumulative): what the run waited for it. A concurrent
+    baseline fit (``concurrent_baseline``) counts only where it was waited for; its own time
+    is each row's ``baseline_seconds``."""
     mean_return: float
     kl: float
     entropy: float
@@ -262,6 +275,7 @@ def train_batch(
     policy: Optional[str] = None,
     num_envs: Optional[int] = None,
     vectorization: Optional[str] = None,
+    concurrent_baseline: Optional[bool] = None,
     progress: Optional[bool] = None,
     callback: Optional[Callable[[IterationInfo], Optional[bool]]] = None,
     checkpoint=None,
@@ -292,15 +306,33 @@ def train_batch(
         vectorization = _default_vectorization()
     if num_envs is None and not isinstance(env, VectorEnv):
         num_envs = _default_num_envs()
+    if concurrent_baseline is None:
+        concurrent_baseline = _default_concurrent_baseline()
+    elif not isinstance(concurrent_baseline, (bool, np.bool_)):
+        raise ConfigError(f"concurrent_baseline: expected True or False, got {concurrent_baseline!r}")
     envs, owned = _make_vector_env(env, num_envs, vectorization)
     try:
-        return _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint_every, resume)
+        return _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint_every, resume,
+                    bool(concurrent_baseline))
     finally:
         if owned:
             envs.close()
 
 
-def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint_every, resume):
+def _record_fit(learner, history, wait: bool):
+    """Writes the latest joined baseline fit (with ``wait``, after the one in flight) into its
+    row of ``history``: ``baseline_fitted`` and ``baseline_seconds``, ``None`` until known (a
+    concurrent fit is joined by the next update)."""
+    fit = learner.baseline_fit(wait)
+    if fit is None:
+        return
+    for row in history[-2:]:
+        if row["iteration"] == fit["iteration"]:
+            row["baseline_fitted"] = fit["fitted"]
+            row["baseline_seconds"] = fit["seconds"]
+
+
+def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint_every, resume, concurrent):
     _space_check(envs.single_observation_space, envs.single_action_space)
     mode = envs.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
     if isinstance(mode, str):
@@ -342,6 +374,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             mlp_init=str(hp.get("mlp_init", MLP_INIT)),
         )
         history = []
+    learner.concurrent_baseline = concurrent
     T = learner.steps_per_env
     per_iter = T * E
     iterations = total_steps // per_iter
@@ -398,10 +431,12 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
             env_total += env_s
             learner_total += learner_s
             row = dict(row, env_seconds=env_s, learner_seconds=learner_s,
-                       wall_seconds=time.perf_counter() - t_wall)
+                       wall_seconds=time.perf_counter() - t_wall, baseline_seconds=None)
             history.append(row)
+            _record_fit(learner, history, wait=False)
             bar.show(row["step"], row["mean_return"])
             if checkpoint is not None and checkpoint_every and learner.iteration % checkpoint_every == 0:
+                _record_fit(learner, history, wait=True)
                 blob = json.dumps({"history": history}).encode()
                 _write_atomic(os.fspath(checkpoint), bytes(learner.checkpoint(blob)))
             if callback is not None:
@@ -415,6 +450,7 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
                     break
     finally:
         bar.close()
+    _record_fit(learner, history, wait=True)
     return BatchTrainResult(policy=learner.policy(), history=history, total_steps=learner.steps,
                             termination=termination)
 

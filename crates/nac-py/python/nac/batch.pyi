@@ -59,6 +59,7 @@ def train_batch(
     policy: Optional[str] = None,
     num_envs: Optional[int] = None,
     vectorization: Optional[str] = None,
+    concurrent_baseline: Optional[bool] = None,
     progress: Optional[bool] = None,
     callback: Optional[Callable[[IterationInfo], Optional[bool]]] = None,
     checkpoint: Optional[Union[str, os.PathLike[str]]] = None,

@@ -111,6 +111,7 @@ def train(
     policy: Optional[str] = None,
     num_envs: Optional[int] = None,
     vectorization: Optional[str] = None,
+    concurrent_baseline: Optional[bool] = None,
     progress: Optional[bool] = None,
     callback: Optional[Callable] = None,
     checkpoint=None,
@@ -125,7 +126,10 @@ def train(
       ``Box`` spaces — for ``total_steps`` steps; returns a
       :class:`nac.batch.BatchTrainResult` (``res.policy``, ``res.history``). Keywords:
       ``policy`` (``"linear"``, ``"rff"`` or ``"mlp"``), ``hidden`` (the MLP's two layer
-      sizes, ``(64, 64)`` unless given), ``num_envs``, ``vectorization``, ``progress``,
+      sizes, ``(64, 64)`` unless given), ``num_envs``, ``vectorization``,
+      ``concurrent_baseline`` (fit the value baseline on a second thread while the next batch
+      is collected: the same bits, less time waited; on unless the process has one core),
+      ``progress``,
       ``callback``, ``checkpoint``, ``checkpoint_every``, ``resume`` and the
       hyperparameters of :data:`nac.batch.DEFAULTS` (docs/python.md).
     * ``"episodic_nac"`` or ``"nac"`` with ``policy="linear"`` or ``"rff"``: the paper's
@@ -143,10 +147,12 @@ def train(
         from .batch import train_batch
         return train_batch(
             env, total_steps=total_steps, seed=seed, policy=policy, num_envs=num_envs,
-            vectorization=vectorization, progress=progress, callback=callback, checkpoint=checkpoint,
+            vectorization=vectorization, concurrent_baseline=concurrent_baseline, progress=progress,
+            callback=callback, checkpoint=checkpoint,
             checkpoint_every=checkpoint_every, resume=resume, **kwargs,
         )
     for name, value in [("num_envs", num_envs), ("vectorization", vectorization),
+                        ("concurrent_baseline", concurrent_baseline),
                         ("progress", progress), ("checkpoint", checkpoint),
                         ("checkpoint_every", checkpoint_every), ("resume", resume)]:
         if value is not None:

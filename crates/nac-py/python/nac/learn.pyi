@@ -101,6 +101,7 @@ def train(
     policy: Optional[str] = None,
     num_envs: Optional[int] = None,
     vectorization: Optional[str] = None,
+    concurrent_baseline: Optional[bool] = None,
     progress: Optional[bool] = None,
     callback: Optional[Callable[[IterationInfo], Optional[bool]]] = None,
     checkpoint: Any = None,

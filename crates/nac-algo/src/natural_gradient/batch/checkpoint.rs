@@ -28,7 +28,7 @@ impl BatchNaturalGradient {
         w.bytes(&params);
         w.f64(self.gamma);
         self.policy.write_to(&mut w);
-        w.f64s(&self.baseline.weights());
+        w.f64s(&self.baseline.copy().weights());
         w.usize(self.progress.steps);
         w.usize(self.progress.updates);
         w.bytes(extra);
@@ -51,7 +51,7 @@ impl BatchNaturalGradient {
         r.finish()?;
         let mut l = Self::new(params, policy, gamma)
             .map_err(|e: AlgoError| FileError::Corrupt { kind: KIND, reason: e.to_string() })?;
-        if !l.baseline.set_weights(&weights) {
+        if !l.baseline.get_mut().set_weights(&weights) {
             return Err(FileError::Corrupt { kind: KIND, reason: "baseline weights".into() });
         }
         l.progress = Progress { steps, updates };

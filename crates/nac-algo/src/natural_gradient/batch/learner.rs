@@ -2,6 +2,7 @@
 //! step, one per iteration) and the update.
 
 use super::baseline::{LinearBaseline, explained_variance};
+use super::baseline_slot::{BaselineFit, BaselineSlot};
 use super::forward::BatchForward;
 use super::gae::{StepEnd, gae};
 use super::gauss_newton::GaussNewton;
@@ -52,11 +53,13 @@ pub struct BatchNgUpdate {
     /// measure of the critic (1: perfect, 0: no better than a constant, negative: worse;
     /// NaN when the targets do not vary).
     pub baseline_explained_variance: f64,
-    /// Whether the baseline was refitted on this batch. `false`: the fit failed (the linear
-    /// baseline found no ridge up to `1e6` that gave a finite solution; the MLP critic's
-    /// fit produced a non-finite weight) and the baseline kept its previous state, which the
-    /// next batch's advantages use.
-    pub baseline_fitted: bool,
+    /// Whether the baseline was refitted on this batch. `Some(false)`: the fit failed (the
+    /// linear baseline found no ridge up to `1e6` that gave a finite solution; the MLP
+    /// critic's fit produced a non-finite weight) and the baseline kept its previous state,
+    /// which the next batch's advantages use. `None`: the fit runs concurrently
+    /// ([`BatchNaturalGradient::set_concurrent_baseline`]) and
+    /// [`BatchNaturalGradient::baseline_fit`] reports it once it has been joined.
+    pub baseline_fitted: Option<bool>,
     /// Backtracking shrinks applied (0 without backtracking or when the full step passed).
     pub backtracks: usize,
     /// Whether a step was taken (backtracking may refuse every try).
@@ -83,7 +86,8 @@ pub struct BatchNaturalGradient {
     pub(super) params: BatchNgParams,
     pub(super) gamma: f64,
     pub(super) policy: BatchGaussian,
-    pub(super) baseline: Baseline,
+    pub(super) baseline: BaselineSlot,
+    concurrent_baseline: bool,
     pub(super) progress: Progress,
     n: usize,
     m: usize,
@@ -188,7 +192,8 @@ impl BatchNaturalGradient {
             )),
         };
         Ok(Self {
-            baseline,
+            baseline: BaselineSlot::new(baseline),
+            concurrent_baseline: false,
             params,
             gamma,
             policy,
@@ -252,9 +257,31 @@ impl BatchNaturalGradient {
         &self.policy
     }
 
-    /// The value baseline.
-    pub fn baseline(&self) -> &Baseline {
-        &self.baseline
+    /// A copy of the value baseline (after a concurrent fit in flight has finished).
+    pub fn baseline(&self) -> Baseline {
+        self.baseline.copy()
+    }
+
+    /// Whether the baseline's fit runs on a thread of its own, beside the collection of the
+    /// next batch (`false` unless set). The fit on batch `k` is first needed by update
+    /// `k + 1`, for the values of batch `k + 1`; every read of the baseline before then
+    /// waits for it. The run's bits are the same either way: only the time the caller waits
+    /// changes (the fit's time is hidden behind the environment's when a second core is
+    /// free).
+    pub fn set_concurrent_baseline(&mut self, on: bool) {
+        self.concurrent_baseline = on;
+    }
+
+    /// Whether the baseline's fit runs concurrently ([`set_concurrent_baseline`](Self::set_concurrent_baseline)).
+    pub fn concurrent_baseline(&self) -> bool {
+        self.concurrent_baseline
+    }
+
+    /// How the latest fit of the baseline went: with `wait`, after a concurrent fit in flight
+    /// has finished; without, the latest fit already joined (a concurrent fit is joined by
+    /// the next update, or by any read of the baseline). `None` before the first fit.
+    pub fn baseline_fit(&self, wait: bool) -> Option<BaselineFit> {
+        if wait { self.baseline.wait() } else { self.baseline.last_joined() }
     }
 
     /// Steps and iterations over the learner's life.
@@ -485,7 +512,8 @@ impl BatchNaturalGradient {
 
         // values and bootstraps from the baseline fitted on earlier batches
         let z = self.policy.normalizer().clone();
-        self.baseline.values(&z, &self.obs[..rows * n], &self.time[..rows], &mut self.values[..rows]);
+        let baseline = self.baseline.get_mut();
+        baseline.values(&z, &self.obs[..rows * n], &self.time[..rows], &mut self.values[..rows]);
         let bootstrap = &mut self.bootstrap;
         bootstrap.rows.clear();
         bootstrap.obs.clear();
@@ -497,7 +525,7 @@ impl BatchNaturalGradient {
         }
         bootstrap.values.clear();
         bootstrap.values.resize(bootstrap.rows.len(), 0.0);
-        self.baseline.values(&z, &bootstrap.obs, &bootstrap.time, &mut bootstrap.values);
+        baseline.values(&z, &bootstrap.obs, &bootstrap.time, &mut bootstrap.values);
         for (&r, v) in bootstrap.rows.iter().zip(&bootstrap.values) {
             self.boot[r] = *v;
         }
@@ -707,11 +735,19 @@ impl BatchNaturalGradient {
             self.policy.merge_preserving(&self.obs[..rows * n]);
         }
         let z = self.policy.normalizer().clone();
-        let baseline_fitted =
-            self.baseline.fit(&z, &self.obs[..rows * n], &self.time[..rows], &self.tmp[..rows]);
-
         self.progress.steps += rows;
         self.progress.updates += 1;
+        let baseline_fitted = self
+            .baseline
+            .fit(
+                &z,
+                &self.obs[..rows * n],
+                &self.time[..rows],
+                &self.tmp[..rows],
+                self.progress.updates,
+                self.concurrent_baseline,
+            )
+            .map(|fit| fit.fitted);
         let mean_reward = self.rew[..rows].iter().sum::<f64>() / rows as f64;
         let update = BatchNgUpdate {
             iteration: self.progress.updates,

@@ -30,7 +30,10 @@
 //! 5. the baseline is fitted by ridge least squares to this batch's λ-returns (after its
 //!    advantages were formed), and the batch's observations merge into the policy's
 //!    normalizer (the first batch of a fresh policy sets it, and the Fourier bandwidth by the
-//!    median heuristic, before its scores are formed).
+//!    median heuristic, before its scores are formed). The fit can run on a thread of its
+//!    own while the next batch is collected
+//!    ([`BatchNaturalGradient::set_concurrent_baseline`]): the next update is the first to
+//!    need it, and the bits are the same.
 //!
 //! Defaults ([`BatchNgParams::default`]): `λ = 0.97`, `ε = 0.05`, the empirical Fisher,
 //! `ridge = 1e-4`, standardized advantages, baseline ridge `1e-5`, `log σ ≥ −5`.
@@ -53,6 +56,7 @@
 //! ```
 
 mod baseline;
+mod baseline_slot;
 mod checkpoint;
 mod forward;
 mod gae;
@@ -68,6 +72,7 @@ mod tests;
 mod value_baseline;
 
 pub use baseline::LinearBaseline;
+pub use baseline_slot::BaselineFit;
 pub use checkpoint::{CHECKPOINT_FORMAT_VERSION, CHECKPOINT_MAGIC};
 pub use forward::BatchForward;
 pub use gae::{StepEnd, gae};

@@ -586,29 +586,80 @@ fn the_mlp_policy_beats_the_linear_one_on_a_nonlinear_bandit_with_either_fisher(
 /// A failed baseline fit is reported, not kept silent: an MLP critic whose Adam steps are
 /// 1e300 (a valid, absurd learning rate) blows its weights up to non-finite values, the fit
 /// is refused with the critic's state unchanged, and the update says so
-/// (`baseline_fitted = false`); the same run with the default rate reports every fit.
+/// (`baseline_fitted = false`); the same run with the default rate reports every fit. A
+/// concurrent fit reports the same once joined (the update itself cannot know it yet).
 #[test]
 fn a_failed_baseline_fit_is_reported_in_the_update() {
     use super::mlp_baseline::MlpBaselineParams;
     let env = lqr(0.95);
-    let fits = |learning_rate: f64| {
+    let fits = |learning_rate: f64, concurrent: bool| {
         let mlp = MlpBaselineParams { hidden: [8, 8], epochs: 2, minibatch: 64, learning_rate };
         let p = BatchNgParams { baseline_mlp: Some(mlp), ..params(2, 400) };
         let pi = BatchGaussian::linear(2, 1, &[0.0]).unwrap();
         let mut l = BatchNaturalGradient::new(p, pi, env.discount()).unwrap();
+        l.set_concurrent_baseline(concurrent);
         let mut rng = Pcg64::new(5, 5);
         (0..3)
             .map(|_| {
                 let before = l.baseline().weights();
                 let u = l.next_update(&env, &mut rng, usize::MAX).unwrap().update.unwrap();
                 let kept = l.baseline().weights() == before;
-                assert!(u.baseline_fitted != kept, "fitted {} but weights kept {kept}", u.baseline_fitted);
-                u.baseline_fitted
+                let fit = l.baseline_fit(true).expect("a fit was made");
+                assert_eq!(fit.iteration, u.iteration);
+                assert_eq!(u.baseline_fitted, if concurrent { None } else { Some(fit.fitted) });
+                assert!(fit.fitted != kept, "fitted {} but weights kept {kept}", fit.fitted);
+                fit.fitted
             })
             .collect::<Vec<_>>()
     };
-    assert_eq!(fits(1e-3), [true, true, true]);
-    assert_eq!(fits(1e300), [false, false, false]);
+    for concurrent in [false, true] {
+        assert_eq!(fits(1e-3, concurrent), [true, true, true]);
+        assert_eq!(fits(1e300, concurrent), [false, false, false]);
+    }
+}
+
+/// The baseline's fit on a thread of its own, beside the next batch's collection, gives the
+/// bits of the fit in place: the policy, the baseline and the checkpoint after six
+/// iterations, on the linear baseline and the MLP critic. The check can fail: a baseline one
+/// fit behind (what reading it before the concurrent fit is joined would give) changes the
+/// policy. Each update joins the previous fit, and no sooner: right after update `k` the
+/// latest joined fit is `k − 1`'s, and waiting gives `k`'s.
+#[test]
+fn the_concurrent_baseline_fit_gives_the_bits_of_the_fit_in_place() {
+    let env = lqr(0.95);
+    let critic = MlpBaselineParams { hidden: [8, 6], epochs: 3, minibatch: 64, learning_rate: 1e-3 };
+    for mlp in [None, Some(critic)] {
+        let p = BatchNgParams { baseline_mlp: mlp, ..params(3, 300) };
+        let pi = policy_of(&FeatureMap::Linear, &mut Pcg64::new(2, 2));
+        let run = |concurrent: bool, lag: bool| {
+            let mut l = BatchNaturalGradient::new(p, pi.clone(), 0.95).unwrap();
+            l.set_concurrent_baseline(concurrent);
+            for it in 0..6 {
+                let before = l.baseline().weights();
+                let u = l.next_update(&env, &mut iteration_rng(42, it), usize::MAX).unwrap().update.unwrap();
+                if concurrent {
+                    assert_eq!(
+                        l.baseline_fit(false).map(|f| f.iteration),
+                        (it > 0).then_some(u.iteration - 1)
+                    );
+                    assert_eq!(l.baseline_fit(true).map(|f| f.iteration), Some(u.iteration));
+                }
+                if lag {
+                    // the fault: the next update reads the baseline as it was before this fit
+                    let after = l.baseline().weights();
+                    assert_ne!(after, before, "the fit changed nothing, so the fault would not show");
+                    assert!(l.baseline.get_mut().set_weights(&before));
+                }
+            }
+            let bits = l.policy().params().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            (bits, l.baseline().weights(), l.to_checkpoint(b""))
+        };
+        let (here, beside) = (run(false, false), run(true, false));
+        assert_eq!(here.0, beside.0, "policy, {mlp:?}");
+        assert_eq!(here.1, beside.1, "baseline, {mlp:?}");
+        assert_eq!(here.2, beside.2, "checkpoint, {mlp:?}");
+        assert_ne!(run(false, true).0, here.0, "a lagging baseline left the policy unchanged, {mlp:?}");
+    }
 }
 
 /// The three feature maps' policies (`n` inputs, 2 actions; 9 Fourier features, MLP layers
