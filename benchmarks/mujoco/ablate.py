@@ -104,6 +104,10 @@ VARIANTS: dict[str, dict] = {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "damping": 0.1, "num_envs": 2,
     },
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+gamma=0.9999": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
+        "damping": 0.1, "gamma": 0.9999,
+    },
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
@@ -144,7 +148,7 @@ REPORT_SEEDS = [0, 1, 2, 3, 4]
 HELD_OUT_SEEDS = [5, 6, 7, 8, 9]
 
 
-def trials(variants=None, tasks=None, seeds=None) -> list[tuple[str, plan.Trial]]:
+def trials(variants=None, tasks=None, seeds=None, budget: int = BUDGET) -> list[tuple[str, plan.Trial]]:
     import ours
 
     out = []
@@ -155,7 +159,7 @@ def trials(variants=None, tasks=None, seeds=None) -> list[tuple[str, plan.Trial]
             base = {"nac_version": ours.package_version(), "defaults": REFERENCE_DEFAULTS}
             hp = {**base, "overrides": VARIANTS[v]} if VARIANTS[v] else base
             for s in seeds or SEEDS:
-                out.append((v, plan.Trial("nac", task, BUDGET, s, hp)))
+                out.append((v, plan.Trial("nac", task, budget, s, hp)))
     return out
 
 
@@ -163,7 +167,7 @@ def cmd_run(args) -> int:
     import bench
 
     runs = OUT / "runs"
-    sel = trials(_split(args.variant), _split(args.task), [int(s) for s in _split(args.seed)] or None)
+    sel = trials(_split(args.variant), _split(args.task), [int(s) for s in _split(args.seed)] or None, args.budget)
     # variant by variant (in VARIANTS' order, most telling first), cheapest task first: a
     # partial run fills whole rows of the table
     sel.sort(key=lambda vt: (vt[1].seed, list(VARIANTS).index(vt[0]), plan.TASKS.index(vt[1].task)))
@@ -196,6 +200,32 @@ def _finals(runs: pathlib.Path, seeds) -> dict:
         if final:
             rows.setdefault((v, t.task), []).append(float(final[0]["eval_mean"]))
     return rows
+
+
+#: The longer budget some variants are also run at (`run --budget 1000000`): long.md.
+LONG_BUDGET = 1_000_000
+
+
+def long_table(runs: pathlib.Path) -> str:
+    """Variants run at LONG_BUDGET on the report's seeds: IQM [95% bootstrap CI] at 300 000
+    (read off the long run) and at LONG_BUDGET, per task that has such runs."""
+    cells: dict = {}
+    for v, t in trials(seeds=REPORT_SEEDS, budget=LONG_BUDGET):
+        if not store.is_finished(runs, t.name):
+            continue
+        curve = store.read_curve(runs / t.name / store.CURVE_FILE)
+        for at in (BUDGET, LONG_BUDGET):
+            hit = [r for r in curve if r["step"] == at]
+            if hit:
+                cells.setdefault((v, t.task, at), []).append(float(hit[0]["eval_mean"]))
+    keys = sorted({(v, task) for v, task, _ in cells}, key=lambda k: (list(VARIANTS).index(k[0]), plan.TASKS.index(k[1])))
+    if not keys:
+        return ""
+    lines = [f"| variant | task | @ 300k (read off the {LONG_BUDGET // 1000}k run) | @ {LONG_BUDGET // 1000}k |",
+             "|---|---|---|---|"]
+    for v, task in keys:
+        lines.append(f"| {v} | {task} | {_cell(cells.get((v, task, BUDGET)))} | {_cell(cells.get((v, task, LONG_BUDGET)))} |")
+    return "\n".join(lines) + "\n"
 
 
 def _cell(xs) -> str:
@@ -241,7 +271,10 @@ def cmd_report(args) -> int:
     held = heldout_table(runs)
     if held:
         (OUT / "heldout.md").write_text(held)
-    print(text + ("\n" + held if held else ""))
+    long = long_table(runs)
+    if long:
+        (OUT / "long.md").write_text(long)
+    print(text + ("\n" + held if held else "") + ("\n" + long if long else ""))
     return 0
 
 
@@ -257,6 +290,9 @@ def main(argv=None) -> int:
     r.add_argument("--task", default="")
     r.add_argument("--seed", default="")
     r.add_argument("--list", action="store_true")
+    r.add_argument("--budget", type=int, default=BUDGET,
+                   help="training steps (300 000 unless given; the report's tables are of 300 000, "
+                        "longer runs have their own table, long.md)")
     sub.add_parser("report")
     args = p.parse_args(argv)
     return {"run": cmd_run, "report": cmd_report}[args.cmd](args)

@@ -7,8 +7,12 @@ The benchmark's own runs (bench.py) also time both learners, but at different mo
 shared machine's load; here each task trains `nac.train` with its defaults and sb3-contrib's
 TRPO with the zoo's hyperparameters (plan.trpo_hyperparams, one torch thread) for the same
 budget, seed 0, with no evaluation, in turn (interleaved `repeats` times, so a change of the
-machine's load hits both alike). The table gives the median wall time of each and their
-ratio. Run it inside the benchmark's venv (run.sh makes it).
+machine's load hits both alike). nac runs twice: with its default of fitting the value
+baseline on a second thread while the next batch is collected, and on one thread
+(`concurrent_baseline=False`, as TRPO's one torch thread); the two give the same bits. The
+table gives the median wall time of each, their ratio, and nac's learner/env (the time the
+run waited for the learner over the environment's time, from its history). Run it inside
+the benchmark's venv (run.sh makes it).
 """
 
 from __future__ import annotations
@@ -31,12 +35,18 @@ OUT = HERE.parents[1] / "docs" / "mujoco" / "wall-ratio.md"
 TASKS = ["InvertedPendulum-v5", "Hopper-v5", "HalfCheetah-v5"]
 
 
-def nac_wall(task: str, steps: int) -> tuple[float, int]:
+def nac_wall(task: str, steps: int, concurrent: bool = True) -> tuple[float, int, float]:
     import nac
 
     t = time.perf_counter()
-    res = nac.train(task, total_steps=steps, seed=0, progress=False)
-    return time.perf_counter() - t, int(res.total_steps)
+    res = nac.train(task, total_steps=steps, seed=0, progress=False, concurrent_baseline=concurrent)
+    wall = time.perf_counter() - t
+    env = sum(r["env_seconds"] for r in res.history)
+    return wall, int(res.total_steps), sum(r["learner_seconds"] for r in res.history) / env
+
+
+def nac_one_thread(task: str, steps: int) -> tuple[float, int, float]:
+    return nac_wall(task, steps, concurrent=False)
 
 
 def trpo_wall(task: str, steps: int) -> tuple[float, int]:
@@ -53,7 +63,7 @@ def trpo_wall(task: str, steps: int) -> tuple[float, int]:
     if normalize:
         venv = VecNormalize(venv, gamma=hp["gamma"])
     model = TRPO(policy, venv, seed=0, device="cpu", verbose=0, **hp).learn(total_timesteps=steps)
-    return time.perf_counter() - t, int(model.num_timesteps)
+    return time.perf_counter() - t, int(model.num_timesteps), float("nan")
 
 
 def main(argv=None) -> int:
@@ -67,29 +77,33 @@ def main(argv=None) -> int:
     walls: dict = {}
     for r in range(args.repeats):
         for task in tasks:
-            for name, fn in (("nac", nac_wall), ("trpo", trpo_wall)):
-                w, n = fn(task, args.steps)
-                walls.setdefault((task, name), []).append((w, n))
+            for name, fn in (("nac", nac_wall), ("nac-1", nac_one_thread), ("trpo", trpo_wall)):
+                w, n, ratio = fn(task, args.steps)
+                walls.setdefault((task, name), []).append((w, n, ratio))
                 print(f"[{r + 1}/{args.repeats}] {task} {name}: {w:.1f} s for {n} steps", flush=True)
     lines = [
         "# This project's wall time against TRPO's, side by side (benchmarks/mujoco/wall_ratio.py)",
         "",
         machine_line(),
         f"Budget {args.steps} training steps, seed 0, no evaluation; median of {args.repeats} interleaved runs; "
-        "nac with its defaults, TRPO with the zoo's hyperparameters (one torch thread).",
+        "nac with its defaults (the baseline's fit on a second thread) and on one thread "
+        "(`concurrent_baseline=False`), TRPO with the zoo's hyperparameters (one torch thread).",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
         "",
         "Each learner makes whole batches: nac's last batch ends at or before the budget, TRPO's at or",
         "after it, so the ratio is of the wall time per step.",
         "",
-        "| task | nac wall s (steps) | TRPO wall s (steps) | nac / TRPO per step |",
-        "|---|---|---|---|",
+        "| task | nac wall s (steps) | nac, one thread | TRPO wall s (steps) | nac / TRPO per step | "
+        "nac one thread / TRPO | nac learner/env | one thread |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    med = lambda task, k, i: statistics.median(x[i] for x in walls[(task, k)])  # noqa: E731
     for task in tasks:
-        (a, na), (b, nb) = (
-            (statistics.median(w for w, _ in walls[(task, k)]), walls[(task, k)][0][1]) for k in ("nac", "trpo")
+        (a, na), (a1, _), (b, nb) = ((med(task, k, 0), walls[(task, k)][0][1]) for k in ("nac", "nac-1", "trpo"))
+        lines.append(
+            f"| {task} | {a:.1f} ({na}) | {a1:.1f} | {b:.1f} ({nb}) | {(a / na) / (b / nb):.3f} | "
+            f"{(a1 / na) / (b / nb):.3f} | {med(task, 'nac', 2):.2f} | {med(task, 'nac-1', 2):.2f} |"
         )
-        lines.append(f"| {task} | {a:.1f} ({na}) | {b:.1f} ({nb}) | {(a / na) / (b / nb):.3f} |")
     text = "\n".join(lines) + "\n"
     pathlib.Path(args.out).write_text(text)
     pathlib.Path(args.out).with_suffix(".json").write_text(
