@@ -108,6 +108,10 @@ VARIANTS: dict[str, dict] = {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "damping": 0.1, "gamma": 0.9999,
     },
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.02+lam=0.95+baseline=mlp+damping=0.1": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.02, "lam": 0.95, "baseline": "mlp",
+        "damping": 0.1,
+    },
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
