@@ -490,8 +490,10 @@ impl BatchNaturalGradient {
     }
 
     /// The iteration's update from the collected batch (module docs): advantages, scores,
-    /// the natural gradient, the KL-bounded step, then the baseline's fit and the
-    /// normalizer's merge. Starts the next batch.
+    /// the natural gradient, the KL-bounded step, then the normalizer's merge and the
+    /// baseline's fit (in place, or started on its own thread with
+    /// [`set_concurrent_baseline`](Self::set_concurrent_baseline), after waiting for the
+    /// previous one). Starts the next batch.
     ///
     /// Errors: [`AlgoError::InvalidHyperparameter`] (`batch_steps`) for an empty batch.
     pub fn update(&mut self) -> Result<BatchNgUpdate, AlgoError> {
