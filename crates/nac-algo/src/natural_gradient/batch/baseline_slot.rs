@@ -78,6 +78,13 @@ impl Inner {
             _ => panic!("the baseline's fitting thread panicked"),
         }
     }
+
+    fn baseline_mut(&mut self) -> &mut Baseline {
+        match &mut self.state {
+            State::Ready(baseline) => baseline,
+            _ => panic!("the baseline's fitting thread panicked"),
+        }
+    }
 }
 
 fn fit(
@@ -129,10 +136,7 @@ impl BaselineSlot {
     pub(super) fn get_mut(&mut self) -> &mut Baseline {
         let inner = self.inner_mut();
         inner.settle();
-        match &mut inner.state {
-            State::Ready(baseline) => baseline,
-            _ => panic!("the baseline's fitting thread panicked"),
-        }
+        inner.baseline_mut()
     }
 
     /// Fits the baseline to `targets` over the rows `obs` at times `times`, normalized by
@@ -151,10 +155,7 @@ impl BaselineSlot {
         let inner = self.inner_mut();
         inner.settle();
         if !concurrent {
-            let State::Ready(baseline) = &mut inner.state else {
-                panic!("the baseline's fitting thread panicked")
-            };
-            let report = fit(baseline, z, obs, times, targets, iteration);
+            let report = fit(inner.baseline_mut(), z, obs, times, targets, iteration);
             inner.last = Some(report);
             return Some(report);
         }

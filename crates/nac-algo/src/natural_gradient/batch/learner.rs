@@ -736,13 +736,12 @@ impl BatchNaturalGradient {
         if !merged {
             self.policy.merge_preserving(&self.obs[..rows * n]);
         }
-        let z = self.policy.normalizer().clone();
         self.progress.steps += rows;
         self.progress.updates += 1;
         let baseline_fitted = self
             .baseline
             .fit(
-                &z,
+                self.policy.normalizer(),
                 &self.obs[..rows * n],
                 &self.time[..rows],
                 &self.tmp[..rows],
