@@ -35,12 +35,20 @@ def available() -> bool:
 OPTIONS_BEFORE_DEFAULTS = {"baseline": "linear", "damping": 0.0}
 
 
+#: Defaults that change how fast a run goes but not its bits (tested in the package: the
+#: concurrent baseline fit gives the bits of the fit in place), so they are not part of a
+#: trial's key: a trial keyed before one joined the defaults stays the plan's trial, and a
+#: trial runs at the installed package's value.
+SPEED_ONLY_OPTIONS = ("concurrent_baseline",)
+
+
 def hyperparams(task: str) -> dict:
     """What the key hashes for this learner: the package version and the defaults the API
-    reports for the task, so new defaults make new trials."""
+    reports for the task (less the speed-only ones), so new defaults make new trials."""
     import nac
 
-    return {"nac_version": package_version(), "defaults": nac.default_hyperparams(task)}
+    defaults = {k: v for k, v in nac.default_hyperparams(task).items() if k not in SPEED_ONLY_OPTIONS}
+    return {"nac_version": package_version(), "defaults": defaults}
 
 
 def package_version() -> str:

@@ -389,6 +389,26 @@ def test_a_trial_keyed_before_an_option_joined_the_defaults_runs_what_its_key_sa
     ]
 
 
+def test_a_speed_only_default_does_not_change_a_trials_key(monkeypatch):
+    """``concurrent_baseline`` joined the package's defaults after the benchmark's trials were
+    keyed; it changes a run's speed, not its bits, so the key leaves it out and those trials
+    stay the plan's (with it in the key, every trial of the plan went stale and the report
+    showed no results for this project). A default that changes the run still changes it."""
+    import types
+
+    import ours
+
+    base = {"policy": "mlp", "epsilon": 0.01}
+
+    def keys(defaults):
+        monkeypatch.setitem(sys.modules, "nac", types.SimpleNamespace(default_hyperparams=lambda task: dict(defaults)))
+        monkeypatch.setattr(ours, "package_version", lambda: "0.1.0")
+        return {t.key for t in plan.plan({"nac": ours.hyperparams}) if t.learner == "nac"}
+
+    assert keys(dict(base, concurrent_baseline=True)) == keys(base) == keys(dict(base, concurrent_baseline=False))
+    assert keys(dict(base, epsilon=0.02)).isdisjoint(keys(base))
+
+
 def test_the_heldout_table_sets_the_chosen_seeds_beside_the_heldout_ones(monkeypatch, tmp_path):
     """ablate.heldout_table: a variant run on seeds 5–9 gets two rows, its returns on the
     seeds its choice was made on and on the held-out ones, each from its own seeds (never
