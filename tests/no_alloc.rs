@@ -912,3 +912,46 @@ fn batch_policies_through_the_policy_trait_never_allocate_per_step() {
         assert_nac_allocation_free(what, &mut nac, &env, 9, 2_000, 5);
     }
 }
+
+/// The batch natural gradient with the MLP policy (Hopper's shape, 64-64): its per-step
+/// `act` and `observe` never allocate over whole batches (counted from the second batch,
+/// after the first update has sized every buffer), and the Gauss–Newton product, whose
+/// halves run on rayon's pool, allocates only the pool's job queue: a block for every 63 jobs
+/// handed to the pool from outside it, two jobs per product.
+#[test]
+fn the_batch_natural_gradient_never_allocates_per_step() {
+    use nac::algo::natural_gradient::batch::{BatchNaturalGradient, BatchNgParams, FisherKind, GaussNewton};
+    use nac::policy::batch::BatchGaussian;
+    let mut rng = Pcg64::new(8, 8);
+    let pi = BatchGaussian::mlp(11, 3, [64, 64], &[0.0; 3], &mut rng).unwrap();
+    let params = BatchNgParams { batch_steps: 512, fisher: FisherKind::Analytic, ..BatchNgParams::default() };
+    let mut l = BatchNaturalGradient::new(params, pi, 0.99).unwrap();
+    let (mut obs, mut next, mut act) = (vec![0.1; 11], vec![0.0; 11], vec![0.0; 3]);
+    let mut collect = |l: &mut BatchNaturalGradient, rng: &mut Pcg64| {
+        l.begin_batch();
+        for t in 0..512 {
+            l.act(&obs, rng, &mut act).unwrap();
+            for (k, o) in next.iter_mut().enumerate() {
+                *o = (0.01 * t as f64 * (k + 1) as f64).sin() + 0.1 * act[k % 3];
+            }
+            l.observe(&[1.0], &[false], &[t % 100 == 99], &next, None).unwrap();
+            obs.copy_from_slice(&next);
+        }
+    };
+    collect(&mut l, &mut rng);
+    l.update().unwrap();
+    for _ in 0..2 {
+        let (n, ()) = allocations_in(|| collect(&mut l, &mut rng));
+        assert_eq!(n, 0, "{n} allocation(s) in 512 steps of act + observe");
+        l.update().unwrap();
+    }
+    let xs: Vec<f64> = (0..512 * 11).map(|k| (k as f64 * 0.37).sin()).collect();
+    let mut gn = GaussNewton::new();
+    gn.prepare(l.policy(), &xs).unwrap();
+    let v: Vec<f64> = (0..gn.dim()).map(|k| (k as f64).cos()).collect();
+    let mut out = vec![0.0; gn.dim()];
+    gn.apply(&v, &mut out); // the pool's threads start
+    let (n, ()) = allocations_in(|| (0..315).for_each(|_| gn.apply(&v, &mut out)));
+    eprintln!("apply x315: {n} allocations");
+    assert!(n <= 315 * 2 / 63 + 1, "{n} allocations in 315 products");
+}

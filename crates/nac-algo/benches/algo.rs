@@ -17,6 +17,8 @@
 //!   Q-learning (200 samples);
 //! - `batch_ng_update_hopper_shape`: one update of the batch natural gradient on 2 048 rows
 //!   of Hopper's shape, the MLP with the Gauss–Newton Fisher and the linear policy.
+//! - `batch_ng_gauss_newton_product_hopper_shape`: one Gauss–Newton product of that MLP over
+//!   2 048 rows, over the whole batch and in two halves on two threads.
 //! - `batch_ng_mlp_critic_fit_hopper_shape`: one fit of the MLP critic on 2 048 such rows.
 
 use divan::{Bencher, black_box};
@@ -365,6 +367,25 @@ fn batch_ng_update_hopper_shape(bencher: Bencher, kind: &str) {
         }
     };
     bencher.with_inputs(|| l.clone()).bench_local_values(|mut l| black_box(l.update().unwrap()));
+}
+
+/// One Gauss–Newton product `F v` of the MLP policy (Hopper's shape: 11 inputs, 64-64, 3
+/// actions, d = 5 123) over 2 048 rows: over the whole batch at once, and in two halves of
+/// the rows on two threads (the default; the same bits).
+#[divan::bench(args = ["whole", "halves"], sample_count = 50)]
+fn batch_ng_gauss_newton_product_hopper_shape(bencher: Bencher, kind: &str) {
+    use nac_algo::natural_gradient::batch::GaussNewton;
+    use nac_policy::batch::BatchGaussian;
+    let mut rng = Pcg64::new(6, 6);
+    let obs: Vec<f64> = (0..2048 * 11).map(|_| rng.random_range(-2.0..2.0)).collect();
+    let mut pi = BatchGaussian::mlp(11, 3, [64, 64], &[0.0; 3], &mut rng).unwrap();
+    pi.normalizer_mut().merge_batch(&obs);
+    let mut gn = GaussNewton::new();
+    gn.set_split_rows(kind == "halves");
+    gn.prepare(&pi, &obs).unwrap();
+    let v: Vec<f64> = (0..gn.dim()).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut out = vec![0.0; gn.dim()];
+    bencher.bench_local(|| gn.apply(black_box(&v), &mut out));
 }
 
 /// One fit of the MLP critic (TRPO's: 64-64 tanh, 20 epochs of Adam over minibatches of

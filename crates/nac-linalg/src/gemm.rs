@@ -18,6 +18,8 @@ pub struct RowMajor<'a> {
     data: &'a [f64],
     rows: usize,
     cols: usize,
+    // the distance between the starts of two rows (`cols` unless a block of columns)
+    stride: usize,
     transposed: bool,
 }
 
@@ -33,7 +35,23 @@ impl<'a> RowMajor<'a> {
                 found: format!("{}", data.len()),
             });
         }
-        Ok(Self { data, rows, cols, transposed: false })
+        Ok(Self { data, rows, cols, stride: cols, transposed: false })
+    }
+
+    /// The columns `start..end` of the stored matrix (before any transpose), every row:
+    /// a view with the rows' stride of the whole.
+    ///
+    /// Errors: [`LinalgError::DimensionMismatch`] when the range is empty, reversed or past
+    /// the stored columns.
+    pub fn columns(self, start: usize, end: usize) -> Result<Self> {
+        if start >= end || end > self.cols {
+            return Err(LinalgError::DimensionMismatch {
+                what: "RowMajor::columns",
+                expected: format!("start < end <= {}", self.cols),
+                found: format!("{start}..{end}"),
+            });
+        }
+        Ok(Self { data: &self.data[start..], cols: end - start, ..self })
     }
 
     /// The same storage read as the transpose.
@@ -52,7 +70,12 @@ impl<'a> RowMajor<'a> {
     }
 
     fn view(&self) -> MatRef<'a, f64> {
-        let m = MatRef::from_row_major_slice(self.data, self.rows, self.cols);
+        let m = if self.stride == self.cols {
+            MatRef::from_row_major_slice(self.data, self.rows, self.cols)
+        } else {
+            let len = (self.rows - 1) * self.stride + self.cols;
+            MatRef::from_row_major_slice_with_stride(&self.data[..len], self.rows, self.cols, self.stride)
+        };
         if self.transposed { m.transpose() } else { m }
     }
 }
@@ -134,6 +157,38 @@ mod tests {
             }
         }
         c
+    }
+
+    /// A block of columns (a strided view) read as itself and transposed, against the
+    /// triple loop on the block copied out; an empty or out-of-range block is a typed error.
+    #[test]
+    fn a_block_of_columns_multiplies_as_its_copy() {
+        let (r, c, n) = (23, 9, 5);
+        let a: Vec<f64> = (0..r * c).map(|i| ((i * 31) % 17) as f64 / 8.0 - 1.0).collect();
+        let b: Vec<f64> = (0..r * n).map(|i| ((i * 13) % 11) as f64 / 5.0 - 1.0).collect();
+        let (s, e) = (2, 7);
+        let block: Vec<f64> = a.chunks_exact(c).flat_map(|row| row[s..e].to_vec()).collect();
+        let view = RowMajor::new(&a, r, c).unwrap().columns(s, e).unwrap();
+        assert_eq!((view.nrows(), view.ncols()), (r, e - s));
+        // Aᵀ B over the block: (e − s) × n
+        let mut got = vec![0.0; (e - s) * n];
+        gemm(&mut got, false, 1.0, view.t(), RowMajor::new(&b, r, n).unwrap()).unwrap();
+        let want = plain(&block, (r, e - s), true, &b, (r, n), false);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-12, "{g} vs {w}");
+        }
+        // the block itself times a (e − s) × 3 matrix
+        let b2: Vec<f64> = (0..(e - s) * 3).map(|i| i as f64 * 0.25 - 1.0).collect();
+        let mut got = vec![0.0; r * 3];
+        gemm(&mut got, false, 1.0, view, RowMajor::new(&b2, e - s, 3).unwrap()).unwrap();
+        let want = plain(&block, (r, e - s), false, &b2, (e - s, 3), false);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-12, "{g} vs {w}");
+        }
+        let m = RowMajor::new(&a, r, c).unwrap();
+        for (s, e) in [(3, 3), (4, 2), (0, c + 1)] {
+            assert!(matches!(m.columns(s, e), Err(LinalgError::DimensionMismatch { .. })), "{s}..{e}");
+        }
     }
 
     /// Every transpose combination against the triple loop, replacing and accumulating, on

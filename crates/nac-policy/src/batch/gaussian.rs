@@ -334,6 +334,21 @@ impl BatchGaussian {
         out[last] = 1.0;
     }
 
+    /// [`features`](Self::features)'s row through a workspace (one of
+    /// [`workspace`](Self::workspace)'s): for the MLP, the normalized observation into the
+    /// workspace and the buffered forward pass ([`MlpFeatures::forward_buffered`], vector
+    /// instructions), the same bits (tested) in about a third of the time; the other maps
+    /// as [`features`](Self::features). Allocation-free.
+    pub fn features_in(&self, obs: &[f64], ws: &mut Workspace, out: &mut [f64]) {
+        match &self.features {
+            FeatureMap::Mlp(_) => {
+                self.forward(obs, ws);
+                out.copy_from_slice(&ws.phi);
+            }
+            _ => self.features(obs, out),
+        }
+    }
+
     /// The mean `μ = W φ̃` of a feature row, into `mu` (length `m`).
     #[inline]
     pub fn mean_from_features(&self, phi: &[f64], mu: &mut [f64]) {
@@ -413,8 +428,7 @@ impl BatchGaussian {
             FeatureMap::Mlp(h) => {
                 self.normalizer.normalize(obs, &mut ws.z);
                 let last = ws.phi.len() - 1;
-                let (z, a1) = (&ws.z, &mut ws.a1);
-                h.forward(self.body(), |k| z[k], |l, v| a1[l] = v, &mut ws.phi[..last]);
+                h.forward_buffered(self.body(), &ws.z, &mut ws.a1, &mut ws.phi[..last]);
                 ws.phi[last] = 1.0;
             }
             _ => self.features(obs, &mut ws.phi),
@@ -715,6 +729,24 @@ mod tests {
             let h: f64 =
                 pi.log_std().iter().sum::<f64>() + (2.0 * std::f64::consts::PI * std::f64::consts::E).ln();
             assert!((pi.entropy() - h).abs() < 1e-12);
+        }
+    }
+
+    /// A feature row through a workspace has the bits of [`BatchGaussian::features`], for
+    /// every map (the MLP's through the buffered forward pass).
+    #[test]
+    fn the_features_through_a_workspace_have_the_bits_of_the_features() {
+        for pi in policies() {
+            let (f, n) = (pi.feature_dim(), pi.obs_dim());
+            let mut ws = pi.workspace();
+            for t in 0..25 {
+                let o: Vec<f64> = (0..n).map(|k| ((t * n + k) as f64 * 0.77).sin() * 3.0).collect();
+                let (mut want, mut got) = (vec![0.0; f], vec![0.0; f]);
+                pi.features(&o, &mut want);
+                pi.features_in(&o, &mut ws, &mut got);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want));
+            }
         }
     }
 

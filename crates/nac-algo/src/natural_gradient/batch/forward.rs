@@ -25,6 +25,19 @@ pub struct BatchForward {
     phi: Vec<f64>,
 }
 
+/// Rows at or above which a pass over a batch is taken in two fixed halves of its rows, on
+/// two threads where the machine has them (`rayon::join`): a row's share of the pass reads
+/// that row only, so the bits are those of the whole batch at once (tested), whatever the
+/// thread count. (faer's product of a single row takes another route, whose last bits
+/// differ: the halves are never that small.)
+pub const SPLIT_ROWS: usize = 256;
+
+/// The first half's rows when a batch of `rows` is split: `rows / 2` from [`SPLIT_ROWS`]
+/// rows on, fixed by the row count alone.
+pub(super) fn halves(rows: usize) -> Option<usize> {
+    (rows >= SPLIT_ROWS).then_some(rows / 2)
+}
+
 pub(super) fn fit(v: &mut Vec<f64>, len: usize) {
     v.clear();
     v.resize(len, 0.0);
@@ -41,17 +54,45 @@ pub(super) fn mlp_layers(
     a1: &mut Vec<f64>,
     a2: &mut Vec<f64>,
 ) {
+    let [h1, h2] = h.hidden();
+    fit(a1, rows * h1);
+    fit(a2, rows * h2);
+    mlp_layers_into(h, body, x, rows, a1, a2);
+}
+
+/// [`mlp_layers`] into buffers of the rows' size (`rows × h₁`, `rows × h₂`).
+fn mlp_layers_into(h: &MlpFeatures, body: &[f64], x: &[f64], rows: usize, a1: &mut [f64], a2: &mut [f64]) {
     let (n, [h1, h2]) = (h.input_dim(), h.hidden());
     let (w1, b1, w2t, b2) = h.layers(body);
     let ok = "shapes fixed by the network";
-    fit(a1, rows * h1);
     let x = RowMajor::new(&x[..rows * n], rows, n).expect(ok);
     gemm(a1, false, 1.0, x, RowMajor::new(w1, h1, n).expect(ok).t()).expect(ok);
     tanh_biased_rows(a1, b1);
-    fit(a2, rows * h2);
     let a = RowMajor::new(a1, rows, h1).expect(ok);
     gemm(a2, false, 1.0, a, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
     tanh_biased_rows(a2, b2);
+}
+
+/// The MLP pass over one block of rows: `obs` normalized into `z`, the layers into `a1`,
+/// `a2`, and `Φ = [A₂, 1]` into `phi` (every buffer the block's rows).
+fn mlp_rows(
+    policy: &BatchGaussian,
+    h: &MlpFeatures,
+    obs: &[f64],
+    z: &mut [f64],
+    a1: &mut [f64],
+    a2: &mut [f64],
+    phi: &mut [f64],
+) {
+    let (n, f, h2) = (policy.obs_dim(), policy.feature_dim(), h.hidden()[1]);
+    for (o, z) in obs.chunks_exact(n).zip(z.chunks_exact_mut(n)) {
+        policy.normalizer().normalize(o, z);
+    }
+    mlp_layers_into(h, policy.body(), z, obs.len() / n, a1, a2);
+    for (row, phi) in a2.chunks_exact(h2).zip(phi.chunks_exact_mut(f)) {
+        phi[..h2].copy_from_slice(row);
+        phi[h2] = 1.0;
+    }
 }
 
 impl BatchForward {
@@ -85,15 +126,25 @@ impl BatchForward {
             }
             return Ok(());
         };
-        let h2 = h.hidden()[1];
+        let [h1, h2] = h.hidden();
         fit(&mut self.z, rows * n);
-        for (o, z) in obs.chunks_exact(n).zip(self.z.chunks_exact_mut(n)) {
-            policy.normalizer().normalize(o, z);
-        }
-        mlp_layers(h, policy.body(), &self.z, rows, &mut self.a1, &mut self.a2);
-        for (row, phi) in self.a2.chunks_exact(h2).zip(self.phi.chunks_exact_mut(f)) {
-            phi[..h2].copy_from_slice(row);
-            phi[h2] = 1.0;
+        fit(&mut self.a1, rows * h1);
+        fit(&mut self.a2, rows * h2);
+        let (z, a1, a2, phi) = (&mut self.z[..], &mut self.a1[..], &mut self.a2[..], &mut self.phi[..]);
+        match halves(rows) {
+            // each row's pass reads that row only: the halves give the bits of the whole
+            Some(r) => {
+                let (o0, o1) = obs.split_at(r * n);
+                let (z0, z1) = z.split_at_mut(r * n);
+                let (x0, x1) = a1.split_at_mut(r * h1);
+                let (y0, y1) = a2.split_at_mut(r * h2);
+                let (p0, p1) = phi.split_at_mut(r * f);
+                rayon::join(
+                    || mlp_rows(policy, h, o0, z0, x0, y0, p0),
+                    || mlp_rows(policy, h, o1, z1, x1, y1, p1),
+                );
+            }
+            None => mlp_rows(policy, h, obs, z, a1, a2, phi),
         }
         Ok(())
     }
@@ -166,5 +217,36 @@ mod tests {
         let mut fwd = BatchForward::new();
         assert!(matches!(fwd.run(&pi, &[]), Err(AlgoError::DimensionMismatch { .. })));
         assert!(matches!(fwd.run(&pi, &[0.0; 6]), Err(AlgoError::DimensionMismatch { .. })));
+    }
+
+    /// A batch of at least [`SPLIT_ROWS`] rows, taken in two halves on two threads, has the
+    /// bits of the same rows passed in blocks of 143, too small to be split (each row's pass reads
+    /// that row only), for the MLP of the tests and one of Hopper's shape; an odd row count
+    /// splits unevenly.
+    #[test]
+    fn the_pass_in_two_halves_has_the_bits_of_small_blocks() {
+        let mut rng = Pcg64::seed_from_u64(12);
+        let (rows, n) = (1001, 11);
+        let obs: Vec<f64> = (0..rows * n).map(|_| 3.0 * rng.random::<f64>() - 1.0).collect();
+        let mut hopper = BatchGaussian::mlp(n, 3, [64, 64], &[0.0; 3], &mut rng).unwrap();
+        hopper.normalizer_mut().merge_batch(&obs[..50 * n]);
+        let mut policies = random_policies(n, &obs, &mut rng);
+        policies.push(hopper);
+        for pi in policies {
+            let mut whole = BatchForward::new();
+            whole.run(&pi, &obs).unwrap();
+            let (mut phi, mut z, mut a1) = (vec![], vec![], vec![]);
+            let mut block = BatchForward::new();
+            for o in obs.chunks(143 * n) {
+                block.run(&pi, o).unwrap();
+                phi.extend_from_slice(block.features());
+                z.extend_from_slice(block.normalized());
+                a1.extend_from_slice(block.first_layer());
+            }
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(whole.features()), bits(&phi));
+            assert_eq!(bits(whole.normalized()), bits(&z));
+            assert_eq!(bits(whole.first_layer()), bits(&a1));
+        }
     }
 }

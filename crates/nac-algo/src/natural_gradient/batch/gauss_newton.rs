@@ -18,7 +18,7 @@
 //! (`‖∂W₁‖² = ‖δ₁‖²‖ẑ‖²`, …). About 36 multiply-adds per row and network weight per
 //! product; the row-by-row route costs half as much again and runs at scalar speed.
 
-use super::forward::{BatchForward, fit};
+use super::forward::{BatchForward, fit, halves};
 use crate::error::AlgoError;
 use nac_linalg::{RowMajor, gemm};
 use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures};
@@ -29,7 +29,7 @@ use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures};
 /// needs, so a product reads the policy as it was then, whatever happens to the policy
 /// afterwards. The buffers are kept between batches (no allocation once they have grown to
 /// a batch's size).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct GaussNewton {
     rows: usize,
     n: usize,
@@ -51,6 +51,33 @@ pub struct GaussNewton {
     u: Vec<f64>,
     g2: Vec<f64>,
     g1: Vec<f64>,
+    // apply's rows in two halves ([`SPLIT_ROWS`](super::SPLIT_ROWS)); on unless set off
+    split_rows: bool,
+}
+
+impl Default for GaussNewton {
+    fn default() -> Self {
+        Self {
+            rows: 0,
+            n: 0,
+            m: 0,
+            f: 0,
+            mlp: None,
+            pass: BatchForward::default(),
+            d1: Vec::new(),
+            d2: Vec::new(),
+            weights: Vec::new(),
+            w_head: Vec::new(),
+            body: Vec::new(),
+            inv_var: Vec::new(),
+            da1: Vec::new(),
+            da2: Vec::new(),
+            u: Vec::new(),
+            g2: Vec::new(),
+            g1: Vec::new(),
+            split_rows: true,
+        }
+    }
 }
 
 impl GaussNewton {
@@ -116,82 +143,56 @@ impl GaussNewton {
         Ok(())
     }
 
-    /// `out = F v` (both of length [`dim`](Self::dim)) for the prepared batch. Allocation-free.
+    /// `out = F v` (both of length [`dim`](Self::dim)) for the prepared batch. Allocation-free
+    /// but for rayon's job queue, which takes a block for every 63 jobs handed to its pool
+    /// from outside it (two per product; tests/no_alloc.rs).
+    ///
+    /// A batch of at least [`SPLIT_ROWS`](super::SPLIT_ROWS) rows is taken in two fixed halves of its rows, on
+    /// two threads where the machine has them (`rayon::join`): each row's share of the
+    /// product reads that row only, so the halves give the bits of the whole (tested), and
+    /// the sums over the rows run over the whole batch in one order, whatever the thread
+    /// count.
     ///
     /// # Panics
     /// If `v` or `out` is not of length [`dim`](Self::dim) (a caller's bug: the lengths are
     /// the policy's).
     pub fn apply(&mut self, v: &[f64], out: &mut [f64]) {
-        let (rows, n, m, f) = (self.rows, self.n, self.m, self.f);
+        let (rows, m, f) = (self.rows, self.m, self.f);
         let d = self.dim();
         assert!(v.len() == d && out.len() == d, "GaussNewton::apply: vectors of length {d}");
         let head = m * f;
-        let ok = "shapes fixed by prepare";
-        let phi = RowMajor::new(self.pass.features(), rows, f).expect(ok);
-        // U = Φ V_headᵀ (+ Ȧ₂ Wᵀ for the MLP)
-        gemm(&mut self.u, false, 1.0, phi, RowMajor::new(&v[..head], m, f).expect(ok).t()).expect(ok);
-        if let Some(h) = self.mlp {
-            let [h1, h2] = h.hidden();
-            let (_, _, w2t, _) = h.layers(&self.body);
-            let (vw1, vb1, vw2t, vb2) = h.layers(&v[head + m..]);
-            let z = RowMajor::new(self.pass.normalized(), rows, n).expect(ok);
-            let a1 = RowMajor::new(self.pass.first_layer(), rows, h1).expect(ok);
-            gemm(&mut self.da1, false, 1.0, z, RowMajor::new(vw1, h1, n).expect(ok).t()).expect(ok);
-            for (row, d) in self.da1.chunks_exact_mut(h1).zip(self.d1.chunks_exact(h1)) {
-                for ((x, b), d) in row.iter_mut().zip(vb1).zip(d) {
-                    *x = (*x + b) * d;
-                }
+        let net = Net::new(self.mlp, self.n, m, f, &self.body, &self.w_head, &self.inv_var, rows);
+        let block = Block {
+            rows,
+            z: self.pass.normalized(),
+            a1: self.pass.first_layer(),
+            phi: self.pass.features(),
+            d1: &self.d1,
+            d2: &self.d2,
+            da1: &mut self.da1,
+            da2: &mut self.da2,
+            u: &mut self.u,
+            g2: &mut self.g2,
+            g1: &mut self.g1,
+        };
+        let split = halves(rows).filter(|_| self.split_rows);
+        match split {
+            Some(r) => {
+                let (top, bottom) = block.split_at(r, &net);
+                rayon::join(|| net.product_rows(v, top), || net.product_rows(v, bottom));
             }
-            gemm(&mut self.da2, false, 1.0, a1, RowMajor::new(vw2t, h1, h2).expect(ok)).expect(ok);
-            let da1 = RowMajor::new(&self.da1, rows, h1).expect(ok);
-            gemm(&mut self.da2, true, 1.0, da1, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
-            for (row, d) in self.da2.chunks_exact_mut(h2).zip(self.d2.chunks_exact(h2)) {
-                for ((x, b), d) in row.iter_mut().zip(vb2).zip(d) {
-                    *x = (*x + b) * d;
-                }
-            }
-            let da2 = RowMajor::new(&self.da2, rows, h2).expect(ok);
-            gemm(&mut self.u, true, 1.0, da2, RowMajor::new(&self.w_head, m, h2).expect(ok).t()).expect(ok);
-        }
-        let inv_n = 1.0 / rows as f64;
-        for row in self.u.chunks_exact_mut(m) {
-            for (x, iv) in row.iter_mut().zip(&self.inv_var) {
-                *x *= iv * inv_n;
-            }
+            None => net.product_rows(v, block),
         }
         for i in 0..m {
             out[head + i] = 2.0 * v[head + i];
         }
-        self.backward(out);
+        net.reduce(&self.pass, &self.u, &self.g2, &self.g1, out, split.is_some());
     }
 
-    /// `out`'s head and layer blocks (not `log σ`'s) `= Σₜ Jₜᵀ uₜ` for the rows `uₜ` of `U`
-    /// (`self.u`): the head's `UᵀΦ` and the MLP's backward pass (module docs).
-    fn backward(&mut self, out: &mut [f64]) {
-        let (rows, n, m, f) = (self.rows, self.n, self.m, self.f);
-        let head = m * f;
-        let ok = "shapes fixed by prepare";
-        let phi = RowMajor::new(self.pass.features(), rows, f).expect(ok);
-        let u = RowMajor::new(&self.u, rows, m).expect(ok);
-        gemm(&mut out[..head], false, 1.0, u.t(), phi).expect(ok);
-        let Some(h) = self.mlp else { return };
-        let [h1, h2] = h.hidden();
-        let (_, _, w2t, _) = h.layers(&self.body);
-        gemm(&mut self.g2, false, 1.0, u, RowMajor::new(&self.w_head, m, h2).expect(ok)).expect(ok);
-        self.g2.iter_mut().zip(&self.d2).for_each(|(g, d)| *g *= d);
-        let body = &mut out[head + m..];
-        let (ow1, rest) = body.split_at_mut(h1 * n);
-        let (ob1, rest) = rest.split_at_mut(h1);
-        let (ow2t, ob2) = rest.split_at_mut(h1 * h2);
-        let g2 = RowMajor::new(&self.g2, rows, h2).expect(ok);
-        gemm(ow2t, false, 1.0, RowMajor::new(self.pass.first_layer(), rows, h1).expect(ok).t(), g2)
-            .expect(ok);
-        column_sums(&self.g2, h2, ob2);
-        gemm(&mut self.g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(ok).t()).expect(ok);
-        self.g1.iter_mut().zip(&self.d1).for_each(|(g, d)| *g *= d);
-        column_sums(&self.g1, h1, ob1);
-        let g1 = RowMajor::new(&self.g1, rows, h1).expect(ok);
-        gemm(ow1, false, 1.0, g1.t(), RowMajor::new(self.pass.normalized(), rows, n).expect(ok)).expect(ok);
+    /// Whether [`apply`](Self::apply) may split a batch's rows (on by default; off, every
+    /// pass runs over the whole batch at once, for the tests and benchmarks that compare).
+    pub fn set_split_rows(&mut self, split: bool) {
+        self.split_rows = split;
     }
 
     /// The scores' moments of the prepared batch without forming `Ψ`: `ĝ = (1/N) Σₜ Âₜ ψₜ`
@@ -229,16 +230,11 @@ impl GaussNewton {
             let pp: f64 = self.pass.features()[r * f..(r + 1) * f].iter().map(|p| p * p).sum();
             sq += cc * pp;
         }
+        let net = Net::new(self.mlp, n, m, f, &self.body, &self.w_head, &self.inv_var, rows);
         if let Some(h) = self.mlp {
             // the layers' squared norms per row, from the unweighted δ₂ = D₂ ⊙ (C W), δ₁
             let [h1, h2] = h.hidden();
-            let (_, _, w2t, _) = h.layers(&self.body);
-            let c = RowMajor::new(&self.u, rows, m).expect(ok);
-            gemm(&mut self.g2, false, 1.0, c, RowMajor::new(&self.w_head, m, h2).expect(ok)).expect(ok);
-            self.g2.iter_mut().zip(&self.d2).for_each(|(g, d)| *g *= d);
-            let g2 = RowMajor::new(&self.g2, rows, h2).expect(ok);
-            gemm(&mut self.g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(ok).t()).expect(ok);
-            self.g1.iter_mut().zip(&self.d1).for_each(|(g, d)| *g *= d);
+            net.backward_rows(&self.u, &self.d1, &self.d2, &mut self.g2, &mut self.g1, rows);
             for r in 0..rows {
                 let norm = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>();
                 let a1 = norm(&self.pass.first_layer()[r * h1..(r + 1) * h1]);
@@ -251,8 +247,208 @@ impl GaussNewton {
         for (c, a) in self.u.chunks_exact_mut(m).zip(adv) {
             c.iter_mut().for_each(|x| *x *= a * inv_n);
         }
-        self.backward(grad);
+        net.backward_rows(&self.u, &self.d1, &self.d2, &mut self.g2, &mut self.g1, rows);
+        net.reduce(&self.pass, &self.u, &self.g2, &self.g1, grad, false);
         sq * inv_n
+    }
+}
+
+/// What a product reads besides the batch's rows: the shapes, the copied weights, `1/σᵢ²`
+/// and `1/N`.
+struct Net<'a> {
+    mlp: Option<MlpFeatures>,
+    n: usize,
+    m: usize,
+    f: usize,
+    body: &'a [f64],
+    w_head: &'a [f64],
+    inv_var: &'a [f64],
+    inv_n: f64,
+}
+
+/// One block of a batch's rows: the forward pass's rows it reads (`Ẑ`, `A₁`, `Φ`, `D₁`,
+/// `D₂`) and the product's scratch rows it writes (`Ȧ₁`, `Ȧ₂`, `U`, `G₂`, `G₁`).
+struct Block<'a> {
+    rows: usize,
+    z: &'a [f64],
+    a1: &'a [f64],
+    phi: &'a [f64],
+    d1: &'a [f64],
+    d2: &'a [f64],
+    da1: &'a mut [f64],
+    da2: &'a mut [f64],
+    u: &'a mut [f64],
+    g2: &'a mut [f64],
+    g1: &'a mut [f64],
+}
+
+impl<'a> Block<'a> {
+    /// The first `r` rows and the rest.
+    fn split_at(self, r: usize, net: &Net<'_>) -> (Block<'a>, Block<'a>) {
+        let [h1, h2] = net.mlp.map_or([0, 0], |h| h.hidden());
+        let (n, m, f) = (net.n, net.m, net.f);
+        // the linear and RFF maps have no Ẑ, A₁, D or layer scratch (empty slices)
+        let at = |len: usize, width: usize| if len == 0 { 0 } else { r * width };
+        let (z0, z1) = self.z.split_at(at(self.z.len(), n));
+        let (a0, a1) = self.a1.split_at(at(self.a1.len(), h1));
+        let (p0, p1) = self.phi.split_at(r * f);
+        let (e0, e1) = self.d1.split_at(at(self.d1.len(), h1));
+        let (q0, q1) = self.d2.split_at(at(self.d2.len(), h2));
+        let k = at(self.da1.len(), h1);
+        let (x0, x1) = self.da1.split_at_mut(k);
+        let k = at(self.da2.len(), h2);
+        let (y0, y1) = self.da2.split_at_mut(k);
+        let (u0, u1) = self.u.split_at_mut(r * m);
+        let k = at(self.g2.len(), h2);
+        let (s0, s1) = self.g2.split_at_mut(k);
+        let k = at(self.g1.len(), h1);
+        let (t0, t1) = self.g1.split_at_mut(k);
+        let top = Block {
+            rows: r,
+            z: z0,
+            a1: a0,
+            phi: p0,
+            d1: e0,
+            d2: q0,
+            da1: x0,
+            da2: y0,
+            u: u0,
+            g2: s0,
+            g1: t0,
+        };
+        let bottom = Block {
+            rows: self.rows - r,
+            z: z1,
+            a1,
+            phi: p1,
+            d1: e1,
+            d2: q1,
+            da1: x1,
+            da2: y1,
+            u: u1,
+            g2: s1,
+            g1: t1,
+        };
+        (top, bottom)
+    }
+}
+
+impl<'a> Net<'a> {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        mlp: Option<MlpFeatures>,
+        n: usize,
+        m: usize,
+        f: usize,
+        body: &'a [f64],
+        w_head: &'a [f64],
+        inv_var: &'a [f64],
+        rows: usize,
+    ) -> Self {
+        Self { mlp, n, m, f, body, w_head, inv_var, inv_n: 1.0 / rows as f64 }
+    }
+
+    /// A block's share of a product `F v` that reads its own rows only: the forward-mode
+    /// pass `U = (Φ V_headᵀ + Ȧ₂ Wᵀ) Σ⁻¹ / N` and the backward pass's `G₂`, `G₁` (module
+    /// docs).
+    fn product_rows(&self, v: &[f64], b: Block<'_>) {
+        let Block { rows, z, a1, phi, d1, d2, da1, da2, u, g2, g1 } = b;
+        let (n, m, f) = (self.n, self.m, self.f);
+        let head = m * f;
+        let ok = "shapes fixed by prepare";
+        let phi = RowMajor::new(phi, rows, f).expect(ok);
+        gemm(u, false, 1.0, phi, RowMajor::new(&v[..head], m, f).expect(ok).t()).expect(ok);
+        if let Some(h) = self.mlp {
+            let [h1, h2] = h.hidden();
+            let (_, _, w2t, _) = h.layers(self.body);
+            let (vw1, vb1, vw2t, vb2) = h.layers(&v[head + m..]);
+            let z = RowMajor::new(z, rows, n).expect(ok);
+            gemm(da1, false, 1.0, z, RowMajor::new(vw1, h1, n).expect(ok).t()).expect(ok);
+            plus_bias_times(da1, vb1, d1);
+            let a1 = RowMajor::new(a1, rows, h1).expect(ok);
+            gemm(da2, false, 1.0, a1, RowMajor::new(vw2t, h1, h2).expect(ok)).expect(ok);
+            let da1 = RowMajor::new(da1, rows, h1).expect(ok);
+            gemm(da2, true, 1.0, da1, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
+            plus_bias_times(da2, vb2, d2);
+            let da2 = RowMajor::new(da2, rows, h2).expect(ok);
+            gemm(u, true, 1.0, da2, RowMajor::new(self.w_head, m, h2).expect(ok).t()).expect(ok);
+        }
+        for row in u.chunks_exact_mut(m) {
+            for (x, iv) in row.iter_mut().zip(self.inv_var) {
+                *x *= iv * self.inv_n;
+            }
+        }
+        self.backward_rows(u, d1, d2, g2, g1, rows);
+    }
+
+    /// The backward pass's rows for the rows `uₜ` of `U`: `G₂ = D₂ ⊙ (U W)`,
+    /// `G₁ = D₁ ⊙ (G₂ W₂ᵀ)` (the MLP only).
+    fn backward_rows(&self, u: &[f64], d1: &[f64], d2: &[f64], g2: &mut [f64], g1: &mut [f64], rows: usize) {
+        let Some(h) = self.mlp else { return };
+        let [h1, h2] = h.hidden();
+        let (_, _, w2t, _) = h.layers(self.body);
+        let ok = "shapes fixed by prepare";
+        let u = RowMajor::new(u, rows, self.m).expect(ok);
+        gemm(g2, false, 1.0, u, RowMajor::new(self.w_head, self.m, h2).expect(ok)).expect(ok);
+        g2.iter_mut().zip(d2).for_each(|(g, d)| *g *= d);
+        let g2 = RowMajor::new(g2, rows, h2).expect(ok);
+        gemm(g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(ok).t()).expect(ok);
+        g1.iter_mut().zip(d1).for_each(|(g, d)| *g *= d);
+    }
+
+    /// `out`'s head and layer blocks (not `log σ`'s) `= Σₜ Jₜᵀ uₜ`, the sums over all the
+    /// rows: the head's `UᵀΦ` and the layers' `A₁ᵀG₂`, `1ᵀG₂`, `1ᵀG₁`, `G₁ᵀẐ`; with
+    /// `two`, in two shares on two threads (`A₁ᵀG₂` by halves of its rows). Each entry is
+    /// the same sum over the whole batch either way.
+    fn reduce(&self, pass: &BatchForward, u: &[f64], g2: &[f64], g1: &[f64], out: &mut [f64], two: bool) {
+        let (n, m, f) = (self.n, self.m, self.f);
+        let rows = pass.rows();
+        let ok = "shapes fixed by prepare";
+        let (out_head, rest) = out.split_at_mut(m * f);
+        let phi = RowMajor::new(pass.features(), rows, f).expect(ok);
+        let u = RowMajor::new(u, rows, m).expect(ok);
+        let Some(h) = self.mlp else {
+            gemm(out_head, false, 1.0, u.t(), phi).expect(ok);
+            return;
+        };
+        let [h1, h2] = h.hidden();
+        let body = &mut rest[m..];
+        let (ow1, body) = body.split_at_mut(h1 * n);
+        let (ob1, body) = body.split_at_mut(h1);
+        let (ow2t, ob2) = body.split_at_mut(h1 * h2);
+        let (a1, g2v) =
+            (RowMajor::new(pass.first_layer(), rows, h1).expect(ok), RowMajor::new(g2, rows, h2).expect(ok));
+        let g1v = RowMajor::new(g1, rows, h1).expect(ok);
+        let z = RowMajor::new(pass.normalized(), rows, n).expect(ok);
+        // A₁ᵀG₂'s rows are A₁'s columns: the halves of the columns give the halves of the rows
+        // (each entry the same sum over the batch, tested)
+        let half = h1 / 2;
+        let (top, bottom) = ow2t.split_at_mut(half * h2);
+        let mut first = || {
+            gemm(out_head, false, 1.0, u.t(), phi).expect(ok);
+            column_sums(g2, h2, ob2);
+            gemm(top, false, 1.0, a1.columns(0, half).expect(ok).t(), g2v).expect(ok);
+        };
+        let mut second = || {
+            column_sums(g1, h1, ob1);
+            gemm(ow1, false, 1.0, g1v.t(), z).expect(ok);
+            gemm(bottom, false, 1.0, a1.columns(half, h1).expect(ok).t(), g2v).expect(ok);
+        };
+        if two {
+            rayon::join(first, second);
+        } else {
+            first();
+            second();
+        }
+    }
+}
+
+/// `x ← (x + b) ⊙ d`, row by row (`b` one row's width).
+fn plus_bias_times(x: &mut [f64], b: &[f64], d: &[f64]) {
+    for (row, d) in x.chunks_exact_mut(b.len()).zip(d.chunks_exact(b.len())) {
+        for ((x, b), d) in row.iter_mut().zip(b).zip(d) {
+            *x = (*x + b) * d;
+        }
     }
 }
 
@@ -314,6 +510,39 @@ mod tests {
         assert!(GaussNewton::new().prepare(&pi, &[]).is_err());
         assert!(GaussNewton::new().prepare(&pi, &[0.0; 6]).is_err());
     }
+    /// A batch of at least [`SPLIT_ROWS`](super::SPLIT_ROWS) rows, its product taken in two halves of the rows
+    /// (on two threads where there are two), has the bits of the product over the whole
+    /// batch at once, for the three maps and a network of Hopper's shape (11 inputs,
+    /// 64-64, 3 actions); an odd row count splits unevenly. The bits are the condition for
+    /// the learner's run to be the same whatever the thread count.
+    #[test]
+    fn the_product_in_two_halves_has_the_bits_of_the_whole_batch() {
+        let mut rng = Pcg64::seed_from_u64(5);
+        let rows = 1001;
+        for n in [4, 11] {
+            let obs: Vec<f64> = (0..rows * n).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
+            let mut policies = random_policies(n, &obs, &mut rng);
+            let mut hopper = BatchGaussian::mlp(n, 3, [64, 64], &[0.0; 3], &mut rng).unwrap();
+            hopper.normalizer_mut().merge_batch(&obs[..100 * n]);
+            policies.push(hopper);
+            for pi in policies {
+                let d = pi.num_params();
+                let (mut halves, mut whole) = (GaussNewton::new(), GaussNewton::new());
+                whole.set_split_rows(false);
+                halves.prepare(&pi, &obs).unwrap();
+                whole.prepare(&pi, &obs).unwrap();
+                for _ in 0..3 {
+                    let v: Vec<f64> = (0..d).map(|_| rng.random::<f64>() - 0.5).collect();
+                    let (mut a, mut b) = (vec![0.0; d], vec![0.0; d]);
+                    halves.apply(&v, &mut a);
+                    whole.apply(&v, &mut b);
+                    let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&a), bits(&b), "n = {n}, d = {d}");
+                }
+            }
+        }
+    }
+
     /// The scores' moments against the row-by-row scores ([`BatchGaussian::score`], tested
     /// against finite differences of `log π` in nac-policy): `ĝ = Σ Âψ/N` and
     /// `Σ ‖ψ‖²/N`, for the three feature maps.

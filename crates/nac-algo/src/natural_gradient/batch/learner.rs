@@ -349,7 +349,7 @@ impl BatchNaturalGradient {
             let o = &obs[i * n..(i + 1) * n];
             self.obs[row * n..(row + 1) * n].copy_from_slice(o);
             let phi = &mut self.phi[row * f..(row + 1) * f];
-            self.policy.features(o, phi);
+            self.policy.features_in(o, &mut self.ws, phi);
             let a = &mut self.act[row * m..(row + 1) * m];
             self.policy.sample_from_features(phi, rng, a);
             actions[i * m..(i + 1) * m].copy_from_slice(a);

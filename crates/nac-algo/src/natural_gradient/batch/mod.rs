@@ -74,7 +74,7 @@ mod value_baseline;
 pub use baseline::LinearBaseline;
 pub use baseline_slot::BaselineFit;
 pub use checkpoint::{CHECKPOINT_FORMAT_VERSION, CHECKPOINT_MAGIC};
-pub use forward::BatchForward;
+pub use forward::{BatchForward, SPLIT_ROWS};
 pub use gae::{StepEnd, gae};
 pub use gauss_newton::GaussNewton;
 pub use learner::{BatchNaturalGradient, BatchNgUpdate};
