@@ -8,8 +8,10 @@ shared machine's load; here each task trains `nac.train` with its defaults and s
 TRPO with the zoo's hyperparameters (plan.trpo_hyperparams, one torch thread) for the same
 budget, seed 0, with no evaluation, in turn (interleaved `repeats` times, so a change of the
 machine's load hits both alike). nac runs twice: with its default of fitting the value
-baseline on a second thread while the next batch is collected, and on one thread
-(`concurrent_baseline=False`, as TRPO's one torch thread); the two give the same bits. The
+baseline on a second thread while the next batch is collected and its passes over a batch
+in two halves on rayon's pool, and on one thread (`concurrent_baseline=False` and
+`RAYON_NUM_THREADS=1`, in a process of its own: the pool's size is fixed when it starts), as
+TRPO's one torch thread; the two give the same bits. The
 table gives the median wall time of each, their ratio, and nac's learner/env (the time the
 run waited for the learner over the environment's time, from its history). Run it inside
 the benchmark's venv (run.sh makes it).
@@ -46,7 +48,16 @@ def nac_wall(task: str, steps: int, concurrent: bool = True) -> tuple[float, int
 
 
 def nac_one_thread(task: str, steps: int) -> tuple[float, int, float]:
-    return nac_wall(task, steps, concurrent=False)
+    """`nac_wall` without the concurrent fit, in a child process whose rayon pool has one
+    thread (timed inside the child, so its start-up is not counted)."""
+    import os
+    import subprocess
+
+    env = dict(os.environ, RAYON_NUM_THREADS="1")
+    cmd = [sys.executable, str(pathlib.Path(__file__).resolve()), "--one-thread-run", task, str(steps)]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    wall, n, ratio = json.loads(out.stdout.strip().splitlines()[-1])
+    return float(wall), int(n), float(ratio)
 
 
 def trpo_wall(task: str, steps: int) -> tuple[float, int]:
@@ -72,7 +83,12 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--task", default=",".join(TASKS))
     p.add_argument("--out", default=str(OUT))
+    p.add_argument("--one-thread-run", nargs=2, metavar=("TASK", "STEPS"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.one_thread_run:
+        task, steps = args.one_thread_run
+        print(json.dumps(nac_wall(task, int(steps), concurrent=False)))
+        return 0
     tasks = [t for t in args.task.split(",") if t]
     walls: dict = {}
     for r in range(args.repeats):
@@ -86,8 +102,9 @@ def main(argv=None) -> int:
         "",
         machine_line(),
         f"Budget {args.steps} training steps, seed 0, no evaluation; median of {args.repeats} interleaved runs; "
-        "nac with its defaults (the baseline's fit on a second thread) and on one thread "
-        "(`concurrent_baseline=False`), TRPO with the zoo's hyperparameters (one torch thread).",
+        "nac with its defaults (the baseline's fit on a second thread, the passes over a batch in two halves "
+        "on rayon's pool) and on one thread (`concurrent_baseline=False`, `RAYON_NUM_THREADS=1`), "
+        "TRPO with the zoo's hyperparameters (one torch thread).",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
         "",
         "Each learner makes whole batches: nac's last batch ends at or before the budget, TRPO's at or",

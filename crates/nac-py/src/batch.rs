@@ -208,13 +208,19 @@ fn read2(
         )));
     }
     out.clear();
-    out.extend(a.as_array().iter().copied());
+    match a.as_slice() {
+        Ok(contiguous) => out.extend_from_slice(contiguous),
+        Err(_) => out.extend(a.as_array().iter().copied()),
+    }
     Ok(())
 }
 
 fn copy_into<T: Copy + numpy::Element>(a: &PyReadonlyArray1<'_, T>, out: &mut Vec<T>) {
     out.clear();
-    out.extend(a.as_array().iter().copied());
+    match a.as_slice() {
+        Ok(contiguous) => out.extend_from_slice(contiguous),
+        Err(_) => out.extend(a.as_array().iter().copied()),
+    }
 }
 
 fn update_dict<'py>(py: Python<'py>, u: &BatchNgUpdate) -> PyResult<Bound<'py, PyDict>> {
@@ -528,7 +534,9 @@ impl BatchLearner {
 
     fn actions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (e, m) = (self.learner.params().num_envs, self.learner.policy().action_dim());
-        PyArray1::from_slice(py, &self.acts).reshape([e, m])
+        // one array object, not a vector and its reshaped view
+        let view = numpy::ndarray::ArrayView2::from_shape((e, m), &self.acts).expect("e × m actions");
+        Ok(PyArray2::from_array(py, &view))
     }
 }
 
