@@ -220,9 +220,9 @@ mod tests {
     }
 
     /// A batch of at least [`SPLIT_ROWS`] rows, taken in two halves on two threads, has the
-    /// bits of the same rows passed in blocks of 143, too small to be split (each row's pass reads
-    /// that row only), for the MLP of the tests and one of Hopper's shape; an odd row count
-    /// splits unevenly.
+    /// bits of the same rows passed in blocks of 143, too small to be split (each row's
+    /// pass reads that row only), for the maps of the tests and an MLP of Hopper's shape;
+    /// an odd row count splits unevenly.
     #[test]
     fn the_pass_in_two_halves_has_the_bits_of_small_blocks() {
         let mut rng = Pcg64::seed_from_u64(12);

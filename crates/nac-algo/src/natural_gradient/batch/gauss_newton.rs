@@ -51,7 +51,7 @@ pub struct GaussNewton {
     u: Vec<f64>,
     g2: Vec<f64>,
     g1: Vec<f64>,
-    // apply's rows in two halves ([`SPLIT_ROWS`](super::SPLIT_ROWS)); on unless set off
+    // whether apply may take the rows in two halves (SPLIT_ROWS); on unless set off
     split_rows: bool,
 }
 
@@ -147,11 +147,11 @@ impl GaussNewton {
     /// but for rayon's job queue, which takes a block for every 63 jobs handed to its pool
     /// from outside it (two per product; tests/no_alloc.rs).
     ///
-    /// A batch of at least [`SPLIT_ROWS`](super::SPLIT_ROWS) rows is taken in two fixed halves of its rows, on
-    /// two threads where the machine has them (`rayon::join`): each row's share of the
-    /// product reads that row only, so the halves give the bits of the whole (tested), and
-    /// the sums over the rows run over the whole batch in one order, whatever the thread
-    /// count.
+    /// A batch of at least [`SPLIT_ROWS`](super::SPLIT_ROWS) rows is taken in two fixed
+    /// halves of its rows, on two threads where the machine has them (`rayon::join`): each
+    /// row's share of the product reads that row only, so the halves give the bits of the
+    /// whole (tested), and each sum over the rows runs over the whole batch in one order,
+    /// whatever the thread count.
     ///
     /// # Panics
     /// If `v` or `out` is not of length [`dim`](Self::dim) (a caller's bug: the lengths are
@@ -510,11 +510,11 @@ mod tests {
         assert!(GaussNewton::new().prepare(&pi, &[]).is_err());
         assert!(GaussNewton::new().prepare(&pi, &[0.0; 6]).is_err());
     }
-    /// A batch of at least [`SPLIT_ROWS`](super::SPLIT_ROWS) rows, its product taken in two halves of the rows
-    /// (on two threads where there are two), has the bits of the product over the whole
-    /// batch at once, for the three maps and a network of Hopper's shape (11 inputs,
-    /// 64-64, 3 actions); an odd row count splits unevenly. The bits are the condition for
-    /// the learner's run to be the same whatever the thread count.
+    /// A batch of at least [`SPLIT_ROWS`](super::SPLIT_ROWS) rows, its product taken in two
+    /// halves of the rows (on two threads where there are two), has the bits of the product
+    /// over the whole batch at once, for the three maps and a network of Hopper's shape (11
+    /// inputs, 64-64, 3 actions); an odd row count splits unevenly. The bits are the
+    /// condition for the learner's run to be the same whatever the thread count.
     #[test]
     fn the_product_in_two_halves_has_the_bits_of_the_whole_batch() {
         let mut rng = Pcg64::seed_from_u64(5);
