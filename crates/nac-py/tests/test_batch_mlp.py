@@ -136,3 +136,28 @@ def test_an_orthogonal_init_draws_scaled_semi_orthogonal_layers():
     assert np.all(np.isfinite(ortho.policy.params))
     with pytest.raises(nac.ConfigError, match="mlp_init"):
         nac.train("Pendulum-v1", total_steps=512, mlp_init="xavier", **kw)
+
+
+def test_one_thread_and_two_give_the_same_run():
+    """The update's passes over a batch run in two halves of the rows on rayon's pool; with a
+    pool of one thread (RAYON_NUM_THREADS=1, a process of its own: the pool's size is fixed
+    when it starts) and of two, the trained policy is the same to the bit (batches of 1 024
+    rows, past the split's 256; without the concurrent fit in one, with it in the other)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np, nac\n"
+        "res = nac.train('Pendulum-v1', total_steps=4096, seed=2, progress=False, batch_steps=1024,"
+        " concurrent_baseline=sys.argv[1] == '1')\n"
+        "print(np.asarray(res.policy.params, dtype=np.float64).tobytes().hex())\n"
+    )
+    runs = []
+    for threads, concurrent in (("1", "0"), ("2", "1")):
+        env = dict(os.environ, RAYON_NUM_THREADS=threads)
+        out = subprocess.run([sys.executable, "-c", code, concurrent], env=env, capture_output=True, text=True, check=True)
+        runs.append(out.stdout.strip().splitlines()[-1])
+    # the MLP's thousands of parameters, 16 hex digits each (not an empty or failed run)
+    assert len(runs[0]) > 16 * 4000
+    assert runs[0] == runs[1]
