@@ -2,6 +2,7 @@
 side (docs/mujoco.md, "Speed at equal steps"): issue 22's target is ≤ ⅓.
 
     python wall_ratio.py [--steps N] [--repeats R] [--task T,…] [--out FILE]
+    python wall_ratio.py --nac-only [--steps N] [--task T,…|all] [--out FILE]
 
 The benchmark's own runs (bench.py) also time both learners, but at different moments of a
 shared machine's load; here each task trains `nac.train` with its defaults and sb3-contrib's
@@ -11,10 +12,14 @@ machine's load hits both alike). nac runs twice: with its default of fitting the
 baseline on a second thread while the next batch is collected and its passes over a batch
 in two halves on rayon's pool, and on one thread (`concurrent_baseline=False` and
 `RAYON_NUM_THREADS=1`, in a process of its own: the pool's size is fixed when it starts), as
-TRPO's one torch thread; the two give the same bits. The
-table gives the median wall time of each, their ratio, and nac's learner/env (the time the
-run waited for the learner over the environment's time, from its history). Run it inside
-the benchmark's venv (run.sh makes it).
+TRPO's one torch thread; the two give the same bits. The table gives the median wall time
+of each, their ratio, and nac's learner/env (the time the run waited for the learner over
+the environment's time, from its history). Run it inside the benchmark's venv (run.sh
+makes it).
+
+`--nac-only` times this project's learner alone (no TRPO), one run at a time, for the
+learner/env target on every task: nac's wall time and learner/env with the defaults and on
+one thread, into docs/mujoco/learner-env.md (`--task all`: the benchmark's six tasks).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from bench import versions  # noqa: E402
 from vector_speed import machine_line  # noqa: E402
 
 OUT = HERE.parents[1] / "docs" / "mujoco" / "wall-ratio.md"
+OUT_NAC = HERE.parents[1] / "docs" / "mujoco" / "learner-env.md"
 TASKS = ["InvertedPendulum-v5", "Hopper-v5", "HalfCheetah-v5"]
 
 
@@ -82,14 +88,18 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=50_000)
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--task", default=",".join(TASKS))
-    p.add_argument("--out", default=str(OUT))
+    p.add_argument("--out", default=None, help="default docs/mujoco/wall-ratio.md (learner-env.md with --nac-only)")
+    p.add_argument("--nac-only", action="store_true", help="time this project's learner alone")
     p.add_argument("--one-thread-run", nargs=2, metavar=("TASK", "STEPS"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.one_thread_run:
         task, steps = args.one_thread_run
         print(json.dumps(nac_wall(task, int(steps), concurrent=False)))
         return 0
-    tasks = [t for t in args.task.split(",") if t]
+    tasks = plan.TASKS if args.task == "all" else [t for t in args.task.split(",") if t]
+    if args.nac_only:
+        return nac_only(tasks, args.steps, args.repeats, pathlib.Path(args.out or OUT_NAC))
+    args.out = args.out or str(OUT)
     walls: dict = {}
     for r in range(args.repeats):
         for task in tasks:
@@ -125,6 +135,42 @@ def main(argv=None) -> int:
     pathlib.Path(args.out).write_text(text)
     pathlib.Path(args.out).with_suffix(".json").write_text(
         json.dumps({f"{k[0]}|{k[1]}": v for k, v in walls.items()}, indent=1) + "\n")
+    print(text)
+    return 0
+
+
+def nac_only(tasks: list[str], steps: int, repeats: int, out: pathlib.Path) -> int:
+    """This project's learner alone on `tasks`: the median over `repeats` of the wall time
+    and learner/env, with the defaults and on one thread, one run at a time."""
+    runs: dict = {}
+    for r in range(repeats):
+        for task in tasks:
+            for name, fn in (("nac", nac_wall), ("nac-1", nac_one_thread)):
+                w, n, ratio = fn(task, steps)
+                runs.setdefault((task, name), []).append((w, n, ratio))
+                print(f"[{r + 1}/{repeats}] {task} {name}: {w:.1f} s for {n} steps, learner/env {ratio:.3f}", flush=True)
+    med = lambda task, k, i: statistics.median(x[i] for x in runs[(task, k)])  # noqa: E731
+    lines = [
+        "# This project's learner time against the environment's (benchmarks/mujoco/wall_ratio.py --nac-only)",
+        "",
+        machine_line(),
+        f"Budget {steps} training steps, seed 0, no evaluation, one run at a time; median of {repeats} "
+        "interleaved runs; nac with its defaults (the baseline's fit on a second thread, the passes over a "
+        "batch in two halves on rayon's pool) and on one thread (`concurrent_baseline=False`, "
+        "`RAYON_NUM_THREADS=1`). Issue 22's target: learner/env ≤ 0.10 on every task.",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
+        "",
+        "| task | nac wall s (steps) | nac learner/env | one thread: wall s | one thread: learner/env |",
+        "|---|---|---|---|---|",
+    ]
+    for task in tasks:
+        lines.append(
+            f"| {task} | {med(task, 'nac', 0):.1f} ({runs[(task, 'nac')][0][1]}) | {med(task, 'nac', 2):.2f} | "
+            f"{med(task, 'nac-1', 0):.1f} | {med(task, 'nac-1', 2):.2f} |"
+        )
+    text = "\n".join(lines) + "\n"
+    out.write_text(text)
+    out.with_suffix(".json").write_text(json.dumps({f"{k[0]}|{k[1]}": v for k, v in runs.items()}, indent=1) + "\n")
     print(text)
     return 0
 
