@@ -16,7 +16,10 @@ use nac_algo::natural_gradient::batch::{
 };
 use nac_algo::{AlgoError, StepRule};
 use nac_policy::batch::{BatchGaussian, FeatureMap, FileError, MlpInit};
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
@@ -207,15 +210,15 @@ fn read2(
             s[0], s[1]
         )));
     }
-    out.clear();
-    match a.as_slice() {
-        Ok(contiguous) => out.extend_from_slice(contiguous),
-        Err(_) => out.extend(a.as_array().iter().copied()),
-    }
+    copy_into(a, out);
     Ok(())
 }
 
-fn copy_into<T: Copy + numpy::Element>(a: &PyReadonlyArray1<'_, T>, out: &mut Vec<T>) {
+/// `a`'s entries into `out` in row-major order (a contiguous array as one slice).
+fn copy_into<T: Copy + numpy::Element, D: numpy::ndarray::Dimension>(
+    a: &PyReadonlyArray<'_, T, D>,
+    out: &mut Vec<T>,
+) {
     out.clear();
     match a.as_slice() {
         Ok(contiguous) => out.extend_from_slice(contiguous),

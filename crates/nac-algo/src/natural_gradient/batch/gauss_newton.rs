@@ -29,55 +29,25 @@ use nac_policy::batch::{BatchGaussian, FeatureMap, MlpFeatures};
 /// needs, so a product reads the policy as it was then, whatever happens to the policy
 /// afterwards. The buffers are kept between batches (no allocation once they have grown to
 /// a batch's size).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct GaussNewton {
     rows: usize,
-    n: usize,
-    m: usize,
-    f: usize,
-    mlp: Option<MlpFeatures>,
+    // the shapes, θ's parts a product reads, 1/σᵢ², 1/N
+    net: Net,
     // per row: Ẑ, A₁, Φ = [A₂, 1] (the pass), D₁ = 1 − A₁², D₂ = 1 − A₂²
     pass: BatchForward,
     d1: Vec<f64>,
     d2: Vec<f64>,
-    // θ's parts: the head (m × F), the head without its bias column (m × h₂), the layers, 1/σᵢ²
+    // the head (m × F), for the scores' moments
     weights: Vec<f64>,
-    w_head: Vec<f64>,
-    body: Vec<f64>,
-    inv_var: Vec<f64>,
     // a product's scratch: Ȧ₁, Ȧ₂, U, G₂, G₁
     da1: Vec<f64>,
     da2: Vec<f64>,
     u: Vec<f64>,
     g2: Vec<f64>,
     g1: Vec<f64>,
-    // whether apply may take the rows in two halves (SPLIT_ROWS); on unless set off
-    split_rows: bool,
-}
-
-impl Default for GaussNewton {
-    fn default() -> Self {
-        Self {
-            rows: 0,
-            n: 0,
-            m: 0,
-            f: 0,
-            mlp: None,
-            pass: BatchForward::default(),
-            d1: Vec::new(),
-            d2: Vec::new(),
-            weights: Vec::new(),
-            w_head: Vec::new(),
-            body: Vec::new(),
-            inv_var: Vec::new(),
-            da1: Vec::new(),
-            da2: Vec::new(),
-            u: Vec::new(),
-            g2: Vec::new(),
-            g1: Vec::new(),
-            split_rows: true,
-        }
-    }
+    // apply keeps the rows whole (no two halves; set_split_rows(false))
+    whole_rows: bool,
 }
 
 impl GaussNewton {
@@ -93,7 +63,8 @@ impl GaussNewton {
 
     /// The parameter count `d` of the prepared policy (the length of a product's vectors).
     pub fn dim(&self) -> usize {
-        self.m * self.f + self.m + self.body.len()
+        let net = &self.net;
+        net.m * net.f + net.m + net.body.len()
     }
 
     /// Takes the batch `obs` (raw observations, row-major `rows × n`) at the policy's current
@@ -106,16 +77,18 @@ impl GaussNewton {
         self.pass.run(policy, obs)?;
         let (n, m, f) = (policy.obs_dim(), policy.action_dim(), policy.feature_dim());
         let rows = self.pass.rows();
-        (self.rows, self.n, self.m, self.f) = (rows, n, m, f);
-        self.mlp = match policy.feature_map() {
+        self.rows = rows;
+        let net = &mut self.net;
+        (net.n, net.m, net.f, net.inv_n) = (n, m, f, 1.0 / rows as f64);
+        net.mlp = match policy.feature_map() {
             FeatureMap::Mlp(h) => Some(*h),
             _ => None,
         };
-        let h1 = self.mlp.map_or(0, |h| h.hidden()[0]);
+        let h1 = self.net.mlp.map_or(0, |h| h.hidden()[0]);
         let h2 = f - 1;
         fit(&mut self.d1, rows * h1);
-        fit(&mut self.d2, if self.mlp.is_some() { rows * h2 } else { 0 });
-        if self.mlp.is_some() {
+        fit(&mut self.d2, if self.net.mlp.is_some() { rows * h2 } else { 0 });
+        if self.net.mlp.is_some() {
             for (d, a) in self.d1.iter_mut().zip(self.pass.first_layer()) {
                 *d = 1.0 - a * a;
             }
@@ -127,18 +100,18 @@ impl GaussNewton {
         }
         self.weights.clear();
         self.weights.extend_from_slice(policy.weights());
-        self.w_head.clear();
+        self.net.w_head.clear();
         for row in policy.weights().chunks_exact(f) {
-            self.w_head.extend_from_slice(&row[..h2]);
+            self.net.w_head.extend_from_slice(&row[..h2]);
         }
-        self.body.clear();
-        self.body.extend_from_slice(policy.body());
-        self.inv_var.clear();
-        self.inv_var.extend((0..m).map(|i| 1.0 / (policy.sigma(i) * policy.sigma(i))));
+        self.net.body.clear();
+        self.net.body.extend_from_slice(policy.body());
+        self.net.inv_var.clear();
+        self.net.inv_var.extend((0..m).map(|i| 1.0 / (policy.sigma(i) * policy.sigma(i))));
         fit(&mut self.u, rows * m);
         fit(&mut self.da1, rows * h1);
-        fit(&mut self.da2, if self.mlp.is_some() { rows * h2 } else { 0 });
-        fit(&mut self.g2, if self.mlp.is_some() { rows * h2 } else { 0 });
+        fit(&mut self.da2, if self.net.mlp.is_some() { rows * h2 } else { 0 });
+        fit(&mut self.g2, if self.net.mlp.is_some() { rows * h2 } else { 0 });
         fit(&mut self.g1, rows * h1);
         Ok(())
     }
@@ -157,11 +130,10 @@ impl GaussNewton {
     /// If `v` or `out` is not of length [`dim`](Self::dim) (a caller's bug: the lengths are
     /// the policy's).
     pub fn apply(&mut self, v: &[f64], out: &mut [f64]) {
-        let (rows, m, f) = (self.rows, self.m, self.f);
         let d = self.dim();
         assert!(v.len() == d && out.len() == d, "GaussNewton::apply: vectors of length {d}");
-        let head = m * f;
-        let net = Net::new(self.mlp, self.n, m, f, &self.body, &self.w_head, &self.inv_var, rows);
+        let (rows, net) = (self.rows, &self.net);
+        let head = net.m * net.f;
         let block = Block {
             rows,
             z: self.pass.normalized(),
@@ -175,15 +147,15 @@ impl GaussNewton {
             g2: &mut self.g2,
             g1: &mut self.g1,
         };
-        let split = halves(rows).filter(|_| self.split_rows);
+        let split = halves(rows).filter(|_| !self.whole_rows);
         match split {
             Some(r) => {
-                let (top, bottom) = block.split_at(r, &net);
+                let (top, bottom) = block.split_at(r, net);
                 rayon::join(|| net.product_rows(v, top), || net.product_rows(v, bottom));
             }
             None => net.product_rows(v, block),
         }
-        for i in 0..m {
+        for i in 0..net.m {
             out[head + i] = 2.0 * v[head + i];
         }
         net.reduce(&self.pass, &self.u, &self.g2, &self.g1, out, split.is_some());
@@ -192,7 +164,7 @@ impl GaussNewton {
     /// Whether [`apply`](Self::apply) may split a batch's rows (on by default; off, every
     /// pass runs over the whole batch at once, for the tests and benchmarks that compare).
     pub fn set_split_rows(&mut self, split: bool) {
-        self.split_rows = split;
+        self.whole_rows = !split;
     }
 
     /// The scores' moments of the prepared batch without forming `Ψ`: `ĝ = (1/N) Σₜ Âₜ ψₜ`
@@ -204,7 +176,7 @@ impl GaussNewton {
     /// # Panics
     /// If the lengths are not the prepared batch's (a caller's bug).
     pub fn score_moments(&mut self, actions: &[f64], adv: &[f64], grad: &mut [f64]) -> f64 {
-        let (rows, n, m, f) = (self.rows, self.n, self.m, self.f);
+        let (rows, n, m, f) = (self.rows, self.net.n, self.net.m, self.net.f);
         assert!(
             actions.len() == rows * m && adv.len() == rows && grad.len() == self.dim(),
             "score_moments: lengths"
@@ -214,14 +186,14 @@ impl GaussNewton {
         // U ← M = Φ Wᵀ, then C = (a − μ)/σ² per entry; the log σ scores ε²/σ² − 1
         let phi = RowMajor::new(self.pass.features(), rows, f).expect(ok);
         gemm(&mut self.u, false, 1.0, phi, RowMajor::new(&self.weights, m, f).expect(ok).t()).expect(ok);
-        let inv_n = 1.0 / rows as f64;
+        let inv_n = self.net.inv_n;
         grad[head..head + m].iter_mut().for_each(|g| *g = 0.0);
         let mut sq = 0.0;
         for (r, (c, a)) in self.u.chunks_exact_mut(m).zip(actions.chunks_exact(m)).enumerate() {
             let mut cc = 0.0;
             for i in 0..m {
                 let e = a[i] - c[i];
-                c[i] = e * self.inv_var[i];
+                c[i] = e * self.net.inv_var[i];
                 let s = e * c[i] - 1.0;
                 grad[head + i] += adv[r] * s * inv_n;
                 sq += s * s;
@@ -230,8 +202,8 @@ impl GaussNewton {
             let pp: f64 = self.pass.features()[r * f..(r + 1) * f].iter().map(|p| p * p).sum();
             sq += cc * pp;
         }
-        let net = Net::new(self.mlp, n, m, f, &self.body, &self.w_head, &self.inv_var, rows);
-        if let Some(h) = self.mlp {
+        let net = &self.net;
+        if let Some(h) = net.mlp {
             // the layers' squared norms per row, from the unweighted δ₂ = D₂ ⊙ (C W), δ₁
             let [h1, h2] = h.hidden();
             net.backward_rows(&self.u, &self.d1, &self.d2, &mut self.g2, &mut self.g1, rows);
@@ -253,16 +225,17 @@ impl GaussNewton {
     }
 }
 
-/// What a product reads besides the batch's rows: the shapes, the copied weights, `1/σᵢ²`
-/// and `1/N`.
-struct Net<'a> {
+/// What a product reads besides the batch's rows, copied by [`GaussNewton::prepare`]: the
+/// shapes, θ's parts (the layers, the head without its bias column), `1/σᵢ²` and `1/N`.
+#[derive(Debug, Clone, Default)]
+struct Net {
     mlp: Option<MlpFeatures>,
     n: usize,
     m: usize,
     f: usize,
-    body: &'a [f64],
-    w_head: &'a [f64],
-    inv_var: &'a [f64],
+    body: Vec<f64>,
+    w_head: Vec<f64>,
+    inv_var: Vec<f64>,
     inv_n: f64,
 }
 
@@ -284,7 +257,7 @@ struct Block<'a> {
 
 impl<'a> Block<'a> {
     /// The first `r` rows and the rest.
-    fn split_at(self, r: usize, net: &Net<'_>) -> (Block<'a>, Block<'a>) {
+    fn split_at(self, r: usize, net: &Net) -> (Block<'a>, Block<'a>) {
         let [h1, h2] = net.mlp.map_or([0, 0], |h| h.hidden());
         let (n, m, f) = (net.n, net.m, net.f);
         // the linear and RFF maps have no Ẑ, A₁, D or layer scratch (empty slices)
@@ -294,15 +267,11 @@ impl<'a> Block<'a> {
         let (p0, p1) = self.phi.split_at(r * f);
         let (e0, e1) = self.d1.split_at(at(self.d1.len(), h1));
         let (q0, q1) = self.d2.split_at(at(self.d2.len(), h2));
-        let k = at(self.da1.len(), h1);
-        let (x0, x1) = self.da1.split_at_mut(k);
-        let k = at(self.da2.len(), h2);
-        let (y0, y1) = self.da2.split_at_mut(k);
+        let (x0, x1) = self.da1.split_at_mut(at(self.da1.len(), h1));
+        let (y0, y1) = self.da2.split_at_mut(at(self.da2.len(), h2));
         let (u0, u1) = self.u.split_at_mut(r * m);
-        let k = at(self.g2.len(), h2);
-        let (s0, s1) = self.g2.split_at_mut(k);
-        let k = at(self.g1.len(), h1);
-        let (t0, t1) = self.g1.split_at_mut(k);
+        let (s0, s1) = self.g2.split_at_mut(at(self.g2.len(), h2));
+        let (t0, t1) = self.g1.split_at_mut(at(self.g1.len(), h1));
         let top = Block {
             rows: r,
             z: z0,
@@ -333,21 +302,7 @@ impl<'a> Block<'a> {
     }
 }
 
-impl<'a> Net<'a> {
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        mlp: Option<MlpFeatures>,
-        n: usize,
-        m: usize,
-        f: usize,
-        body: &'a [f64],
-        w_head: &'a [f64],
-        inv_var: &'a [f64],
-        rows: usize,
-    ) -> Self {
-        Self { mlp, n, m, f, body, w_head, inv_var, inv_n: 1.0 / rows as f64 }
-    }
-
+impl Net {
     /// A block's share of a product `F v` that reads its own rows only: the forward-mode
     /// pass `U = (Φ V_headᵀ + Ȧ₂ Wᵀ) Σ⁻¹ / N` and the backward pass's `G₂`, `G₁` (module
     /// docs).
@@ -360,7 +315,7 @@ impl<'a> Net<'a> {
         gemm(u, false, 1.0, phi, RowMajor::new(&v[..head], m, f).expect(ok).t()).expect(ok);
         if let Some(h) = self.mlp {
             let [h1, h2] = h.hidden();
-            let (_, _, w2t, _) = h.layers(self.body);
+            let (_, _, w2t, _) = h.layers(&self.body);
             let (vw1, vb1, vw2t, vb2) = h.layers(&v[head + m..]);
             let z = RowMajor::new(z, rows, n).expect(ok);
             gemm(da1, false, 1.0, z, RowMajor::new(vw1, h1, n).expect(ok).t()).expect(ok);
@@ -371,10 +326,10 @@ impl<'a> Net<'a> {
             gemm(da2, true, 1.0, da1, RowMajor::new(w2t, h1, h2).expect(ok)).expect(ok);
             plus_bias_times(da2, vb2, d2);
             let da2 = RowMajor::new(da2, rows, h2).expect(ok);
-            gemm(u, true, 1.0, da2, RowMajor::new(self.w_head, m, h2).expect(ok).t()).expect(ok);
+            gemm(u, true, 1.0, da2, RowMajor::new(&self.w_head, m, h2).expect(ok).t()).expect(ok);
         }
         for row in u.chunks_exact_mut(m) {
-            for (x, iv) in row.iter_mut().zip(self.inv_var) {
+            for (x, iv) in row.iter_mut().zip(&self.inv_var) {
                 *x *= iv * self.inv_n;
             }
         }
@@ -386,10 +341,10 @@ impl<'a> Net<'a> {
     fn backward_rows(&self, u: &[f64], d1: &[f64], d2: &[f64], g2: &mut [f64], g1: &mut [f64], rows: usize) {
         let Some(h) = self.mlp else { return };
         let [h1, h2] = h.hidden();
-        let (_, _, w2t, _) = h.layers(self.body);
+        let (_, _, w2t, _) = h.layers(&self.body);
         let ok = "shapes fixed by prepare";
         let u = RowMajor::new(u, rows, self.m).expect(ok);
-        gemm(g2, false, 1.0, u, RowMajor::new(self.w_head, self.m, h2).expect(ok)).expect(ok);
+        gemm(g2, false, 1.0, u, RowMajor::new(&self.w_head, self.m, h2).expect(ok)).expect(ok);
         g2.iter_mut().zip(d2).for_each(|(g, d)| *g *= d);
         let g2 = RowMajor::new(g2, rows, h2).expect(ok);
         gemm(g1, false, 1.0, g2, RowMajor::new(w2t, h1, h2).expect(ok).t()).expect(ok);
