@@ -43,17 +43,31 @@ OUT_NAC = HERE.parents[1] / "docs" / "mujoco" / "learner-env.md"
 TASKS = ["InvertedPendulum-v5", "Hopper-v5", "HalfCheetah-v5"]
 
 
-def nac_wall(task: str, steps: int, concurrent: bool = True) -> tuple[float, int, float]:
+def nac_wall(task: str, steps: int, concurrent: bool = True) -> tuple[float, int, float, dict]:
+    """Wall time, steps, learner/env, and the learner's parts over the environment's time
+    (`parts`: the per-step crossing, the update less its solve, the solve for the natural
+    gradient; the conjugate-gradient steps per update and the solve's milliseconds per
+    iteration), from the run's history."""
     import nac
 
     t = time.perf_counter()
     res = nac.train(task, total_steps=steps, seed=0, progress=False, concurrent_baseline=concurrent)
     wall = time.perf_counter() - t
-    env = sum(r["env_seconds"] for r in res.history)
-    return wall, int(res.total_steps), sum(r["learner_seconds"] for r in res.history) / env
+    h = res.history
+    total = lambda k: sum(r[k] for r in h)  # noqa: E731
+    env, learner, update, solve = (total(k) for k in ("env_seconds", "learner_seconds", "update_seconds", "solve_seconds"))
+    parts = {
+        "crossing": (learner - update) / env,
+        "update_rest": (update - solve) / env,
+        "solve": solve / env,
+        "cg_steps": total("cg_iterations") / len(h),
+        "solve_ms": 1e3 * solve / len(h),
+        "env_ms": 1e3 * env / len(h),
+    }
+    return wall, int(res.total_steps), learner / env, parts
 
 
-def nac_one_thread(task: str, steps: int) -> tuple[float, int, float]:
+def nac_one_thread(task: str, steps: int) -> tuple[float, int, float, dict]:
     """`nac_wall` without the concurrent fit, in a child process whose rayon pool has one
     thread (timed inside the child, so its start-up is not counted)."""
     import os
@@ -62,11 +76,11 @@ def nac_one_thread(task: str, steps: int) -> tuple[float, int, float]:
     env = dict(os.environ, RAYON_NUM_THREADS="1")
     cmd = [sys.executable, str(pathlib.Path(__file__).resolve()), "--one-thread-run", task, str(steps)]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
-    wall, n, ratio = json.loads(out.stdout.strip().splitlines()[-1])
-    return float(wall), int(n), float(ratio)
+    wall, n, ratio, parts = json.loads(out.stdout.strip().splitlines()[-1])
+    return float(wall), int(n), float(ratio), parts
 
 
-def trpo_wall(task: str, steps: int) -> tuple[float, int]:
+def trpo_wall(task: str, steps: int) -> tuple[float, int, float]:
     import torch
     from sb3_contrib import TRPO
     from stable_baselines3.common.env_util import make_vec_env
@@ -104,7 +118,7 @@ def main(argv=None) -> int:
     for r in range(args.repeats):
         for task in tasks:
             for name, fn in (("nac", nac_wall), ("nac-1", nac_one_thread), ("trpo", trpo_wall)):
-                w, n, ratio = fn(task, args.steps)
+                w, n, ratio, *_ = fn(task, args.steps)
                 walls.setdefault((task, name), []).append((w, n, ratio))
                 print(f"[{r + 1}/{args.repeats}] {task} {name}: {w:.1f} s for {n} steps", flush=True)
     lines = [
@@ -146,8 +160,8 @@ def nac_only(tasks: list[str], steps: int, repeats: int, out: pathlib.Path) -> i
     for r in range(repeats):
         for task in tasks:
             for name, fn in (("nac", nac_wall), ("nac-1", nac_one_thread)):
-                w, n, ratio = fn(task, steps)
-                runs.setdefault((task, name), []).append((w, n, ratio))
+                w, n, ratio, parts = fn(task, steps)
+                runs.setdefault((task, name), []).append((w, n, ratio, parts))
                 print(f"[{r + 1}/{repeats}] {task} {name}: {w:.1f} s for {n} steps, learner/env {ratio:.3f}", flush=True)
     med = lambda task, k, i: statistics.median(x[i] for x in runs[(task, k)])  # noqa: E731
     lines = [
@@ -167,6 +181,26 @@ def nac_only(tasks: list[str], steps: int, repeats: int, out: pathlib.Path) -> i
         lines.append(
             f"| {task} | {med(task, 'nac', 0):.1f} ({runs[(task, 'nac')][0][1]}) | {med(task, 'nac', 2):.2f} | "
             f"{med(task, 'nac-1', 0):.1f} | {med(task, 'nac-1', 2):.2f} |"
+        )
+    part = lambda task, k, p: statistics.median(x[3][p] for x in runs[(task, k)])  # noqa: E731
+    lines += [
+        "",
+        "The learner's time in parts, over the environment's time (medians; the history's "
+        "`learner_seconds`, `update_seconds`, `solve_seconds`): the per-step crossing (actions and "
+        "observations), the update less its solve, and the solve for the natural gradient (the "
+        "conjugate gradient's Fisher products), with the conjugate-gradient steps per update and the "
+        "solve's and the environment's milliseconds per iteration.",
+        "",
+        "| task | crossing | update less solve | solve | CG steps | solve ms | env ms | "
+        "one thread: crossing | update less solve | solve | solve ms |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for task in tasks:
+        a = [part(task, "nac", p) for p in ("crossing", "update_rest", "solve", "cg_steps", "solve_ms", "env_ms")]
+        b = [part(task, "nac-1", p) for p in ("crossing", "update_rest", "solve", "solve_ms")]
+        lines.append(
+            f"| {task} | {a[0]:.3f} | {a[1]:.3f} | {a[2]:.3f} | {a[3]:.1f} | {a[4]:.1f} | {a[5]:.0f} | "
+            f"{b[0]:.3f} | {b[1]:.3f} | {b[2]:.3f} | {b[3]:.1f} |"
         )
     text = "\n".join(lines) + "\n"
     out.write_text(text)

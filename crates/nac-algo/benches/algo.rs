@@ -20,6 +20,8 @@
 //! - `batch_ng_gauss_newton_product_hopper_shape`: one Gauss–Newton product of that MLP over
 //!   2 048 rows, over the whole batch and in two halves on two threads.
 //! - `batch_ng_mlp_critic_fit_hopper_shape`: one fit of the MLP critic on 2 048 such rows.
+//! - `batch_ng_gauss_newton_arithmetic_hopper_shape`: that product's matrix products alone,
+//!   on one thread, in f64 and in f32: the floor the product's arithmetic sets.
 
 use divan::{Bencher, black_box};
 use nac_algo::convergence::{ConvergenceMonitor, ConvergenceTest};
@@ -386,6 +388,44 @@ fn batch_ng_gauss_newton_product_hopper_shape(bencher: Bencher, kind: &str) {
     let v: Vec<f64> = (0..gn.dim()).map(|_| rng.random_range(-1.0..1.0)).collect();
     let mut out = vec![0.0; gn.dim()];
     bencher.bench_local(|| gn.apply(black_box(&v), &mut out));
+}
+
+/// The matrix products of one Gauss–Newton product of Hopper's shape alone (the product's
+/// ten: forward `ΦV_headᵀ`, `ẐV₁ᵀ`, `A₁V₂`, `Ȧ₁W₂`, `Ȧ₂W_headᵀ`; backward `UW_head`,
+/// `G₂W₂ᵀ`; the sums `UᵀΦ`, `A₁ᵀG₂`, `G₁ᵀẐ`: 2 048 · (4·64·64 + 2·11·64 + 4·3·64) = 38 M
+/// multiply-adds), in faer's sequential kernel on one thread, in f64 (the product's
+/// precision) and in f32. Half of the f64 time is the floor of the product in two halves on
+/// two threads; the f32 time is what single precision would leave of it.
+#[divan::bench(args = ["f64", "f32"], sample_count = 50)]
+fn batch_ng_gauss_newton_arithmetic_hopper_shape(bencher: Bencher, precision: &str) {
+    if precision == "f64" { products::<f64>(bencher) } else { products::<f32>(bencher) }
+}
+
+fn products<T: faer::traits::ComplexField + Copy + From<i8>>(bencher: Bencher) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, Mat, Par};
+    let (rows, n, h, m) = (2048, 11, 64, 3);
+    let fill = |r: usize, c: usize| Mat::<T>::from_fn(r, c, |i, j| T::from(((i * 7 + j * 3) % 5) as i8 - 2));
+    let (z, a1, phi) = (fill(rows, n), fill(rows, h), fill(rows, h));
+    let (v_head, v1, v2, w2, w_head) = (fill(m, h), fill(h, n), fill(h, h), fill(h, h), fill(m, h));
+    let (mut u, mut da1, mut da2, mut g2, mut g1) =
+        (fill(rows, m), fill(rows, h), fill(rows, h), fill(rows, h), fill(rows, h));
+    let (mut o_head, mut o2, mut o1) = (fill(m, h), fill(h, h), fill(h, n));
+    let one = T::from(1);
+    bencher.bench_local(|| {
+        let s = Par::Seq;
+        matmul(u.as_mut(), Accum::Replace, phi.as_ref(), v_head.transpose(), one, s);
+        matmul(da1.as_mut(), Accum::Replace, z.as_ref(), v1.transpose(), one, s);
+        matmul(da2.as_mut(), Accum::Replace, a1.as_ref(), v2.as_ref(), one, s);
+        matmul(da2.as_mut(), Accum::Add, da1.as_ref(), w2.as_ref(), one, s);
+        matmul(u.as_mut(), Accum::Add, da2.as_ref(), w_head.transpose(), one, s);
+        matmul(g2.as_mut(), Accum::Replace, u.as_ref(), w_head.as_ref(), one, s);
+        matmul(g1.as_mut(), Accum::Replace, g2.as_ref(), w2.transpose(), one, s);
+        matmul(o_head.as_mut(), Accum::Replace, u.transpose(), phi.as_ref(), one, s);
+        matmul(o2.as_mut(), Accum::Replace, a1.transpose(), g2.as_ref(), one, s);
+        matmul(o1.as_mut(), Accum::Replace, g1.transpose(), z.as_ref(), one, s);
+        black_box((&o_head, &o2, &o1));
+    });
 }
 
 /// One fit of the MLP critic (TRPO's: 64-64 tanh, 20 epochs of Adam over minibatches of

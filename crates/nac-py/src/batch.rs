@@ -438,7 +438,9 @@ impl BatchLearner {
     /// The iteration's update; its diagnostics as a dict.
     fn update<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let u = self.learner.update().map_err(learn_error)?;
-        update_dict(py, &u)
+        let d = update_dict(py, &u)?;
+        d.set_item("solve_seconds", self.learner.last_solve_seconds())?;
+        Ok(d)
     }
 
     /// A snapshot of the current policy.

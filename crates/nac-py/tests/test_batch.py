@@ -137,6 +137,8 @@ def test_history_splits_the_wall_time_and_evaluate_reports_episodes():
     for k in ["iteration", "step", "mean_return", "kl", "entropy", "env_seconds", "learner_seconds"]:
         assert k in row
     assert row["env_seconds"] > 0 and row["learner_seconds"] > 0
+    # nested intervals: the solve inside the update inside the learner's time
+    assert all(0 < r["solve_seconds"] <= r["update_seconds"] <= r["learner_seconds"] for r in res.history)
     ev = nac.evaluate(res.policy, "Pendulum-v1", episodes=3, seed=7)
     assert ev.returns.shape == (3,) and ev.mean == pytest.approx(ev.returns.mean())
     again = nac.evaluate(res.policy, gym.make("Pendulum-v1"), episodes=3, seed=7)
@@ -175,7 +177,7 @@ def test_the_concurrent_baseline_fit_gives_the_same_run_and_reports_every_fit(tm
     here = nac.train("Pendulum-v1", total_steps=4 * 512, concurrent_baseline=False, **kw)
     beside = nac.train("Pendulum-v1", total_steps=4 * 512, concurrent_baseline=True, **kw)
     assert beside.policy.params.tobytes() == here.policy.params.tobytes()
-    timing = {"env_seconds", "learner_seconds", "wall_seconds", "baseline_seconds"}
+    timing = {"env_seconds", "learner_seconds", "update_seconds", "solve_seconds", "wall_seconds", "baseline_seconds"}
     strip = lambda h: [{k: v for k, v in r.items() if k not in timing} for r in h]
     assert strip(beside.history) == strip(here.history)
     # every row learns how its fit went, the last one's too (joined at the end of the run)

@@ -154,7 +154,9 @@ class BatchTrainResult:
     history: list
     """One dict per iteration: ``iteration, step, episodes, mean_return`` (of the episodes
     that ended in the batch; NaN if none), ``mean_reward, kl, predicted_kl, entropy,
-    step_norm, env_seconds, learner_seconds`` (this iteration's), ``wall_seconds``."""
+    step_norm, env_seconds, learner_seconds`` (this iteration's; of the learner's,
+    ``update_seconds`` in the update and of that ``solve_seconds`` in the solve for the
+    natural gradient), ``wall_seconds``."""
     total_steps: int
     termination: str
     """``"step_budget"`` or ``"stopped"`` (the callback returned ``False``)."""
@@ -427,10 +429,11 @@ def _run(envs, total_steps, seed, hp, progress, callback, checkpoint, checkpoint
                 learner_s += time.perf_counter() - t1
             t0 = time.perf_counter()
             row = learner.update()
-            learner_s += time.perf_counter() - t0
+            update_s = time.perf_counter() - t0
+            learner_s += update_s
             env_total += env_s
             learner_total += learner_s
-            row = dict(row, env_seconds=env_s, learner_seconds=learner_s,
+            row = dict(row, env_seconds=env_s, learner_seconds=learner_s, update_seconds=update_s,
                        wall_seconds=time.perf_counter() - t_wall, baseline_seconds=None)
             history.append(row)
             _record_fit(learner, history, wait=False)

@@ -131,6 +131,8 @@ pub struct BatchNaturalGradient {
     gauss_newton: GaussNewton,
     candidate_pass: BatchForward,
     fisher_obs: Vec<f64>,
+    // the last update's solve, wall seconds (timing only: no diagnostic depends on it)
+    solve_seconds: f64,
     pub(super) rollout: super::scratch::RolloutScratch,
 }
 
@@ -238,6 +240,7 @@ impl BatchNaturalGradient {
             gauss_newton: GaussNewton::new(),
             candidate_pass: BatchForward::new(),
             fisher_obs: Vec::new(),
+            solve_seconds: 0.0,
             rollout: super::scratch::RolloutScratch::new(e, n, m),
         })
     }
@@ -282,6 +285,14 @@ impl BatchNaturalGradient {
     /// the next update, or by any read of the baseline). `None` before the first fit.
     pub fn baseline_fit(&self, wait: bool) -> Option<BaselineFit> {
         if wait { self.baseline.wait() } else { self.baseline.last_joined() }
+    }
+
+    /// The wall time, in seconds, of the last [`update`](Self::update)'s solve for the
+    /// natural gradient `w` (the conjugate gradient with its Fisher products, or the direct
+    /// factorization), 0 before the first update: a measurement for a run's time budget, kept
+    /// out of [`BatchNgUpdate`], whose fields are the same in every run of a seed.
+    pub fn last_solve_seconds(&self) -> f64 {
+        self.solve_seconds
     }
 
     /// Steps and iterations over the learner's life.
@@ -622,6 +633,7 @@ impl BatchNaturalGradient {
             NgSolver::Auto { max_direct, .. } => d <= max_direct,
         };
         let mut cg_iterations = 0;
+        let solve_start = std::time::Instant::now();
         if direct {
             // F once; each try with a larger ridge factors a fresh copy of it
             let mut f_batch = vec![0.0; d * d];
@@ -669,6 +681,7 @@ impl BatchNaturalGradient {
             );
             cg_iterations = rep.iterations;
         }
+        self.solve_seconds = solve_start.elapsed().as_secs_f64();
         // the residual, and wᵀF̂w (without the ridge) for the step
         apply(&self.w, &mut self.rowtmp[..rows], &mut self.fv);
         let w_f_w = dot(&self.w, &self.fv);
