@@ -107,11 +107,12 @@ class Trial:
         return f"{self.learner}-{self.task}-{self.budget // 1000}k-s{self.seed}-{self.key}"
 
 
-# The budgets and seeds of issue 22: TRPO 3 seeds at 300 000, this project 5 seeds at
-# 300 000 and 1 000 000 (its 300 000 figure is read off the 1 M run when its learner does not
-# depend on the budget; see `reads_off`).
+# The budgets and seeds of issue 22: this project 5 seeds at 300 000 and 1 000 000 (its
+# 300 000 figure is read off the 1 M run when its learner does not depend on the budget; see
+# `reads_off`), TRPO at 300 000 on the same 5 seeds (the issue asks for at least 3; seeds 0-2
+# ran first, 3 and 4 were added so that both learners have the same seeds on every task).
 DEFAULT_RUNS = {
-    "trpo": {"budgets": [300_000], "seeds": 3},
+    "trpo": {"budgets": [300_000], "seeds": 5},
     "nac": {"budgets": [1_000_000], "seeds": 5},
 }
 

@@ -142,8 +142,8 @@ def test_keys_are_stable_and_distinguish_trials():
 
 def test_plan_order_and_shards_partition_it():
     trials = plan.plan()
-    assert len(trials) == 6 * 3
-    assert [t.task for t in trials[:3]] == ["InvertedPendulum-v5"] * 3  # cheapest first
+    assert len(trials) == 6 * 5
+    assert [t.task for t in trials[:5]] == ["InvertedPendulum-v5"] * 5  # cheapest first
     shards = [plan.shard_of(trials, i, 4) for i in range(4)]
     names = [t.name for s in shards for t in s]
     assert sorted(names) == sorted(t.name for t in trials) and len(set(names)) == len(trials)
@@ -211,7 +211,8 @@ def test_resume_runs_only_what_is_unfinished(tmp_path, fake_runner, monkeypatch)
 def test_shards_together_run_everything_once(tmp_path, fake_runner):
     for i in range(3):
         assert run_cli(tmp_path, "--shard", f"{i}/3") == 0
-    assert len(fake_runner) == 6 and len(set(fake_runner)) == 6
+    # two tasks, five TRPO seeds each: every trial once
+    assert len(fake_runner) == 10 and len(set(fake_runner)) == 10
 
 
 def test_a_live_writers_temporary_directory_is_left_alone(tmp_path):
@@ -359,7 +360,7 @@ def test_the_status_counts_a_trial_only_under_its_own_key():
     stale = dict(meta("trpo", "Hopper-v5", 300_000, 1), key="an-older-key")
     current = dict(meta("trpo", "Hopper-v5", 300_000, 0), key=key0)
     text = report.status_markdown([(stale, []), (current, [])], planned)
-    assert "| trpo | Hopper-v5 | 300k | 1/3 |" in text, text
+    assert "| trpo | Hopper-v5 | 300k | 1/5 |" in text, text
 
 
 def test_a_trial_keyed_before_an_option_joined_the_defaults_runs_what_its_key_says(monkeypatch):
