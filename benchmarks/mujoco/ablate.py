@@ -116,6 +116,11 @@ VARIANTS: dict[str, dict] = {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
         "damping": 0.1, "cg_iterations": 10,
     },
+    # the zoo's HalfCheetah setting for TRPO (target_kl 0.04) on the current defaults
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.04+lam=0.95+baseline=mlp+damping=0.1": {
+        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.04, "lam": 0.95, "baseline": "mlp",
+        "damping": 0.1,
+    },
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
