@@ -176,12 +176,14 @@ def targets_markdown(rows, trials, step: int = 300_000) -> str:
         shown = f" (IQM {c['iqm']:.0f}, n={c['n']})" if c["n"] else ""
         out.append(f"- **{task} at 1M ≥ published TRPO {pub}:** {verdict}{shown}.")
     ratios, walls = [], []
+    commits = {"nac": set(), "trpo": set()}
     for task in plan.TASKS:
         lr, tw, nw = [], [], []
         for meta, curve in trials:
             row = _row_at(curve, step) if meta["task"] == task else None
             if row is None:
                 continue
+            commits.setdefault(meta["learner"], set()).add((meta.get("versions") or {}).get("commit", "unrecorded"))
             if meta["learner"] == "nac" and row["env_s"] > 0:
                 lr.append(row["learner_s"] / row["env_s"])
                 nw.append(row["wall_s"])
@@ -194,8 +196,12 @@ def targets_markdown(rows, trials, step: int = 300_000) -> str:
     def listing(pairs, limit):
         bad = [f"{t} {v:.2f}" for t, v in pairs if v > limit]
         return f"{len(pairs) - len(bad)} of {len(pairs)} measured tasks within" + (f"; over: {', '.join(bad)}" if bad else "")
-    out.append(f"- **nac learner time ≤ 0.10 × env time (median over seeds, to {_budget(step)}):** " + (listing(ratios, 0.10) if ratios else "not measured yet") + ".")
-    out.append(f"- **nac wall time ≤ ⅓ of TRPO's for the same {_budget(step)} steps:** " + (listing(walls, 1 / 3) if walls else "not measured yet") + ".")
+    # the timings are the trials' own, as they ran (two at a time, under the machine's load
+    # then), by the builds that ran them: a later build with the same bits is timed elsewhere
+    built = lambda k: ", ".join(sorted(commits[k])) or "none"  # noqa: E731
+    source = f" (the trials' own timings; nac trials run by commit {built('nac')}, TRPO's by {built('trpo')})"
+    out.append(f"- **nac learner time ≤ 0.10 × env time (median over seeds, to {_budget(step)}):** " + (listing(ratios, 0.10) + source if ratios else "not measured yet") + ".")
+    out.append(f"- **nac wall time ≤ ⅓ of TRPO's for the same {_budget(step)} steps:** " + (listing(walls, 1 / 3) + source if walls else "not measured yet") + ".")
     return "\n".join(out) + "\n"
 
 

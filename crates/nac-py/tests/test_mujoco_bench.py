@@ -339,6 +339,11 @@ def test_targets_are_stated_from_the_cells():
     assert "Hopper-v5 at 1M ≥ published TRPO 3372:** not met (IQM 50, n=1)" in md
     # learner/env = 1 (over 0.10) and the wall ratio 1 (over 1/3) on both tasks
     assert "0 of 2 measured tasks within; over: Swimmer-v5 1.00, Hopper-v5 1.00" in md
+    # and the timings name the builds that made them (none recorded in these metas)
+    assert "(the trials' own timings; nac trials run by commit unrecorded, TRPO's by unrecorded)" in md
+    trials[1][0]["versions"] = {"commit": "abc1234"}
+    md = report.targets_markdown(report.table(trials, resamples=50), trials)
+    assert "nac trials run by commit abc1234, unrecorded, TRPO's by unrecorded" in md
 
 
 def test_trials_of_an_old_plan_are_not_aggregated():
