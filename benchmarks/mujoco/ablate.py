@@ -29,6 +29,13 @@ OUT = HERE.parents[1] / "docs" / "mujoco" / "ablation"
 BUDGET = 300_000
 SEEDS = [0, 1]
 
+# The two MLP settings most variants start from (the package's defaults of their sessions):
+# the relative ridge of 10, and TRPO's absolute damping (the current defaults). A variant's
+# dict is its whole override, so its trial key is unchanged by writing it as one of these
+# plus its own change.
+_MLP_RIDGE10 = {"policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp"}
+_MLP_DAMPED = {**_MLP_RIDGE10, "ridge": 0.0, "damping": 0.1}
+
 #: One change each from the defaults; "defaults" is the reference row.
 VARIANTS: dict[str, dict] = {
     "defaults": {},
@@ -63,64 +70,40 @@ VARIANTS: dict[str, dict] = {
     "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+backtracking": {
         "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "backtracking": True,
     },
-    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-    },
+    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp": _MLP_RIDGE10,
     "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+backtracking+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "backtracking": True,
         "baseline": "mlp",
     },
-    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+gamma=0.9999": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "gamma": 0.9999,
-    },
+    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+gamma=0.9999": {**_MLP_RIDGE10, "gamma": 0.9999},
     # the session of 2026-12-25 (second): TRPO's absolute damping (cg_damping 0.1) in place of
     # the relative ridge, and TRPO's two environment copies
-    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1,
-    },
-    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+num_envs=2": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "num_envs": 2,
-    },
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1": _MLP_DAMPED,
+    "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+num_envs=2": {**_MLP_RIDGE10, "num_envs": 2},
     "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+damped_step": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1, "damped_step": True,
+        **_MLP_DAMPED, "damped_step": True,
     },
     "policy=mlp+fisher=analytic+ridge=10+epsilon=0.01+lam=0.95+baseline=mlp+fisher_subsample=4": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 10.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "fisher_subsample": 4,
+        **_MLP_RIDGE10, "fisher_subsample": 4,
     },
     "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+mlp_init=orthogonal": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1, "mlp_init": "orthogonal",
+        **_MLP_DAMPED, "mlp_init": "orthogonal",
     },
     "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+fisher_subsample=4": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1, "fisher_subsample": 4,
+        **_MLP_DAMPED, "fisher_subsample": 4,
     },
     "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+num_envs=2": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1, "num_envs": 2,
+        **_MLP_DAMPED, "num_envs": 2,
     },
     "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+gamma=0.9999": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1, "gamma": 0.9999,
+        **_MLP_DAMPED, "gamma": 0.9999,
     },
-    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.02+lam=0.95+baseline=mlp+damping=0.1": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.02, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1,
-    },
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.02+lam=0.95+baseline=mlp+damping=0.1": {**_MLP_DAMPED, "epsilon": 0.02},
     "policy=mlp+fisher=analytic+ridge=0+epsilon=0.01+lam=0.95+baseline=mlp+damping=0.1+cg_iterations=10": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1, "cg_iterations": 10,
+        **_MLP_DAMPED, "cg_iterations": 10,
     },
     # the zoo's HalfCheetah setting for TRPO (target_kl 0.04) on the current defaults
-    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.04+lam=0.95+baseline=mlp+damping=0.1": {
-        "policy": "mlp", "fisher": "analytic", "ridge": 0.0, "epsilon": 0.04, "lam": 0.95, "baseline": "mlp",
-        "damping": 0.1,
-    },
+    "policy=mlp+fisher=analytic+ridge=0+epsilon=0.04+lam=0.95+baseline=mlp+damping=0.1": {**_MLP_DAMPED, "epsilon": 0.04},
     "baseline=mlp": {"baseline": "mlp"},
     "policy=mlp+fisher=analytic+ridge=0.1+epsilon=0.01+lam=0.95+baseline=mlp": {
         "policy": "mlp", "fisher": "analytic", "ridge": 0.1, "epsilon": 0.01, "lam": 0.95, "baseline": "mlp",

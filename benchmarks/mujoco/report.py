@@ -176,7 +176,7 @@ def targets_markdown(rows, trials, step: int = 300_000) -> str:
         shown = f" (IQM {c['iqm']:.0f}, n={c['n']})" if c["n"] else ""
         out.append(f"- **{task} at 1M ≥ published TRPO {pub}:** {verdict}{shown}.")
     ratios, walls = [], []
-    commits = {"nac": set(), "trpo": set()}
+    commits: dict[str, set] = {}
     for task in plan.TASKS:
         lr, tw, nw = [], [], []
         for meta, curve in trials:
@@ -198,7 +198,7 @@ def targets_markdown(rows, trials, step: int = 300_000) -> str:
         return f"{len(pairs) - len(bad)} of {len(pairs)} measured tasks within" + (f"; over: {', '.join(bad)}" if bad else "")
     # the timings are the trials' own, as they ran (two at a time, under the machine's load
     # then), by the builds that ran them: a later build with the same bits is timed elsewhere
-    built = lambda k: ", ".join(sorted(commits[k])) or "none"  # noqa: E731
+    built = lambda k: ", ".join(sorted(commits.get(k, ()))) or "none"  # noqa: E731
     source = f" (the trials' own timings; nac trials run by commit {built('nac')}, TRPO's by {built('trpo')})"
     out.append(f"- **nac learner time ≤ 0.10 × env time (median over seeds, to {_budget(step)}):** " + (listing(ratios, 0.10) + source if ratios else "not measured yet") + ".")
     out.append(f"- **nac wall time ≤ ⅓ of TRPO's for the same {_budget(step)} steps:** " + (listing(walls, 1 / 3) + source if walls else "not measured yet") + ".")

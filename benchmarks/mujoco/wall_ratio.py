@@ -97,6 +97,26 @@ def trpo_wall(task: str, steps: int) -> tuple[float, int, float]:
     return time.perf_counter() - t, int(model.num_timesteps), float("nan")
 
 
+def measure(tasks: list[str], steps: int, repeats: int, runners) -> dict:
+    """Each `(name, fn)` of `runners` on each task, `repeats` times interleaved (so a change
+    of the machine's load hits all alike): `{(task, name): [fn's result, …]}`."""
+    runs: dict = {}
+    for r in range(repeats):
+        for task in tasks:
+            for name, fn in runners:
+                got = fn(task, steps)
+                runs.setdefault((task, name), []).append(got)
+                w, n, ratio = got[:3]
+                shown = f", learner/env {ratio:.3f}" if ratio == ratio else ""  # TRPO's is NaN
+                print(f"[{r + 1}/{repeats}] {task} {name}: {w:.1f} s for {n} steps{shown}", flush=True)
+    return runs
+
+
+def median(runs: dict, task: str, name: str, i: int) -> float:
+    """The median over the repeats of entry `i` of `name`'s results on `task`."""
+    return statistics.median(x[i] for x in runs[(task, name)])
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=50_000)
@@ -114,13 +134,7 @@ def main(argv=None) -> int:
     if args.nac_only:
         return nac_only(tasks, args.steps, args.repeats, pathlib.Path(args.out or OUT_NAC))
     args.out = args.out or str(OUT)
-    walls: dict = {}
-    for r in range(args.repeats):
-        for task in tasks:
-            for name, fn in (("nac", nac_wall), ("nac-1", nac_one_thread), ("trpo", trpo_wall)):
-                w, n, ratio, *_ = fn(task, args.steps)
-                walls.setdefault((task, name), []).append((w, n, ratio))
-                print(f"[{r + 1}/{args.repeats}] {task} {name}: {w:.1f} s for {n} steps", flush=True)
+    walls = measure(tasks, args.steps, args.repeats, (("nac", nac_wall), ("nac-1", nac_one_thread), ("trpo", trpo_wall)))
     lines = [
         "# This project's wall time against TRPO's, side by side (benchmarks/mujoco/wall_ratio.py)",
         "",
@@ -138,7 +152,7 @@ def main(argv=None) -> int:
         "nac one thread / TRPO | nac learner/env | one thread |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    med = lambda task, k, i: statistics.median(x[i] for x in walls[(task, k)])  # noqa: E731
+    med = lambda task, k, i: median(walls, task, k, i)  # noqa: E731
     for task in tasks:
         (a, na), (a1, _), (b, nb) = ((med(task, k, 0), walls[(task, k)][0][1]) for k in ("nac", "nac-1", "trpo"))
         lines.append(
@@ -156,14 +170,8 @@ def main(argv=None) -> int:
 def nac_only(tasks: list[str], steps: int, repeats: int, out: pathlib.Path) -> int:
     """This project's learner alone on `tasks`: the median over `repeats` of the wall time
     and learner/env, with the defaults and on one thread, one run at a time."""
-    runs: dict = {}
-    for r in range(repeats):
-        for task in tasks:
-            for name, fn in (("nac", nac_wall), ("nac-1", nac_one_thread)):
-                w, n, ratio, parts = fn(task, steps)
-                runs.setdefault((task, name), []).append((w, n, ratio, parts))
-                print(f"[{r + 1}/{repeats}] {task} {name}: {w:.1f} s for {n} steps, learner/env {ratio:.3f}", flush=True)
-    med = lambda task, k, i: statistics.median(x[i] for x in runs[(task, k)])  # noqa: E731
+    runs = measure(tasks, steps, repeats, (("nac", nac_wall), ("nac-1", nac_one_thread)))
+    med = lambda task, k, i: median(runs, task, k, i)  # noqa: E731
     lines = [
         "# This project's learner time against the environment's (benchmarks/mujoco/wall_ratio.py --nac-only)",
         "",
